@@ -1,0 +1,5 @@
+"""Device side of warpanim: every @wp.kernel and @wp.func, one module per domain.
+
+Kernel modules import nothing from the host package; each compiles on first
+use, so they stay small (DESIGN.md, "Performance habits").
+"""

@@ -1,0 +1,100 @@
+"""Contact constraints for particles: half-spaces and boxes.
+
+Each contact projects the particle out of the solid, then applies the
+collision impulse: restitution on the normal velocity and Coulomb friction on
+the tangential velocity, ``|J_t| <= mu |J_n|`` (CSE169 review, "Collisions").
+"""
+
+import warp as wp
+
+wp.set_module_options({"enable_backward": False})
+
+
+@wp.func
+def resolve_plane(
+    x: wp.vec3,
+    v: wp.vec3,
+    n: wp.vec3,
+    offset: float,
+    radius: float,
+    restitution: float,
+    mu_static: float,
+    mu_dynamic: float,
+    rest_speed: float,
+):
+    """Resolve one particle against the half-space ``dot(n, x) >= offset``.
+
+    With ``v_n < 0`` the normal impulse per unit mass is ``j_n = -(1 + e) v_n``;
+    the tangential velocity stops when ``|v_t| <= mu_s j_n`` (static friction)
+    and otherwise loses ``mu_d j_n`` (dynamic friction). Approach speeds below
+    ``rest_speed`` bounce with ``e = 0`` so resting contact stays at rest.
+    """
+    d = wp.dot(x, n) - offset
+    if d >= radius:
+        return x, v
+    xo = x + (radius - d) * n
+    vn = wp.dot(v, n)
+    if vn >= 0.0:
+        return xo, v
+    e = restitution
+    if -vn < rest_speed:
+        e = 0.0
+    jn = -(1.0 + e) * vn
+    vt = v - vn * n
+    vt_len = wp.length(vt)
+    if vt_len <= mu_static * jn:
+        vt = wp.vec3(0.0)
+    elif vt_len > 0.0:
+        vt = vt * wp.max(0.0, 1.0 - mu_dynamic * jn / vt_len)
+    return xo, vt - e * vn * n
+
+
+@wp.kernel
+def plane_contact(
+    x: wp.array(dtype=wp.vec3),
+    v: wp.array(dtype=wp.vec3),
+    radius: wp.array(dtype=float),
+    alive: wp.array(dtype=wp.int32),
+    n: wp.vec3,
+    offset: float,
+    restitution: float,
+    mu_static: float,
+    mu_dynamic: float,
+    rest_speed: float,
+):
+    """Keep particles on the positive side of the plane ``dot(n, x) = offset``."""
+    i = wp.tid()
+    if alive[i] == 0:
+        return
+    xo, vo = resolve_plane(x[i], v[i], n, offset, radius[i], restitution, mu_static, mu_dynamic, rest_speed)
+    x[i] = xo
+    v[i] = vo
+
+
+@wp.kernel
+def box_contact(
+    x: wp.array(dtype=wp.vec3),
+    v: wp.array(dtype=wp.vec3),
+    radius: wp.array(dtype=float),
+    alive: wp.array(dtype=wp.int32),
+    lo: wp.vec3,
+    hi: wp.vec3,
+    restitution: float,
+    mu_static: float,
+    mu_dynamic: float,
+    rest_speed: float,
+):
+    """Keep particles inside the axis-aligned box ``lo <= x <= hi`` (six inward walls)."""
+    i = wp.tid()
+    if alive[i] == 0:
+        return
+    p = x[i]
+    q = v[i]
+    r = radius[i]
+    for axis in range(3):
+        n = wp.vec3(0.0)
+        n[axis] = 1.0
+        p, q = resolve_plane(p, q, n, lo[axis], r, restitution, mu_static, mu_dynamic, rest_speed)
+        p, q = resolve_plane(p, q, -n, -hi[axis], r, restitution, mu_static, mu_dynamic, rest_speed)
+    x[i] = p
+    v[i] = q

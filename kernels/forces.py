@@ -1,0 +1,100 @@
+"""Force kernels; each accumulates into ``f`` for live particles.
+
+Equations from the CSE169 review ("Particle systems", "Forces").
+"""
+
+import warp as wp
+
+wp.set_module_options({"enable_backward": False})
+
+
+@wp.kernel
+def uniform_gravity(
+    mass: wp.array(dtype=float),
+    alive: wp.array(dtype=wp.int32),
+    g: wp.vec3,
+    f: wp.array(dtype=wp.vec3),
+):
+    """``f += m g`` (N; g in m/s^2)."""
+    i = wp.tid()
+    if alive[i] != 0:
+        f[i] = f[i] + mass[i] * g
+
+
+@wp.kernel
+def aerodynamic_drag(
+    v: wp.array(dtype=wp.vec3),
+    area: wp.array(dtype=float),
+    alive: wp.array(dtype=wp.int32),
+    wind: wp.array(dtype=wp.vec3),
+    half_rho_cd: float,
+    f: wp.array(dtype=wp.vec3),
+):
+    """``f += -1/2 rho |u|^2 c_d a e`` with ``u = v - wind``, ``e = u / |u|``.
+
+    Written as ``-1/2 rho c_d a |u| u`` so a zero relative velocity is exact.
+    """
+    i = wp.tid()
+    if alive[i] == 0:
+        return
+    u = v[i] - wind[0]
+    f[i] = f[i] - (half_rho_cd * area[i] * wp.length(u)) * u
+
+
+@wp.kernel
+def nbody_gravity(
+    x: wp.array(dtype=wp.vec3),
+    mass: wp.array(dtype=float),
+    alive: wp.array(dtype=wp.int32),
+    G: float,
+    eps2: float,
+    f: wp.array(dtype=wp.vec3),
+):
+    """Pairwise Newtonian gravity, ``f_i += sum_j G m_i m_j d / (|d|^2 + eps^2)^(3/2)``.
+
+    ``d = x_j - x_i``; with eps = 0 this is ``G m_i m_j / |d|^2`` along ``e``.
+    One thread per body sums over all others (O(N^2)).
+    """
+    i = wp.tid()
+    if alive[i] == 0:
+        return
+    xi = x[i]
+    acc = wp.vec3(0.0)
+    n = x.shape[0]
+    for j in range(n):
+        if j != i and alive[j] != 0:
+            d = x[j] - xi
+            r2 = wp.dot(d, d) + eps2
+            acc = acc + (mass[j] / (r2 * wp.sqrt(r2))) * d
+    f[i] = f[i] + (G * mass[i]) * acc
+
+
+@wp.kernel
+def spring_dampers(
+    x: wp.array(dtype=wp.vec3),
+    v: wp.array(dtype=wp.vec3),
+    pairs: wp.array(dtype=wp.vec2i),
+    rest_length: wp.array(dtype=float),
+    ks: wp.array(dtype=float),
+    kd: wp.array(dtype=float),
+    f: wp.array(dtype=wp.vec3),
+):
+    """Spring-damper between particles 1 and 2 (CSE169 review, "Spring-dampers").
+
+    ``e = (x2 - x1) / l``, ``v_close = (v1 - v2) . e``,
+    ``f = -k_s (l0 - l) - k_d v_close``, ``f1 = f e``, ``f2 = -f1``.
+    """
+    s = wp.tid()
+    p = pairs[s]
+    a = p[0]
+    b = p[1]
+    d = x[b] - x[a]
+    l = wp.length(d)
+    if l < 1.0e-12:
+        return
+    e = d / l
+    v_close = wp.dot(v[a] - v[b], e)
+    fs = -ks[s] * (rest_length[s] - l) - kd[s] * v_close
+    f1 = fs * e
+    wp.atomic_add(f, a, f1)
+    wp.atomic_sub(f, b, f1)

@@ -1,0 +1,1 @@
+"""Runnable scenes; each module has ``Config`` and ``build(cfg) -> Scene``."""

@@ -1,0 +1,153 @@
+"""The ``warpanim`` command: run scenes, render and inspect USD files.
+
+Bad arguments get a one-line error on stderr and exit status 2; a
+simulation that goes non-finite exits with status 1.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+_START = time.perf_counter()
+
+from .errors import SimulationError, WarpanimError  # noqa: E402
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, status 2
+        sys.stderr.write(f"warpanim: error: {message}\n")
+        raise SystemExit(2)
+
+
+def _positive_int(text):
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {v}")
+    return v
+
+
+def _positive_float(text):
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not v > 0:
+        raise argparse.ArgumentTypeError(f"must be > 0, got {v}")
+    return v
+
+
+def _device(text):
+    if text == "cpu" or text.startswith("cuda"):
+        return text
+    raise argparse.ArgumentTypeError(f"expected cpu or cuda:N, got {text!r}")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="warpanim", description="Computer animation on NVIDIA Warp, with USD caches.")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    r = sub.add_parser("run", help="run a scene into a USD cache")
+    r.add_argument("scene", help="scene name (see `warpanim scenes`) or path to a scene .py")
+    r.add_argument("--frames", type=_positive_int)
+    r.add_argument("--fps", type=_positive_float)
+    r.add_argument("--substeps", type=_positive_int)
+    r.add_argument("--device", type=_device)
+    r.add_argument("--out", help="output .usdc/.usda (default out/SCENE.usdc)")
+    r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a scene setting")
+    r.add_argument("--no-progress", action="store_true")
+
+    d = sub.add_parser("render", help="render a USD file to a PNG or an MP4")
+    d.add_argument("usd")
+    d.add_argument("--out", required=True, help="OUT.png or OUT.mp4")
+    d.add_argument("--frame", type=float, help="time code for a PNG (default: the last)")
+    d.add_argument("--size", default="960x540", help="WxH (default 960x540)")
+
+    i = sub.add_parser("info", help="list a USD file's prims, counts and time range")
+    i.add_argument("usd")
+
+    sub.add_parser("scenes", help="list the shipped scenes")
+    return p
+
+
+def cmd_run(args) -> int:
+    from .scene import apply_overrides, load_scene_module, run_scene
+
+    mod = load_scene_module(args.scene)
+    cfg = mod.Config()
+    cfg = apply_overrides(cfg, args.set)
+    for key in ("frames", "fps", "substeps", "device"):
+        val = getattr(args, key)
+        if val is not None:
+            setattr(cfg, key, val)
+    name = getattr(mod, "__name__", args.scene).rsplit(".", 1)[-1].removeprefix("warpanim_scene_")
+    out = args.out or f"out/{name}.usdc"
+    scene = mod.build(cfg)
+    first = {}
+    path = run_scene(
+        scene,
+        out,
+        progress=not args.no_progress,
+        on_first_step=lambda: first.setdefault("t", time.perf_counter() - _START),
+    )
+    print(f"wrote {path} ({cfg.frames} frames; first simulated frame {first.get('t', 0):.2f} s after start)")
+    return 0
+
+
+def cmd_render(args) -> int:
+    from .render.view import parse_size, render_image, render_video
+
+    size = parse_size(args.size)
+    out = args.out.lower()
+    if out.endswith(".png"):
+        path = render_image(args.usd, args.out, frame=args.frame, size=size)
+    elif out.endswith(".mp4"):
+        path = render_video(args.usd, args.out, size=size, progress=True)
+    else:
+        raise WarpanimError(f"--out {args.out}: expected a .png or .mp4 path")
+    print(f"wrote {path}")
+    return 0
+
+
+def cmd_info(args) -> int:
+    from .io.info import describe
+
+    print(describe(args.usd))
+    return 0
+
+
+def cmd_scenes(args) -> int:
+    import importlib
+
+    from .scene import scene_names
+
+    for name in scene_names():
+        doc = (importlib.import_module(f"warpanim.scenes.{name}").__doc__ or "").strip().splitlines()
+        print(f"{name:12s} {doc[0] if doc else ''}")
+    return 0
+
+
+COMMANDS = {"run": cmd_run, "render": cmd_render, "info": cmd_info, "scenes": cmd_scenes}
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return COMMANDS[args.command](args)
+    except SimulationError as exc:
+        sys.stderr.write(f"warpanim: simulation failed: {exc}\n")
+        return 1
+    except WarpanimError as exc:
+        sys.stderr.write(f"warpanim: error: {exc}\n")
+        return 2
+    except FileNotFoundError as exc:
+        sys.stderr.write(f"warpanim: error: {exc}\n")
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,131 @@
+"""Particle emitters: point or disk sources with a rate, spread and lifetime.
+
+An emitter owns a range of slots in a :class:`ParticleSystem` and fills them
+in ring order, so the oldest (normally dead) particle is recycled first and a
+fountain runs forever at a fixed capacity. For a steady stream the capacity
+needed is about ``rate * lifetime * (1 + lifetime_jitter)``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import warp as wp
+
+from ..errors import ValidationError
+from ..validate import check_scalar, check_vec3, unit_vec3
+from ..kernels import emit as K
+
+
+def _basis(n):
+    n = np.asarray(n)
+    helper = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 0.0, 1.0])
+    t = np.cross(n, helper)
+    t /= np.linalg.norm(t)
+    return t, np.cross(n, t)
+
+
+class Emitter:
+    """Spawns ``rate`` particles per second at ``center``.
+
+    Args:
+        center: m. normal: main emission direction (normalised).
+        rate: particles per second, > 0.
+        speed: m/s along the emission direction; ``speed_jitter`` is relative (0..1).
+        spread: half-angle of the emission cone, radians (0 = a jet).
+        disk_radius: m; 0 emits from a point, > 0 from a disk facing ``normal``.
+        lifetime: s, > 0; ``lifetime_jitter`` relative (0..1).
+        slots: ``(start, count)`` of the system's slots it owns (default all).
+        seed: random seed; emission is deterministic for a given seed.
+    """
+
+    kernel = K.emit
+
+    def __init__(
+        self,
+        center=(0.0, 0.0, 0.0),
+        normal=(0.0, 1.0, 0.0),
+        rate: float = 100.0,
+        speed: float = 1.0,
+        speed_jitter: float = 0.0,
+        spread: float = 0.0,
+        disk_radius: float = 0.0,
+        lifetime: float = 1.0,
+        lifetime_jitter: float = 0.0,
+        slots=None,
+        seed: int = 0,
+    ):
+        self.center = check_vec3("center", center)
+        self.normal = unit_vec3("normal", normal)
+        self.rate = check_scalar("rate", rate, positive=True)
+        self.speed = check_scalar("speed", speed, nonnegative=True)
+        self.speed_jitter = check_scalar("speed_jitter", speed_jitter, nonnegative=True)
+        self.spread = check_scalar("spread", spread, nonnegative=True)
+        if self.spread > math.pi:
+            raise ValidationError(f"spread: half-angle must be <= pi, got {self.spread}")
+        self.disk_radius = check_scalar("disk_radius", disk_radius, nonnegative=True)
+        self.lifetime = check_scalar("lifetime", lifetime, positive=True)
+        self.lifetime_jitter = check_scalar("lifetime_jitter", lifetime_jitter, nonnegative=True)
+        if self.lifetime_jitter >= 1.0:
+            raise ValidationError("lifetime_jitter: must be < 1 so every lifetime stays positive")
+        self._slots = slots
+        self.seed = int(seed)
+
+    def bind(self, system, first_step: int) -> None:
+        start, count = (0, system.count) if self._slots is None else map(int, self._slots)
+        if start < 0 or count <= 0 or start + count > system.count:
+            raise ValidationError(f"slots: ({start}, {count}) outside the system's {system.count} slots")
+        self.slot_start, self.slot_count = start, count
+        self.first_step = first_step
+        self.serial_offset = 0
+        self.device = system.device
+        self._dt = None
+
+    def prepare(self, dt: float, step_count) -> None:
+        """Rebase the emission count when the step size changes.
+
+        ``step_count`` is a callable returning the steps taken so far; it is
+        called (a device read) only when ``dt`` differs from the last one.
+        """
+        if self._dt == dt:
+            return
+        if self._dt is not None:
+            now = step_count()
+            self.serial_offset += int(math.floor((now - self.first_step) * self.rate * self._dt))
+            self.first_step = now
+        self._dt = dt
+
+    def apply(self, model, state, status) -> None:
+        """Spawn this step's particles (one launch); :meth:`prepare` set the step size."""
+        per_step = self.rate * self._dt
+        t, b = _basis(self.normal)
+        wp.launch(
+            self.kernel,
+            int(math.ceil(per_step)) + 1,
+            inputs=[
+                status,
+                self.first_step,
+                self.serial_offset,
+                wp.float64(per_step),
+                self.slot_start,
+                self.slot_count,
+                wp.vec3(*self.center),
+                wp.vec3(*self.normal),
+                wp.vec3(*t),
+                wp.vec3(*b),
+                self.disk_radius,
+                self.speed,
+                self.speed_jitter,
+                math.cos(self.spread),
+                self.lifetime,
+                self.lifetime_jitter,
+                self.seed,
+                state.x,
+                state.v,
+                state.age,
+                state.lifetime,
+                state.alive,
+            ],
+            device=self.device,
+        )
