@@ -21,6 +21,7 @@ def resolve_plane(
     mu_static: float,
     mu_dynamic: float,
     rest_speed: float,
+    dt: float,
 ):
     """Resolve one particle against the half-space ``dot(n, x) >= offset``.
 
@@ -28,6 +29,10 @@ def resolve_plane(
     the tangential velocity stops when ``|v_t| <= mu_s j_n`` (static friction)
     and otherwise loses ``mu_d j_n`` (dynamic friction). Approach speeds below
     ``rest_speed`` bounce with ``e = 0`` so resting contact stays at rest.
+
+    The position is also shifted by ``(v_t' - v_t) dt``: the step's position
+    update used the pre-impulse tangential velocity, and without this a block
+    held by static friction on a slope would creep ``g sin(theta) dt^2`` a step.
     """
     d = wp.dot(x, n) - offset
     if d >= radius:
@@ -42,11 +47,10 @@ def resolve_plane(
     jn = -(1.0 + e) * vn
     vt = v - vn * n
     vt_len = wp.length(vt)
-    if vt_len <= mu_static * jn:
-        vt = wp.vec3(0.0)
-    elif vt_len > 0.0:
-        vt = vt * wp.max(0.0, 1.0 - mu_dynamic * jn / vt_len)
-    return xo, vt - e * vn * n
+    vt_new = wp.vec3(0.0)
+    if vt_len > mu_static * jn:
+        vt_new = vt * wp.max(0.0, 1.0 - mu_dynamic * jn / vt_len)
+    return xo + (vt_new - vt) * dt, vt_new - e * vn * n
 
 
 @wp.kernel
@@ -61,12 +65,13 @@ def plane_contact(
     mu_static: float,
     mu_dynamic: float,
     rest_speed: float,
+    dt: float,
 ):
     """Keep particles on the positive side of the plane ``dot(n, x) = offset``."""
     i = wp.tid()
     if alive[i] == 0:
         return
-    xo, vo = resolve_plane(x[i], v[i], n, offset, radius[i], restitution, mu_static, mu_dynamic, rest_speed)
+    xo, vo = resolve_plane(x[i], v[i], n, offset, radius[i], restitution, mu_static, mu_dynamic, rest_speed, dt)
     x[i] = xo
     v[i] = vo
 
@@ -83,6 +88,7 @@ def box_contact(
     mu_static: float,
     mu_dynamic: float,
     rest_speed: float,
+    dt: float,
 ):
     """Keep particles inside the axis-aligned box ``lo <= x <= hi`` (six inward walls)."""
     i = wp.tid()
@@ -94,7 +100,10 @@ def box_contact(
     for axis in range(3):
         n = wp.vec3(0.0)
         n[axis] = 1.0
-        p, q = resolve_plane(p, q, n, lo[axis], r, restitution, mu_static, mu_dynamic, rest_speed)
-        p, q = resolve_plane(p, q, -n, -hi[axis], r, restitution, mu_static, mu_dynamic, rest_speed)
+        p, q = resolve_plane(p, q, n, lo[axis], r, restitution, mu_static, mu_dynamic, rest_speed, dt)
+        p, q = resolve_plane(p, q, -n, -hi[axis], r, restitution, mu_static, mu_dynamic, rest_speed, dt)
+    # a friction shift along one wall must not push through the next (corners)
+    rv = wp.vec3(r, r, r)
+    p = wp.min(wp.max(p, lo + rv), hi - rv)
     x[i] = p
     v[i] = q

@@ -61,7 +61,8 @@ def check_shape(name: str, arr: np.ndarray, shape: tuple) -> None:
     """Refuse ``arr`` unless its shape matches ``shape`` (None is a wildcard)."""
     ok = arr.ndim == len(shape) and all(s is None or s == a for s, a in zip(shape, arr.shape))
     if not ok:
-        want = "(" + ", ".join("N" if s is None else str(s) for s in shape) + ")"
+        dims = ["N" if s is None else str(s) for s in shape]
+        want = "(" + ", ".join(dims) + ("," if len(dims) == 1 else "") + ")"
         raise ValidationError(f"{name}: expected shape {want}, got {arr.shape}")
 
 

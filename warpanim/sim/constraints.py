@@ -53,11 +53,11 @@ class Plane(_Contact):
         self.normal = wp.vec3(*n)
         self.offset = float(np.dot(n, check_vec3("point", point)))
 
-    def apply(self, model, state) -> None:
+    def apply(self, model, state, dt: float) -> None:
         wp.launch(
             self.kernel,
             model.count,
-            inputs=[state.x, state.v, model.radius, state.alive, self.normal, self.offset, *self._params()],
+            inputs=[state.x, state.v, model.radius, state.alive, self.normal, self.offset, *self._params(), dt],
             device=model.device,
         )
 
@@ -81,10 +81,10 @@ class Box(_Contact):
             raise ValidationError(f"Box: lo {lo} must be below hi {hi} on every axis")
         self.lo, self.hi = wp.vec3(*lo), wp.vec3(*hi)
 
-    def apply(self, model, state) -> None:
+    def apply(self, model, state, dt: float) -> None:
         wp.launch(
             self.kernel,
             model.count,
-            inputs=[state.x, state.v, model.radius, state.alive, self.lo, self.hi, *self._params()],
+            inputs=[state.x, state.v, model.radius, state.alive, self.lo, self.hi, *self._params(), dt],
             device=model.device,
         )

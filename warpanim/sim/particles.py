@@ -171,7 +171,7 @@ class ParticleSystem:
             force.apply(m, s)
         self.integrator.apply(m, s, dt)
         for c in self.constraints:
-            c.apply(m, s)
+            c.apply(m, s, dt)
         wp.launch(K.finalize, m.count, inputs=[s.x, s.v, s.age, s.lifetime, s.alive, dt, self.status], device=dev)
 
     def _kernels(self):
