@@ -12,6 +12,7 @@ import dataclasses
 import numpy as np
 
 import warpanim as wa
+from warpanim.errors import ConfigError
 from warpanim.scene import Scene, SceneConfig
 
 
@@ -32,6 +33,8 @@ class Orbits(Scene):
 
     def __init__(self, cfg: Config):
         super().__init__(cfg)
+        if cfg.planet_radius <= 0 or cfg.bodies < 1:
+            raise ConfigError("orbits: planet_radius must be > 0 and bodies >= 1")
         rng = np.random.default_rng(cfg.seed)
         n = cfg.bodies
         r = np.sqrt(rng.uniform(0.8**2, 3.6**2, n))

@@ -12,6 +12,8 @@ import numpy as np
 
 from .errors import ValidationError
 
+FLOAT32_MAX = float(np.finfo(np.float32).max)
+
 
 def _first_bad(mask: np.ndarray) -> int:
     flat = np.flatnonzero(mask.reshape(mask.shape[0], -1).any(axis=1)) if mask.ndim > 1 else np.flatnonzero(mask)
@@ -39,6 +41,10 @@ def as_float_array(name: str, value, shape: tuple, *, broadcast: bool = False) -
     if bad.any():
         i = _first_bad(bad)
         raise ValidationError(f"{name}[{i}]: not finite ({arr[i]})")
+    big = np.abs(arr) > FLOAT32_MAX
+    if big.any():
+        i = _first_bad(big)
+        raise ValidationError(f"{name}[{i}]: {arr[i]} overflows float32, the device precision")
     return arr
 
 

@@ -20,6 +20,7 @@ def _x(n=4):
         (dict(radius=[0.1, 0.1, -0.1, 0.1]), r"radius\[2\]: negative"),
         (dict(velocities=np.zeros((3, 3))), r"velocities: expected shape \(4, 3\), got \(3, 3\)"),
         (dict(velocities=[[0, 0, 0]] * 3 + [[0, np.inf, 0]]), r"velocities\[3\]: not finite"),
+        (dict(velocities=[[0, 0, 0]] * 2 + [[1e39, 0, 0]] * 2), r"velocities\[2\]: .* overflows float32"),
         (dict(pinned=[True, False]), r"pinned: expected shape \(4,\)"),
         (dict(integrator="rk9"), r"integrator: unknown 'rk9'"),
     ],

@@ -40,6 +40,10 @@ def triangulate(counts: np.ndarray, indices: np.ndarray) -> np.ndarray:
 
 
 def open_stage(path) -> Usd.Stage:
+    from pathlib import Path
+
+    if not Path(path).is_file():
+        raise ValidationError(f"{path}: no such file")
     stage = Usd.Stage.Open(str(path))
     if stage is None:
         raise ValidationError(f"{path}: USD could not open it")
