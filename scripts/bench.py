@@ -1,0 +1,280 @@
+#!/usr/bin/env python3
+"""warpanim's benchmark harness: each case times warpanim and its peer in one
+process, on the same inputs, with compilation excluded, and prints min,
+median and the ratio (peer time / warpanim time; > 1 means warpanim is faster).
+
+    .venv/bin/python scripts/bench.py                 # every case
+    .venv/bin/python scripts/bench.py particles_1m    # named cases
+    .venv/bin/python scripts/bench.py --device cuda:0 # warpanim on a GPU (peers stay on the CPU)
+
+Results go to bench/results.md (``--out`` to change), which the README links.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+CASES = {}
+
+
+def case(fn):
+    CASES[fn.__name__] = fn
+    return fn
+
+
+def timeit(fn, repeat=7, warmup=1, sync=None):
+    for _ in range(warmup):
+        fn()
+    if sync:
+        sync()
+    ts = []
+    for _ in range(repeat):
+        t = time.perf_counter()
+        fn()
+        if sync:
+            sync()
+        ts.append(time.perf_counter() - t)
+    return min(ts), statistics.median(ts)
+
+
+class Row:
+    def __init__(self, name, what, ours, peer=None, peer_name="", unit="s", note=""):
+        self.name, self.what, self.ours, self.peer, self.peer_name, self.unit, self.note = name, what, ours, peer, peer_name, unit, note
+
+    @property
+    def ratio(self):
+        return None if self.peer is None else self.peer[1] / self.ours[1]
+
+
+def _fmt(t):
+    if t is None:
+        return "-"
+    if t < 1e-3:
+        return f"{t * 1e6:.1f} µs"
+    if t < 1.0:
+        return f"{t * 1e3:.2f} ms"
+    return f"{t:.2f} s"
+
+
+# -- particle cases ----------------------------------------------------------------
+def _numpy_fountain_step(x, v, m, area, r, g, half_rho_cd, wind, dt, e, mu):
+    """Vectorised float32 numpy of the same step: gravity + drag, symplectic Euler, ground contact."""
+    u = v - wind
+    f = m[:, None] * g - (half_rho_cd * area * np.linalg.norm(u, axis=1))[:, None] * u
+    v += f / m[:, None] * dt
+    x += v * dt
+    pen = np.flatnonzero(x[:, 1] < r)
+    if pen.size:
+        vv = v[pen]
+        vn = vv[:, 1].copy()
+        x[pen, 1] = r
+        hit = vn < 0
+        jn = np.where(hit, -(1 + e) * vn, 0.0)
+        vt_len = np.hypot(vv[:, 0], vv[:, 2])
+        scale = np.where(vt_len > mu * jn, np.maximum(0, 1 - mu * jn / np.maximum(vt_len, 1e-30)), 0.0)
+        scale = np.where(hit, scale, 1.0).astype(np.float32)
+        x[pen, 0] += (scale - 1) * vv[:, 0] * dt  # same tangential position fix as the kernel
+        x[pen, 2] += (scale - 1) * vv[:, 2] * dt
+        vv[:, 0] *= scale
+        vv[:, 2] *= scale
+        vv[:, 1] = np.where(hit, -e * vn, vn)
+        v[pen] = vv
+
+
+@case
+def particles_1m(device):
+    """1M particles, gravity + drag + ground, one step (dt = 1/240 s)."""
+    import warp as wp
+    import warpanim as wa
+
+    n, dt, steps, r = 1_000_000, 1 / 240, 10, 0.01
+    rng = np.random.default_rng(0)
+    x0 = rng.uniform([-5, 0, -5], [5, 1, 5], (n, 3)).astype(np.float32)
+    v0 = rng.normal(0, 3, (n, 3)).astype(np.float32)
+
+    def make():
+        s = wa.ParticleSystem(x0, v0, mass=0.01, radius=r, device=device)
+        s.add_force(wa.Gravity())
+        s.add_force(wa.Drag(wind=(2.0, 0.0, 0.0)))
+        s.add_constraint(wa.Ground(restitution=0.5, friction=0.3))
+        return s
+
+    args = (
+        np.full(n, 0.01, np.float32),
+        np.full(n, np.pi * r * r, np.float32),
+        np.float32(r),
+        np.array([0, -9.81, 0], np.float32),
+        np.float32(0.5 * 1.225 * 0.47),
+        np.array([2, 0, 0], np.float32),
+        np.float32(dt),
+        0.5,
+        0.3,
+    )
+    # same inputs, same answer: 20 steps of each from the same start
+    s = make()
+    s.advance(dt * 20, substeps=20)
+    x, v = x0.copy(), v0.copy()
+    for _ in range(20):
+        _numpy_fountain_step(x, v, *args)
+    err = float(np.abs(s.positions() - x).max())
+    s = make()
+    ours = timeit(lambda: s.advance(dt * steps, substeps=steps), sync=lambda: wp.synchronize_device(s.device))
+    ours = (ours[0] / steps, ours[1] / steps)
+    peer = timeit(lambda: _numpy_fountain_step(x, v, *args), repeat=5)
+    return [Row("particles_1m", "1M particles: gravity + drag + ground, per step", ours, peer, "numpy (float32, vectorised)", note=f"same inputs: max deviation from numpy after 20 steps {err:.1e} m")]
+
+
+@case
+def nbody_4k(device):
+    """N-body gravity (all pairs, softened) at 4,096 bodies, one step."""
+    import warp as wp
+    import warpanim as wa
+
+    n, eps2 = 4096, 0.01**2
+    rng = np.random.default_rng(1)
+    x = rng.normal(0, 1, (n, 3)).astype(np.float32)
+    m = rng.uniform(0.5, 1.5, n).astype(np.float32)
+    s = wa.ParticleSystem(x, mass=m, radius=0.0, device=device)
+    s.add_force(wa.NBodyGravity(G=1.0, softening=0.01))
+    ours = timeit(lambda: s.advance(1e-4, substeps=1), repeat=5, sync=lambda: wp.synchronize_device(s.device))
+    xv, vv = x.copy(), np.zeros_like(x)
+
+    def numpy_step():
+        f = np.empty_like(xv)
+        for a in range(0, n, 1024):  # blocks keep the temporaries to 1024 x 4096
+            d = xv[None, :, :] - xv[a : a + 1024, None, :]
+            r2 = (d * d).sum(-1) + np.float32(eps2)
+            inv = m[None, :] / (r2 * np.sqrt(r2))
+            idx = np.arange(a, min(a + 1024, n))
+            inv[idx - a, idx] = 0.0
+            f[a : a + 1024] = m[a : a + 1024, None] * np.einsum("ij,ijk->ik", inv, d)
+        vv[:] += f / m[:, None] * np.float32(1e-4)
+        xv[:] += vv * np.float32(1e-4)
+
+    peer = timeit(numpy_step, repeat=3)
+    return [Row("nbody_4k", "N-body gravity, 4,096 bodies, per step", ours, peer, "numpy (float32, blocked all-pairs)")]
+
+
+@case
+def graph_capture(device):
+    """Launch overhead: a 1k-particle fountain frame (8 substeps, 7 launches each) with and without a graph."""
+    import warp as wp
+    import warpanim as wa
+
+    def make():
+        s = wa.ParticleSystem.empty(1000, mass=0.002, radius=0.02, device=device)
+        s.add_emitter(wa.Emitter(rate=400, speed=6, spread=0.2, lifetime=2.4))
+        s.add_force(wa.Gravity())
+        s.add_force(wa.Drag())
+        s.add_constraint(wa.Ground(restitution=0.4, friction=0.3))
+        return s
+
+    a, b = make(), make()
+    sync = lambda: wp.synchronize_device(a.device)  # noqa: E731
+    plain = timeit(lambda: [b.advance(1 / 24, 8, graph=False) for _ in range(24)], sync=sync)
+    graph = timeit(lambda: [a.advance(1 / 24, 8, graph=True) for _ in range(24)], sync=sync)
+    per = lambda t: (t[0] / 24, t[1] / 24)  # noqa: E731
+    return [Row("graph_capture", "fountain frame, 1k particles x 8 substeps: graph replay vs launches", per(graph), per(plain), "same system, one launch at a time")]
+
+
+@case
+def cold_start(device):
+    """`warpanim run fountain` to the first simulated frame, kernel cache empty vs full."""
+    out = []
+    with tempfile.TemporaryDirectory() as tmp:
+        env = dict(os.environ, WARP_CACHE_PATH=os.path.join(tmp, "warpcache"))
+        exe = [sys.executable, "-m", "warpanim.cli", "run", "fountain", "--frames", "2", "--no-progress", "--device", device, "--out", os.path.join(tmp, "f.usdc")]
+
+        def once():
+            t = time.perf_counter()
+            r = subprocess.run(exe, env=env, capture_output=True, text=True, check=True)
+            wall = time.perf_counter() - t
+            first = float(r.stdout.split("first simulated frame ")[1].split(" s")[0])
+            return wall, first
+
+        cold = once()
+        warm = [once() for _ in range(3)]
+    wmed = statistics.median(w[1] for w in warm)
+    out.append(Row("cold_start_empty_cache", "`warpanim run fountain`: start to first simulated frame, empty kernel cache", (cold[1], cold[1]), note=f"process wall {cold[0]:.2f} s"))
+    out.append(Row("cold_start_full_cache", "same, kernel cache full (warm start)", (min(w[1] for w in warm), wmed), note=f"process wall {statistics.median(w[0] for w in warm):.2f} s"))
+    return out
+
+
+def write_results(rows, path, device_name):
+    lines = [
+        "# warpanim benchmarks",
+        "",
+        f"Written by `scripts/bench.py` on {time.strftime('%Y-%m-%d')}. warpanim device: **{device_name}**; "
+        f"host CPU: {platform.processor() or platform.machine()}, {os.cpu_count()} cores; peers run on the CPU in the same process.",
+        "Times are min / median over repeats, compile excluded. Ratio = peer median / warpanim median (> 1: warpanim is faster).",
+        "",
+        "| case | what | warpanim (min / median) | peer | peer (min / median) | ratio |",
+        "|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        peer = "-" if r.peer is None else f"{_fmt(r.peer[0])} / {_fmt(r.peer[1])}"
+        ratio = "-" if r.ratio is None else f"{r.ratio:.1f}x"
+        what = r.what + (f" ({r.note})" if r.note else "")
+        lines.append(f"| {r.name} | {what} | {_fmt(r.ours[0])} / {_fmt(r.ours[1])} | {r.peer_name or '-'} | {peer} | {ratio} |")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text("\n".join(lines) + "\n")
+    os.replace(tmp, path)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("cases", nargs="*", help=f"cases to run (default all): {', '.join(CASES)}")
+    ap.add_argument("--device", default="cpu")
+    ap.add_argument("--out", default=str(ROOT / "bench" / "results.md"))
+    args = ap.parse_args(argv)
+    unknown = [c for c in args.cases if c not in CASES]
+    if unknown:
+        ap.error(f"unknown case(s) {', '.join(unknown)}; choose from {', '.join(CASES)}")
+    import warp as wp
+
+    import warpanim  # noqa: F401  (sets Warp's log level)
+
+    dev = wp.get_device(args.device)
+    rows = []
+    for name in args.cases or CASES:
+        print(f"== {name}: {CASES[name].__doc__.splitlines()[0]}", flush=True)
+        for r in CASES[name](args.device):
+            rows.append(r)
+            peer = "" if r.peer is None else f"  peer {_fmt(r.peer[0])} / {_fmt(r.peer[1])}  ratio {r.ratio:.1f}x"
+            print(f"   {r.name:28s} warpanim {_fmt(r.ours[0])} / {_fmt(r.ours[1])}{peer} {r.note}", flush=True)
+    write_results(rows, Path(args.out), f"{dev.alias} ({dev.name})")
+    print(f"wrote {args.out}")
+    if Path(args.out).resolve() == (ROOT / "bench" / "results.md").resolve():
+        update_readme(Path(args.out))
+
+
+def update_readme(results: Path) -> None:
+    """Copy the results table into README.md between the bench markers."""
+    readme = ROOT / "README.md"
+    text = readme.read_text()
+    start, end = "<!-- bench:start -->", "<!-- bench:end -->"
+    if start not in text or end not in text:
+        return
+    body = results.read_text().split("\n", 2)[2].strip()  # drop the title
+    head, rest = text.split(start, 1)
+    tail = rest.split(end, 1)[1]
+    tmp = readme.with_suffix(".tmp")
+    tmp.write_text(f"{head}{start}\n{body}\n{end}{tail}")
+    os.replace(tmp, readme)
+    print(f"updated {readme}")
+
+
+if __name__ == "__main__":
+    main()
