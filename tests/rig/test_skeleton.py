@@ -1,0 +1,106 @@
+"""Skeleton FK against a float64 numpy implementation of the course's equations."""
+
+import math
+
+import numpy as np
+import pytest
+
+from warpanim.errors import ValidationError
+from warpanim.io.cse169 import read_skel
+from warpanim.rig.skeleton import DOF, Joint, Skeleton, free_dofs, hinge_dof
+
+from .reference import fk_ball_skeleton
+
+
+def _random_pose(skel, rng, n):
+    lo = np.where(np.isfinite(skel.dof_min), skel.dof_min, -math.pi)
+    hi = np.where(np.isfinite(skel.dof_max), skel.dof_max, math.pi)
+    return rng.uniform(lo, hi, (n, skel.num_dofs))
+
+
+def test_wasp_fk_matches_numpy_at_the_file_pose_and_random_poses(cse169):
+    skel = read_skel(cse169 / "wasp.skel")
+    assert skel.num_joints == 23 and skel.num_dofs == 3 + 3 * 23
+    rng = np.random.default_rng(0)
+    poses = np.vstack([skel.pose_dofs(), _random_pose(skel, rng, 16)])
+    poses[1:, :3] = rng.uniform(-2, 2, (16, 3))  # root translation too
+    world = skel.fk(poses)
+    assert world.shape == (17, 23, 4, 4)
+    for n in range(17):
+        ref = fk_ball_skeleton(skel.parents, skel.offsets, poses[n])
+        np.testing.assert_allclose(world[n], ref, atol=2e-6)
+
+
+def test_pose_values_are_clamped_to_limits(cse169):
+    skel = read_skel(cse169 / "test.skel")
+    k = skel.dof_index("knee_r.rx")
+    np.testing.assert_array_equal(skel.pose_dofs()[k : k + 3], [-2.0, 0.0, 0.0])  # file: pose -3 1 2
+    d = skel.pose_dofs()
+    d[k : k + 3] = [-5.0, 0.7, -0.3]
+    clamped = skel.clamp(d)
+    np.testing.assert_allclose(skel.fk(d), skel.fk(clamped), atol=1e-7)
+    np.testing.assert_allclose(skel.fk(clamped)[0], fk_ball_skeleton(skel.parents, skel.offsets, clamped), atol=2e-6)
+
+
+def test_chain_reads_the_fixed_end_joint_without_dofs(cse169):
+    skel = read_skel(cse169 / "chain.skel", root="ball")
+    assert skel.joint_names == ["chain_1", "chain_2", "chain_3", "chain_4", "chain_5", "end"]
+    assert skel.num_dofs == 15
+    pos = skel.joint_positions(np.zeros(15))[0]
+    np.testing.assert_allclose(pos[-1], [0, 4, 0], atol=1e-6)  # four unit offsets up the chain
+    pos = skel.joint_positions(np.full(15, 5.0))[0]  # clamped to +-1.57
+    assert np.all(np.isfinite(pos))
+
+
+def test_hinge_translation_and_free_joints_compose_translation_after_rotation():
+    joints = [
+        Joint("root", -1, (1.0, 0.0, 0.0), free_dofs()),
+        Joint("elbow", 0, (0.0, 2.0, 0.0), hinge_dof((0, 0, 1), lo=-1.0, hi=1.0)),
+        Joint("slider", 1, (0.0, 1.0, 0.0), [DOF("tx", 0.0, -0.5, 0.5)]),
+    ]
+    s = Skeleton(joints, device="cpu")
+    d = np.array([0.5, 0, 0, 0, 0, math.pi / 2, 2.0, 3.0])  # elbow 2.0 clamps to 1.0; slider 3.0 to 0.5
+    w = s.fk(d)[0]
+    # root: translate (1.5, 0, 0), rotate 90 deg about z
+    np.testing.assert_allclose(w[0, :3, 3], [1.5, 0, 0], atol=1e-6)
+    e = w[0] @ np.array([0, 2, 0, 1])
+    np.testing.assert_allclose(w[1, :3, 3], e[:3], atol=1e-6)
+    c, s1 = math.cos(math.pi / 2 + 1.0), math.sin(math.pi / 2 + 1.0)
+    expect = w[1, :3, 3] + np.array([[c, -s1, 0], [s1, c, 0], [0, 0, 1]]) @ np.array([0.5, 1.0, 0.0])
+    np.testing.assert_allclose(w[2, :3, 3], expect, atol=1e-6)
+
+
+def test_batched_fk_of_many_instances_equals_one_at_a_time(cse169):
+    skel = read_skel(cse169 / "wasp.skel")
+    poses = _random_pose(skel, np.random.default_rng(4), 200)
+    all_at_once = skel.fk(poses)
+    for n in (0, 77, 199):
+        np.testing.assert_array_equal(all_at_once[n], skel.fk(poses[n])[0])
+
+
+def test_bounds_enclose_every_joint(cse169):
+    skel = read_skel(cse169 / "wasp.skel")
+    d = skel.pose_dofs()
+    lo, hi = skel.bounds(d)
+    p = skel.joint_positions(d)[0]
+    assert np.all(p >= lo[0] - 1e-6) and np.all(p <= hi[0] + 1e-6)
+
+
+def test_unnamed_and_repeated_joints_get_unique_names_and_keep_the_originals(tmp_path):
+    f = tmp_path / "dup.skel"
+    f.write_text("balljoint {\r\n\toffset 0 0 0\r\n  balljoint arm { offset 1 0 0 }\n  balljoint arm {offset -1 0 0}\tballjoint 9x{}\r\n}")
+    s = read_skel(f)
+    assert s.joint_names == ["joint0", "arm", "arm_2", "_9x"]
+    assert s.original_names == [None, "arm", "arm", "9x"]
+
+
+def test_bad_skeleton_arrays_are_refused():
+    with pytest.raises(ValidationError, match=r"joints\[1\]: parent 2"):
+        Skeleton([Joint("a", -1, (0, 0, 0)), Joint("b", 2, (0, 0, 0)), Joint("c", 0, (0, 0, 0))], device="cpu")
+    with pytest.raises(ValidationError, match="limits"):
+        DOF("rx", 0.0, 1.0, -1.0)
+    s = Skeleton([Joint("a", -1, (0, 0, 0), free_dofs())], device="cpu")
+    with pytest.raises(ValidationError, match=r"dofs: expected shape \(N, 6\)"):
+        s.fk(np.zeros((2, 5)))
+    with pytest.raises(ValidationError, match=r"dofs\[1, 4\] \(a.ry\): not finite"):
+        s.fk(np.array([[0.0] * 6, [0, 0, 0, 0, np.nan, 0]]))

@@ -1,0 +1,262 @@
+"""Readers for the CSE169 course's text formats: ``.skel``, ``.skin``, ``.morph``.
+
+The formats are described in FORMATS.md (shipped beside the course data).
+Keywords may appear in any order inside a block and take their defaults when
+missing; every syntax or range error names the file and line.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import numpy as np
+
+from ..errors import ParseError
+from .tokens import Tokens
+
+_JOINT_KEYWORDS = ("balljoint", "joint")
+_LIMIT_AXIS = {"rotxlimit": 0, "rotylimit": 1, "rotzlimit": 2}
+
+
+# -- .skel -------------------------------------------------------------------------
+def _read_joint(tok: Tokens, kind: str, parent: int, out: list) -> None:
+    line = tok.line
+    name = None
+    if tok.peek() != "{":
+        name = tok.next("a joint name")
+    tok.expect("{", f"to open {kind} {name or ''}".rstrip())
+    j = dict(
+        kind=kind,
+        name=name,
+        parent=parent,
+        line=line,
+        offset=[0.0, 0.0, 0.0],
+        boxmin=[-0.1, -0.1, -0.1],
+        boxmax=[0.1, 0.1, 0.1],
+        limits=[[-math.inf, math.inf] for _ in range(3)],
+        pose=[0.0, 0.0, 0.0],
+    )
+    index = len(out)
+    out.append(j)
+    while True:
+        if tok.at_end():
+            raise tok.error(f"unexpected end of file: {kind} {name or '(unnamed)'} opened at line {line} is missing its '}}'")
+        kline = tok.line
+        key = tok.next()
+        if key == "}":
+            return
+        if key in ("offset", "boxmin", "boxmax", "pose"):
+            j[key] = tok.numbers(3, f"a number after {key}")
+        elif key in _LIMIT_AXIS:
+            lo, hi = tok.numbers(2, f"a number after {key}")
+            if lo > hi:
+                raise tok.error(f"{key}: min {lo} is above max {hi}", kline)
+            j["limits"][_LIMIT_AXIS[key]] = [lo, hi]
+        elif key in _JOINT_KEYWORDS:
+            _read_joint(tok, key, index, out)
+        else:
+            raise tok.error(f"unknown keyword {key!r} in {kind} {name or '(unnamed)'}", kline)
+
+
+def read_skel(path, root: str = "free"):
+    """Read a ``.skel`` file into a :class:`~warpanim.rig.skeleton.Skeleton`.
+
+    Joints are numbered depth first in file order (as ``.skin`` indices are).
+    ``balljoint`` has DOFs rx, ry, rz (X applied first: ``L = T(offset) Rz Ry Rx``);
+    ``joint`` is fixed. With ``root="free"`` (default) each root also gets
+    translations tx, ty, tz ahead of its rotations, so the DOF vector matches a
+    ``.anim`` clip's channels (3 root translations, then 3 rotations per joint);
+    ``root="ball"`` keeps exactly the file's DOFs. Poses are clamped to limits.
+    """
+    from ..rig.skeleton import DOF, Joint, Skeleton
+
+    if root not in ("free", "ball"):
+        raise ValueError(f"root: expected 'free' or 'ball', got {root!r}")
+    tok = Tokens(path)
+    raw: list = []
+    while not tok.at_end():
+        line = tok.line
+        key = tok.next()
+        if key not in _JOINT_KEYWORDS:
+            raise tok.error(f"expected 'balljoint' or 'joint', got {key!r}", line)
+        _read_joint(tok, key, -1, raw)
+    if not raw:
+        raise ParseError(path, 1, "no joints in file")
+    joints = []
+    for j in raw:
+        dofs = []
+        if j["parent"] < 0 and root == "free":
+            dofs += [DOF(n, 0.0) for n in ("tx", "ty", "tz")]
+        if j["kind"] == "balljoint":
+            for axis, n in enumerate(("rx", "ry", "rz")):
+                lo, hi = j["limits"][axis]
+                dofs.append(DOF(n, j["pose"][axis], lo, hi))
+        joints.append(Joint(j["name"], j["parent"], j["offset"], dofs, box=(j["boxmin"], j["boxmax"])))
+    return Skeleton(joints, source=str(path))
+
+
+# -- .skin -------------------------------------------------------------------------
+def read_skin(path, skeleton, normalize: bool = True):
+    """Read a ``.skin`` file bound to ``skeleton`` into a :class:`~warpanim.rig.skin.Skin`.
+
+    Weights that do not sum to 1 (by more than 1e-4) are normalised, with one
+    warning that counts the vertices (``normalize=False`` refuses them
+    instead); a vertex whose weights sum to 0 is always an error.
+    """
+    from ..rig.skin import Skin
+
+    tok = Tokens(path)
+    sec: dict = {}
+    materials = []
+    nj = skeleton.num_joints
+    while not tok.at_end():
+        line = tok.line
+        key = tok.next()
+        if key in ("positions", "normals", "texcoords"):
+            n = tok.integer(f"a count after {key}")
+            width = 2 if key == "texcoords" else 3
+            sec[key] = (np.array(tok.count_block(key, n, width, line), dtype=np.float64).reshape(n, width), line)
+        elif key == "skinweights":
+            n = tok.integer("a count after skinweights")
+            tok.expect("{", f"after skinweights {n}")
+            rows, wlines = [], []
+            for v in range(n):
+                if tok.peek() == "}":
+                    raise tok.error(f"skinweights: count says {n} but the block ends after {v}")
+                wlines.append(tok.line)
+                k = tok.integer("an attachment count")
+                if k < 1:
+                    raise tok.error(f"skinweights: vertex {v} has {k} attachments")
+                pairs = []
+                for _ in range(k):
+                    jl = tok.line
+                    jidx = tok.integer("a joint index")
+                    w = tok.number("a weight")
+                    if not 0 <= jidx < nj:
+                        raise tok.error(f"vertex {v}: joint index {jidx} but the skeleton has {nj} joints", jl)
+                    if not (w >= 0.0 and math.isfinite(w)):
+                        raise tok.error(f"vertex {v}: weight {w} must be finite and >= 0", jl)
+                    pairs.append((jidx, w))
+                rows.append(pairs)
+            if tok.peek() != "}":
+                raise tok.error(f"skinweights: more values than the count {n} (block opened at line {line})")
+            tok.next()
+            sec["skinweights"] = (rows, wlines)
+        elif key == "material":
+            name = tok.next("a material name")
+            tok.expect("{", f"after material {name}")
+            mat = {"name": name, "texture": None, "first_triangle": 0}
+            while tok.peek() != "}":
+                kl = tok.line
+                k = tok.next("a material keyword")
+                if k == "texture":
+                    mat["texture"] = tok.next("a texture file name")
+                else:
+                    raise tok.error(f"unknown keyword {k!r} in material {name}", kl)
+                if tok.at_end():
+                    raise tok.error(f"unexpected end of file in material {name}")
+            tok.next()
+            mat["first_triangle"] = len(sec["triangles"][0]) if "triangles" in sec else 0
+            materials.append(mat)
+        elif key == "triangles":
+            n = tok.integer("a count after triangles")
+            tri_lines: list = []
+            tris = np.array(tok.count_block(key, n, 3, line, tri_lines), dtype=np.float64).reshape(n, 3)
+            if np.any(tris != np.round(tris)):
+                raise tok.error(f"triangles: indices must be integers (block at line {line})", line)
+            sec["triangles"] = (tris.astype(np.int64), tri_lines)
+        elif key == "bindings":
+            n = tok.integer("a count after bindings")
+            tok.expect("{", f"after bindings {n}")
+            mats = []
+            for b in range(n):
+                if tok.peek() == "}":
+                    raise tok.error(f"bindings: count says {n} but the block ends after {b}")
+                tok.expect("matrix", "in bindings")
+                tok.expect("{", "after matrix")
+                vals = tok.numbers(12, "a matrix number")
+                tok.expect("}", "to close the matrix (12 numbers)")
+                m = np.eye(4)
+                m[:3, 0], m[:3, 1], m[:3, 2], m[:3, 3] = vals[0:3], vals[3:6], vals[6:9], vals[9:12]
+                mats.append(m)
+            if tok.peek() != "}":
+                raise tok.error(f"bindings: more matrices than the count {n}")
+            tok.next()
+            sec["bindings"] = (np.array(mats).reshape(n, 4, 4), line)
+        else:
+            raise tok.error(f"unknown keyword {key!r}", line)
+
+    for need in ("positions", "skinweights", "triangles", "bindings"):
+        if need not in sec:
+            raise ParseError(path, tok.last_line, f"missing the {need} section")
+    pos, _ = sec["positions"]
+    nv = len(pos)
+    for key in ("normals", "texcoords", "skinweights"):
+        if key in sec and len(sec[key][0]) != nv:
+            where = sec[key][1] if isinstance(sec[key][1], int) else sec[key][1][0] - 1
+            raise ParseError(path, where, f"{key}: {len(sec[key][0])} entries but there are {nv} positions")
+    tris, tri_lines = sec["triangles"]
+    bad = np.flatnonzero((tris < 0).any(1) | (tris >= nv).any(1))
+    if bad.size:
+        t = int(bad[0])
+        raise ParseError(path, tri_lines[t], f"triangle {t}: vertex index {tris[t].tolist()} out of range [0, {nv})")
+    binds, bline = sec["bindings"]
+    if len(binds) != nj:
+        raise ParseError(path, bline, f"bindings: {len(binds)} matrices but the skeleton has {nj} joints")
+    rows, wlines = sec["skinweights"]
+    sums = np.array([sum(w for _, w in r) for r in rows])
+    zero = np.flatnonzero(sums <= 0)
+    if zero.size:
+        v = int(zero[0])
+        raise ParseError(path, wlines[v], f"vertex {v}: weights sum to 0")
+    off = np.flatnonzero(np.abs(sums - 1.0) > 1e-4)
+    if off.size:
+        if not normalize:
+            v = int(off[0])
+            raise ParseError(path, wlines[v], f"vertex {v}: weights sum to {sums[v]:.6g}, not 1 ({off.size} vertices in all)")
+        warnings.warn(f"{path}: normalised the skin weights of {off.size} vertices that did not sum to 1", stacklevel=2)
+    normals = sec["normals"][0] if "normals" in sec else None
+    texcoords = sec["texcoords"][0] if "texcoords" in sec else None
+    return Skin(skeleton, pos, rows, tris, binds, normals=normals, texcoords=texcoords, materials=materials, source=str(path))
+
+
+# -- .morph ------------------------------------------------------------------------
+def read_morph(path, skin, name: str | None = None):
+    """Read a ``.morph`` target for ``skin`` into a :class:`~warpanim.rig.morph.Morph`.
+
+    Listed vertices get absolute target positions and normals; the deltas
+    ``v_i - v_base`` are stored sparsely. Vertices listed with a position but
+    no normal keep the base normal.
+    """
+    from pathlib import Path
+
+    from ..rig.morph import Morph
+
+    tok = Tokens(path)
+    nv = skin.num_vertices
+    data = {}
+    while not tok.at_end():
+        line = tok.line
+        key = tok.next()
+        if key not in ("positions", "normals"):
+            raise tok.error(f"unknown keyword {key!r}", line)
+        n = tok.integer(f"a count after {key}")
+        tok.expect("{", f"after {key} {n}")
+        idx, vals = [], []
+        for k in range(n):
+            if tok.peek() == "}":
+                raise tok.error(f"{key}: count says {n} but the block ends after {k}")
+            il = tok.line
+            i = tok.integer("a vertex index")
+            if not 0 <= i < nv:
+                raise tok.error(f"{key}: vertex index {i} but the skin has {nv} vertices", il)
+            idx.append(i)
+            vals.append(tok.numbers(3, f"a number in {key}"))
+        if tok.peek() != "}":
+            raise tok.error(f"{key}: more values than the count {n} (block opened at line {line})")
+        tok.next()
+        data[key] = (np.array(idx, dtype=np.int64), np.array(vals, dtype=np.float64).reshape(-1, 3))
+    if "positions" not in data:
+        raise ParseError(path, tok.last_line, "missing the positions section")
+    return Morph.from_targets(skin, *data["positions"], normals=data.get("normals"), name=name or Path(path).stem)
