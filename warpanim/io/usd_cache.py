@@ -67,6 +67,34 @@ class PointsTrack:
         self.prim.GetExtentAttr().Set(Vt.Vec3fArray([Gf.Vec3f(*map(float, lo)), Gf.Vec3f(*map(float, hi))]), t)
 
 
+class MeshTrack:
+    """A ``UsdGeomMesh`` with fixed topology and time-sampled points and normals (a baked cache)."""
+
+    def __init__(self, stage: Usd.Stage, path: str, face_counts, face_indices, texcoords=None):
+        self.path = path
+        self.prim = UsdGeom.Mesh.Define(stage, path)
+        self.prim.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(np.asarray(face_counts, dtype=np.int32)))
+        self.prim.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(np.asarray(face_indices, dtype=np.int32)))
+        self.prim.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
+        self.prim.SetNormalsInterpolation(UsdGeom.Tokens.vertex)
+        if texcoords is not None:
+            st = UsdGeom.PrimvarsAPI(self.prim).CreatePrimvar("st", Sdf.ValueTypeNames.TexCoord2fArray, UsdGeom.Tokens.vertex)
+            st.Set(Vt.Vec2fArray.FromNumpy(np.asarray(texcoords, dtype=np.float32)))
+
+    def write(self, frame: int, points, normals=None) -> None:
+        """Write one frame's points ``[V, 3]`` (m) and optional unit normals."""
+        p = np.ascontiguousarray(points, dtype=np.float32).reshape(-1, 3)
+        _finite("points", self.path, frame, p)
+        t = Usd.TimeCode(frame)
+        self.prim.GetPointsAttr().Set(Vt.Vec3fArray.FromNumpy(p), t)
+        if normals is not None:
+            n = np.ascontiguousarray(normals, dtype=np.float32).reshape(-1, 3)
+            _finite("normals", self.path, frame, n)
+            self.prim.GetNormalsAttr().Set(Vt.Vec3fArray.FromNumpy(n), t)
+        lo, hi = p.min(axis=0), p.max(axis=0)
+        self.prim.GetExtentAttr().Set(Vt.Vec3fArray([Gf.Vec3f(*map(float, lo)), Gf.Vec3f(*map(float, hi))]), t)
+
+
 class UsdCache:
     """A USD file that frames are streamed into; use as a context manager.
 
@@ -108,6 +136,10 @@ class UsdCache:
     def points(self, path: str) -> PointsTrack:
         """Define a ``UsdGeomPoints`` prim at ``path`` and return its writer."""
         return PointsTrack(self.stage, path)
+
+    def mesh(self, path: str, face_counts, face_indices, texcoords=None) -> MeshTrack:
+        """Define a deforming ``UsdGeomMesh`` at ``path`` and return its writer."""
+        return MeshTrack(self.stage, path, face_counts, face_indices, texcoords)
 
     def static_mesh(self, path: str, points, face_counts, face_indices, color=None) -> UsdGeom.Mesh:
         """Define an unanimated ``UsdGeomMesh`` (ground planes, colliders)."""

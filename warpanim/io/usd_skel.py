@@ -1,0 +1,298 @@
+"""UsdSkel export and import of a warpanim rig (usd-core's UsdSkel API).
+
+Layout written (Y up, metres)::
+
+    /World                       Xform (default prim)
+    /World/<Name>                SkelRoot, skel:skeleton + skel:animationSource
+    /World/<Name>/Skeleton       Skeleton: joints (unique paths), jointNames,
+                                 bindTransforms (world), restTransforms (local, at the pose)
+    /World/<Name>/Anim           SkelAnimation: translations/rotations/scales and
+                                 blend-shape weights per time code
+    /World/<Name>/Mesh           Mesh + SkelBindingAPI: jointIndices/jointWeights
+                                 (vertex, elementSize K), geomBindTransform, normals, st
+    /World/<Name>/Mesh/<target>  BlendShape: offsets, normalOffsets, pointIndices
+
+USD matrices are row-vector; warpanim's are column-vector, so every matrix
+is transposed here and nowhere else. The original joint names, DOFs,
+limits, offsets and boxes are kept in the Skeleton's ``customData`` under
+``warpanim:`` so that :func:`read_usd_skel` rebuilds the same rig.
+
+Blender's importer is minded: joint names are unique across the whole
+skeleton (it names bones by the last path component), a negative-determinant
+bind matrix is warned about (Blender skips the animation), and no
+blend-shape inbetweens are written (Blender ignores them).
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import warnings
+from pathlib import Path
+
+import numpy as np
+from pxr import Gf, Sdf, Usd, UsdGeom, UsdShade, UsdSkel, Vt
+
+from ..errors import ValidationError
+from .atomic import commit, temp_sibling
+
+
+def _m4(m) -> Gf.Matrix4d:
+    return Gf.Matrix4d(np.asarray(m, dtype=np.float64).T.tolist())
+
+
+def _m4_array(ms) -> Vt.Matrix4dArray:
+    return Vt.Matrix4dArray([_m4(m) for m in ms])
+
+
+def _from_m4(m) -> np.ndarray:
+    return np.array(m, dtype=np.float64).T
+
+
+def joint_paths(skeleton) -> list[str]:
+    """USD joint paths (``root/abdomen/tail_01``) from the unique names."""
+    paths = []
+    for j, p in enumerate(skeleton.parents):
+        name = skeleton.joint_names[j]
+        paths.append(name if p < 0 else f"{paths[p]}/{name}")
+    return paths
+
+
+def local_matrices(skeleton, dofs) -> np.ndarray:
+    """Local matrices ``[N, J, 4, 4]`` from FK: ``L_j = W_parent^-1 W_j`` (float64)."""
+    w = skeleton.fk(np.atleast_2d(dofs)).astype(np.float64)
+    out = w.copy()
+    for j, p in enumerate(skeleton.parents):
+        if p >= 0:
+            out[:, j] = np.linalg.inv(w[:, p]) @ w[:, j]
+    return out
+
+
+def _dof_meta(skeleton) -> str:
+    joints = []
+    for j, jt in enumerate(skeleton.joints):
+        joints.append(
+            dict(
+                name=jt.name,
+                parent=int(jt.parent),
+                offset=[float(c) for c in jt.offset],
+                box=np.asarray(jt.box, dtype=float).tolist(),
+                dofs=[dict(name=d.name, value=d.value, min=_num(d.min), max=_num(d.max), axis=list(d.axis), kind=d.kind) for d in jt.dofs],
+            )
+        )
+    return json.dumps(joints)
+
+
+def _num(x):
+    return x if np.isfinite(x) else ("inf" if x > 0 else "-inf")
+
+
+def _unnum(x):
+    return float(x) if not isinstance(x, str) else float(x)
+
+
+def write_usd_skel(path, skeleton, skin=None, animation=None, morph_animation=None, fps: float = 24.0, name: str = "Character", baked: bool = False, start: int = 0) -> Path:
+    """Write ``skeleton`` (and ``skin`` with its blend shapes) as UsdSkel, atomically.
+
+    Args:
+        animation: DOF values ``[T, D]`` for time codes ``start..start+T-1``
+            (default: one sample of the skeleton's pose).
+        morph_animation: blend-shape weights ``[T, M]`` (default zeros).
+        baked: also write ``/World/<Name>Baked``, a plain Mesh with time-sampled
+            skinned points and normals, for tools that don't evaluate UsdSkel.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    dofs = np.atleast_2d(skeleton.pose_dofs() if animation is None else np.asarray(animation, dtype=np.float64))
+    if dofs.shape[1] != skeleton.num_dofs:
+        raise ValidationError(f"animation: expected shape (T, {skeleton.num_dofs}), got {dofs.shape}")
+    T = dofs.shape[0]
+    M = skin.num_morphs if skin is not None else 0
+    mw = np.zeros((T, M)) if morph_animation is None else np.atleast_2d(np.asarray(morph_animation, dtype=np.float64))
+    if mw.shape != (T, M):
+        raise ValidationError(f"morph_animation: expected shape ({T}, {M}), got {mw.shape}")
+
+    tmp = temp_sibling(path)
+    stage = Usd.Stage.CreateNew(str(tmp))
+    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
+    UsdGeom.SetStageMetersPerUnit(stage, 1.0)
+    stage.SetTimeCodesPerSecond(fps)
+    stage.SetFramesPerSecond(fps)
+    stage.SetStartTimeCode(start)
+    stage.SetEndTimeCode(start + T - 1)
+    world = UsdGeom.Xform.Define(stage, "/World")
+    stage.SetDefaultPrim(world.GetPrim())
+    root_path = f"/World/{name}"
+    root = UsdSkel.Root.Define(stage, root_path)
+    skel = UsdSkel.Skeleton.Define(stage, f"{root_path}/Skeleton")
+    paths = joint_paths(skeleton)
+    skel.CreateJointsAttr(Vt.TokenArray(paths))
+    skel.CreateJointNamesAttr(Vt.TokenArray(skeleton.joint_names))
+    rest_local = local_matrices(skeleton, skeleton.pose_dofs())[0]
+    bind = skin.bind_matrices if skin is not None else skeleton.fk(skeleton.pose_dofs())[0].astype(np.float64)
+    for j in np.flatnonzero(np.linalg.det(bind[:, :3, :3]) < 0):
+        warnings.warn(f"joint {skeleton.joint_names[j]}: bind matrix has a negative determinant; Blender's USD importer skips such animation", stacklevel=2)
+    skel.CreateBindTransformsAttr(_m4_array(bind))
+    skel.CreateRestTransformsAttr(_m4_array(rest_local))
+    skel.GetPrim().SetCustomDataByKey("warpanim:joints", _dof_meta(skeleton))
+    skel.GetPrim().SetCustomDataByKey("warpanim:jointNames", Vt.StringArray([n or "" for n in skeleton.original_names]))
+
+    anim = UsdSkel.Animation.Define(stage, f"{root_path}/Anim")
+    anim.CreateJointsAttr(Vt.TokenArray(paths))
+    locals_ = local_matrices(skeleton, dofs)
+    for t in range(T):
+        anim.SetTransforms(_m4_array(locals_[t]), Usd.TimeCode(start + t))
+    binding = UsdSkel.BindingAPI.Apply(root.GetPrim())
+    binding.CreateSkeletonRel().SetTargets([skel.GetPath()])
+    binding.CreateAnimationSourceRel().SetTargets([anim.GetPath()])
+
+    if skin is not None:
+        _write_mesh(stage, f"{root_path}/Mesh", skin, anim, mw, start, path)
+        if baked:
+            from .usd_cache import MeshTrack
+
+            track = MeshTrack(stage, f"/World/{name}Baked", [3] * len(skin.triangles), skin.triangles.reshape(-1))
+            world_m = skeleton.fk(dofs)
+            pts, nrm = skin.deform(world_m, mw if M else None)
+            for t in range(T):
+                track.write(start + t, pts[t], nrm[t])
+            UsdGeom.Imageable(stage.GetPrimAtPath(f"{root_path}/Mesh")).CreatePurposeAttr(UsdGeom.Tokens.default_)
+    stage.GetRootLayer().Save()
+    del stage
+    commit(tmp, path)
+    return path
+
+
+def _write_mesh(stage, mesh_path, skin, anim, mw, start, out_path):
+    mesh = UsdGeom.Mesh.Define(stage, mesh_path)
+    mesh.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(skin.rest_points.astype(np.float32)))
+    mesh.CreateNormalsAttr(Vt.Vec3fArray.FromNumpy(skin.rest_normals.astype(np.float32)))
+    mesh.SetNormalsInterpolation(UsdGeom.Tokens.vertex)
+    mesh.CreateFaceVertexCountsAttr(Vt.IntArray([3] * len(skin.triangles)))
+    mesh.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(skin.triangles.reshape(-1).astype(np.int32)))
+    mesh.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
+    lo, hi = skin.rest_points.min(0), skin.rest_points.max(0)
+    mesh.CreateExtentAttr(Vt.Vec3fArray([Gf.Vec3f(*map(float, lo)), Gf.Vec3f(*map(float, hi))]))
+    if skin.texcoords is not None:
+        st = UsdGeom.PrimvarsAPI(mesh).CreatePrimvar("st", Sdf.ValueTypeNames.TexCoord2fArray, UsdGeom.Tokens.vertex)
+        st.Set(Vt.Vec2fArray.FromNumpy(skin.texcoords.astype(np.float32)))
+    _bind_material(stage, mesh, skin, out_path)
+    b = UsdSkel.BindingAPI.Apply(mesh.GetPrim())
+    K = skin.influence_width
+    b.CreateJointIndicesPrimvar(False, K).Set(Vt.IntArray.FromNumpy(skin.joint_indices.reshape(-1).astype(np.int32)))
+    b.CreateJointWeightsPrimvar(False, K).Set(Vt.FloatArray.FromNumpy(skin.joint_weights.reshape(-1).astype(np.float32)))
+    b.CreateGeomBindTransformAttr(Gf.Matrix4d(1.0))
+    if skin.morphs:
+        names = [UsdSkel.BlendShape.Define(stage, f"{mesh_path}/{_safe(m.name, k)}") for k, m in enumerate(skin.morphs)]
+        for shape, m in zip(names, skin.morphs):
+            shape.CreateOffsetsAttr(Vt.Vec3fArray.FromNumpy(m.dpos.astype(np.float32)))
+            shape.CreateNormalOffsetsAttr(Vt.Vec3fArray.FromNumpy(m.dnrm.astype(np.float32)))
+            shape.CreatePointIndicesAttr(Vt.IntArray.FromNumpy(m.indices.astype(np.int32)))
+        tokens = Vt.TokenArray([s.GetPrim().GetName() for s in names])
+        b.CreateBlendShapesAttr(tokens)
+        b.CreateBlendShapeTargetsRel().SetTargets([s.GetPath() for s in names])
+        anim.CreateBlendShapesAttr(tokens)
+        for t in range(mw.shape[0]):
+            anim.CreateBlendShapeWeightsAttr().Set(Vt.FloatArray.FromNumpy(mw[t].astype(np.float32)), Usd.TimeCode(start + t))
+
+
+def _safe(name, k):
+    from ..rig.skeleton import unique_names
+
+    return unique_names([name])[0] if name else f"shape{k}"
+
+
+def _bind_material(stage, mesh, skin, out_path):
+    tex = next((m["texture"] for m in skin.materials if m.get("texture")), None)
+    if not tex or not skin.source or skin.texcoords is None:
+        return
+    src = Path(skin.source).parent / tex
+    if not src.is_file():
+        return
+    dest = Path(out_path).parent / src.name
+    if dest.resolve() != src.resolve():
+        shutil.copyfile(src, dest)
+    mat = UsdShade.Material.Define(stage, f"{mesh.GetPath()}Material")
+    shader = UsdShade.Shader.Define(stage, f"{mat.GetPath()}/Surface")
+    shader.CreateIdAttr("UsdPreviewSurface")
+    shader.CreateInput("roughness", Sdf.ValueTypeNames.Float).Set(0.6)
+    reader = UsdShade.Shader.Define(stage, f"{mat.GetPath()}/st")
+    reader.CreateIdAttr("UsdPrimvarReader_float2")
+    reader.CreateInput("varname", Sdf.ValueTypeNames.Token).Set("st")
+    texture = UsdShade.Shader.Define(stage, f"{mat.GetPath()}/Texture")
+    texture.CreateIdAttr("UsdUVTexture")
+    texture.CreateInput("file", Sdf.ValueTypeNames.Asset).Set(f"./{src.name}")
+    texture.CreateInput("st", Sdf.ValueTypeNames.Float2).ConnectToSource(reader.ConnectableAPI(), "result")
+    texture.CreateOutput("rgb", Sdf.ValueTypeNames.Float3)
+    shader.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).ConnectToSource(texture.ConnectableAPI(), "rgb")
+    mat.CreateSurfaceOutput().ConnectToSource(shader.ConnectableAPI(), "surface")
+    UsdShade.MaterialBindingAPI.Apply(mesh.GetPrim()).Bind(mat)
+
+
+# -- import --------------------------------------------------------------------------
+def read_usd_skel(path, device=None):
+    """Rebuild ``(skeleton, skin_or_None)`` from a file :func:`write_usd_skel` wrote.
+
+    The DOF structure comes from the ``warpanim:joints`` custom data; a
+    Skeleton without it (from another tool) imports each joint as a ball
+    joint whose offset is its rest translation (rest rotations are not kept).
+    """
+    from ..rig.morph import Morph
+    from ..rig.skeleton import DOF, Joint, Skeleton, ball_dofs
+    from ..rig.skin import Skin
+
+    stage = Usd.Stage.Open(str(path))
+    if stage is None:
+        raise ValidationError(f"{path}: USD could not open it")
+    skel_prim = next((p for p in stage.Traverse() if p.IsA(UsdSkel.Skeleton)), None)
+    if skel_prim is None:
+        raise ValidationError(f"{path}: no UsdSkel Skeleton prim")
+    skel = UsdSkel.Skeleton(skel_prim)
+    meta = skel_prim.GetCustomDataByKey("warpanim:joints")
+    if meta:
+        joints = [
+            Joint(
+                j["name"],
+                j["parent"],
+                tuple(j["offset"]),
+                [DOF(d["name"], d["value"], _unnum(d["min"]), _unnum(d["max"]), tuple(d["axis"]), d["kind"]) for d in j["dofs"]],
+                box=tuple(map(tuple, j["box"])),
+            )
+            for j in json.loads(meta)
+        ]
+    else:
+        tokens = list(skel.GetJointsAttr().Get())
+        rest = [_from_m4(m) for m in skel.GetRestTransformsAttr().Get()]
+        index = {t: i for i, t in enumerate(tokens)}
+        joints = []
+        for i, t in enumerate(tokens):
+            parent = index.get(t.rsplit("/", 1)[0], -1) if "/" in t else -1
+            joints.append(Joint(t.rsplit("/", 1)[-1], parent, tuple(rest[i][:3, 3]), ball_dofs()))
+    skeleton = Skeleton(joints, device=device, source=str(path))
+    mesh_prim = next((p for p in stage.Traverse() if p.IsA(UsdGeom.Mesh) and p.HasAPI(UsdSkel.BindingAPI)), None)
+    if mesh_prim is None:
+        return skeleton, None
+    mesh = UsdGeom.Mesh(mesh_prim)
+    b = UsdSkel.BindingAPI(mesh_prim)
+    pts = np.asarray(mesh.GetPointsAttr().Get(), dtype=np.float64)
+    nrm = mesh.GetNormalsAttr().Get()
+    counts = np.asarray(mesh.GetFaceVertexCountsAttr().Get())
+    if np.any(counts != 3):
+        raise ValidationError(f"{path}: {mesh_prim.GetPath()} has non-triangle faces; warpanim skins are triangle meshes")
+    tris = np.asarray(mesh.GetFaceVertexIndicesAttr().Get(), dtype=np.int64).reshape(-1, 3)
+    ji = b.GetJointIndicesPrimvar()
+    K = ji.GetElementSize()
+    idx = np.asarray(ji.Get(), dtype=np.int64).reshape(-1, K)
+    wts = np.asarray(b.GetJointWeightsPrimvar().Get(), dtype=np.float64).reshape(-1, K)
+    bind = np.array([_from_m4(m) for m in skel.GetBindTransformsAttr().Get()])
+    st = UsdGeom.PrimvarsAPI(mesh).GetPrimvar("st")
+    tex = np.asarray(st.Get(), dtype=np.float64) if st and st.HasValue() else None
+    skin = Skin(skeleton, pts, (idx, wts), tris, bind, normals=None if nrm is None else np.asarray(nrm, dtype=np.float64), texcoords=tex, source=str(path))
+    for target in b.GetBlendShapeTargetsRel().GetTargets():
+        shape = UsdSkel.BlendShape(stage.GetPrimAtPath(target))
+        off = np.asarray(shape.GetOffsetsAttr().Get(), dtype=np.float64)
+        noff = shape.GetNormalOffsetsAttr().Get()
+        pi = shape.GetPointIndicesAttr().Get()
+        pi = np.arange(len(pts)) if pi is None or len(pi) == 0 else np.asarray(pi)
+        skin.add_morph(Morph(shape.GetPrim().GetName(), len(pts), pi, off, None if noff is None else np.asarray(noff, dtype=np.float64)))
+    return skeleton, skin
