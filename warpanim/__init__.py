@@ -5,6 +5,9 @@ The public API is re-exported here; see README.md for a tour.
 
 from .errors import ConfigError, ParseError, SimulationError, ValidationError, WarpanimError
 from .device import resolve_device
+from .io.cse169 import read_morph, read_skel, read_skin
+from .io.usd_skel import read_usd_skel, write_usd_skel
+from .rig import DOF, DofMap, Joint, Morph, Rig, Skeleton, Skin, ball_dofs, free_dofs, hinge_dof
 from .sim import (
     Box,
     Drag,
@@ -25,6 +28,21 @@ from .sim import (
 __version__ = "0.1.0"
 
 __all__ = [
+    "DOF",
+    "DofMap",
+    "Joint",
+    "Morph",
+    "Rig",
+    "Skeleton",
+    "Skin",
+    "ball_dofs",
+    "free_dofs",
+    "hinge_dof",
+    "read_morph",
+    "read_skel",
+    "read_skin",
+    "read_usd_skel",
+    "write_usd_skel",
     "Box",
     "ConfigError",
     "Drag",

@@ -1,0 +1,88 @@
+"""DOF mapping: drivers from virtual DOFs to real DOFs, blend-shape weights and parameters.
+
+(CSE169 review, "DOF mapping".) A per-instance slot vector holds the inputs
+followed by every output; drivers run in order, each reading one slot,
+applying a linear map or a piecewise-linear curve (set-driven key), clamping,
+and setting, adding to or multiplying one output slot. Chains of drivers
+build expressions.
+"""
+
+import warp as wp
+
+wp.set_module_options({"enable_backward": False})
+
+OP_LINEAR = 0
+OP_CURVE = 1
+MODE_SET = 0
+MODE_ADD = 1
+MODE_MUL = 2
+
+
+@wp.func
+def eval_curve(x: float, keys_x: wp.array(dtype=float), keys_y: wp.array(dtype=float), start: int, count: int):
+    """Piecewise-linear through ``count`` keys from ``start``; constant beyond the ends."""
+    if x <= keys_x[start]:
+        return keys_y[start]
+    last = start + count - 1
+    if x >= keys_x[last]:
+        return keys_y[last]
+    y = keys_y[last]
+    for k in range(start, last):
+        if x < keys_x[k + 1]:
+            u = (x - keys_x[k]) / (keys_x[k + 1] - keys_x[k])
+            y = keys_y[k] + u * (keys_y[k + 1] - keys_y[k])
+            break
+    return y
+
+
+@wp.kernel
+def evaluate_drivers(
+    inputs: wp.array2d(dtype=float),
+    defaults: wp.array(dtype=float),
+    src: wp.array(dtype=wp.int32),
+    dst: wp.array(dtype=wp.int32),
+    op: wp.array(dtype=wp.int32),
+    mode: wp.array(dtype=wp.int32),
+    gain: wp.array(dtype=float),
+    offset: wp.array(dtype=float),
+    lo: wp.array(dtype=float),
+    hi: wp.array(dtype=float),
+    key_start: wp.array(dtype=wp.int32),
+    key_count: wp.array(dtype=wp.int32),
+    keys_x: wp.array(dtype=float),
+    keys_y: wp.array(dtype=float),
+    num_drivers: int,
+    slots: wp.array2d(dtype=float),
+):
+    """Fill ``slots[n] = [inputs[n], defaults]`` then run every driver in order."""
+    n = wp.tid()
+    ni = inputs.shape[1]
+    for i in range(ni):
+        slots[n, i] = inputs[n, i]
+    for o in range(defaults.shape[0]):
+        slots[n, ni + o] = defaults[o]
+    for d in range(num_drivers):
+        x = slots[n, src[d]]
+        y = float(0.0)
+        if op[d] == OP_LINEAR:
+            y = gain[d] * x + offset[d]
+        else:
+            y = gain[d] * eval_curve(x, keys_x, keys_y, key_start[d], key_count[d]) + offset[d]
+        y = wp.clamp(y, lo[d], hi[d])
+        t = dst[d]
+        if mode[d] == MODE_ADD:
+            y = slots[n, t] + y
+        elif mode[d] == MODE_MUL:
+            y = slots[n, t] * y
+        slots[n, t] = y
+
+
+@wp.kernel
+def split_outputs(
+    slots: wp.array2d(dtype=float),
+    first: int,
+    out: wp.array2d(dtype=float),
+):
+    """``out[n, k] = slots[n, first + k]``: one output group (DOFs, morphs or params)."""
+    n, k = wp.tid()
+    out[n, k] = slots[n, first + k]
