@@ -70,6 +70,12 @@ def build_parser() -> argparse.ArgumentParser:
     i = sub.add_parser("info", help="list a USD file's prims, counts and time range")
     i.add_argument("usd")
 
+    c = sub.add_parser("convert", help="convert course files (.skel [.skin] [.morph ...]) to UsdSkel")
+    c.add_argument("files", nargs="+", metavar="FILE", help="SKEL [SKIN] [MORPH ...]")
+    c.add_argument("--out", required=True, help="OUT.usdc or OUT.usda")
+    c.add_argument("--name", default=None, help="character prim name (default: the .skel file's stem)")
+    c.add_argument("--baked", action="store_true", help="also write a plain mesh with the skinned points")
+
     sub.add_parser("scenes", help="list the shipped scenes")
     return p
 
@@ -120,6 +126,32 @@ def cmd_info(args) -> int:
     return 0
 
 
+def cmd_convert(args) -> int:
+    from pathlib import Path
+
+    from .io.cse169 import read_morph, read_skel, read_skin
+    from .io.usd_skel import write_usd_skel
+    from .rig.skeleton import unique_names
+
+    files = [Path(f) for f in args.files]
+    kinds = [f.suffix.lower() for f in files]
+    if kinds[0] != ".skel" or any(k not in (".skin", ".morph") for k in kinds[1:]) or kinds.count(".skin") > 1:
+        raise WarpanimError("convert: expected SKEL [SKIN] [MORPH ...] (.skel first, at most one .skin, morphs need the skin)")
+    if ".morph" in kinds and ".skin" not in kinds[1:2]:
+        raise WarpanimError("convert: a .morph needs the .skin right after the .skel")
+    skel = read_skel(files[0])
+    skin = read_skin(files[1], skel) if len(files) > 1 else None
+    for f in files[2:]:
+        skin.add_morph(read_morph(f, skin))
+    name = args.name or unique_names([files[0].stem])[0]
+    path = write_usd_skel(args.out, skel, skin, name=name, baked=args.baked)
+    what = f"{skel.num_joints} joints, {skel.num_dofs} DOFs"
+    if skin is not None:
+        what += f", {skin.num_vertices} vertices, {len(skin.triangles)} triangles, {skin.num_morphs} blend shapes"
+    print(f"wrote {path} ({what})")
+    return 0
+
+
 def cmd_scenes(args) -> int:
     import importlib
 
@@ -131,7 +163,7 @@ def cmd_scenes(args) -> int:
     return 0
 
 
-COMMANDS = {"run": cmd_run, "render": cmd_render, "info": cmd_info, "scenes": cmd_scenes}
+COMMANDS = {"run": cmd_run, "render": cmd_render, "info": cmd_info, "convert": cmd_convert, "scenes": cmd_scenes}
 
 
 def main(argv=None) -> int:

@@ -59,7 +59,7 @@ def _read_joint(tok: Tokens, kind: str, parent: int, out: list) -> None:
             raise tok.error(f"unknown keyword {key!r} in {kind} {name or '(unnamed)'}", kline)
 
 
-def read_skel(path, root: str = "free"):
+def read_skel(path, root: str = "free", device=None):
     """Read a ``.skel`` file into a :class:`~warpanim.rig.skeleton.Skeleton`.
 
     Joints are numbered depth first in file order (as ``.skin`` indices are).
@@ -93,7 +93,7 @@ def read_skel(path, root: str = "free"):
                 lo, hi = j["limits"][axis]
                 dofs.append(DOF(n, j["pose"][axis], lo, hi))
         joints.append(Joint(j["name"], j["parent"], j["offset"], dofs, box=(j["boxmin"], j["boxmax"])))
-    return Skeleton(joints, source=str(path))
+    return Skeleton(joints, device=device, source=str(path))
 
 
 # -- .skin -------------------------------------------------------------------------

@@ -141,6 +141,12 @@ class UsdCache:
         """Define a deforming ``UsdGeomMesh`` at ``path`` and return its writer."""
         return MeshTrack(self.stage, path, face_counts, face_indices, texcoords)
 
+    def skel(self, skeleton, skin=None, name: str = "Character", baked: bool = False, xform=None):
+        """Define a UsdSkel character (see :class:`warpanim.io.usd_skel.SkelTrack`)."""
+        from .usd_skel import SkelTrack
+
+        return SkelTrack(self.stage, skeleton, skin, name=name, baked=baked, out_path=self.path, xform=xform)
+
     def static_mesh(self, path: str, points, face_counts, face_indices, color=None) -> UsdGeom.Mesh:
         """Define an unanimated ``UsdGeomMesh`` (ground planes, colliders)."""
         p = np.asarray(points, dtype=np.float32).reshape(-1, 3)

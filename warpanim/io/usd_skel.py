@@ -91,6 +91,69 @@ def _unnum(x):
     return float(x) if not isinstance(x, str) else float(x)
 
 
+class SkelTrack:
+    """A UsdSkel character on an open stage; :meth:`write` adds one frame's pose.
+
+    Defines ``/World/<name>`` (SkelRoot, Skeleton, Anim and, with a skin, the
+    bound Mesh and its BlendShapes), placed by the 4x4 ``xform`` if given. With ``baked`` it also keeps
+    ``/World/<name>Baked``, a plain Mesh with time-sampled skinned points and
+    normals (tagged ``customData["warpanim:bakedFrom"]``).
+    """
+
+    def __init__(self, stage, skeleton, skin=None, name: str = "Character", baked: bool = False, out_path=None, xform=None):
+        self.stage, self.skeleton, self.skin = stage, skeleton, skin
+        root_path = f"/World/{name}"
+        self.root = UsdSkel.Root.Define(stage, root_path)
+        if xform is not None:  # places the whole character (and its baked copy) in the world
+            UsdGeom.Xformable(self.root).AddTransformOp().Set(_m4(xform))
+        skel = UsdSkel.Skeleton.Define(stage, f"{root_path}/Skeleton")
+        paths = joint_paths(skeleton)
+        skel.CreateJointsAttr(Vt.TokenArray(paths))
+        skel.CreateJointNamesAttr(Vt.TokenArray(skeleton.joint_names))
+        rest_local = local_matrices(skeleton, skeleton.pose_dofs())[0]
+        bind = skin.bind_matrices if skin is not None else skeleton.fk(skeleton.pose_dofs())[0].astype(np.float64)
+        for j in np.flatnonzero(np.linalg.det(bind[:, :3, :3]) < 0):
+            warnings.warn(f"joint {skeleton.joint_names[j]}: bind matrix has a negative determinant; Blender's USD importer skips such animation", stacklevel=3)
+        skel.CreateBindTransformsAttr(_m4_array(bind))
+        skel.CreateRestTransformsAttr(_m4_array(rest_local))
+        skel.GetPrim().SetCustomDataByKey("warpanim:joints", _dof_meta(skeleton))
+        skel.GetPrim().SetCustomDataByKey("warpanim:jointNames", Vt.StringArray([n or "" for n in skeleton.original_names]))
+        self.anim = UsdSkel.Animation.Define(stage, f"{root_path}/Anim")
+        self.anim.CreateJointsAttr(Vt.TokenArray(paths))
+        binding = UsdSkel.BindingAPI.Apply(self.root.GetPrim())
+        binding.CreateSkeletonRel().SetTargets([skel.GetPath()])
+        binding.CreateAnimationSourceRel().SetTargets([self.anim.GetPath()])
+        self.baked = None
+        if skin is not None:
+            _write_mesh(stage, f"{root_path}/Mesh", skin, self.anim, out_path)
+            if baked:
+                from .usd_cache import MeshTrack
+
+                self.baked = MeshTrack(stage, f"/World/{name}Baked", [3] * len(skin.triangles), skin.triangles.reshape(-1), skin.texcoords)
+                self.baked.prim.GetPrim().SetCustomDataByKey("warpanim:bakedFrom", f"{root_path}/Mesh")
+                if xform is not None:
+                    self.baked.prim.AddTransformOp().Set(_m4(xform))
+
+    def write(self, frame: int, dofs, morph_weights=None) -> None:
+        """Write the pose ``dofs [D]`` (and blend-shape weights ``[M]``) at ``frame``."""
+        dofs = np.asarray(dofs, dtype=np.float64).reshape(1, -1)
+        if dofs.shape[1] != self.skeleton.num_dofs:
+            raise ValidationError(f"dofs: expected {self.skeleton.num_dofs} values, got {dofs.shape[1]}")
+        if not np.all(np.isfinite(dofs)):
+            raise ValidationError(f"frame {frame}: dofs are not finite")
+        t = Usd.TimeCode(frame)
+        self.anim.SetTransforms(_m4_array(local_matrices(self.skeleton, dofs)[0]), t)
+        M = self.skin.num_morphs if self.skin is not None else 0
+        mw = np.zeros(M) if morph_weights is None else np.asarray(morph_weights, dtype=np.float64).reshape(-1)
+        if mw.shape != (M,):
+            raise ValidationError(f"morph_weights: expected {M} values, got {mw.shape}")
+        if M:
+            self.anim.GetBlendShapeWeightsAttr().Set(Vt.FloatArray.FromNumpy(mw.astype(np.float32)), t)
+        if self.baked is not None:
+            pts, nrm = self.skin.deform(self.skeleton.fk(dofs), mw[None] if M else None)
+            self.baked.write(frame, pts[0], nrm[0])
+
+
 def write_usd_skel(path, skeleton, skin=None, animation=None, morph_animation=None, fps: float = 24.0, name: str = "Character", baked: bool = False, start: int = 0) -> Path:
     """Write ``skeleton`` (and ``skin`` with its blend shapes) as UsdSkel, atomically.
 
@@ -111,59 +174,17 @@ def write_usd_skel(path, skeleton, skin=None, animation=None, morph_animation=No
     mw = np.zeros((T, M)) if morph_animation is None else np.atleast_2d(np.asarray(morph_animation, dtype=np.float64))
     if mw.shape != (T, M):
         raise ValidationError(f"morph_animation: expected shape ({T}, {M}), got {mw.shape}")
+    from .usd_cache import UsdCache
 
-    tmp = temp_sibling(path)
-    stage = Usd.Stage.CreateNew(str(tmp))
-    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
-    UsdGeom.SetStageMetersPerUnit(stage, 1.0)
-    stage.SetTimeCodesPerSecond(fps)
-    stage.SetFramesPerSecond(fps)
-    stage.SetStartTimeCode(start)
-    stage.SetEndTimeCode(start + T - 1)
-    world = UsdGeom.Xform.Define(stage, "/World")
-    stage.SetDefaultPrim(world.GetPrim())
-    root_path = f"/World/{name}"
-    root = UsdSkel.Root.Define(stage, root_path)
-    skel = UsdSkel.Skeleton.Define(stage, f"{root_path}/Skeleton")
-    paths = joint_paths(skeleton)
-    skel.CreateJointsAttr(Vt.TokenArray(paths))
-    skel.CreateJointNamesAttr(Vt.TokenArray(skeleton.joint_names))
-    rest_local = local_matrices(skeleton, skeleton.pose_dofs())[0]
-    bind = skin.bind_matrices if skin is not None else skeleton.fk(skeleton.pose_dofs())[0].astype(np.float64)
-    for j in np.flatnonzero(np.linalg.det(bind[:, :3, :3]) < 0):
-        warnings.warn(f"joint {skeleton.joint_names[j]}: bind matrix has a negative determinant; Blender's USD importer skips such animation", stacklevel=2)
-    skel.CreateBindTransformsAttr(_m4_array(bind))
-    skel.CreateRestTransformsAttr(_m4_array(rest_local))
-    skel.GetPrim().SetCustomDataByKey("warpanim:joints", _dof_meta(skeleton))
-    skel.GetPrim().SetCustomDataByKey("warpanim:jointNames", Vt.StringArray([n or "" for n in skeleton.original_names]))
-
-    anim = UsdSkel.Animation.Define(stage, f"{root_path}/Anim")
-    anim.CreateJointsAttr(Vt.TokenArray(paths))
-    locals_ = local_matrices(skeleton, dofs)
-    for t in range(T):
-        anim.SetTransforms(_m4_array(locals_[t]), Usd.TimeCode(start + t))
-    binding = UsdSkel.BindingAPI.Apply(root.GetPrim())
-    binding.CreateSkeletonRel().SetTargets([skel.GetPath()])
-    binding.CreateAnimationSourceRel().SetTargets([anim.GetPath()])
-
-    if skin is not None:
-        _write_mesh(stage, f"{root_path}/Mesh", skin, anim, mw, start, path)
-        if baked:
-            from .usd_cache import MeshTrack
-
-            track = MeshTrack(stage, f"/World/{name}Baked", [3] * len(skin.triangles), skin.triangles.reshape(-1))
-            world_m = skeleton.fk(dofs)
-            pts, nrm = skin.deform(world_m, mw if M else None)
-            for t in range(T):
-                track.write(start + t, pts[t], nrm[t])
-            UsdGeom.Imageable(stage.GetPrimAtPath(f"{root_path}/Mesh")).CreatePurposeAttr(UsdGeom.Tokens.default_)
-    stage.GetRootLayer().Save()
-    del stage
-    commit(tmp, path)
+    with UsdCache(path, fps=fps, start_frame=start) as cache:
+        track = SkelTrack(cache.stage, skeleton, skin, name=name, baked=baked, out_path=path)
+        for t in range(T):
+            track.write(start + t, dofs[t], mw[t])
+            cache.end_frame(start + t)
     return path
 
 
-def _write_mesh(stage, mesh_path, skin, anim, mw, start, out_path):
+def _write_mesh(stage, mesh_path, skin, anim, out_path):
     mesh = UsdGeom.Mesh.Define(stage, mesh_path)
     mesh.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(skin.rest_points.astype(np.float32)))
     mesh.CreateNormalsAttr(Vt.Vec3fArray.FromNumpy(skin.rest_normals.astype(np.float32)))
@@ -192,8 +213,7 @@ def _write_mesh(stage, mesh_path, skin, anim, mw, start, out_path):
         b.CreateBlendShapesAttr(tokens)
         b.CreateBlendShapeTargetsRel().SetTargets([s.GetPath() for s in names])
         anim.CreateBlendShapesAttr(tokens)
-        for t in range(mw.shape[0]):
-            anim.CreateBlendShapeWeightsAttr().Set(Vt.FloatArray.FromNumpy(mw[t].astype(np.float32)), Usd.TimeCode(start + t))
+        anim.CreateBlendShapeWeightsAttr()
 
 
 def _safe(name, k):
@@ -210,7 +230,7 @@ def _bind_material(stage, mesh, skin, out_path):
     if not src.is_file():
         return
     dest = Path(out_path).parent / src.name
-    if dest.resolve() != src.resolve():
+    if not dest.exists() or dest.resolve() != src.resolve():
         shutil.copyfile(src, dest)
     mat = UsdShade.Material.Define(stage, f"{mesh.GetPath()}Material")
     shader = UsdShade.Shader.Define(stage, f"{mat.GetPath()}/Surface")

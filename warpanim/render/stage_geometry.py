@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from pxr import Usd, UsdGeom
+from pxr import Usd, UsdGeom, UsdSkel
 
 from ..errors import ValidationError
 
@@ -24,6 +24,7 @@ class MeshGeom:
     points: np.ndarray  # [V, 3]
     triangles: np.ndarray  # [T, 3]
     color: tuple
+    animated: bool = False  # skinned or time-sampled (frames the camera; a ground plane does not)
 
 
 def triangulate(counts: np.ndarray, indices: np.ndarray) -> np.ndarray:
@@ -50,11 +51,45 @@ def open_stage(path) -> Usd.Stage:
     return stage
 
 
+def skinned_points(stage: Usd.Stage, prim: Usd.Prim, time: Usd.TimeCode, cache: UsdSkel.Cache):
+    """Points of a UsdSkel-bound mesh as USD evaluates them (blend shapes, then LBS), or None."""
+    root = UsdSkel.Root.Find(prim)
+    if not root:
+        return None
+    cache.Populate(root, Usd.PrimDefaultPredicate)
+    skin_q = cache.GetSkinningQuery(prim)
+    skel = UsdSkel.BindingAPI(prim).GetInheritedSkeleton()
+    if not skin_q or not skel:
+        return None
+    skel_q = cache.GetSkelQuery(skel)
+    pts = UsdGeom.Mesh(prim).GetPointsAttr().Get(time)
+    b = UsdSkel.BindingAPI(prim)
+    anim_q = skel_q.GetAnimQuery()
+    if b.GetBlendShapeTargetsRel().GetTargets() and anim_q:
+        bq = UsdSkel.BlendShapeQuery(b)
+        weights = anim_q.ComputeBlendShapeWeights(time)
+        mapper = skin_q.GetBlendShapeMapper()
+        if mapper:
+            weights = mapper.Remap(weights)
+        sub_w, shape_i, sub_i = bq.ComputeSubShapeWeights(weights)
+        bq.ComputeDeformedPoints(sub_w, shape_i, sub_i, bq.ComputeBlendShapePointIndices(), bq.ComputeSubShapePointOffsets(), pts)
+    if not skin_q.ComputeSkinnedPoints(skel_q.ComputeSkinningTransforms(time), pts, time):
+        return None
+    return np.asarray(pts, dtype=np.float64)
+
+
 def frame_geometry(stage: Usd.Stage, time: float):
-    """All Points and Mesh prims at ``time``, in world space."""
+    """All Points and Mesh prims at ``time``, in world space.
+
+    UsdSkel-bound meshes are skinned with UsdSkel itself, unless the file also
+    holds a baked copy (a mesh tagged ``warpanim:bakedFrom``), which is drawn
+    instead.
+    """
     t = Usd.TimeCode(time)
     xf = UsdGeom.XformCache(t)
     out = []
+    baked = {str(p.GetCustomDataByKey("warpanim:bakedFrom")) for p in stage.Traverse() if p.GetCustomDataByKey("warpanim:bakedFrom")}
+    skel_cache = UsdSkel.Cache()
     for prim in stage.Traverse():
         if not prim.IsActive() or UsdGeom.Imageable(prim).ComputeVisibility(t) == UsdGeom.Tokens.invisible:
             continue
@@ -68,14 +103,27 @@ def frame_geometry(stage: Usd.Stage, time: float):
             p, v = _to_world(xf, prim, p, v)
             out.append(PointsGeom(str(prim.GetPath()), p, w, v))
         elif prim.IsA(UsdGeom.Mesh):
+            if str(prim.GetPath()) in baked:
+                continue
             g = UsdGeom.Mesh(prim)
+            p = None
+            if prim.HasAPI(UsdSkel.BindingAPI):
+                p = skinned_points(stage, prim, t, skel_cache)
+                if p is not None:  # skel-space points; the mesh sits at its SkelRoot's transform
+                    p, _ = _to_world(xf, prim, p, None)
+                    tris = triangulate(g.GetFaceVertexCountsAttr().Get(t) or [], g.GetFaceVertexIndicesAttr().Get(t) or [])
+                    out.append(MeshGeom(str(prim.GetPath()), p, tris, _color(g, t), animated=True))
+                    continue
             p = np.asarray(g.GetPointsAttr().Get(t) or [], dtype=np.float64).reshape(-1, 3)
             tris = triangulate(g.GetFaceVertexCountsAttr().Get(t) or [], g.GetFaceVertexIndicesAttr().Get(t) or [])
-            col = g.GetDisplayColorAttr().Get(t)
-            color = tuple(col[0]) if col else (0.7, 0.7, 0.72)
             p, _ = _to_world(xf, prim, p, None)
-            out.append(MeshGeom(str(prim.GetPath()), p, tris, color))
+            out.append(MeshGeom(str(prim.GetPath()), p, tris, _color(g, t), animated=g.GetPointsAttr().GetNumTimeSamples() > 1))
     return out
+
+
+def _color(mesh, t):
+    col = mesh.GetDisplayColorAttr().Get(t)
+    return tuple(col[0]) if col else (0.78, 0.62, 0.45)
 
 
 def _to_world(xf, prim, p, v):
@@ -93,13 +141,14 @@ def time_range(stage: Usd.Stage) -> tuple[float, float]:
 
 
 def bounds(stage: Usd.Stage, samples: int = 12, points_only: bool = True):
-    """Axis-aligned bounds of the animated points over sampled times (m)."""
+    """Axis-aligned bounds of the animated geometry (points, skinned or
+    time-sampled meshes) over sampled times (m); all geometry if none moves."""
     t0, t1 = time_range(stage)
     lo = np.full(3, np.inf)
     hi = np.full(3, -np.inf)
     for t in np.linspace(t0, t1, max(1, samples)):
         for g in frame_geometry(stage, float(t)):
-            if points_only and not isinstance(g, PointsGeom):
+            if points_only and isinstance(g, MeshGeom) and not g.animated:
                 continue
             if len(g.points):
                 lo = np.minimum(lo, g.points.min(0))

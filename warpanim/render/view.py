@@ -113,7 +113,7 @@ class StageRenderer:
             return None
         tm = trimesh.Trimesh(g.points, g.triangles, process=False)
         mat = pr.MetallicRoughnessMaterial(baseColorFactor=(*g.color, 1.0), metallicFactor=0.0, roughnessFactor=0.8, doubleSided=True)
-        return pr.Mesh.from_trimesh(tm, material=mat, smooth=False)
+        return pr.Mesh.from_trimesh(tm, material=mat, smooth=len(g.triangles) > 2)
 
     def render(self, time: float) -> np.ndarray:
         """RGB uint8 image ``[H, W, 3]`` of the stage at ``time``."""

@@ -48,9 +48,10 @@ class DofMap:
         self._dev = None
 
     @classmethod
-    def identity(cls, skeleton, morphs=(), params=None) -> "DofMap":
-        """Each real DOF driven by a virtual DOF of the same name (a pass-through)."""
-        m = cls(skeleton, list(skeleton.dof_names) + [f"w:{x}" for x in morphs], morphs, params)
+    def identity(cls, skeleton, morphs=(), params=None, extra_inputs=()) -> "DofMap":
+        """Each real DOF driven by a virtual DOF of the same name (a pass-through);
+        morph ``X`` by input ``w:X``; ``extra_inputs`` are appended for further drivers."""
+        m = cls(skeleton, list(skeleton.dof_names) + [f"w:{x}" for x in morphs] + list(extra_inputs), morphs, params)
         for name in skeleton.dof_names:
             m.drive(name, name)
         for x in morphs:
