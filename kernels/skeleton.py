@@ -14,47 +14,6 @@ DOF_ROTATE = 0
 DOF_TRANSLATE = 1
 
 
-@wp.func
-def axis_rotation(a: wp.vec3, angle: float):
-    """Rodrigues: ``R = c I + s [a]x + (1 - c) a a^T`` for a unit axis ``a`` (radians)."""
-    c = wp.cos(angle)
-    s = wp.sin(angle)
-    k = 1.0 - c
-    return wp.mat33(
-        c + k * a[0] * a[0], k * a[0] * a[1] - s * a[2], k * a[0] * a[2] + s * a[1],
-        k * a[1] * a[0] + s * a[2], c + k * a[1] * a[1], k * a[1] * a[2] - s * a[0],
-        k * a[2] * a[0] - s * a[1], k * a[2] * a[1] + s * a[0], c + k * a[2] * a[2],
-    )
-
-
-@wp.func
-def local_matrix(
-    n: int,
-    j: int,
-    dofs: wp.array2d(dtype=float),
-    offset: wp.array(dtype=wp.vec3),
-    dof_start: wp.array(dtype=wp.int32),
-    dof_kind: wp.array(dtype=wp.int32),
-    dof_axis: wp.array(dtype=wp.vec3),
-    dof_min: wp.array(dtype=float),
-    dof_max: wp.array(dtype=float),
-):
-    r = wp.identity(3, dtype=float)
-    t = offset[j]
-    for d in range(dof_start[j], dof_start[j + 1]):
-        val = wp.clamp(dofs[n, d], dof_min[d], dof_max[d])
-        if dof_kind[d] == DOF_ROTATE:
-            r = axis_rotation(dof_axis[d], val) * r
-        else:
-            t = t + val * dof_axis[d]
-    return wp.mat44(
-        r[0, 0], r[0, 1], r[0, 2], t[0],
-        r[1, 0], r[1, 1], r[1, 2], t[1],
-        r[2, 0], r[2, 1], r[2, 2], t[2],
-        0.0, 0.0, 0.0, 1.0,
-    )
-
-
 @wp.kernel
 def forward_kinematics(
     dofs: wp.array2d(dtype=float),
@@ -67,11 +26,32 @@ def forward_kinematics(
     dof_max: wp.array(dtype=float),
     world: wp.array2d(dtype=wp.mat44),
 ):
-    """World matrices ``world[n, j]`` for instance n; joints are parent-before-child."""
+    """World matrices ``world[n, j]`` for instance n; joints are parent-before-child.
+
+    Rotations compose as quaternions (``q = q_axis(val) * q``, applied after
+    the DOFs before it) and worlds as affine ``R_w = R_p R_l``,
+    ``t_w = R_p t_l + t_p``, which is about half the work of 4x4 products.
+    """
     n = wp.tid()
     for j in range(parent.shape[0]):
-        m = local_matrix(n, j, dofs, offset, dof_start, dof_kind, dof_axis, dof_min, dof_max)
+        q = wp.quat_identity(dtype=float)
+        t = offset[j]
+        for d in range(dof_start[j], dof_start[j + 1]):
+            val = wp.clamp(dofs[n, d], dof_min[d], dof_max[d])
+            if dof_kind[d] == DOF_ROTATE:
+                q = wp.quat_from_axis_angle(dof_axis[d], val) * q
+            else:
+                t = t + val * dof_axis[d]
+        r = wp.quat_to_matrix(q)
         p = parent[j]
         if p >= 0:
-            m = world[n, p] * m
-        world[n, j] = m
+            w = world[n, p]
+            rp = wp.mat33(w[0, 0], w[0, 1], w[0, 2], w[1, 0], w[1, 1], w[1, 2], w[2, 0], w[2, 1], w[2, 2])
+            t = rp * t + wp.vec3(w[0, 3], w[1, 3], w[2, 3])
+            r = rp * r
+        world[n, j] = wp.mat44(
+            r[0, 0], r[0, 1], r[0, 2], t[0],
+            r[1, 0], r[1, 1], r[1, 2], t[1],
+            r[2, 0], r[2, 1], r[2, 2], t[2],
+            0.0, 0.0, 0.0, 1.0,
+        )

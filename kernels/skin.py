@@ -1,69 +1,92 @@
 """Smooth skinning with blend shapes (CSE169 review, "Skinning", "Shape interpolation").
 
-``v' = v_base + sum_i phi_i (v_i - v_base)`` (sparse deltas, per instance
-weights), then ``v'' = sum_k w_k M_k v'`` with ``M = W B^-1`` per joint. The
-normal uses the inverse transpose of the same blend ``A = sum_k w_k M_k``,
-computed as its cofactor matrix (``A^-T = cof(A) / det A``; the scale goes
-away when renormalising, the sign is kept).
+``v' = v_base + sum_i phi_i (v_i - v_base)`` (sparse deltas, per-instance
+weights), then ``v'' = sum_k w_k M_k v'`` with ``M = W B^-1`` per joint,
+kept as 3x4 (the last row of an affine matrix is constant). The normal uses
+the inverse transpose of the same blend ``A = sum_k w_k M_k``, computed as
+its cofactor matrix (``A^-T = cof(A) / det A``; the scale goes away when
+renormalising, the sign of det is kept).
+
+Kernels are specialised per influence width K (the loop over influences is
+unrolled) and per "with normals"; each thread skins ``block`` consecutive
+vertices (32 on the CPU, where Warp's per-thread cost dominates, 1 on CUDA).
 """
 
 import warp as wp
 
 wp.set_module_options({"enable_backward": False})
 
+mat34 = wp.types.matrix(shape=(3, 4), dtype=float)
+
 
 @wp.kernel
 def skinning_matrices(
     world: wp.array2d(dtype=wp.mat44),
     bind_inverse: wp.array(dtype=wp.mat44),
-    out: wp.array2d(dtype=wp.mat44),
+    out: wp.array2d(dtype=mat34),
 ):
-    """``M[n, j] = W[n, j] * B_j^-1``: once per joint per frame, never per vertex."""
+    """``M[n, j] = W[n, j] * B_j^-1`` (top 3 rows): once per joint per frame, never per vertex."""
     n, j = wp.tid()
-    out[n, j] = world[n, j] * bind_inverse[j]
-
-
-@wp.kernel
-def skin_vertices(
-    mats: wp.array2d(dtype=wp.mat44),
-    base_points: wp.array(dtype=wp.vec3),
-    base_normals: wp.array(dtype=wp.vec3),
-    joint_index: wp.array2d(dtype=wp.int32),
-    joint_weight: wp.array2d(dtype=float),
-    morph_start: wp.array(dtype=wp.int32),
-    morph_target: wp.array(dtype=wp.int32),
-    morph_dpos: wp.array(dtype=wp.vec3),
-    morph_dnrm: wp.array(dtype=wp.vec3),
-    morph_weight: wp.array2d(dtype=float),
-    points: wp.array2d(dtype=wp.vec3),
-    normals: wp.array2d(dtype=wp.vec3),
-):
-    """Blend shapes then linear blend skinning for vertex v of instance n."""
-    n, v = wp.tid()
-    p = base_points[v]
-    q = base_normals[v]
-    for e in range(morph_start[v], morph_start[v + 1]):
-        phi = morph_weight[n, morph_target[e]]
-        p = p + phi * morph_dpos[e]
-        q = q + phi * morph_dnrm[e]
-    a = wp.mat44(0.0)
-    for k in range(joint_index.shape[1]):
-        w = joint_weight[v, k]
-        if w != 0.0:
-            a = a + w * mats[n, joint_index[v, k]]
-    points[n, v] = wp.vec3(
-        a[0, 0] * p[0] + a[0, 1] * p[1] + a[0, 2] * p[2] + a[0, 3],
-        a[1, 0] * p[0] + a[1, 1] * p[1] + a[1, 2] * p[2] + a[1, 3],
-        a[2, 0] * p[0] + a[2, 1] * p[1] + a[2, 2] * p[2] + a[2, 3],
+    m = world[n, j] * bind_inverse[j]
+    out[n, j] = mat34(
+        m[0, 0], m[0, 1], m[0, 2], m[0, 3],
+        m[1, 0], m[1, 1], m[1, 2], m[1, 3],
+        m[2, 0], m[2, 1], m[2, 2], m[2, 3],
     )
-    c0 = wp.vec3(a[0, 0], a[1, 0], a[2, 0])
-    c1 = wp.vec3(a[0, 1], a[1, 1], a[2, 1])
-    c2 = wp.vec3(a[0, 2], a[1, 2], a[2, 2])
-    x12 = wp.cross(c1, c2)
-    nn = q[0] * x12 + q[1] * wp.cross(c2, c0) + q[2] * wp.cross(c0, c1)
-    if wp.dot(c0, x12) < 0.0:
-        nn = -nn
-    length = wp.length(nn)
-    if length > 0.0:
-        nn = nn / length
-    normals[n, v] = nn
+
+
+_CACHE = {}
+
+
+def skin_kernel(width: int, with_normals: bool, with_morphs: bool = True):
+    """The skinning kernel for influence width ``width`` (compiled once per combination)."""
+    key = (width, with_normals, with_morphs)
+    if key in _CACHE:
+        return _CACHE[key]
+
+    @wp.kernel(enable_backward=False, module="unique")
+    def skin_vertices(
+        mats: wp.array2d(dtype=mat34),
+        base_points: wp.array(dtype=wp.vec3),
+        base_normals: wp.array(dtype=wp.vec3),
+        joint_index: wp.array2d(dtype=wp.int32),
+        joint_weight: wp.array2d(dtype=float),
+        morph_start: wp.array(dtype=wp.int32),
+        morph_target: wp.array(dtype=wp.int32),
+        morph_dpos: wp.array(dtype=wp.vec3),
+        morph_dnrm: wp.array(dtype=wp.vec3),
+        morph_weight: wp.array2d(dtype=float),
+        block: int,
+        blocks: int,
+        points: wp.array2d(dtype=wp.vec3),
+        normals: wp.array2d(dtype=wp.vec3),
+    ):
+        tid = wp.tid()
+        n = tid / blocks
+        b = tid - n * blocks
+        v0 = b * block
+        v1 = wp.min(v0 + block, base_points.shape[0])
+        for v in range(v0, v1):
+            p = base_points[v]
+            q = base_normals[v]
+            if wp.static(with_morphs):
+                for e in range(morph_start[v], morph_start[v + 1]):
+                    phi = morph_weight[n, morph_target[e]]
+                    p = p + phi * morph_dpos[e]
+                    if wp.static(with_normals):
+                        q = q + phi * morph_dnrm[e]
+            a = mat34()
+            for k in range(wp.static(width)):
+                a = a + joint_weight[v, k] * mats[n, joint_index[v, k]]
+            points[n, v] = a * wp.vec4(p[0], p[1], p[2], 1.0)
+            if wp.static(with_normals):
+                c0 = wp.vec3(a[0, 0], a[1, 0], a[2, 0])
+                c1 = wp.vec3(a[0, 1], a[1, 1], a[2, 1])
+                c2 = wp.vec3(a[0, 2], a[1, 2], a[2, 2])
+                x12 = wp.cross(c1, c2)
+                nn = q[0] * x12 + q[1] * wp.cross(c2, c0) + q[2] * wp.cross(c0, c1)
+                s = wp.sign(wp.dot(c0, x12)) / wp.sqrt(wp.dot(nn, nn) + 1.0e-30)
+                normals[n, v] = nn * s
+
+    _CACHE[key] = skin_vertices
+    return skin_vertices

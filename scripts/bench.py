@@ -211,6 +211,177 @@ def cold_start(device):
     return out
 
 
+# -- rigging cases -----------------------------------------------------------------
+def _synthetic_skin(device, V=100_000, K=4, J=64, seed=0, width=None):
+    from warpanim.rig import Joint, Skeleton, Skin, ball_dofs
+
+    rng = np.random.default_rng(seed)
+    joints = [Joint(f"j{i}", -1 if i == 0 else int(rng.integers(0, i)), tuple(rng.uniform(-0.3, 0.3, 3)), ball_dofs()) for i in range(J)]
+    skel = Skeleton(joints, device=device)
+    pts = rng.uniform(-1, 1, (V, 3))
+    idx = np.argsort(rng.random((V, J)), axis=1)[:, :K]
+    w = rng.uniform(0.1, 1, (V, K))
+    w /= w.sum(1, keepdims=True)
+    bind = skel.fk(np.zeros(skel.num_dofs))[0].astype(np.float64)
+    tris = rng.integers(0, V, (V // 2, 3))
+    return skel, Skin(skel, pts, (idx, w), tris, bind, width=width), rng.uniform(-1, 1, (1, skel.num_dofs))
+
+
+@case
+def skin_100k(device):
+    """Skinning 100k vertices x 4 influences x 64 joints, one frame (W B^-1 included)."""
+    import warp as wp
+    from pxr import Gf, Usd, UsdGeom, UsdSkel, Vt
+    from warpanim.io.usd_skel import write_usd_skel
+
+    skel, skin, pose = _synthetic_skin(device)
+    V, J = skin.num_vertices, skel.num_joints
+    world = skel.fk_device(skel.as_dof_array(pose))
+    mats = skin.skinning_matrices(world)
+    mw = skin.morph_weight_array(None, 1)
+    P = wp.empty((1, V), dtype=wp.vec3, device=skel.device)
+    N = wp.empty((1, V), dtype=wp.vec3, device=skel.device)
+    sync = lambda: wp.synchronize_device(skel.device)  # noqa: E731
+
+    def ours_points():
+        skin.skinning_matrices(world, mats)
+        skin.deform_device(mats, mw, P)
+
+    def ours_both():
+        skin.skinning_matrices(world, mats)
+        skin.deform_device(mats, mw, P, N)
+
+    t_pts = timeit(ours_points, repeat=20, sync=sync)
+    t_both = timeit(ours_both, repeat=20, sync=sync)
+    # the same rig through USD: UsdSkel.Cache -> SkinningQuery.ComputeSkinnedPoints (Pixar's C++, threaded)
+    with tempfile.TemporaryDirectory() as tmp:
+        path = write_usd_skel(os.path.join(tmp, "s.usdc"), skel, skin, animation=pose)
+        stage = Usd.Stage.Open(str(path))
+        cache = UsdSkel.Cache()
+        cache.Populate(UsdSkel.Root(stage.GetPrimAtPath("/World/Character")), Usd.PrimDefaultPredicate)
+        skel_q = cache.GetSkelQuery(UsdSkel.Skeleton(stage.GetPrimAtPath("/World/Character/Skeleton")))
+        mesh = stage.GetPrimAtPath("/World/Character/Mesh")
+        skin_q = cache.GetSkinningQuery(mesh)
+        rest = UsdGeom.Mesh(mesh).GetPointsAttr().Get()
+        xf = skel_q.ComputeSkinningTransforms(0)
+        buf = Vt.Vec3fArray(rest)  # skinned in place, repeatedly: no copy inside the timing
+        usd_p = timeit(lambda: skin_q.ComputeSkinnedPoints(xf, buf, 0), repeat=20)
+        # normals through UsdSkel's LBS normal skinning (inverse-transpose joint matrices)
+        idx = Vt.IntArray.FromNumpy(skin.joint_indices.reshape(-1))
+        wts = Vt.FloatArray.FromNumpy(skin.joint_weights.reshape(-1).astype(np.float32))
+        x3 = Vt.Matrix3dArray([m.ExtractRotationMatrix().GetInverse().GetTranspose() for m in xf])
+        nbuf = Vt.Vec3fArray.FromNumpy(skin.rest_normals.astype(np.float32))
+        usd_n = timeit(lambda: UsdSkel.SkinNormalsLBS(Gf.Matrix3d(1.0), x3, idx, wts, skin.influence_width, nbuf, False), repeat=20)
+        out = Vt.Vec3fArray(rest)
+        skin_q.ComputeSkinnedPoints(xf, out, 0)
+        ours_points()
+        err = float(np.abs(np.asarray(out) - P.numpy()[0]).max())
+    usd_both = (usd_p[0] + usd_n[0], usd_p[1] + usd_n[1])
+    # float32 numpy LBS, vectorised over vertices
+    m34 = mats.numpy()[0]
+    idx = skin.joint_indices
+    w = skin.joint_weights.astype(np.float32)
+    rp = skin.rest_points.astype(np.float32)
+
+    def numpy_points():
+        a = np.einsum("vk,vkij->vij", w, m34[idx], optimize=True)
+        return np.einsum("vij,vj->vi", a[:, :, :3], rp) + a[:, :, 3]
+
+    np_p = timeit(numpy_points, repeat=5)
+    # the same data padded to 8 influences: is the fixed width-4 packing worth it?
+    _, skin8, _ = _synthetic_skin(device, width=8)
+    t8 = timeit(lambda: skin8.deform_device(mats, mw, P), repeat=20, sync=sync)
+    return [
+        Row("skin_100k_usdskel", "skin 100k verts x 4 infl x 64 joints, points", t_pts, usd_p, "UsdSkel ComputeSkinnedPoints (C++, 2 threads)", note=f"max deviation {err:.1e}"),
+        Row("skin_100k_usdskel_normals", "same, points + normals", t_both, usd_both, "UsdSkel ComputeSkinnedPoints + SkinNormalsLBS"),
+        Row("skin_100k_numpy", "same, points", t_pts, np_p, "numpy float32 (einsum)"),
+        Row("skin_100k_width8", "same data padded to 8 influences vs packed to 4", t_pts, t8, "warpanim width 8"),
+    ]
+
+
+def _numpy_fk(parents, offsets, dofs):
+    """Batched float32 numpy FK for a free-root ball-joint skeleton: [N, D] -> [N, J, 4, 4]."""
+    n, J = dofs.shape[0], len(parents)
+    W = np.zeros((n, J, 4, 4), np.float32)
+    k = 0
+    for j in range(J):
+        t = np.broadcast_to(offsets[j].astype(np.float32), (n, 3)).copy()
+        if parents[j] < 0:
+            t += dofs[:, k : k + 3]
+            k += 3
+        x, y, z = dofs[:, k], dofs[:, k + 1], dofs[:, k + 2]
+        k += 3
+        cx, sx, cy, sy, cz, sz = np.cos(x), np.sin(x), np.cos(y), np.sin(y), np.cos(z), np.sin(z)
+        L = np.zeros((n, 4, 4), np.float32)
+        L[:, 0, 0], L[:, 0, 1], L[:, 0, 2] = cz * cy, cz * sy * sx - sz * cx, cz * sy * cx + sz * sx
+        L[:, 1, 0], L[:, 1, 1], L[:, 1, 2] = sz * cy, sz * sy * sx + cz * cx, sz * sy * cx - cz * sx
+        L[:, 2, 0], L[:, 2, 1], L[:, 2, 2] = -sy, cy * sx, cy * cx
+        L[:, :3, 3] = t
+        L[:, 3, 3] = 1
+        W[:, j] = L if parents[j] < 0 else W[:, parents[j]] @ L
+    return W
+
+
+def _wasp(device):
+    from warpanim.io.course_data import course_data_dir
+    import warpanim as wa
+
+    d = course_data_dir()
+    skel = wa.read_skel(d / "wasp.skel", device=device)
+    return skel, wa.read_skin(d / "wasp.skin", skel)
+
+
+@case
+def fk_10k_wasps(device):
+    """FK for 10,000 wasp instances (23 joints, 72 DOFs) from a [N, D] DOF array."""
+    import warp as wp
+
+    skel, _ = _wasp(device)
+    n = 10_000
+    dofs = np.random.default_rng(0).uniform(-1, 1, (n, skel.num_dofs)).astype(np.float32)
+    d = skel.as_dof_array(dofs)
+    out = wp.empty((n, skel.num_joints), dtype=wp.mat44, device=skel.device)
+    ours = timeit(lambda: skel.fk_device(d, out), repeat=10, sync=lambda: wp.synchronize_device(skel.device))
+    peer = timeit(lambda: _numpy_fk(skel.parents, skel.offsets, dofs), repeat=5)
+    err = float(np.abs(out.numpy() - _numpy_fk(skel.parents, skel.offsets, dofs)).max())
+    return [Row("fk_10k_wasps", "FK, 10,000 wasps x 23 joints", ours, peer, "numpy float32, batched over instances", note=f"max deviation {err:.1e}")]
+
+
+@case
+def rig_1000_wasps(device):
+    """Whole rig (DOF map + FK + blend shape + skin, points and normals) for 1,000 wasps."""
+    import warp as wp
+    import warpanim as wa
+
+    skel, skin = _wasp(device)
+    rng = np.random.default_rng(0)
+    sel = np.arange(0, skin.num_vertices, 3)
+    skin.add_morph(wa.Morph("bulge", skin.num_vertices, sel, rng.normal(0, 0.02, (len(sel), 3))))
+    dm = wa.DofMap.identity(skel, morphs=["bulge"])
+    rig = wa.Rig(skel, skin, dm)
+    n = 1000
+    x = rng.uniform(-1, 1, (n, rig.num_inputs))
+    xin = wp.array(x, dtype=float, device=skel.device)
+    ours = timeit(lambda: rig.evaluate_device(xin), repeat=10, sync=lambda: wp.synchronize_device(skel.device))
+    m = skin.morphs[0]
+    idx, w = skin.joint_indices, skin.joint_weights.astype(np.float32)
+    binv = skin.bind_inverse.astype(np.float32)
+    base = skin.rest_points.astype(np.float32)
+    x32 = x.astype(np.float32)
+
+    def numpy_rig():
+        W = _numpy_fk(skel.parents, skel.offsets, x32[:, : skel.num_dofs])
+        M = W @ binv
+        p = np.broadcast_to(base, (n, *base.shape)).copy()
+        p[:, m.indices] += x32[:, -1:, None] * m.dpos.astype(np.float32)
+        A = np.einsum("vk,nvkij->nvij", w, M[:, idx][..., :3, :], optimize=True)
+        return np.einsum("nvij,nvj->nvi", A[..., :3], p) + A[..., 3]
+
+    peer = timeit(numpy_rig, repeat=3)
+    err = float(np.abs(rig.evaluate_device(xin)["points"].numpy() - numpy_rig()).max())
+    return [Row("rig_1000_wasps", "rig eval, 1,000 wasps (694 verts, 1 morph)", ours, peer, "numpy float32 (FK + morph + LBS, points only)", note=f"warpanim also does normals; max deviation {err:.1e}")]
+
+
 def write_results(rows, path, device_name):
     lines = [
         "# warpanim benchmarks",

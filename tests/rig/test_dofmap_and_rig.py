@@ -105,6 +105,25 @@ def test_rig_without_dofmap_takes_dofs_then_morph_weights(cse169):
     assert p.shape == (50, skin.num_vertices, 3)
 
 
+def test_identity_map_with_an_extra_driver_matches_direct_skinning(cse169):
+    skel = read_skel(cse169 / "wasp.skel")
+    skin = read_skin(cse169 / "wasp.skin", skel)
+    idx = np.arange(0, skin.num_vertices, 4)
+    skin.add_morph(Morph("bulge", skin.num_vertices, idx, np.full((len(idx), 3), 0.01)))
+    dm = DofMap.identity(skel, morphs=["bulge"], extra_inputs=["flap"])
+    wings = [n for n in skel.dof_names if n.startswith("wing") and n.endswith(".rz")]
+    dm.drive(wings, "flap", gain=0.5, mode="add")
+    rig = Rig(skel, skin, dm)
+    x = np.random.default_rng(5).uniform(-1, 1, (6, rig.num_inputs))
+    dofs = x[:, : skel.num_dofs].copy()
+    for w in wings:
+        dofs[:, skel.dof_index(w)] += 0.5 * x[:, -1]
+    p, n = rig.evaluate(x)
+    q, m = skin.deform(skel.fk(dofs), x[:, skel.num_dofs : skel.num_dofs + 1])
+    np.testing.assert_allclose(p, q, atol=1e-5)
+    np.testing.assert_allclose(n, m, atol=1e-5)
+
+
 def test_bad_dofmap_and_rig_inputs_are_refused(cse169):
     hand = _hand()
     with pytest.raises(ValidationError, match="unknown output 'nose.rx'"):

@@ -39,9 +39,9 @@ class DofMap:
         self.params = list(params)
         self.outputs = list(skeleton.dof_names) + [f"morph:{m}" for m in self.morphs] + [f"param:{p}" for p in self.params]
         self.defaults = np.concatenate([skeleton.pose_dofs(), np.zeros(len(self.morphs)), np.array([float(params[p]) for p in self.params])])
-        self._slot = {n: i for i, n in enumerate(self.inputs)}
-        for i, n in enumerate(self.outputs):
-            self._slot[n] = len(self.inputs) + i
+        # inputs and outputs may share names (an identity map): sources look up inputs first
+        self._in = {n: i for i, n in enumerate(self.inputs)}
+        self._out = {n: len(self.inputs) + i for i, n in enumerate(self.outputs)}
         self.drivers: list[dict] = []
         self.keys_x: list[float] = []
         self.keys_y: list[float] = []
@@ -63,14 +63,17 @@ class DofMap:
         return len(self.inputs)
 
     def _src(self, name: str) -> int:
-        if name not in self._slot:
-            raise ValidationError(f"DofMap: unknown source {name!r}")
-        return self._slot[name]
+        """Slot of a source: an input of that name, else an output (to chain drivers)."""
+        if name in self._in:
+            return self._in[name]
+        if name in self._out:
+            return self._out[name]
+        raise ValidationError(f"DofMap: unknown source {name!r}")
 
     def _dst(self, name: str) -> int:
-        if name not in self._slot or self._slot[name] < len(self.inputs):
+        if name not in self._out:
             raise ValidationError(f"DofMap: unknown output {name!r} (use 'joint.dof', 'morph:NAME' or 'param:NAME')")
-        return self._slot[name]
+        return self._out[name]
 
     def drive(self, dst, src: str, gain=1.0, offset=0.0, lo=-math.inf, hi=math.inf, mode: str = "set") -> "DofMap":
         """``dst = clamp(gain * src + offset, lo, hi)`` (or added/multiplied with ``mode``).

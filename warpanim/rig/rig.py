@@ -12,6 +12,7 @@ import numpy as np
 import warp as wp
 
 from ..errors import ValidationError
+from ..kernels import skin as skin_kernels
 
 
 class Rig:
@@ -54,7 +55,7 @@ class Rig:
                 params=wp.zeros((n, P), dtype=float, device=dev),
                 slots=wp.zeros((n, slots), dtype=float, device=dev),
                 world=wp.zeros((n, J), dtype=wp.mat44, device=dev),
-                mats=wp.zeros((n, J), dtype=wp.mat44, device=dev),
+                mats=wp.zeros((n, J), dtype=skin_kernels.mat34, device=dev),
                 points=wp.zeros((n, V), dtype=wp.vec3, device=dev),
                 normals=wp.zeros((n, V), dtype=wp.vec3, device=dev),
             )

@@ -33,29 +33,52 @@ def vertex_normals(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
     return np.where(ln > 0, n / np.where(ln > 0, ln, 1), [0.0, 1.0, 0.0])
 
 
+def _width(kmax: int) -> int:
+    return 4 if kmax <= 4 else 8 if kmax <= 8 else kmax
+
+
 def pack_influences(rows, num_joints: int, width: int | None = None):
     """Pack per-vertex ``[(joint, weight), ...]`` rows to ``[V, K]`` indices and weights.
 
     K is 4 if every vertex fits, else 8, else the largest count (or ``width``).
     Weights are normalised to sum to 1; a zero sum is an error naming the vertex.
     """
-    kmax = max(len(r) for r in rows)
-    if width is None:
-        width = 4 if kmax <= 4 else 8 if kmax <= 8 else kmax
-    if width < kmax:
-        raise ValidationError(f"influence width {width} is below the largest count {kmax}")
-    V = len(rows)
-    idx = np.zeros((V, width), np.int32)
-    w = np.zeros((V, width), np.float64)
-    for v, r in enumerate(rows):
-        for k, (j, wt) in enumerate(r):
-            if not 0 <= j < num_joints:
-                raise ValidationError(f"vertex {v}: joint index {j} but the skeleton has {num_joints} joints")
-            idx[v, k], w[v, k] = j, wt
+    counts = np.fromiter((len(r) for r in rows), dtype=np.int64, count=len(rows))
+    flat = np.array([p for r in rows for p in r], dtype=np.float64).reshape(-1, 2)
+    V, kmax = len(rows), int(counts.max())
+    slot = np.arange(len(flat)) - np.repeat(np.cumsum(counts) - counts, counts)
+    vert = np.repeat(np.arange(V), counts)
+    idx = np.zeros((V, kmax), np.int64)
+    w = np.zeros((V, kmax))
+    idx[vert, slot] = flat[:, 0].astype(np.int64)
+    w[vert, slot] = flat[:, 1]
+    return pack_arrays(idx, w, num_joints, width)
+
+
+def pack_arrays(idx, w, num_joints: int, width: int | None = None):
+    """Pad ``[V, k]`` index/weight arrays to width 4, 8 or k, check them and normalise."""
+    idx = np.asarray(idx, dtype=np.int64)
+    w = np.asarray(w, dtype=np.float64)
+    V, k = idx.shape
+    width = _width(k) if width is None else int(width)
+    if width < k:
+        raise ValidationError(f"influence width {width} is below the largest count {k}")
+    bad = ((idx < 0) | (idx >= num_joints)) & (w != 0)
+    if bad.any():
+        v, c = np.argwhere(bad)[0]
+        raise ValidationError(f"vertex {v}: joint index {idx[v, c]} but the skeleton has {num_joints} joints")
+    neg = ~np.isfinite(w) | (w < 0)
+    if neg.any():
+        v, c = np.argwhere(neg)[0]
+        raise ValidationError(f"vertex {v}: weight {w[v, c]} must be finite and >= 0")
     s = w.sum(1)
     if np.any(s <= 0):
         raise ValidationError(f"vertex {int(np.flatnonzero(s <= 0)[0])}: weights sum to 0")
-    return idx, w / s[:, None]
+    out_i = np.zeros((V, width), np.int32)
+    out_w = np.zeros((V, width))
+    out_i[:, :k] = np.where(w != 0, idx, 0)
+    out_w[:, :k] = w / s[:, None]
+    return out_i, out_w
 
 
 class Skin:
@@ -84,14 +107,15 @@ class Skin:
         self.texcoords = None if texcoords is None else as_float_array("texcoords", texcoords, (V, 2))
         self.materials = list(materials or [])
         if isinstance(influences, tuple):
-            ji = as_index_array("joint_indices", influences[0], (V, None), J)
-            jw = as_float_array("joint_weights", influences[1], ji.shape)
-            rows = [[(int(a), float(b)) for a, b in zip(ji[v], jw[v]) if b != 0.0] or [(0, 0.0)] for v in range(V)]
+            ji = np.asarray(influences[0])
+            jw = np.asarray(influences[1], dtype=np.float64)
+            if ji.ndim != 2 or ji.shape[0] != V or jw.shape != ji.shape:
+                raise ValidationError(f"influences: expected two ({V}, K) arrays, got {ji.shape} and {jw.shape}")
+            self.joint_indices, self.joint_weights = pack_arrays(ji, jw, J, width)
         else:
             if len(influences) != V:
                 raise ValidationError(f"influences: {len(influences)} rows but {V} points")
-            rows = influences
-        self.joint_indices, self.joint_weights = pack_influences(rows, J, width)
+            self.joint_indices, self.joint_weights = pack_influences(influences, J, width)
         b = as_float_array("bind_matrices", bind_matrices, (J, 4, 4))
         det = np.linalg.det(b[:, :3, :3])
         if np.any(np.abs(det) < 1e-12):
@@ -141,22 +165,28 @@ class Skin:
 
     # -- device path -------------------------------------------------------------
     def skinning_matrices(self, world: wp.array, out: wp.array | None = None) -> wp.array:
-        """``W B^-1`` per instance and joint, ``[N, J]`` mat44."""
+        """``W B^-1`` per instance and joint, ``[N, J]`` (3x4 rows)."""
         n, J = world.shape
         if out is None:
-            out = wp.empty((n, J), dtype=wp.mat44, device=self.device)
+            out = wp.empty((n, J), dtype=K.mat34, device=self.device)
         wp.launch(K.skinning_matrices, (n, J), inputs=[world, self._d["bind_inverse"]], outputs=[out], device=self.device)
         return out
 
-    def deform_device(self, mats: wp.array, morph_weights: wp.array, points: wp.array, normals: wp.array) -> None:
-        """Blend shapes + skinning into ``points``/``normals`` ``[N, V]`` (vec3); one launch."""
+    def deform_device(self, mats: wp.array, morph_weights: wp.array, points: wp.array, normals: wp.array | None = None) -> None:
+        """Blend shapes + skinning into ``points`` (and ``normals``) ``[N, V]`` vec3; one launch.
+
+        With ``normals=None`` only the points are computed (about 40% less work).
+        """
         d = self._d
         n = mats.shape[0]
+        block = 1 if self.device.is_cuda else 32
+        blocks = (self.num_vertices + block - 1) // block
+        kernel = K.skin_kernel(self.influence_width, normals is not None, self.num_morphs > 0)
         wp.launch(
-            K.skin_vertices,
-            (n, self.num_vertices),
-            inputs=[mats, d["points"], d["normals"], d["joint_index"], d["joint_weight"], d["morph_start"], d["morph_target"], d["morph_dpos"], d["morph_dnrm"], morph_weights],
-            outputs=[points, normals],
+            kernel,
+            n * blocks,
+            inputs=[mats, d["points"], d["normals"], d["joint_index"], d["joint_weight"], d["morph_start"], d["morph_target"], d["morph_dpos"], d["morph_dnrm"], morph_weights, block, blocks],
+            outputs=[points, points if normals is None else normals],
             device=self.device,
         )
 
