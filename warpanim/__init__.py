@@ -5,7 +5,7 @@ The public API is re-exported here; see README.md for a tour.
 
 from .errors import ConfigError, ParseError, SimulationError, ValidationError, WarpanimError
 from .device import resolve_device
-from .io.cse169 import read_morph, read_skel, read_skin
+from .io.cse169 import read_anim, read_morph, read_skel, read_skin
 from .io.usd_skel import read_usd_skel, write_usd_skel
 from .rig import DOF, DofMap, Joint, Morph, Rig, Skeleton, Skin, ball_dofs, free_dofs, hinge_dof
 from .sim import (
@@ -38,6 +38,7 @@ __all__ = [
     "ball_dofs",
     "free_dofs",
     "hinge_dof",
+    "read_anim",
     "read_morph",
     "read_skel",
     "read_skin",

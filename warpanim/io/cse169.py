@@ -260,3 +260,98 @@ def read_morph(path, skin, name: str | None = None):
     if "positions" not in data:
         raise ParseError(path, tok.last_line, "missing the positions section")
     return Morph.from_targets(skin, *data["positions"], normals=data.get("normals"), name=name or Path(path).stem)
+
+
+# -- .anim -------------------------------------------------------------------------
+def read_anim(path, device=None):
+    """Read a ``.anim`` clip into a :class:`~warpanim.anim.clip.Clip`.
+
+    Channel order is the course's: 3 root translations, then 3 rotations per
+    joint in ``.skel`` order, which is the DOF order of
+    ``read_skel(..., root="free")``. Keys must have strictly increasing times;
+    unknown tangent or extrapolation rules, wrong counts and unsorted keys
+    are errors naming the file and line.
+    """
+    from ..anim.channel import EXTRAPOLATIONS, TANGENTS, Channel
+    from ..anim.clip import Clip
+    from ..errors import ValidationError
+
+    tok = Tokens(path)
+    line = tok.line
+    if tok.next("'animation'") != "animation":
+        raise tok.error("expected 'animation'", line)
+    tok.expect("{", "after animation")
+    time_range, declared, channels = None, None, []
+    while True:
+        if tok.at_end():
+            raise tok.error("unexpected end of file: animation block is missing its '}'")
+        kline = tok.line
+        key = tok.next()
+        if key == "}":
+            break
+        if key == "range":
+            time_range = tuple(tok.numbers(2, "a number after range"))
+            if time_range[0] > time_range[1]:
+                raise tok.error(f"range: start {time_range[0]} is after end {time_range[1]}", kline)
+        elif key == "numchannels":
+            declared = (tok.integer("a channel count"), kline)
+        elif key == "channel":
+            if tok.peek() != "{":
+                tok.integer("a channel number")
+            tok.expect("{", "to open a channel")
+            extrap, keys, key_lines = ("constant", "constant"), None, []
+            while True:
+                if tok.at_end():
+                    raise tok.error(f"unexpected end of file: channel {len(channels)} opened at line {kline} is missing its '}}'")
+                cl = tok.line
+                k = tok.next()
+                if k == "}":
+                    break
+                if k == "extrapolate":
+                    extrap = (tok.next("an extrapolation rule"), tok.next("an extrapolation rule"))
+                    for r in extrap:
+                        if r not in EXTRAPOLATIONS:
+                            raise tok.error(f"unknown extrapolation {r!r}; use one of {', '.join(EXTRAPOLATIONS)}", cl)
+                elif k == "keys":
+                    count = tok.integer("a key count")
+                    tok.expect("{", f"after keys {count}")
+                    keys = []
+                    for i in range(count):
+                        if tok.peek() == "}":
+                            raise tok.error(f"keys: count says {count} but the block ends after {i}")
+                        key_lines.append(tok.line)
+                        t = tok.number("a key time")
+                        v = tok.number("a key value")
+                        rules = []
+                        for _ in range(2):
+                            rl = tok.line
+                            r = tok.next("a tangent rule")
+                            if r not in TANGENTS:
+                                try:
+                                    r = float(r)
+                                except ValueError:
+                                    raise tok.error(f"unknown tangent rule {r!r}; use flat, linear, smooth or a number", rl) from None
+                            rules.append(r)
+                        keys.append((t, v, *rules))
+                    if tok.peek() != "}":
+                        raise tok.error(f"keys: more values than the count {count}")
+                    tok.next()
+                else:
+                    raise tok.error(f"unknown keyword {k!r} in channel", cl)
+            if not keys:
+                raise tok.error(f"channel {len(channels)} has no keys", kline)
+            try:
+                channels.append(Channel(keys, extrapolate=extrap, name=f"channel {len(channels)}"))
+            except ValidationError as exc:
+                bad = np.flatnonzero(np.diff([k[0] for k in keys]) <= 0)
+                at = key_lines[int(bad[0]) + 1] if bad.size else kline
+                raise ParseError(path, at, str(exc)) from None
+        else:
+            raise tok.error(f"unknown keyword {key!r} in animation", kline)
+    if not tok.at_end():
+        raise tok.error(f"unexpected {tok.peek()!r} after the animation block")
+    if declared is not None and declared[0] != len(channels):
+        raise ParseError(path, declared[1], f"numchannels says {declared[0]} but the file has {len(channels)} channels")
+    from pathlib import Path
+
+    return Clip(channels, time_range, name=Path(path).stem, device=device)

@@ -1,0 +1,24 @@
+"""Animation: keyframe channels, clips, the player, pose blending, state machines."""
+
+from .blend import CrossDissolve, MirrorMap, add, additive, clamp, combine, lerp, mirror, scale, subtract
+from .channel import Channel
+from .clip import BakedClip, Clip, ClipSet
+from .player import Player
+
+__all__ = [
+    "BakedClip",
+    "Channel",
+    "Clip",
+    "ClipSet",
+    "CrossDissolve",
+    "MirrorMap",
+    "Player",
+    "add",
+    "additive",
+    "clamp",
+    "combine",
+    "lerp",
+    "mirror",
+    "scale",
+    "subtract",
+]

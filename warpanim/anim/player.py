@@ -1,0 +1,93 @@
+"""An animation player for N characters, each with its own time and speed (a VCR).
+
+play, stop (pause + rewind), pause, rewind, seek, speed (slow motion, fast,
+reverse) and looping, per instance or for all. :meth:`Player.update` steps
+every clock in one launch; :meth:`Player.pose` evaluates the clip at every
+instance's time into a ``[N, channels]`` device array, with a cached span
+index per channel so forward play skips the binary search.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import warp as wp
+
+from ..errors import ValidationError
+from ..kernels import anim as K
+
+
+class Player:
+    """Plays one :class:`~warpanim.anim.clip.Clip` for ``count`` instances.
+
+    Args:
+        loop: ``True`` wraps at the ends (default), ``False`` stops there.
+    """
+
+    def __init__(self, clip, count: int = 1, loop: bool = True, device=None):
+        self.clip = clip
+        self.count = int(count)
+        if self.count < 1:
+            raise ValidationError(f"count: must be >= 1, got {count}")
+        self.device = clip.device if device is None else wp.get_device(device)
+        n, dev = self.count, self.device
+        self.time = wp.full(n, clip.range[0], dtype=float, device=dev)
+        self.speed = wp.ones(n, dtype=float, device=dev)
+        self.playing = wp.zeros(n, dtype=wp.int32, device=dev)
+        self.loop = wp.full(n, K.LOOP_WRAP if loop else K.LOOP_NONE, dtype=wp.int32, device=dev)
+        self._clip_of = wp.zeros(n, dtype=wp.int32, device=dev)
+        self._pose = wp.zeros((n, clip.num_channels), dtype=float, device=dev)
+        self._cache = wp.zeros((n, clip.num_channels), dtype=wp.int32, device=dev)
+
+    def _set(self, arr, value, which) -> None:
+        host = arr.numpy()
+        idx = slice(None) if which is None else np.asarray(which)
+        host[idx] = value
+        arr.assign(host)
+
+    # -- the VCR ---------------------------------------------------------------
+    def play(self, which=None) -> None:
+        self._set(self.playing, 1, which)
+
+    def pause(self, which=None) -> None:
+        self._set(self.playing, 0, which)
+
+    def stop(self, which=None) -> None:
+        """Pause and rewind."""
+        self.pause(which)
+        self.rewind(which)
+
+    def rewind(self, which=None) -> None:
+        self._set(self.time, self.clip.range[0], which)
+
+    def seek(self, t, which=None) -> None:
+        """Jump to time ``t`` (s; scalar or per selected instance)."""
+        t = np.asarray(t, dtype=np.float64)
+        if not np.all(np.isfinite(t)):
+            raise ValidationError("seek: time is not finite")
+        self._set(self.time, t, which)
+
+    def set_speed(self, s, which=None) -> None:
+        """Playback rate: 1 normal, 0.25 slow motion, 2 fast, -1 reverse."""
+        s = np.asarray(s, dtype=np.float64)
+        if not np.all(np.isfinite(s)):
+            raise ValidationError("speed: not finite")
+        self._set(self.speed, s, which)
+
+    def set_loop(self, loop: bool, which=None) -> None:
+        self._set(self.loop, K.LOOP_WRAP if loop else K.LOOP_NONE, which)
+
+    # -- per frame ---------------------------------------------------------------
+    def update(self, dt: float) -> None:
+        """Advance every playing clock by ``speed * dt`` seconds (one launch)."""
+        if not dt >= 0:
+            raise ValidationError(f"dt: must be >= 0, got {dt}")
+        t0, t1 = self.clip.range
+        wp.launch(K.advance_time, self.count, inputs=[self.time, self.speed, self.playing, self.loop, t0, t1, float(dt)], device=self.device)
+
+    def pose(self) -> wp.array:
+        """The ``[N, channels]`` pose at every instance's time (device array, reused)."""
+        self.clip.packed.evaluate_device(self.time, self._clip_of, self._pose, span_cache=self._cache)
+        return self._pose
+
+    def times(self) -> np.ndarray:
+        return self.time.numpy()
