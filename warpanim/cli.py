@@ -71,7 +71,8 @@ def build_parser() -> argparse.ArgumentParser:
     i.add_argument("usd")
 
     c = sub.add_parser("convert", help="convert course files (.skel [.skin] [.morph ...]) to UsdSkel")
-    c.add_argument("files", nargs="+", metavar="FILE", help="SKEL [SKIN] [MORPH ...]")
+    c.add_argument("files", nargs="+", metavar="FILE", help="SKEL [SKIN] [MORPH ...] [ANIM]")
+    c.add_argument("--fps", type=_positive_float, default=24.0, help="sampling rate for an .anim clip (default 24)")
     c.add_argument("--out", required=True, help="OUT.usdc or OUT.usda")
     c.add_argument("--name", default=None, help="character prim name (default: the .skel file's stem)")
     c.add_argument("--baked", action="store_true", help="also write a plain mesh with the skinned points")
@@ -134,6 +135,12 @@ def cmd_convert(args) -> int:
     from .rig.skeleton import unique_names
 
     files = [Path(f) for f in args.files]
+    anims = [f for f in files if f.suffix.lower() == ".anim"]
+    files = [f for f in files if f.suffix.lower() != ".anim"]
+    if len(anims) > 1:
+        raise WarpanimError("convert: give at most one .anim clip")
+    if not files:
+        raise WarpanimError("convert: expected SKEL [SKIN] [MORPH ...] [ANIM]")
     kinds = [f.suffix.lower() for f in files]
     if kinds[0] != ".skel" or any(k not in (".skin", ".morph") for k in kinds[1:]) or kinds.count(".skin") > 1:
         raise WarpanimError("convert: expected SKEL [SKIN] [MORPH ...] (.skel first, at most one .skin, morphs need the skin)")
@@ -144,8 +151,17 @@ def cmd_convert(args) -> int:
     for f in files[2:]:
         skin.add_morph(read_morph(f, skin))
     name = args.name or unique_names([files[0].stem])[0]
-    path = write_usd_skel(args.out, skel, skin, name=name, baked=args.baked)
+    clip = None
+    if anims:
+        from .io.cse169 import read_anim
+
+        clip = read_anim(anims[0])
+        if clip.num_channels != skel.num_dofs:
+            raise WarpanimError(f"convert: {anims[0]} has {clip.num_channels} channels but {files[0]} has {skel.num_dofs} DOFs")
+    path = write_usd_skel(args.out, skel, skin, animation=clip, fps=args.fps, name=name, baked=args.baked)
     what = f"{skel.num_joints} joints, {skel.num_dofs} DOFs"
+    if clip is not None:
+        what += f", {clip.name} {clip.range[0]:g}..{clip.range[1]:g} s at {args.fps:g} fps"
     if skin is not None:
         what += f", {skin.num_vertices} vertices, {len(skin.triangles)} triangles, {skin.num_morphs} blend shapes"
     print(f"wrote {path} ({what})")

@@ -158,14 +158,20 @@ def write_usd_skel(path, skeleton, skin=None, animation=None, morph_animation=No
     """Write ``skeleton`` (and ``skin`` with its blend shapes) as UsdSkel, atomically.
 
     Args:
-        animation: DOF values ``[T, D]`` for time codes ``start..start+T-1``
-            (default: one sample of the skeleton's pose).
+        animation: DOF values ``[T, D]`` for time codes ``start..start+T-1``,
+            or a clip (sampled at ``fps`` over its range); default: one
+            sample of the skeleton's pose.
         morph_animation: blend-shape weights ``[T, M]`` (default zeros).
         baked: also write ``/World/<Name>Baked``, a plain Mesh with time-sampled
             skinned points and normals, for tools that don't evaluate UsdSkel.
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
+    if hasattr(animation, "evaluate") and hasattr(animation, "range"):  # a Clip or BakedClip
+        from .usd_anim import sample_clip
+
+        times, animation = sample_clip(animation, fps)
+        start = int(round(times[0] * fps))
     dofs = np.atleast_2d(skeleton.pose_dofs() if animation is None else np.asarray(animation, dtype=np.float64))
     if dofs.shape[1] != skeleton.num_dofs:
         raise ValidationError(f"animation: expected shape (T, {skeleton.num_dofs}), got {dofs.shape}")

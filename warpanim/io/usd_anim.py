@@ -1,0 +1,89 @@
+"""Clips to and from ``UsdSkelAnimation``.
+
+Export samples a clip at the stage rate and writes it through
+:func:`warpanim.io.usd_skel.write_usd_skel` (translations, quaternion
+rotations, scales and blend-shape weights as time samples). Import reads a
+SkelAnimation's local transforms back into DOF values for a warpanim
+skeleton, as a :class:`~warpanim.anim.clip.BakedClip`: ball joints by Euler
+decomposition ``R = Rz Ry Rx``, hinges by their angle, translations by
+projection onto the DOF axes; angles are unwrapped over time.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pxr import Usd, UsdSkel
+
+from ..errors import ValidationError
+
+
+def sample_clip(clip, fps: float) -> tuple[np.ndarray, np.ndarray]:
+    """Times and ``[T, C]`` values of ``clip`` at ``fps`` over its range (both ends included)."""
+    t0, t1 = clip.range
+    n = int(np.floor((t1 - t0) * fps + 1e-9)) + 1
+    times = t0 + np.arange(n) / fps
+    return times, clip.evaluate(times)
+
+
+def _euler_xyz(R: np.ndarray) -> np.ndarray:
+    """(x, y, z) with ``R = Rz(z) Ry(y) Rx(x)``; R is ``[T, 3, 3]``."""
+    y = -np.arcsin(np.clip(R[:, 2, 0], -1.0, 1.0))
+    x = np.arctan2(R[:, 2, 1], R[:, 2, 2])
+    z = np.arctan2(R[:, 1, 0], R[:, 0, 0])
+    return np.stack([x, y, z], axis=1)
+
+
+def dofs_from_locals(skeleton, locals_: np.ndarray) -> np.ndarray:
+    """DOF values ``[T, D]`` reproducing local matrices ``[T, J, 4, 4]`` (column vectors)."""
+    T = locals_.shape[0]
+    out = np.zeros((T, skeleton.num_dofs))
+    for j in range(skeleton.num_joints):
+        a, b = skeleton.dof_start[j], skeleton.dof_start[j + 1]
+        R = locals_[:, j, :3, :3]
+        t = locals_[:, j, :3, 3] - skeleton.offsets[j]
+        rot = [k for k in range(a, b) if skeleton.dofs[k].kind == "rotate"]
+        names = [skeleton.dofs[k].name for k in rot]
+        if names == ["rx", "ry", "rz"]:
+            out[:, rot] = _euler_xyz(R)
+        elif len(rot) == 1:
+            ax = np.asarray(skeleton.dofs[rot[0]].axis)
+            # R = exp(theta [ax]x): sin from the skew part, cos from the trace
+            skew = np.stack([R[:, 2, 1] - R[:, 1, 2], R[:, 0, 2] - R[:, 2, 0], R[:, 1, 0] - R[:, 0, 1]], 1) / 2
+            out[:, rot[0]] = np.arctan2(skew @ ax, (np.trace(R, axis1=1, axis2=2) - 1) / 2)
+        elif rot:
+            raise ValidationError(f"joint {skeleton.joint_names[j]}: cannot recover DOFs {names} from matrices")
+        for k in range(a, b):
+            if skeleton.dofs[k].kind == "translate":
+                out[:, k] = t @ np.asarray(skeleton.dofs[k].axis)
+    rotating = np.array([d.kind == "rotate" for d in skeleton.dofs])
+    out[:, rotating] = np.unwrap(out[:, rotating], axis=0)
+    return out
+
+
+def read_usd_anim(path, skeleton):
+    """The first ``UsdSkelAnimation`` in ``path`` as a baked clip of ``skeleton``'s DOFs."""
+    from ..anim.clip import BakedClip
+    from .usd_skel import _from_m4, joint_paths
+
+    stage = Usd.Stage.Open(str(path))
+    if stage is None:
+        raise ValidationError(f"{path}: USD could not open it")
+    prim = next((p for p in stage.Traverse() if p.IsA(UsdSkel.Animation)), None)
+    if prim is None:
+        raise ValidationError(f"{path}: no UsdSkelAnimation prim")
+    anim = UsdSkel.Animation(prim)
+    joints = list(anim.GetJointsAttr().Get())
+    want = joint_paths(skeleton)
+    if joints != want:
+        raise ValidationError(f"{path}: the animation's joints do not match the skeleton ({len(joints)} vs {len(want)})")
+    times = sorted(set(anim.GetTranslationsAttr().GetTimeSamples()) | set(anim.GetRotationsAttr().GetTimeSamples()))
+    if not times:
+        raise ValidationError(f"{path}: {prim.GetPath()} has no time samples")
+    aq = UsdSkel.Cache().GetAnimQuery(prim)
+    locals_ = np.array([[_from_m4(m) for m in aq.ComputeJointLocalTransforms(Usd.TimeCode(t))] for t in times])
+    if len(times) > 1 and not np.allclose(np.diff(times), 1.0):
+        raise ValidationError(f"{path}: time samples are not one per time code; resample before importing")
+    fps = stage.GetTimeCodesPerSecond() or 24.0
+    dofs = dofs_from_locals(skeleton, locals_)
+    t0 = float(times[0]) / fps
+    return BakedClip(dofs, fps, t0, name=prim.GetName())
