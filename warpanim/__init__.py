@@ -3,6 +3,7 @@
 The public API is re-exported here; see README.md for a tour.
 """
 
+from .anim import BakedClip, BlendState, Channel, Clip, ClipSet, CrossDissolve, MirrorMap, Player, StateMachine
 from .errors import ConfigError, ParseError, SimulationError, ValidationError, WarpanimError
 from .device import resolve_device
 from .io.cse169 import read_anim, read_morph, read_skel, read_skin
@@ -28,6 +29,15 @@ from .sim import (
 __version__ = "0.1.0"
 
 __all__ = [
+    "BakedClip",
+    "BlendState",
+    "Channel",
+    "Clip",
+    "ClipSet",
+    "CrossDissolve",
+    "MirrorMap",
+    "Player",
+    "StateMachine",
     "DOF",
     "DofMap",
     "Joint",

@@ -4,9 +4,14 @@ from .blend import CrossDissolve, MirrorMap, add, additive, clamp, combine, lerp
 from .channel import Channel
 from .clip import BakedClip, Clip, ClipSet
 from .player import Player
+from .statemachine import BlendState, StateMachine, StateMachineInstances, run_script
 
 __all__ = [
     "BakedClip",
+    "BlendState",
+    "StateMachine",
+    "StateMachineInstances",
+    "run_script",
     "Channel",
     "Clip",
     "ClipSet",

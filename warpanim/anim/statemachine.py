@@ -1,0 +1,242 @@
+"""Animation state machines for crowds: one definition, per-character state.
+
+(CSE169 review, "Animation state machines".) A state plays a clip, a
+two-clip blend (:class:`BlendState`, weighted by a constant or by each
+character's own parameter), or a nested :class:`StateMachine`. Transitions
+fire on events or, for one-shot states, when the clip has played to its end
+(exit time); each cross-dissolves over its own duration with smoothstep
+weights. Events are queued per character and applied in order, one launch
+per queued depth; a transition that is still blending can be interrupted
+(the blend restarts from the state it was heading to).
+
+Nested machines are flattened when built: a nested state's sub-states are
+named ``"outer/inner"``, entering it enters its start state, and the outer
+state's transitions apply from every one of its sub-states (its exit-time
+transitions from sub-states that have none of their own).
+
+All characters' poses come from one batched evaluation: four clip samples
+per character (current and previous state, each possibly a blend of two
+clips) mixed in one kernel.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+import warp as wp
+
+from ..errors import ValidationError
+from ..kernels import statemachine as K
+from .clip import ClipSet
+
+
+@dataclass
+class BlendState:
+    """``lerp(a, b, w)`` where ``w`` is ``weight`` or, if ``weight`` is ``"param"``, each character's parameter."""
+
+    a: object
+    b: object
+    weight: object = 0.5
+
+
+@dataclass
+class _State:
+    name: str
+    motion: object
+    loop: bool
+    events: dict = field(default_factory=dict)  # event -> (target, duration)
+    exit: tuple | None = None  # (target, duration)
+
+
+class StateMachine:
+    """A state graph; call :meth:`instantiate` for N characters."""
+
+    def __init__(self, events=()):
+        self.events: list[str] = list(events)
+        self.states: dict[str, _State] = {}
+        self.start: str | None = None
+
+    def add_state(self, name: str, motion, loop: bool = True, start: bool = False) -> "StateMachine":
+        """``motion``: a Clip, a :class:`BlendState` or a nested :class:`StateMachine`."""
+        if name in self.states or "/" in name:
+            raise ValidationError(f"state {name!r}: duplicate or contains '/'")
+        self.states[name] = _State(name, motion, loop)
+        if start or self.start is None:
+            self.start = name
+        return self
+
+    def add_transition(self, src: str, dst: str, event: str | None = None, duration: float = 0.2) -> "StateMachine":
+        """On ``event`` (or at the end of ``src``'s clip when ``event`` is None) go to ``dst``."""
+        for s in (src, dst):
+            if s not in self.states:
+                raise ValidationError(f"transition {src} -> {dst}: no state {s!r}")
+        if not duration >= 0:
+            raise ValidationError(f"transition {src} -> {dst}: duration must be >= 0")
+        st = self.states[src]
+        if event is None:
+            if st.loop and not isinstance(st.motion, StateMachine):
+                raise ValidationError(f"state {src!r} loops, so it never reaches an exit time; make it loop=False")
+            st.exit = (dst, float(duration))
+        else:
+            if event not in self.events:
+                self.events.append(event)
+            st.events[event] = (dst, float(duration))
+        return self
+
+    # -- flattening --------------------------------------------------------------
+    def _flatten(self, prefix=""):
+        """Leaf states ``{path: (motion, loop)}``, their transitions, the entry path."""
+        leaves, trans, entry = {}, [], {}
+        for name, st in self.states.items():
+            path = prefix + name
+            if isinstance(st.motion, StateMachine):
+                sub_leaves, sub_trans, sub_entry = st.motion._flatten(path + "/")
+                leaves.update(sub_leaves)
+                trans += sub_trans
+                entry[name] = sub_entry
+                self.events += [e for e in st.motion.events if e not in self.events]
+            else:
+                leaves[path] = (st.motion, st.loop)
+                entry[name] = path
+        for name, st in self.states.items():
+            path = prefix + name
+            subs = [p for p in leaves if p == path or p.startswith(path + "/")]
+            for ev, (dst, dur) in st.events.items():
+                for p in subs:
+                    trans.append((p, ev, entry[dst], dur, False))
+            if st.exit is not None:
+                for p in subs:
+                    trans.append((p, None, entry[st.exit[0]], st.exit[1], True))
+        return leaves, trans, entry[self.start]
+
+    def instantiate(self, count: int, device=None) -> "StateMachineInstances":
+        if self.start is None:
+            raise ValidationError("StateMachine: no states")
+        return StateMachineInstances(self, count, device)
+
+
+class StateMachineInstances:
+    """N characters running one :class:`StateMachine`, each in its own state."""
+
+    def __init__(self, machine: StateMachine, count: int, device=None):
+        leaves, trans, entry = machine._flatten()
+        self.state_names = list(leaves)
+        index = {n: i for i, n in enumerate(self.state_names)}
+        self.events = list(machine.events)
+        S, E = len(leaves), len(self.events)
+        clips, clip_id = [], {}
+
+        def cid(c):
+            if id(c) not in clip_id:
+                clip_id[id(c)] = len(clips)
+                clips.append(c)
+            return clip_id[id(c)]
+
+        a, b, fixed, use_param, length, start, loop = (np.zeros(S, np.int32), np.zeros(S, np.int32), np.zeros(S), np.zeros(S, np.int32), np.zeros(S), np.zeros(S), np.zeros(S, np.int32))
+        for i, (name, (motion, lp)) in enumerate(leaves.items()):
+            if isinstance(motion, BlendState):
+                a[i], b[i] = cid(motion.a), cid(motion.b)
+                if motion.weight == "param":
+                    use_param[i] = 1
+                else:
+                    fixed[i] = float(motion.weight)
+                ra, rb = motion.a.range, motion.b.range
+                start[i], length[i] = ra[0], max(ra[1] - ra[0], rb[1] - rb[0])
+            else:
+                a[i] = b[i] = cid(motion)
+                start[i], length[i] = motion.range[0], motion.range[1] - motion.range[0]
+            loop[i] = int(lp)
+        ev_target = np.full(S * E if E else 1, -1, np.int32)
+        ev_dur = np.zeros(max(S * E, 1))
+        ex_target = np.full(S, -1, np.int32)
+        ex_dur = np.zeros(S)
+        for src, ev, dst, dur, is_exit in trans:
+            s = index[src]
+            if is_exit:
+                if ex_target[s] < 0:  # inner transitions come first and win
+                    ex_target[s], ex_dur[s] = index[dst], dur
+            else:
+                k = s * E + self.events.index(ev)
+                if ev_target[k] < 0:  # the innermost machine's transition wins
+                    ev_target[k], ev_dur[k] = index[dst], dur
+        self.clips = ClipSet(clips, device=device)
+        self.device = self.clips.device
+        self.count = n = int(count)
+        dev = self.device
+        arr = lambda x, t=float: wp.array(np.asarray(x), dtype=t, device=dev)  # noqa: E731
+        self._t = dict(
+            event_target=arr(ev_target, wp.int32), event_duration=arr(ev_dur), exit_target=arr(ex_target, wp.int32), exit_duration=arr(ex_dur),
+            clip_a=arr(a, wp.int32), clip_b=arr(b, wp.int32), clip_start=arr(start), clip_length=arr(length), looping=arr(loop, wp.int32),
+            uses_param=arr(use_param, wp.int32), fixed_weight=arr(fixed),
+        )
+        self.entry = index[entry]
+        self.state = wp.full(n, self.entry, dtype=wp.int32, device=dev)
+        self.state_time = wp.zeros(n, dtype=float, device=dev)
+        self.prev = wp.full(n, -1, dtype=wp.int32, device=dev)
+        self.prev_time = wp.zeros(n, dtype=float, device=dev)
+        self.blend_elapsed = wp.zeros(n, dtype=float, device=dev)
+        self.blend_duration = wp.zeros(n, dtype=float, device=dev)
+        self.fired = wp.zeros(n, dtype=wp.int32, device=dev)
+        self.param = wp.zeros(n, dtype=float, device=dev)
+        self._queues = [deque() for _ in range(n)]
+        self._slot_clip = wp.zeros(4 * n, dtype=wp.int32, device=dev)
+        self._slot_time = wp.zeros(4 * n, dtype=float, device=dev)
+        self._weights = wp.zeros((n, 3), dtype=float, device=dev)
+        C = self.clips.num_channels
+        self._sampled = wp.zeros((4 * n, C), dtype=float, device=dev)
+        self._pose = wp.zeros((n, C), dtype=float, device=dev)
+
+    # -- events ------------------------------------------------------------------
+    def send(self, event: str, which=None) -> None:
+        """Queue ``event`` for the characters ``which`` (default all); applied at the next update."""
+        if event not in self.events:
+            raise ValidationError(f"unknown event {event!r}; the machine knows {', '.join(self.events)}")
+        for i in range(self.count) if which is None else np.atleast_1d(which):
+            self._queues[int(i)].append(event)
+
+    def set_param(self, values) -> None:
+        """Per-character blend parameter for :class:`BlendState` ``weight="param"`` states."""
+        self.param.assign(np.broadcast_to(np.asarray(values, dtype=np.float64), (self.count,)).astype(np.float32))
+
+    def update(self, dt: float) -> None:
+        """Apply queued events in order, then advance clocks and fire exit transitions."""
+        t, dev, n = self._t, self.device, self.count
+        E = len(self.events)
+        while any(self._queues):
+            layer = np.array([self.events.index(q.popleft()) if q else -1 for q in self._queues], dtype=np.int32)
+            wp.launch(K.apply_events, n, inputs=[wp.array(layer, dtype=wp.int32, device=dev), E, t["event_target"], t["event_duration"], self.state, self.state_time, self.prev, self.prev_time, self.blend_elapsed, self.blend_duration], outputs=[self.fired], device=dev)
+        wp.launch(K.advance_states, n, inputs=[float(dt), t["clip_length"], t["exit_target"], t["exit_duration"], self.state, self.state_time, self.prev, self.prev_time, self.blend_elapsed, self.blend_duration], outputs=[self.fired], device=dev)
+
+    def pose(self) -> wp.array:
+        """Every character's pose ``[N, channels]`` (device array, reused): 3 launches."""
+        t, dev, n = self._t, self.device, self.count
+        wp.launch(
+            K.state_clips,
+            n,
+            inputs=[self.state, self.state_time, self.prev, self.prev_time, self.blend_elapsed, self.blend_duration, t["clip_a"], t["clip_b"], t["clip_start"], t["clip_length"], t["looping"], self.param, t["uses_param"], t["fixed_weight"]],
+            outputs=[self._slot_clip, self._slot_time, self._weights],
+            device=dev,
+        )
+        self.clips.evaluate_device(self._slot_time, self._slot_clip, self._sampled)
+        wp.launch(K.mix_slots, (n, self.clips.num_channels), inputs=[self._sampled, self._weights, n], outputs=[self._pose], device=dev)
+        return self._pose
+
+    def current(self) -> list[str]:
+        """Each character's current state name."""
+        return [self.state_names[s] for s in self.state.numpy()]
+
+
+def run_script(instances: StateMachineInstances, script, fps: float, frames: int, which=None):
+    """Drive ``instances`` with a script of ``(time, event)`` pairs; returns the states per frame."""
+    script = sorted(script, key=lambda e: e[0])
+    visited, k, dt = [], 0, 1.0 / fps
+    for f in range(frames):
+        t = f * dt
+        while k < len(script) and script[k][0] <= t + 1e-9:
+            instances.send(script[k][1], which)
+            k += 1
+        instances.update(dt if f else 0.0)
+        visited.append(instances.current())
+    return visited
