@@ -10,7 +10,7 @@ wp.set_module_options({"enable_backward": False})
 
 LOOP_NONE = 0
 LOOP_WRAP = 1
-LOOP_PINGPONG = 2
+LOOP_FREE = 3  # the clock runs on past the ends; channels extrapolate
 
 
 @wp.kernel
@@ -31,7 +31,7 @@ def advance_time(
     length = t1 - t0
     if loop[n] == LOOP_WRAP and length > 0.0:
         t = t0 + (t - t0) - wp.floor((t - t0) / length) * length
-    elif t > t1 or t < t0:
+    elif loop[n] != LOOP_FREE and (t > t1 or t < t0):
         t = wp.clamp(t, t0, t1)
         playing[n] = 0
     time[n] = t

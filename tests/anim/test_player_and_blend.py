@@ -53,6 +53,16 @@ def test_a_loop_wraps_and_a_one_shot_stops_at_the_end():
     assert once.times()[0] == 2.0 and once.playing.numpy()[0] == 0
 
 
+def test_extrapolating_player_runs_past_the_range_into_the_channels_extrapolation():
+    clip = Clip([Channel([(0.0, 0.0, "linear", "linear"), (2.0, 2.0, "linear", "linear")], ("linear", "linear"))], device="cpu")
+    p = Player(clip, loop="extrapolate")
+    p.play()
+    for _ in range(30):
+        p.update(0.1)
+    assert p.times()[0] == pytest.approx(3.0, abs=1e-5)
+    assert p.pose().numpy()[0, 0] == pytest.approx(3.0, abs=1e-5)
+
+
 def _poses(n=5, d=7, seed=0):
     rng = np.random.default_rng(seed)
     a, b = rng.normal(size=(n, d)), rng.normal(size=(n, d))

@@ -20,7 +20,9 @@ class Player:
     """Plays one :class:`~warpanim.anim.clip.Clip` for ``count`` instances.
 
     Args:
-        loop: ``True`` wraps at the ends (default), ``False`` stops there.
+        loop: ``True`` wraps at the ends (default), ``False`` stops there,
+            ``"extrapolate"`` lets the clock run on so the channels'
+            extrapolation rules apply (a walk with ``cycle_offset`` walks on).
     """
 
     def __init__(self, clip, count: int = 1, loop: bool = True, device=None):
@@ -33,7 +35,7 @@ class Player:
         self.time = wp.full(n, clip.range[0], dtype=float, device=dev)
         self.speed = wp.ones(n, dtype=float, device=dev)
         self.playing = wp.zeros(n, dtype=wp.int32, device=dev)
-        self.loop = wp.full(n, K.LOOP_WRAP if loop else K.LOOP_NONE, dtype=wp.int32, device=dev)
+        self.loop = wp.full(n, self._mode(loop), dtype=wp.int32, device=dev)
         self._clip_of = wp.zeros(n, dtype=wp.int32, device=dev)
         self._pose = wp.zeros((n, clip.num_channels), dtype=float, device=dev)
         self._cache = wp.zeros((n, clip.num_channels), dtype=wp.int32, device=dev)
@@ -73,8 +75,16 @@ class Player:
             raise ValidationError("speed: not finite")
         self._set(self.speed, s, which)
 
-    def set_loop(self, loop: bool, which=None) -> None:
-        self._set(self.loop, K.LOOP_WRAP if loop else K.LOOP_NONE, which)
+    @staticmethod
+    def _mode(loop) -> int:
+        if loop == "extrapolate":
+            return K.LOOP_FREE
+        if isinstance(loop, bool):
+            return K.LOOP_WRAP if loop else K.LOOP_NONE
+        raise ValidationError(f"loop: True, False or 'extrapolate', got {loop!r}")
+
+    def set_loop(self, loop, which=None) -> None:
+        self._set(self.loop, self._mode(loop), which)
 
     # -- per frame ---------------------------------------------------------------
     def update(self, dt: float) -> None:

@@ -49,6 +49,42 @@ def _from_m4(m) -> np.ndarray:
     return np.array(m, dtype=np.float64).T
 
 
+def quaternions(R: np.ndarray) -> np.ndarray:
+    """Unit quaternions ``[..., 4]`` as ``(i, j, k, real)`` (USD's memory order) of rotations ``[..., 3, 3]``.
+
+    Shepperd's method: branch on the largest of the trace and the diagonal.
+    """
+    R = np.asarray(R, dtype=np.float64)
+    shp = R.shape[:-2]
+    R = R.reshape(-1, 3, 3)
+    q = np.zeros((len(R), 4))
+    tr = np.trace(R, axis1=1, axis2=2)
+    d = np.stack([R[:, 0, 0], R[:, 1, 1], R[:, 2, 2]], 1)
+    case = np.argmax(np.concatenate([tr[:, None], d], 1), 1)
+    m = case == 0
+    s = np.sqrt(1.0 + tr[m]) * 2
+    q[m] = np.stack([(R[m, 2, 1] - R[m, 1, 2]) / s, (R[m, 0, 2] - R[m, 2, 0]) / s, (R[m, 1, 0] - R[m, 0, 1]) / s, 0.25 * s], 1)
+    for axis in range(3):
+        m = case == axis + 1
+        i, j, k = axis, (axis + 1) % 3, (axis + 2) % 3
+        s = np.sqrt(1.0 + R[m, i, i] - R[m, j, j] - R[m, k, k]) * 2
+        v = np.zeros((m.sum(), 4))
+        v[:, i] = 0.25 * s
+        v[:, j] = (R[m, j, i] + R[m, i, j]) / s
+        v[:, k] = (R[m, k, i] + R[m, i, k]) / s
+        v[:, 3] = (R[m, k, j] - R[m, j, k]) / s
+        q[m] = v
+    return q.reshape(*shp, 4)
+
+
+def write_joint_samples(anim, locals_: np.ndarray, time) -> None:
+    """Write local matrices ``[J, 4, 4]`` (rigid) as translations, rotations and unit scales at ``time``."""
+    t = Usd.TimeCode(time)
+    anim.GetTranslationsAttr().Set(Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(locals_[:, :3, 3], dtype=np.float32)), t)
+    anim.GetRotationsAttr().Set(Vt.QuatfArray.FromNumpy(quaternions(locals_[:, :3, :3]).astype(np.float32)), t)
+    anim.GetScalesAttr().Set(Vt.Vec3hArray.FromNumpy(np.ones((len(locals_), 3), np.float16)), t)
+
+
 def joint_paths(skeleton) -> list[str]:
     """USD joint paths (``root/abdomen/tail_01``) from the unique names."""
     paths = []
@@ -100,9 +136,10 @@ class SkelTrack:
     normals (tagged ``customData["warpanim:bakedFrom"]``).
     """
 
-    def __init__(self, stage, skeleton, skin=None, name: str = "Character", baked: bool = False, out_path=None, xform=None):
+    def __init__(self, stage, skeleton, skin=None, name: str = "Character", baked: bool = False, out_path=None, xform=None, root_path=None):
         self.stage, self.skeleton, self.skin = stage, skeleton, skin
-        root_path = f"/World/{name}"
+        root_path = root_path or f"/World/{name}"
+        self.root_path = root_path
         self.root = UsdSkel.Root.Define(stage, root_path)
         if xform is not None:  # places the whole character (and its baked copy) in the world
             UsdGeom.Xformable(self.root).AddTransformOp().Set(_m4(xform))
@@ -120,6 +157,8 @@ class SkelTrack:
         skel.GetPrim().SetCustomDataByKey("warpanim:jointNames", Vt.StringArray([n or "" for n in skeleton.original_names]))
         self.anim = UsdSkel.Animation.Define(stage, f"{root_path}/Anim")
         self.anim.CreateJointsAttr(Vt.TokenArray(paths))
+        for create in (self.anim.CreateTranslationsAttr, self.anim.CreateRotationsAttr, self.anim.CreateScalesAttr):
+            create()
         binding = UsdSkel.BindingAPI.Apply(self.root.GetPrim())
         binding.CreateSkeletonRel().SetTargets([skel.GetPath()])
         binding.CreateAnimationSourceRel().SetTargets([self.anim.GetPath()])
@@ -142,7 +181,7 @@ class SkelTrack:
         if not np.all(np.isfinite(dofs)):
             raise ValidationError(f"frame {frame}: dofs are not finite")
         t = Usd.TimeCode(frame)
-        self.anim.SetTransforms(_m4_array(local_matrices(self.skeleton, dofs)[0]), t)
+        write_joint_samples(self.anim, local_matrices(self.skeleton, dofs)[0], frame)
         M = self.skin.num_morphs if self.skin is not None else 0
         mw = np.zeros(M) if morph_weights is None else np.asarray(morph_weights, dtype=np.float64).reshape(-1)
         if mw.shape != (M,):

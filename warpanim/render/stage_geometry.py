@@ -56,7 +56,7 @@ def skinned_points(stage: Usd.Stage, prim: Usd.Prim, time: Usd.TimeCode, cache: 
     root = UsdSkel.Root.Find(prim)
     if not root:
         return None
-    cache.Populate(root, Usd.PrimDefaultPredicate)
+    cache.Populate(root, Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate))
     skin_q = cache.GetSkinningQuery(prim)
     skel = UsdSkel.BindingAPI(prim).GetInheritedSkeleton()
     if not skin_q or not skel:
@@ -88,9 +88,10 @@ def frame_geometry(stage: Usd.Stage, time: float):
     t = Usd.TimeCode(time)
     xf = UsdGeom.XformCache(t)
     out = []
-    baked = {str(p.GetCustomDataByKey("warpanim:bakedFrom")) for p in stage.Traverse() if p.GetCustomDataByKey("warpanim:bakedFrom")}
+    prims = list(stage.Traverse(Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate)))
+    baked = {str(p.GetCustomDataByKey("warpanim:bakedFrom")) for p in prims if p.GetCustomDataByKey("warpanim:bakedFrom")}
     skel_cache = UsdSkel.Cache()
-    for prim in stage.Traverse():
+    for prim in prims:
         if not prim.IsActive() or UsdGeom.Imageable(prim).ComputeVisibility(t) == UsdGeom.Tokens.invisible:
             continue
         if prim.IsA(UsdGeom.Points):

@@ -1,0 +1,136 @@
+"""A crowd of wasps: each with its own clock offset, speed and walk/stand blend.
+
+Every character plays ``wasp_walk.anim`` through one batched
+:class:`~warpanim.anim.player.Player` (per-instance time and speed), blended
+toward a standing pose by its own weight, which rises and falls on its own
+period. The walk's root translation becomes root motion: each character
+advances by ``weight * speed * d(root z)/dt``, the channel's derivative.
+
+Output ``mode``:
+
+- ``skel`` (default): one prototype (Skeleton + skinned Mesh) under a class
+  prim, and per character an instanceable SkelRoot that references it and
+  binds its own SkelAnimation (joint samples only: 23 joints x 34 bytes per
+  character-frame). UsdSkel-aware tools (usdview, Houdini, Blender's importer)
+  skin every instance.
+- ``baked``: one Mesh holding every character's skinned points each frame
+  (694 vertices x 12 bytes per character-frame), for tools without UsdSkel.
+
+Needs the CSE169 course files (``data_dir`` or ``WARPANIM_CSE169_DATA``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import warp as wp
+from pxr import Sdf, UsdSkel, Vt
+
+import warpanim as wa
+from warpanim.anim import lerp
+from warpanim.errors import ConfigError
+from warpanim.io.course_data import course_data_dir
+from warpanim.io.usd_skel import SkelTrack, joint_paths, local_matrices, write_joint_samples
+from warpanim.scene import Scene, SceneConfig
+
+
+@dataclasses.dataclass
+class Config(SceneConfig):
+    frames: int = 96
+    count: int = 1000
+    spacing: float = 2.4
+    mode: str = "skel"
+    data_dir: str | None = None
+
+
+class Crowd(Scene):
+    name = "crowd"
+
+    def __init__(self, cfg: Config):
+        super().__init__(cfg)
+        if cfg.mode not in ("skel", "baked"):
+            raise ConfigError(f"--set mode={cfg.mode}: expected skel or baked")
+        if cfg.count < 1:
+            raise ConfigError("--set count: must be >= 1")
+        d = course_data_dir(cfg.data_dir)
+        self.skel = wa.read_skel(d / "wasp.skel", device=cfg.device)
+        self.skin = wa.read_skin(d / "wasp.skin", self.skel)
+        self.clip = wa.read_anim(d / "wasp_walk.anim", device=cfg.device)
+        n = self.n = cfg.count
+        rng = np.random.default_rng(cfg.seed)
+        side = int(math.ceil(math.sqrt(n)))
+        gx, gz = np.meshgrid(np.arange(side), np.arange(side))
+        self.base = np.stack([gx.ravel()[:n], gz.ravel()[:n]], 1) * cfg.spacing - 0.5 * (side - 1) * cfg.spacing
+        self.base += rng.uniform(-0.3, 0.3, (n, 2))
+        self.player = wa.Player(self.clip, n, loop=True)
+        self.player.seek(rng.uniform(*self.clip.range, n))
+        self.speed = rng.uniform(0.7, 1.3, n)
+        self.player.set_speed(self.speed)
+        self.player.play()
+        self.period = rng.uniform(3.0, 7.0, n)
+        self.phase = rng.uniform(0, 2 * math.pi, n)
+        self.travel = np.zeros(n)
+        stand = self.clip.evaluate([0.0])[0]
+        stand[6:] = self.skel.pose_dofs()[6:] * 0.3  # legs gathered under the body
+        self.stand = wp.array(np.tile(stand, (n, 1)), dtype=float, device=self.skel.device)
+        self.rot_mask = wa.anim.blend.rotation_mask(self.skel)
+        self.rig = wa.Rig(self.skel, self.skin)
+        self.pose = self._pose(0.0)
+
+    def weights(self, t: float) -> np.ndarray:
+        """Each character's walk weight at time t (0 stand, 1 walk)."""
+        return np.clip(0.5 + 0.9 * np.sin(2 * math.pi * t / self.period + self.phase), 0.0, 1.0)
+
+    def _pose(self, t: float) -> np.ndarray:
+        w = self.weights(t)
+        pose = lerp(self.stand, self.player.pose(), w, wrap=self.rot_mask).numpy().astype(np.float64)
+        pose[:, 0] = self.base[:, 0]
+        pose[:, 2] = self.base[:, 1] + self.travel
+        return pose
+
+    def define(self, cache) -> None:
+        stage = cache.stage
+        if self.cfg.mode == "baked":
+            V, T = self.skin.num_vertices, self.skin.triangles
+            faces = (T[None] + V * np.arange(self.n)[:, None, None]).reshape(-1)
+            self.mesh = cache.mesh("/World/Crowd", [3] * (len(T) * self.n), faces)
+            return
+        stage.CreateClassPrim("/_prototypes")
+        SkelTrack(stage, self.skel, self.skin, root_path="/_prototypes/Wasp")
+        paths = Vt.TokenArray(joint_paths(self.skel))
+        self.anims = []
+        for i in range(self.n):
+            root = stage.DefinePrim(f"/World/Crowd/wasp_{i:04d}", "SkelRoot")
+            root.GetReferences().AddInternalReference(Sdf.Path("/_prototypes/Wasp"))
+            root.SetInstanceable(True)
+            anim = UsdSkel.Animation.Define(stage, f"/World/CrowdAnims/wasp_{i:04d}")
+            anim.CreateJointsAttr(paths)
+            for create in (anim.CreateTranslationsAttr, anim.CreateRotationsAttr, anim.CreateScalesAttr):
+                create()
+            UsdSkel.BindingAPI.Apply(root).CreateAnimationSourceRel().SetTargets([anim.GetPath()])
+            self.anims.append(anim)
+
+    def advance(self, frame: int) -> None:
+        dt = self.frame_dt
+        t = frame * dt
+        w = self.weights(t)
+        dz = self.clip.evaluate(self.player.times(), derivative=True)
+        idx = np.arange(self.n)
+        self.travel += w * self.speed * dz[idx, 2] * dt  # root motion from the walk's root velocity
+        self.player.update(dt)
+        self.pose = self._pose(t)
+
+    def write(self, cache, frame: int) -> None:
+        if self.cfg.mode == "baked":
+            pts, nrm = self.rig.evaluate(self.pose)
+            self.mesh.write(frame, pts.reshape(-1, 3), nrm.reshape(-1, 3))
+            return
+        locals_ = local_matrices(self.skel, self.pose)
+        for i, anim in enumerate(self.anims):
+            write_joint_samples(anim, locals_[i], frame)
+
+
+def build(cfg: Config) -> Crowd:
+    return Crowd(cfg)

@@ -1,0 +1,60 @@
+"""The animation scenes: the walking wasp, the crowd (both output modes) and the jump."""
+
+import numpy as np
+from pxr import Usd, UsdGeom
+
+from warpanim.render.stage_geometry import MeshGeom, PointsGeom, frame_geometry
+from warpanim.scene import load_scene_module, run_scene
+
+
+def test_wasp_walk_scene_walks_the_skinned_wasp_forward_beside_the_fountain(cse169, tmp_path):
+    mod = load_scene_module("wasp_walk")
+    sc = mod.build(mod.Config(frames=49, data_dir=str(cse169), device="cpu"))
+    stage = Usd.Stage.Open(str(run_scene(sc, tmp_path / "ww.usdc")))
+    baked = UsdGeom.Mesh(stage.GetPrimAtPath("/World/WaspBaked"))
+    z0 = np.asarray(baked.GetPointsAttr().Get(0))[:, 2].mean()
+    z2 = np.asarray(baked.GetPointsAttr().Get(48))[:, 2].mean()
+    assert 0.6 < z0 - z2 < 1.2  # 2 s of walking at 0.45 m/s
+    geo = frame_geometry(stage, 48)
+    assert any(isinstance(g, PointsGeom) and len(g.points) > 100 for g in geo)  # the fountain sprays
+
+
+def test_crowd_instances_are_skinned_by_usdskel_exactly_as_warpanim_skins_them(cse169, tmp_path):
+    mod = load_scene_module("crowd")
+    sc = mod.build(mod.Config(count=6, frames=6, data_dir=str(cse169), device="cpu"))
+    stage = Usd.Stage.Open(str(run_scene(sc, tmp_path / "c.usdc")))
+    assert stage.GetPrimAtPath("/World/Crowd/wasp_0003").IsInstance()
+    ours, _ = sc.rig.evaluate(sc.pose)
+    meshes = [g for g in frame_geometry(stage, 5) if isinstance(g, MeshGeom)]
+    assert len(meshes) == 6
+    for g in meshes:
+        i = int(g.path.split("wasp_")[1][:4])
+        np.testing.assert_allclose(g.points, ours[i], atol=1e-5)
+    # characters differ: their own times, speeds and blends
+    assert np.ptp(sc.player.times()) > 0.1 and np.ptp(sc.weights(0.2)) > 0.05
+
+
+def test_crowd_baked_mode_writes_one_mesh_of_every_character(cse169, tmp_path):
+    mod = load_scene_module("crowd")
+    sc = mod.build(mod.Config(count=4, frames=3, mode="baked", data_dir=str(cse169), device="cpu"))
+    stage = Usd.Stage.Open(str(run_scene(sc, tmp_path / "b.usdc")))
+    mesh = UsdGeom.Mesh(stage.GetPrimAtPath("/World/Crowd"))
+    pts = np.asarray(mesh.GetPointsAttr().Get(2))
+    ours, _ = sc.rig.evaluate(sc.pose)
+    np.testing.assert_allclose(pts, ours.reshape(-1, 3), atol=1e-6)
+
+
+def test_jump_scene_follows_its_scripted_events(cse169, tmp_path):
+    mod = load_scene_module("jump")
+    sc = mod.build(mod.Config(data_dir=str(cse169), device="cpu"))
+    stage = Usd.Stage.Open(str(run_scene(sc, tmp_path / "j.usdc")))
+    seq = [s for k, s in enumerate(sc.states) if k == 0 or s != sc.states[k - 1]]
+    full = ["stand2crouch", "crouch", "takeoff", "float", "land", "stand"]
+    assert seq == ["stand", *full, "stand2crouch", "hop", "stand", *full]
+    attr = stage.GetPrimAtPath("/World/Wasp").GetAttribute("warpanim:state")
+    assert attr.Get(60) == sc.states[60]
+    # the root rises while floating
+    baked = UsdGeom.Mesh(stage.GetPrimAtPath("/World/WaspBaked"))
+    hy = lambda f: np.asarray(baked.GetPointsAttr().Get(f))[:, 1].mean()  # noqa: E731
+    f_float = sc.states.index("float")
+    assert hy(f_float + 5) > hy(0) + 0.5
