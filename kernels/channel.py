@@ -18,6 +18,9 @@ CYCLE_OFFSET = 3
 BOUNCE = 4
 
 
+vec6 = wp.types.vector(length=6, dtype=float)
+
+
 @wp.func
 def find_span(times: wp.array(dtype=float), start: int, count: int, t: float, guess: int):
     """Span index s (0..count-2) with ``times[start+s] <= t < times[start+s+1]``.
@@ -42,62 +45,40 @@ def find_span(times: wp.array(dtype=float), start: int, count: int, t: float, gu
     return lo
 
 
-@wp.kernel
-def evaluate_channels(
-    instance_time: wp.array(dtype=float),
-    clip_of: wp.array(dtype=wp.int32),
-    channel_base: wp.array(dtype=wp.int32),
-    key_start: wp.array(dtype=wp.int32),
-    key_count: wp.array(dtype=wp.int32),
+@wp.func
+def eval_channel(
+    t: float,
+    guess: int,
+    ii: wp.vec4i,
+    fi: vec6,
     key_time: wp.array(dtype=float),
-    key_value: wp.array(dtype=float),
     coef: wp.array(dtype=wp.vec4),
-    slope_before: wp.array(dtype=float),
-    slope_after: wp.array(dtype=float),
-    mode_before: wp.array(dtype=wp.int32),
-    mode_after: wp.array(dtype=wp.int32),
-    use_cache: int,
-    span_cache: wp.array2d(dtype=wp.int32),
-    want_derivative: int,
-    values: wp.array2d(dtype=float),
-    derivatives: wp.array2d(dtype=float),
+    inv_dt: wp.array(dtype=float),
 ):
-    """``values[n, c]`` (and ``derivatives[n, c]``) of channel c of instance n's clip."""
-    n, c = wp.tid()
-    ch = channel_base[clip_of[n]] + c
-    start = key_start[ch]
-    count = key_count[ch]
-    t = instance_time[n]
+    """``(value, d/dt, span)`` of one channel at time ``t`` (span -1 outside the keys).
+
+    ``ii = (first key, key count, mode before, mode after)``,
+    ``fi = (t_first, t_last, p_first, p_last, slope before, slope after)``.
+    """
+    start = ii[0]
+    count = ii[1]
     if count == 1:
-        values[n, c] = key_value[start]
-        if want_derivative != 0:
-            derivatives[n, c] = 0.0
-        return
-    t0 = key_time[start]
-    t1 = key_time[start + count - 1]
+        return fi[2], 0.0, -1
+    t0 = fi[0]
+    t1 = fi[1]
     mode = int(-1)
     if t < t0:
-        mode = mode_before[ch]
+        mode = ii[2]
     elif t > t1:
-        mode = mode_after[ch]
+        mode = ii[3]
     if mode == CONSTANT:
-        k = start
         if t > t1:
-            k = start + count - 1
-        values[n, c] = key_value[k]
-        if want_derivative != 0:
-            derivatives[n, c] = 0.0
-        return
+            return fi[3], 0.0, -1
+        return fi[2], 0.0, -1
     if mode == LINEAR:
-        k = start
-        v = slope_before[ch]
         if t > t1:
-            k = start + count - 1
-            v = slope_after[ch]
-        values[n, c] = key_value[k] + v * (t - key_time[k])
-        if want_derivative != 0:
-            derivatives[n, c] = v
-        return
+            return fi[3] + fi[5] * (t - t1), fi[5], -1
+        return fi[2] + fi[4] * (t - t0), fi[4], -1
     shift = float(0.0)
     sign = float(1.0)
     if mode >= CYCLE:
@@ -106,21 +87,57 @@ def evaluate_channels(
         u = (t - t0) - r * span_len
         t = t0 + u
         if mode == CYCLE_OFFSET:
-            shift = r * (key_value[start + count - 1] - key_value[start])
+            shift = r * (fi[3] - fi[2])
         if mode == BOUNCE:
             if int(r) % 2 != 0:
                 t = t1 - u
                 sign = -1.0
-    guess = int(-1)
-    if use_cache != 0:
-        guess = span_cache[n, c]
     s = find_span(key_time, start, count, t, guess)
-    if use_cache != 0:
-        span_cache[n, c] = s
     k = start + s
     a = coef[k]
-    dt = key_time[k + 1] - key_time[k]
-    uu = (t - key_time[k]) / dt
-    values[n, c] = ((a[0] * uu + a[1]) * uu + a[2]) * uu + a[3] + shift
-    if want_derivative != 0:
-        derivatives[n, c] = sign * ((3.0 * a[0] * uu + 2.0 * a[1]) * uu + a[2]) / dt
+    h = inv_dt[k]
+    uu = (t - key_time[k]) * h
+    value = ((a[0] * uu + a[1]) * uu + a[2]) * uu + a[3] + shift
+    deriv = sign * ((3.0 * a[0] * uu + 2.0 * a[1]) * uu + a[2]) * h
+    return value, deriv, s
+
+
+@wp.kernel
+def evaluate_channels(
+    instance_time: wp.array(dtype=float),
+    clip_of: wp.array(dtype=wp.int32),
+    channel_base: wp.array(dtype=wp.int32),
+    info_i: wp.array(dtype=wp.vec4i),
+    info_f: wp.array(dtype=vec6),
+    key_time: wp.array(dtype=float),
+    coef: wp.array(dtype=wp.vec4),
+    inv_dt: wp.array(dtype=float),
+    use_cache: int,
+    span_cache: wp.array2d(dtype=wp.int32),
+    want_derivative: int,
+    block: int,
+    blocks: int,
+    values: wp.array2d(dtype=float),
+    derivatives: wp.array2d(dtype=float),
+):
+    """``values[n, c]`` (and ``derivatives[n, c]``) of channel c of instance n's clip.
+
+    Each thread does ``block`` consecutive channels of one instance (all of
+    them on the CPU, where Warp's per-thread cost dominates; one on CUDA).
+    """
+    tid = wp.tid()
+    n = tid / blocks
+    c0 = (tid - n * blocks) * block
+    c1 = wp.min(c0 + block, values.shape[1])
+    base = channel_base[clip_of[n]]
+    t = instance_time[n]
+    for c in range(c0, c1):
+        guess = int(-1)
+        if use_cache != 0:
+            guess = span_cache[n, c]
+        v, dv, s = eval_channel(t, guess, info_i[base + c], info_f[base + c], key_time, coef, inv_dt)
+        values[n, c] = v
+        if want_derivative != 0:
+            derivatives[n, c] = dv
+        if use_cache != 0 and s >= 0:
+            span_cache[n, c] = s

@@ -382,6 +382,94 @@ def rig_1000_wasps(device):
     return [Row("rig_1000_wasps", "rig eval, 1,000 wasps (694 verts, 1 morph)", ours, peer, "numpy float32 (FK + morph + LBS, points only)", note=f"warpanim also does normals; max deviation {err:.1e}")]
 
 
+# -- animation cases ---------------------------------------------------------------
+def _numpy_channels(clip, t):
+    """Vectorised numpy evaluation of every channel at per-character times ``t [N]``:
+    extrapolation, ``searchsorted`` for the span, Horner for the cubic (float32)."""
+    from warpanim.anim.channel import EXTRAPOLATIONS
+
+    out = np.empty((len(t), clip.num_channels), np.float32)
+    t = t.astype(np.float32)
+    for c, ch in enumerate(clip.channels):
+        if ch.num_keys == 1:
+            out[:, c] = ch.values[0]
+            continue
+        kt = ch.times.astype(np.float32)
+        t0, t1 = kt[0], kt[-1]
+        L = t1 - t0
+        r = np.floor((t - t0) / L)
+        u = (t - t0) - r * L
+        before, after = t < t0, t > t1
+        mode = np.where(before, EXTRAPOLATIONS.index(ch.extrapolate[0]), np.where(after, EXTRAPOLATIONS.index(ch.extrapolate[1]), 2))
+        tm = np.where(mode >= 2, t0 + u, np.clip(t, t0, t1))
+        s = np.clip(np.searchsorted(kt, tm, side="right") - 1, 0, len(kt) - 2)
+        co = ch.coef.astype(np.float32)[s]
+        uu = (tm - kt[s]) / (kt[s + 1] - kt[s])
+        v = ((co[:, 0] * uu + co[:, 1]) * uu + co[:, 2]) * uu + co[:, 3]
+        v = np.where(mode == 3, v + r * (ch.values[-1] - ch.values[0]), v)
+        out[:, c] = v
+    return out
+
+
+@case
+def channels_10k(device):
+    """Channel evaluation: 10,000 characters x 72 channels (wasp_walk) at per-character times."""
+    import warp as wp
+    from warpanim.io.course_data import course_data_dir
+    import warpanim as wa
+
+    clip = wa.read_anim(course_data_dir() / "wasp_walk.anim", device=device)
+    n = 10_000
+    rng = np.random.default_rng(0)
+    t = rng.uniform(0, 4, n).astype(np.float32)
+    tw = wp.array(t, dtype=float, device=clip.device)
+    zero = wp.zeros(n, dtype=wp.int32, device=clip.device)
+    out = wp.empty((n, clip.num_channels), dtype=float, device=clip.device)
+    cache = wp.zeros((n, clip.num_channels), dtype=wp.int32, device=clip.device)
+    sync = lambda: wp.synchronize_device(clip.device)  # noqa: E731
+    ours = timeit(lambda: clip.packed.evaluate_device(tw, zero, out), repeat=20, sync=sync)
+    cached = timeit(lambda: clip.packed.evaluate_device(tw, zero, out, span_cache=cache), repeat=20, sync=sync)
+    peer = timeit(lambda: _numpy_channels(clip, t), repeat=10)
+    clip.packed.evaluate_device(tw, zero, out)
+    err = float(np.abs(out.numpy() - _numpy_channels(clip, t)).max())
+    return [
+        Row("channels_10k", "10,000 characters x 72 channels, binary search", ours, peer, "numpy float32 (searchsorted + Horner)", note=f"max deviation {err:.1e}"),
+        Row("channels_10k_cached", "same, cached span index (time moving forward)", cached, peer, "numpy float32 (searchsorted + Horner)"),
+    ]
+
+
+@case
+def crowd_pipeline(device):
+    """The 1,000-wasp crowd per frame: player -> channels -> FK -> skin (points + normals)."""
+    import warp as wp
+    from warpanim.io.course_data import course_data_dir
+    import warpanim as wa
+
+    d = course_data_dir()
+    skel = wa.read_skel(d / "wasp.skel", device=device)
+    skin = wa.read_skin(d / "wasp.skin", skel)
+    clip = wa.read_anim(d / "wasp_walk.anim", device=device)
+    n = 1000
+    player = wa.Player(clip, n)
+    player.seek(np.random.default_rng(0).uniform(0, 4, n))
+    player.set_speed(np.random.default_rng(1).uniform(0.7, 1.3, n))
+    player.play()
+    rig = wa.Rig(skel, skin)
+
+    def frame():
+        player.update(1 / 24)
+        rig.evaluate_device(player.pose())
+
+    sync = lambda: wp.synchronize_device(skel.device)  # noqa: E731
+    ours = timeit(frame, repeat=20, sync=sync)
+    chan = timeit(lambda: player.pose(), repeat=20, sync=sync)
+    b = rig.evaluate_device(player.pose())
+    fk = timeit(lambda: skel.fk_device(b["dofs"], b["world"]), repeat=20, sync=sync)
+    sk = timeit(lambda: (skin.skinning_matrices(b["world"], b["mats"]), skin.deform_device(b["mats"], b["morphs"], b["points"], b["normals"])), repeat=20, sync=sync)
+    note = f"channels {_fmt(chan[1])}, FK {_fmt(fk[1])}, skin {_fmt(sk[1])}"
+    return [Row("crowd_pipeline", "1,000 wasps per frame: player + channels + FK + skin (694 verts)", ours, note=note)]
+
+
 def write_results(rows, path, device_name):
     lines = [
         "# warpanim benchmarks",

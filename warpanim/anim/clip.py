@@ -44,34 +44,38 @@ class ClipSet:
         coef = np.zeros((len(times), 4))
         for ch, s in zip(chans, start):
             coef[s : s + len(ch.coef)] = ch.coef
+        inv_dt = np.zeros(len(times))
+        for ch, s in zip(chans, start):
+            if ch.num_keys > 1:
+                inv_dt[s : s + ch.num_keys - 1] = 1.0 / np.diff(ch.times)
+        info_i = np.stack([start, counts, [EXTRAPOLATIONS.index(ch.extrapolate[0]) for ch in chans], [EXTRAPOLATIONS.index(ch.extrapolate[1]) for ch in chans]], 1)
+        info_f = np.array([[ch.times[0], ch.times[-1], ch.values[0], ch.values[-1], ch.v_in[0], ch.v_out[-1]] for ch in chans])
         dev = self.device
-        f = lambda a, t=float: wp.array(np.asarray(a), dtype=t, device=dev)  # noqa: E731
         self._d = dict(
-            channel_base=f(np.arange(len(self.clips)) * self.num_channels, wp.int32),
-            key_start=f(start, wp.int32),
-            key_count=f(counts, wp.int32),
-            key_time=f(times),
-            key_value=f(values),
+            channel_base=wp.array(np.arange(len(self.clips)) * self.num_channels, dtype=wp.int32, device=dev),
+            info_i=wp.array(info_i.astype(np.int32), dtype=wp.vec4i, device=dev),
+            info_f=wp.array(info_f, dtype=K.vec6, device=dev),
+            key_time=wp.array(times, dtype=float, device=dev),
             coef=wp.array(coef, dtype=wp.vec4, device=dev),
-            slope_before=f([ch.v_in[0] for ch in chans]),
-            slope_after=f([ch.v_out[-1] for ch in chans]),
-            mode_before=f([EXTRAPOLATIONS.index(ch.extrapolate[0]) for ch in chans], wp.int32),
-            mode_after=f([EXTRAPOLATIONS.index(ch.extrapolate[1]) for ch in chans], wp.int32),
+            inv_dt=wp.array(inv_dt, dtype=float, device=dev),
         )
 
     def evaluate_device(self, times: wp.array, clip_of: wp.array, out: wp.array, derivatives: wp.array | None = None, span_cache: wp.array | None = None) -> wp.array:
         """Values ``out[n, c]`` of clip ``clip_of[n]`` at ``times[n]`` (device arrays; one launch)."""
         d = self._d
         n = times.shape[0]
-        cache = span_cache if span_cache is not None else out  # placeholder when unused
+        C = self.num_channels
+        block = 1 if self.device.is_cuda else C
+        blocks = (C + block - 1) // block
         wp.launch(
             K.evaluate_channels,
-            (n, self.num_channels),
+            n * blocks,
             inputs=[
-                times, clip_of, d["channel_base"], d["key_start"], d["key_count"], d["key_time"], d["key_value"], d["coef"],
-                d["slope_before"], d["slope_after"], d["mode_before"], d["mode_after"],
-                int(span_cache is not None), cache if span_cache is not None else wp.zeros((1, 1), dtype=wp.int32, device=self.device),
+                times, clip_of, d["channel_base"], d["info_i"], d["info_f"], d["key_time"], d["coef"], d["inv_dt"],
+                int(span_cache is not None), span_cache if span_cache is not None else wp.zeros((1, 1), dtype=wp.int32, device=self.device),
                 int(derivatives is not None),
+                block,
+                blocks,
             ],
             outputs=[out, derivatives if derivatives is not None else out],
             device=self.device,
