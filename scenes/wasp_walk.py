@@ -55,11 +55,12 @@ class WaspWalk(Scene):
 
     def define(self, cache) -> None:
         s, y = 6.0, self.ground
-        cache.static_mesh("/World/Ground", [(-s, y, -s), (s, y, -s), (s, y, s), (-s, y, s)], [4], [0, 3, 2, 1], color=(0.32, 0.34, 0.38))
-        self.track = cache.skel(self.skel, self.skin, name="Wasp", baked=True, xform=_place(-1.0, 0.0, 2.0))
+        cache.static_mesh("/World/Ground", [(-s, y, -s), (s, y, -s), (s, y, s), (-s, y, s)], [4], [0, 3, 2, 1], color=(0.2, 0.21, 0.24))
+        # turned to walk along +x, across the default camera's view
+        self.track = cache.skel(self.skel, self.skin, name="Wasp", baked=True, xform=_place(-2.0, 0.0, 0.6, yaw=-math.pi / 2))
         if self.fountain is not None:
             self.fountain_track = cache.points("/World/Fountain")
-            self._fountain_offset = np.array([1.2, y, -0.5])
+            self._fountain_offset = np.array([0.4, y, -1.4])
 
     def advance(self, frame: int) -> None:
         self.player.update(self.frame_dt)

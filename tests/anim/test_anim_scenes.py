@@ -11,10 +11,9 @@ def test_wasp_walk_scene_walks_the_skinned_wasp_forward_beside_the_fountain(cse1
     mod = load_scene_module("wasp_walk")
     sc = mod.build(mod.Config(frames=49, data_dir=str(cse169), device="cpu"))
     stage = Usd.Stage.Open(str(run_scene(sc, tmp_path / "ww.usdc")))
-    baked = UsdGeom.Mesh(stage.GetPrimAtPath("/World/WaspBaked"))
-    z0 = np.asarray(baked.GetPointsAttr().Get(0))[:, 2].mean()
-    z2 = np.asarray(baked.GetPointsAttr().Get(48))[:, 2].mean()
-    assert 0.6 < z0 - z2 < 1.2  # 2 s of walking at 0.45 m/s
+    wasp = lambda f: next(g for g in frame_geometry(stage, f) if g.path == "/World/WaspBaked")  # noqa: E731  (world space)
+    x0, x2 = wasp(0).points[:, 0].mean(), wasp(48).points[:, 0].mean()
+    assert 0.6 < x2 - x0 < 1.2  # 2 s of walking at 0.45 m/s, turned to walk along +x
     geo = frame_geometry(stage, 48)
     assert any(isinstance(g, PointsGeom) and len(g.points) > 100 for g in geo)  # the fountain sprays
 
