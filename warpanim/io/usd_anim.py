@@ -60,15 +60,15 @@ def dofs_from_locals(skeleton, locals_: np.ndarray) -> np.ndarray:
     return out
 
 
-def read_usd_anim(path, skeleton):
-    """The first ``UsdSkelAnimation`` in ``path`` as a baked clip of ``skeleton``'s DOFs."""
+def read_usd_anim(path, skeleton, root: str | None = None):
+    """The first ``UsdSkelAnimation`` in ``path`` (under ``root`` if given) as a baked clip of ``skeleton``'s DOFs."""
     from ..anim.clip import BakedClip
     from .usd_skel import _from_m4, joint_paths
 
     stage = Usd.Stage.Open(str(path))
     if stage is None:
         raise ValidationError(f"{path}: USD could not open it")
-    prim = next((p for p in stage.Traverse() if p.IsA(UsdSkel.Animation)), None)
+    prim = next((p for p in stage.Traverse() if p.IsA(UsdSkel.Animation) and (root is None or str(p.GetPath()).startswith(root.rstrip("/") + "/"))), None)
     if prim is None:
         raise ValidationError(f"{path}: no UsdSkelAnimation prim")
     anim = UsdSkel.Animation(prim)

@@ -283,7 +283,7 @@ def _bind_material(stage, mesh, skin, out_path):
     shader.CreateInput("roughness", Sdf.ValueTypeNames.Float).Set(0.6)
     reader = UsdShade.Shader.Define(stage, f"{mat.GetPath()}/st")
     reader.CreateIdAttr("UsdPrimvarReader_float2")
-    reader.CreateInput("varname", Sdf.ValueTypeNames.Token).Set("st")
+    reader.CreateInput("varname", Sdf.ValueTypeNames.String).Set("st")
     texture = UsdShade.Shader.Define(stage, f"{mat.GetPath()}/Texture")
     texture.CreateIdAttr("UsdUVTexture")
     texture.CreateInput("file", Sdf.ValueTypeNames.Asset).Set(f"./{src.name}")
@@ -295,8 +295,10 @@ def _bind_material(stage, mesh, skin, out_path):
 
 
 # -- import --------------------------------------------------------------------------
-def read_usd_skel(path, device=None):
+def read_usd_skel(path, device=None, root: str | None = None):
     """Rebuild ``(skeleton, skin_or_None)`` from a file :func:`write_usd_skel` wrote.
+
+    ``root`` picks a SkelRoot path when the file holds several characters.
 
     The DOF structure comes from the ``warpanim:joints`` custom data; a
     Skeleton without it (from another tool) imports each joint as a ball
@@ -309,7 +311,8 @@ def read_usd_skel(path, device=None):
     stage = Usd.Stage.Open(str(path))
     if stage is None:
         raise ValidationError(f"{path}: USD could not open it")
-    skel_prim = next((p for p in stage.Traverse() if p.IsA(UsdSkel.Skeleton)), None)
+    scope = [p for p in stage.Traverse() if root is None or str(p.GetPath()).startswith(root.rstrip("/") + "/")]
+    skel_prim = next((p for p in scope if p.IsA(UsdSkel.Skeleton)), None)
     if skel_prim is None:
         raise ValidationError(f"{path}: no UsdSkel Skeleton prim")
     skel = UsdSkel.Skeleton(skel_prim)
@@ -334,7 +337,7 @@ def read_usd_skel(path, device=None):
             parent = index.get(t.rsplit("/", 1)[0], -1) if "/" in t else -1
             joints.append(Joint(t.rsplit("/", 1)[-1], parent, tuple(rest[i][:3, 3]), ball_dofs()))
     skeleton = Skeleton(joints, device=device, source=str(path))
-    mesh_prim = next((p for p in stage.Traverse() if p.IsA(UsdGeom.Mesh) and p.HasAPI(UsdSkel.BindingAPI)), None)
+    mesh_prim = next((p for p in scope if p.IsA(UsdGeom.Mesh) and p.HasAPI(UsdSkel.BindingAPI)), None)
     if mesh_prim is None:
         return skeleton, None
     mesh = UsdGeom.Mesh(mesh_prim)

@@ -1,0 +1,50 @@
+"""Run inside Blender's Python (bpy): import USD files headless, dump evaluated geometry.
+
+    python blender_dump.py OUT.npz FRAMES_JSON FILE.usd
+
+Every mesh and point cloud is read through the depsgraph at each frame
+(``evaluated_get``, ``to_mesh``, ``matrix_world``), in Blender's world
+space (Z up). bpy prints to stdout, so the result goes to a file.
+"""
+
+import json
+import sys
+
+import bpy
+import numpy as np
+
+
+def main():
+    out, frames, path = sys.argv[1], json.loads(sys.argv[2]), sys.argv[3]
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    bpy.ops.wm.usd_import(filepath=path)
+    scene = bpy.context.scene
+    data, meta = {}, {"blender": bpy.app.version_string, "fps": scene.render.fps, "frame_start": scene.frame_start, "frame_end": scene.frame_end, "objects": {}}
+    for f in frames:
+        scene.frame_set(int(f))
+        dg = bpy.context.evaluated_depsgraph_get()
+        for obj in scene.objects:
+            ev = obj.evaluated_get(dg)
+            w = np.array(ev.matrix_world, dtype=np.float64)
+            if obj.type == "MESH":
+                me = ev.to_mesh()
+                co = np.empty(len(me.vertices) * 3)
+                me.vertices.foreach_get("co", co)
+                ev.to_mesh_clear()
+            elif obj.type == "POINTCLOUD":
+                attr = ev.data.attributes.get("position")  # absent while the cloud is empty
+                co = np.empty(0 if attr is None else len(attr.data) * 3)
+                if attr is not None:
+                    attr.data.foreach_get("vector", co)
+            else:
+                data[f"{obj.name}@{f}@matrix"] = w
+                continue
+            co = co.reshape(-1, 3) @ w[:3, :3].T + w[:3, 3]
+            data[f"{obj.name}@{f}"] = co
+            meta["objects"][obj.name] = obj.type
+    np.savez(out, **data)
+    with open(out + ".json", "w") as fh:
+        json.dump(meta, fh)
+
+
+main()

@@ -1,0 +1,193 @@
+"""warpanim's DCC check (run in the project's .venv; scripts/dcc-check drives it).
+
+    check.py export OUT_DIR              write the reference set, print the files
+    check.py compare REPORT.json FILE... validate each file with usd-core and
+                                         compare Blender's dump (FILE.blender.npz)
+                                         with what warpanim computes
+
+What warpanim computes for a file: a Points or plain Mesh prim's own
+time-sampled points; for a UsdSkel-bound mesh, warpanim's rig rebuilt from
+the file (read_usd_skel + read_usd_anim, blend-shape weights from the
+SkelAnimation) and skinned by warpanim's kernels. Blender's Z-up world is
+turned back to USD's Y-up (metersPerUnit 1) before comparing; the tolerance
+is 1e-5 of the model size.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+from pxr import Usd, UsdGeom, UsdSkel, UsdValidation
+
+TOL = 1e-5
+FROM_BLENDER = np.array([[1.0, 0, 0], [0, 0, 1.0], [0, -1.0, 0]])  # Blender (x, y, z) -> USD (x, z, -y)
+
+
+def frames_of(path) -> list[int]:
+    st = Usd.Stage.Open(str(path))
+    t0, t1 = int(st.GetStartTimeCode()), int(st.GetEndTimeCode())
+    return sorted({t0, t0 + (t1 - t0) // 3, t0 + 2 * (t1 - t0) // 3, t1})
+
+
+def export(out_dir: Path) -> list[Path]:
+    """The reference set: the wasp skinned and walking, the head with blend shapes, a particle cache."""
+    import warpanim as wa
+    from warpanim.io.course_data import course_data_dir
+    from warpanim.scene import load_scene_module, run_scene
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    files = []
+    try:
+        d = course_data_dir()
+    except Exception as exc:  # a user's clone: no course files
+        print(f"dcc-check: {exc}; exporting the particle cache only", file=sys.stderr)
+        d = None
+    if d is not None:
+        skel = wa.read_skel(d / "wasp.skel")
+        skin = wa.read_skin(d / "wasp.skin", skel)
+        files.append(wa.write_usd_skel(out_dir / "wasp_walk.usdc", skel, skin, animation=wa.read_anim(d / "wasp_walk.anim"), name="Wasp"))
+        head = wa.read_skel(d / "head.skel")
+        face = wa.read_skin(d / "head_tex.skin", head)
+        for m in ("head1", "head2"):
+            face.add_morph(wa.read_morph(d / f"{m}.morph", face))
+        T = 25
+        w = np.stack([0.5 - 0.5 * np.cos(np.linspace(0, 2 * np.pi, T)), np.linspace(0, 1, T)], 1)
+        poses = np.tile(head.pose_dofs(), (T, 1))
+        poses[:, 4] = np.linspace(-0.5, 0.5, T)
+        files.append(wa.write_usd_skel(out_dir / "head_blendshapes.usdc", head, face, animation=poses, morph_animation=w, name="Head"))
+    mod = load_scene_module("fountain")
+    files.append(run_scene(mod.build(mod.Config(frames=24, device="cpu")), out_dir / "particles.usdc"))
+    return files
+
+
+def validate(path) -> list[dict]:
+    """usd-core's validators (UsdValidation, the engine behind ``usdchecker``): every error."""
+    reg = UsdValidation.ValidationRegistry()
+    ctx = UsdValidation.ValidationContext(reg.GetOrLoadAllValidators())
+    out = []
+    for e in ctx.Validate(Usd.Stage.Open(str(path))):
+        out.append({"type": str(e.GetType()).rsplit(".", 1)[-1], "name": str(e.GetName()), "message": e.GetMessage()})
+    return out
+
+
+def expected(path, frames) -> dict:
+    """``{prim path: {frame: [K, 3] world points}}`` as warpanim computes them."""
+    from warpanim.io.usd_anim import read_usd_anim
+    from warpanim.io.usd_skel import read_usd_skel
+
+    stage = Usd.Stage.Open(str(path))
+    out = {}
+    for prim in stage.Traverse():
+        name = str(prim.GetPath())
+        per = {}
+        for f in frames:
+            t = Usd.TimeCode(f)
+            world = np.array(UsdGeom.XformCache(t).GetLocalToWorldTransform(prim), dtype=np.float64)
+            if prim.IsA(UsdGeom.Mesh) and prim.HasAPI(UsdSkel.BindingAPI):
+                root = str(UsdSkel.Root.Find(prim).GetPath())
+                skel, skin = read_usd_skel(path, device="cpu", root=root)
+                clip = read_usd_anim(path, skel, root=root)
+                anim = UsdSkel.Animation(stage.GetPrimAtPath(str(UsdSkel.BindingAPI(UsdSkel.Root.Find(prim).GetPrim()).GetAnimationSourceRel().GetTargets()[0])))
+                w = anim.GetBlendShapeWeightsAttr().Get(t) if skin.num_morphs else None
+                dofs = clip.evaluate([(f - stage.GetStartTimeCode()) / clip.fps + clip.start])
+                p, _ = skin.deform(skel.fk(dofs), None if w is None else np.asarray(w, dtype=np.float64)[None])
+                p = p[0].astype(np.float64)
+            elif prim.IsA(UsdGeom.PointBased):
+                v = UsdGeom.PointBased(prim).GetPointsAttr().Get(t)
+                p = np.zeros((0, 3)) if v is None else np.asarray(v, dtype=np.float64)
+            else:
+                continue
+            per[f] = p @ world[:3, :3] + world[3, :3]  # USD matrices are row-vector
+        if per:
+            out[name] = per
+    return out
+
+
+def _match(path, per, frames, objects, used, blender):
+    """Blender's object for a prim: same leaf name (Blender adds .001 to repeats), same point
+    counts, and of those the closest at the last frame."""
+    leaf = path.rsplit("/", 1)[-1]
+    cands = [o for o in objects if (o == leaf or o.startswith(leaf + ".")) and o not in used]
+    best, best_err = None, np.inf
+    f = frames[-1]
+    for o in cands:
+        got = blender[f"{o}@{f}"] if f"{o}@{f}" in blender.files else None
+        if got is None or got.shape != per[f].shape:
+            continue
+        err = float(np.abs(got @ FROM_BLENDER.T - per[f]).max()) if len(got) else 0.0
+        if err < best_err:
+            best, best_err = o, err
+    if best is not None:
+        used.add(best)
+    return best
+
+
+def compare(report_path: Path, files: list[Path]) -> bool:
+    report, ok_all = {"tolerance_relative": TOL, "files": []}, True
+    for path in files:
+        frames = frames_of(path)
+        entry = {"file": str(path), "frames": frames, "validation_errors": validate(path), "prims": []}
+        dump = Path(str(path) + ".blender.npz")
+        blender = np.load(dump) if dump.exists() else None
+        meta = json.loads(Path(str(dump) + ".json").read_text()) if dump.exists() else {}
+        entry["blender"] = meta.get("blender")
+        ok = not [e for e in entry["validation_errors"] if e["type"] == "Error"]
+        if blender is None:
+            entry["problem"] = "no Blender dump"
+            ok = False
+        else:
+            used = set()
+            objects = sorted({k.split("@")[0] for k in blender.files if not k.endswith("@matrix")})
+            for name, per in expected(path, frames).items():
+                all_pts = np.concatenate([per[f] for f in frames if len(per[f])] or [np.zeros((1, 3))])
+                size = max(float(np.linalg.norm(all_pts.max(0) - all_pts.min(0))), 1e-6)
+                obj = _match(name, per, frames, objects, used, blender)
+                row = {"prim": name, "blender_object": obj, "size": size, "frames": {}}
+                for f in frames:
+                    key = f"{obj}@{f}"
+                    if obj is None or key not in blender.files:
+                        row["frames"][f] = {"problem": "Blender has no such object"}
+                        ok = False
+                        continue
+                    got = blender[key] @ FROM_BLENDER.T
+                    want = per[f]
+                    if got.shape != want.shape:
+                        row["frames"][f] = {"problem": f"Blender has {len(got)} points, warpanim {len(want)}"}
+                        ok = False
+                        continue
+                    err = float(np.abs(got - want).max() / size) if len(want) else 0.0
+                    row["frames"][f] = {"points": len(want), "max_error_relative": err}
+                    ok &= err <= TOL
+                entry["prims"].append(row)
+        entry["pass"] = bool(ok)
+        ok_all &= ok
+        report["files"].append(entry)
+    report["pass"] = bool(ok_all)
+    report_path.parent.mkdir(parents=True, exist_ok=True)
+    report_path.write_text(json.dumps(report, indent=2))
+    return ok_all
+
+
+def main(argv):
+    if argv[0] == "export":
+        for f in export(Path(argv[1])):
+            print(f)
+        return 0
+    if argv[0] == "frames":
+        print(json.dumps(frames_of(argv[1])))
+        return 0
+    if argv[0] == "compare":
+        ok = compare(Path(argv[1]), [Path(f) for f in argv[2:]])
+        rep = json.loads(Path(argv[1]).read_text())
+        for e in rep["files"]:
+            worst = max((fr.get("max_error_relative", np.inf) for p in e["prims"] for fr in p["frames"].values()), default=None)
+            print(f"{'PASS' if e['pass'] else 'FAIL'} {e['file']}: {len(e['validation_errors'])} validation errors, worst relative error {worst}")
+        return 0 if ok else 1
+    raise SystemExit(f"unknown command {argv[0]}")
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
