@@ -59,6 +59,7 @@ def plane_contact(
     v: wp.array(dtype=wp.vec3),
     radius: wp.array(dtype=float),
     alive: wp.array(dtype=wp.int32),
+    inv_mass: wp.array(dtype=float),
     n: wp.vec3,
     offset: float,
     restitution: float,
@@ -69,7 +70,7 @@ def plane_contact(
 ):
     """Keep particles on the positive side of the plane ``dot(n, x) = offset``."""
     i = wp.tid()
-    if alive[i] == 0:
+    if alive[i] == 0 or inv_mass[i] == 0.0:  # dead, or kinematic (pinned): not pushed by contacts
         return
     xo, vo = resolve_plane(x[i], v[i], n, offset, radius[i], restitution, mu_static, mu_dynamic, rest_speed, dt)
     x[i] = xo
@@ -82,6 +83,7 @@ def box_contact(
     v: wp.array(dtype=wp.vec3),
     radius: wp.array(dtype=float),
     alive: wp.array(dtype=wp.int32),
+    inv_mass: wp.array(dtype=float),
     lo: wp.vec3,
     hi: wp.vec3,
     restitution: float,
@@ -92,7 +94,7 @@ def box_contact(
 ):
     """Keep particles inside the axis-aligned box ``lo <= x <= hi`` (six inward walls)."""
     i = wp.tid()
-    if alive[i] == 0:
+    if alive[i] == 0 or inv_mass[i] == 0.0:  # dead, or kinematic (pinned): not pushed by contacts
         return
     p = x[i]
     q = v[i]

@@ -10,6 +10,20 @@ from .io.cse169 import read_anim, read_morph, read_skel, read_skin
 from .io.usd_skel import read_usd_skel, write_usd_skel
 from .rig import DOF, DofMap, Joint, Morph, Rig, Skeleton, Skin, ball_dofs, free_dofs, hinge_dof
 from .sim import (
+    AeroTriangles,
+    Capsule,
+    ClothMesh,
+    ConstantWind,
+    FieldWind,
+    GustWind,
+    MeshCollider,
+    PinTargets,
+    SelfCollision,
+    Sphere,
+    check_step,
+    make_cloth,
+    make_hair,
+    stability_limit,
     Box,
     Drag,
     Emitter,
@@ -29,6 +43,20 @@ from .sim import (
 __version__ = "0.1.0"
 
 __all__ = [
+    "AeroTriangles",
+    "Capsule",
+    "ClothMesh",
+    "ConstantWind",
+    "FieldWind",
+    "GustWind",
+    "MeshCollider",
+    "PinTargets",
+    "SelfCollision",
+    "Sphere",
+    "check_step",
+    "make_cloth",
+    "make_hair",
+    "stability_limit",
     "BakedClip",
     "BlendState",
     "Channel",

@@ -95,6 +95,28 @@ class MeshTrack:
         self.prim.GetExtentAttr().Set(Vt.Vec3fArray([Gf.Vec3f(*map(float, lo)), Gf.Vec3f(*map(float, hi))]), t)
 
 
+class CurvesTrack:
+    """A ``UsdGeomBasisCurves`` (linear) with fixed vertex counts and time-sampled points and widths."""
+
+    def __init__(self, stage: Usd.Stage, path: str, counts):
+        self.path = path
+        self.prim = UsdGeom.BasisCurves.Define(stage, path)
+        self.prim.CreateTypeAttr(UsdGeom.Tokens.linear)
+        self.prim.CreateCurveVertexCountsAttr(Vt.IntArray.FromNumpy(np.asarray(counts, dtype=np.int32)))
+        self.prim.SetWidthsInterpolation(UsdGeom.Tokens.vertex)
+
+    def write(self, frame: int, points, widths=None) -> None:
+        p = np.ascontiguousarray(points, dtype=np.float32).reshape(-1, 3)
+        _finite("points", self.path, frame, p)
+        t = Usd.TimeCode(frame)
+        self.prim.GetPointsAttr().Set(Vt.Vec3fArray.FromNumpy(p), t)
+        if widths is not None:
+            w = np.ascontiguousarray(np.broadcast_to(widths, (len(p),)), dtype=np.float32)
+            self.prim.GetWidthsAttr().Set(Vt.FloatArray.FromNumpy(w), t)
+        lo, hi = p.min(axis=0), p.max(axis=0)
+        self.prim.GetExtentAttr().Set(Vt.Vec3fArray([Gf.Vec3f(*map(float, lo)), Gf.Vec3f(*map(float, hi))]), t)
+
+
 class UsdCache:
     """A USD file that frames are streamed into; use as a context manager.
 
@@ -140,6 +162,10 @@ class UsdCache:
     def mesh(self, path: str, face_counts, face_indices, texcoords=None) -> MeshTrack:
         """Define a deforming ``UsdGeomMesh`` at ``path`` and return its writer."""
         return MeshTrack(self.stage, path, face_counts, face_indices, texcoords)
+
+    def curves(self, path: str, counts) -> CurvesTrack:
+        """Define a ``UsdGeomBasisCurves`` (hair) with ``counts`` vertices per curve."""
+        return CurvesTrack(self.stage, path, counts)
 
     def skel(self, skeleton, skin=None, name: str = "Character", baked: bool = False, xform=None):
         """Define a UsdSkel character (see :class:`warpanim.io.usd_skel.SkelTrack`)."""

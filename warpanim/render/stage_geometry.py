@@ -27,6 +27,14 @@ class MeshGeom:
     animated: bool = False  # skinned or time-sampled (frames the camera; a ground plane does not)
 
 
+@dataclass
+class CurvesGeom:
+    path: str
+    points: np.ndarray  # [K, 3]
+    counts: np.ndarray  # vertices per curve
+    color: tuple
+
+
 def triangulate(counts: np.ndarray, indices: np.ndarray) -> np.ndarray:
     """Fan-triangulate USD faces (``faceVertexCounts``/``faceVertexIndices``)."""
     counts = np.asarray(counts, dtype=np.int64)
@@ -103,6 +111,12 @@ def frame_geometry(stage: Usd.Stage, time: float):
             v = np.asarray(v, dtype=np.float64).reshape(-1, 3) if v is not None and len(v) == len(p) else None
             p, v = _to_world(xf, prim, p, v)
             out.append(PointsGeom(str(prim.GetPath()), p, w, v))
+        elif prim.IsA(UsdGeom.BasisCurves):
+            g = UsdGeom.BasisCurves(prim)
+            p = np.asarray(g.GetPointsAttr().Get(t) or [], dtype=np.float64).reshape(-1, 3)
+            p, _ = _to_world(xf, prim, p, None)
+            col = g.GetDisplayColorAttr().Get(t)
+            out.append(CurvesGeom(str(prim.GetPath()), p, np.asarray(g.GetCurveVertexCountsAttr().Get(t) or [], dtype=np.int64), tuple(col[0]) if col else (0.35, 0.22, 0.12)))
         elif prim.IsA(UsdGeom.Mesh):
             if str(prim.GetPath()) in baked:
                 continue

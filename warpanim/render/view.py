@@ -15,7 +15,7 @@ import numpy as np
 from ..errors import ValidationError
 from ..io.atomic import commit, temp_sibling
 from .gl import ensure_platform
-from .stage_geometry import MeshGeom, PointsGeom, bounds, frame_geometry, open_stage, time_range
+from .stage_geometry import CurvesGeom, MeshGeom, PointsGeom, bounds, frame_geometry, open_stage, time_range
 
 # speed ramp: deep blue -> cyan -> white -> amber
 _RAMP = np.array([[0.10, 0.25, 0.85], [0.15, 0.70, 0.95], [0.92, 0.95, 1.00], [1.00, 0.70, 0.25]])
@@ -68,7 +68,7 @@ class StageRenderer:
         center = 0.5 * (lo + hi)
         radius = max(0.5 * float(np.linalg.norm(hi - lo)), 0.05)
         aspect = size[0] / size[1]
-        dist = radius / np.sin(0.5 * yfov * min(1.0, aspect)) * 0.8
+        dist = radius / np.sin(0.5 * yfov * min(1.0, aspect)) * 0.95
         view = np.array([0.55, 0.42, 1.0])
         view /= np.linalg.norm(view)
         self.camera_pose = _look_at(center + dist * view, center)
@@ -115,6 +115,18 @@ class StageRenderer:
         mat = pr.MetallicRoughnessMaterial(baseColorFactor=(*g.color, 1.0), metallicFactor=0.0, roughnessFactor=0.8, doubleSided=True)
         return pr.Mesh.from_trimesh(tm, material=mat, smooth=len(g.triangles) > 2)
 
+    def _curves_node(self, g: CurvesGeom):
+        """Curves as GL line segments (hair)."""
+        pr = self.pyrender
+        if not len(g.points) or not len(g.counts):
+            return None
+        starts = np.concatenate([[0], np.cumsum(g.counts)[:-1]])
+        seg = np.concatenate([np.stack([s + np.arange(c - 1), s + np.arange(1, c)], 1) for s, c in zip(starts, g.counts) if c > 1])
+        pos = g.points[seg.reshape(-1)].astype(np.float32)
+        col = np.tile(np.array([*g.color, 1.0], np.float32), (len(pos), 1))
+        prim = pr.Primitive(positions=pos, color_0=col, mode=1)
+        return pr.Mesh([prim])
+
     def render(self, time: float) -> np.ndarray:
         """RGB uint8 image ``[H, W, 3]`` of the stage at ``time``."""
         pr = self.pyrender
@@ -122,6 +134,10 @@ class StageRenderer:
         for g in frame_geometry(self.stage, time):
             if isinstance(g, PointsGeom):
                 for node in self._points_nodes(g):
+                    scene.add(node)
+            elif isinstance(g, CurvesGeom):
+                node = self._curves_node(g)
+                if node is not None:
                     scene.add(node)
             else:
                 node = self._mesh_node(g)

@@ -57,7 +57,7 @@ class Plane(_Contact):
         wp.launch(
             self.kernel,
             model.count,
-            inputs=[state.x, state.v, model.radius, state.alive, self.normal, self.offset, *self._params(), dt],
+            inputs=[state.x, state.v, model.radius, state.alive, model.inv_mass, self.normal, self.offset, *self._params(), dt],
             device=model.device,
         )
 
@@ -85,6 +85,6 @@ class Box(_Contact):
         wp.launch(
             self.kernel,
             model.count,
-            inputs=[state.x, state.v, model.radius, state.alive, self.lo, self.hi, *self._params(), dt],
+            inputs=[state.x, state.v, model.radius, state.alive, model.inv_mass, self.lo, self.hi, *self._params(), dt],
             device=model.device,
         )

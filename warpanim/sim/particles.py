@@ -119,6 +119,7 @@ class ParticleSystem:
         self.emitters: list = []
         self.status = wp.array([0, K.NO_FAULT, K.NO_FAULT], dtype=wp.int32, device=self.device)
         self._graphs: dict = {}
+        self.time = 0.0  # s simulated so far (host clock; fields sample it before each frame)
 
     @classmethod
     def empty(cls, capacity: int, mass=1.0, radius=0.01, **kwargs) -> "ParticleSystem":
@@ -185,6 +186,7 @@ class ParticleSystem:
         dt = check_scalar("dt", dt, positive=True)
         self._prepare(dt)
         self._launch_step(dt)
+        self.time += dt
         self.check()
 
     def advance(self, dt: float, substeps: int = 1, graph: bool = True) -> None:
@@ -198,6 +200,11 @@ class ParticleSystem:
         substeps = int(check_scalar("substeps", substeps, positive=True))
         h = dt / substeps
         self._prepare(h)
+        for part in (*self.forces, *self.constraints):
+            hook = getattr(part, "before_frame", None)
+            if hook is not None:
+                hook(self.time, self.state)
+        graph = graph and all(getattr(p, "graph_safe", True) for p in (*self.forces, *self.constraints))
         if not graph:
             for _ in range(substeps):
                 self._launch_step(h)
@@ -212,6 +219,7 @@ class ParticleSystem:
                         self._launch_step(h)
                 g = self._graphs[key] = cap.graph
             wp.capture_launch(g)
+        self.time += dt
         self.check()
 
     def check(self) -> None:

@@ -1,0 +1,208 @@
+"""Cloth kernels: aerodynamic triangles, moving pins, sphere/capsule/mesh colliders,
+self-collision repulsion (CSE169 review, "Cloth" and "Collisions")."""
+
+import warp as wp
+
+from .contact import resolve_plane
+
+wp.set_module_options({"enable_backward": False})
+
+
+@wp.kernel
+def aero_triangles(
+    x: wp.array(dtype=wp.vec3),
+    v: wp.array(dtype=wp.vec3),
+    tris: wp.array(dtype=wp.vec3i),
+    wind: wp.array(dtype=wp.vec3),
+    per_triangle_wind: int,
+    half_rho_cd: float,
+    f: wp.array(dtype=wp.vec3),
+):
+    """Aerodynamic force on triangle t, split equally to its vertices.
+
+    ``v = v_surface - v_air`` (``v_surface`` the mean of the vertex velocities),
+    ``n`` the unit normal, ``a = a0 (v . n) / |v|`` the exposed cross-section and
+    ``f = -1/2 rho |v|^2 c_d a n = -1/2 rho c_d a0 |v| (v . n) n``.
+    """
+    t = wp.tid()
+    tri = tris[t]
+    i = tri[0]
+    j = tri[1]
+    k = tri[2]
+    c = wp.cross(x[j] - x[i], x[k] - x[i])
+    twice_area = wp.length(c)
+    if twice_area <= 0.0:
+        return
+    n = c / twice_area
+    w = wind[0]
+    if per_triangle_wind != 0:
+        w = wind[t]
+    rel = (v[i] + v[j] + v[k]) * (1.0 / 3.0) - w
+    speed = wp.length(rel)
+    fa = (-half_rho_cd * 0.5 * twice_area * speed * wp.dot(rel, n) / 3.0) * n
+    wp.atomic_add(f, i, fa)
+    wp.atomic_add(f, j, fa)
+    wp.atomic_add(f, k, fa)
+
+
+@wp.kernel
+def set_pins(
+    index: wp.array(dtype=wp.int32),
+    target: wp.array(dtype=wp.vec3),
+    target_next: wp.array(dtype=wp.vec3),
+    inv_frame_dt: float,
+    x: wp.array(dtype=wp.vec3),
+    v: wp.array(dtype=wp.vec3),
+):
+    """Put pinned (kinematic, inv_mass 0) particle on its target, moving to the next one.
+
+    With ``v = (next - now) / frame_dt`` the integrator carries it to ``next``
+    exactly by the end of the frame, through every substep.
+    """
+    p = wp.tid()
+    i = index[p]
+    x[i] = target[p]
+    v[i] = (target_next[p] - target[p]) * inv_frame_dt
+
+
+@wp.kernel
+def sphere_contact(
+    x: wp.array(dtype=wp.vec3),
+    v: wp.array(dtype=wp.vec3),
+    radius: wp.array(dtype=float),
+    alive: wp.array(dtype=wp.int32),
+    inv_mass: wp.array(dtype=float),
+    center: wp.array(dtype=wp.vec3),
+    sphere_v: wp.array(dtype=wp.vec3),
+    sphere_r: float,
+    restitution: float,
+    mu_static: float,
+    mu_dynamic: float,
+    dt: float,
+):
+    """Keep particles outside the (moving) sphere; the impulse uses the relative velocity."""
+    i = wp.tid()
+    if alive[i] == 0 or inv_mass[i] == 0.0:  # dead, or kinematic (pinned)
+        return
+    d = x[i] - center[0]
+    dist = wp.length(d)
+    r = radius[i]
+    if dist >= sphere_r + r:
+        return
+    n = wp.vec3(0.0, 1.0, 0.0)
+    if dist > 1.0e-9:
+        n = d / dist
+    vo = sphere_v[0]
+    xo, vr = resolve_plane(x[i], v[i] - vo, n, wp.dot(n, center[0]) + sphere_r, r, restitution, mu_static, mu_dynamic, 0.0, dt)
+    x[i] = xo
+    v[i] = vr + vo
+
+
+@wp.kernel
+def capsule_contact(
+    x: wp.array(dtype=wp.vec3),
+    v: wp.array(dtype=wp.vec3),
+    radius: wp.array(dtype=float),
+    alive: wp.array(dtype=wp.int32),
+    inv_mass: wp.array(dtype=float),
+    ends: wp.array(dtype=wp.vec3),
+    capsule_v: wp.array(dtype=wp.vec3),
+    capsule_r: float,
+    restitution: float,
+    mu_static: float,
+    mu_dynamic: float,
+    dt: float,
+):
+    """Keep particles outside the capsule around segment ``ends[0] - ends[1]``."""
+    i = wp.tid()
+    if alive[i] == 0 or inv_mass[i] == 0.0:  # dead, or kinematic (pinned)
+        return
+    a = ends[0]
+    b = ends[1]
+    ab = b - a
+    s = wp.clamp(wp.dot(x[i] - a, ab) / wp.max(wp.dot(ab, ab), 1.0e-12), 0.0, 1.0)
+    c = a + s * ab
+    d = x[i] - c
+    dist = wp.length(d)
+    r = radius[i]
+    if dist >= capsule_r + r:
+        return
+    n = wp.vec3(0.0, 1.0, 0.0)
+    if dist > 1.0e-9:
+        n = d / dist
+    vo = capsule_v[0]
+    xo, vr = resolve_plane(x[i], v[i] - vo, n, wp.dot(n, c) + capsule_r, r, restitution, mu_static, mu_dynamic, 0.0, dt)
+    x[i] = xo
+    v[i] = vr + vo
+
+
+@wp.kernel
+def mesh_contact(
+    x: wp.array(dtype=wp.vec3),
+    v: wp.array(dtype=wp.vec3),
+    radius: wp.array(dtype=float),
+    alive: wp.array(dtype=wp.int32),
+    inv_mass: wp.array(dtype=float),
+    mesh: wp.uint64,
+    thickness: float,
+    restitution: float,
+    mu_static: float,
+    mu_dynamic: float,
+    dt: float,
+):
+    """Keep particles ``thickness`` away from a static triangle mesh (either side),
+    using ``wp.mesh_query_point_no_sign`` for the closest point."""
+    i = wp.tid()
+    if alive[i] == 0 or inv_mass[i] == 0.0:  # dead, or kinematic (pinned)
+        return
+    r = radius[i] + thickness
+    q = wp.mesh_query_point_no_sign(mesh, x[i], r)
+    if not q.result:
+        return
+    p = wp.mesh_eval_position(mesh, q.face, q.u, q.v)
+    d = x[i] - p
+    dist = wp.length(d)
+    n = wp.mesh_eval_face_normal(mesh, q.face)
+    if dist > 1.0e-9:
+        n = d / dist
+    xo, vo = resolve_plane(x[i], v[i], n, wp.dot(n, p), r, restitution, mu_static, mu_dynamic, 0.0, dt)
+    x[i] = xo
+    v[i] = vo
+
+
+@wp.kernel
+def self_repulsion(
+    grid: wp.uint64,
+    x: wp.array(dtype=wp.vec3),
+    v: wp.array(dtype=wp.vec3),
+    thickness: float,
+    stiffness: float,
+    damping: float,
+    f: wp.array(dtype=wp.vec3),
+):
+    """Penalty ``k (h - d) n - c (v_rel . n) n`` between particles closer than ``h`` (HashGrid)."""
+    i = wp.tid()
+    xi = x[i]
+    acc = wp.vec3(0.0)
+    query = wp.hash_grid_query(grid, xi, thickness)
+    j = int(0)
+    while wp.hash_grid_query_next(query, j):
+        if j != i:
+            d = xi - x[j]
+            dist = wp.length(d)
+            if dist < thickness and dist > 1.0e-9:
+                n = d / dist
+                vr = wp.dot(v[i] - v[j], n)
+                acc = acc + (stiffness * (thickness - dist) - damping * wp.min(vr, 0.0)) * n
+    f[i] = f[i] + acc
+
+
+@wp.kernel
+def vertex_normals(x: wp.array(dtype=wp.vec3), tris: wp.array(dtype=wp.vec3i), n: wp.array(dtype=wp.vec3)):
+    """Area-weighted vertex normals (accumulated; normalise after)."""
+    t = wp.tid()
+    tri = tris[t]
+    c = wp.cross(x[tri[1]] - x[tri[0]], x[tri[2]] - x[tri[0]])
+    wp.atomic_add(n, tri[0], c)
+    wp.atomic_add(n, tri[1], c)
+    wp.atomic_add(n, tri[2], c)

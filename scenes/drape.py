@@ -1,0 +1,75 @@
+"""A cloth dropped onto a sphere and the ground.
+
+A 2 m square cloth grid falls from 1.6 m onto a 0.5 m sphere and drapes
+over it onto the ground, with friction on both. ``collider=mesh`` uses the
+sphere's triangle mesh through ``wp.Mesh`` queries instead of the analytic
+sphere; ``self_collision=true`` adds HashGrid repulsion.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import trimesh
+
+import warpanim as wa
+from warpanim.errors import ConfigError
+from warpanim.sim.cloth import cloth_normals
+from warpanim.scene import Scene, SceneConfig
+from warpanim.sim.cloth import stable_substeps
+
+
+@dataclasses.dataclass
+class Config(SceneConfig):
+    frames: int = 120
+    substeps: int = 0  # 0: from the stability limit
+    n: int = 40
+    collider: str = "sphere"
+    self_collision: bool = False
+
+
+CENTER, RADIUS = (0.0, 0.55, 0.0), 0.5
+
+
+class Drape(Scene):
+    name = "drape"
+
+    def __init__(self, cfg: Config):
+        super().__init__(cfg)
+        self.mesh = wa.ClothMesh.grid_mesh(cfg.n, cfg.n, size=(2.0, 2.0), center=(0.0, 1.6, 0.0), axes="xz")
+        self.system, self.springs = wa.make_cloth(self.mesh, density=0.2, ks=(800.0, 200.0, 5.0), kd=(0.02, 0.01, 0.001), radius=0.01, device=cfg.device)
+        self.system.add_force(wa.Gravity())
+        self.system.add_force(wa.AeroTriangles(self.mesh.triangles, cd=1.0))  # still air: drag slows the fall
+        self.ball = trimesh.creation.icosphere(subdivisions=3, radius=RADIUS)
+        self.ball.apply_translation(CENTER)
+        if cfg.collider == "sphere":
+            self.system.add_constraint(wa.Sphere(CENTER, RADIUS, friction=0.4))
+        elif cfg.collider == "mesh":
+            self.system.add_constraint(wa.MeshCollider(self.ball.vertices, self.ball.faces, thickness=0.005, friction=0.4))
+        else:
+            raise ConfigError(f"--set collider={cfg.collider}: expected sphere or mesh")
+        if cfg.self_collision:
+            self.system.add_force(wa.SelfCollision(thickness=0.03, stiffness=50.0, damping=0.01))
+        self.system.add_constraint(wa.Ground(restitution=0.0, friction=0.6))
+        self.substeps = cfg.substeps or stable_substeps(self.system, self.springs, self.frame_dt)
+        wa.check_step(self.system, self.springs, self.frame_dt / self.substeps)
+
+    def define(self, cache) -> None:
+        self.track = cache.mesh("/World/Cloth", [3] * len(self.mesh.triangles), self.mesh.triangles.reshape(-1), self.mesh.texcoords)
+        self.track.prim.CreateDisplayColorAttr([(0.2, 0.45, 0.8)])
+        self.track.prim.CreateDoubleSidedAttr(True)
+        cache.static_mesh("/World/Ball", self.ball.vertices * 0.985 + np.array(CENTER) * 0.015, [3] * len(self.ball.faces), self.ball.faces.reshape(-1), color=(0.85, 0.75, 0.55))
+        s = 2.5
+        cache.static_mesh("/World/Ground", [(-s, 0, -s), (s, 0, -s), (s, 0, s), (-s, 0, s)], [4], [0, 3, 2, 1], color=(0.3, 0.3, 0.33))
+
+    def advance(self, frame: int) -> None:
+        self.system.advance(self.frame_dt, self.substeps)
+
+    def write(self, cache, frame: int) -> None:
+        x = self.system.positions()
+        self.track.write(frame, x, cloth_normals(x, self.mesh.triangles))
+
+
+def build(cfg: Config) -> Drape:
+    return Drape(cfg)

@@ -1,0 +1,147 @@
+"""Colliders for cloth, hair and particles: spheres, capsules, static triangle meshes,
+and opt-in self-collision (CSE169 review, "Collisions").
+
+Each resolves penetration with position correction and an impulse
+(restitution, Coulomb friction) on the velocity relative to the collider,
+like :mod:`warpanim.sim.constraints`. Moving spheres and capsules take a new
+pose each frame (:meth:`Sphere.move`), with the velocity the impulse uses.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import warp as wp
+
+from ..errors import ValidationError
+from ..validate import as_float_array, as_index_array, check_scalar, check_vec3
+from ..kernels import cloth as K
+from .constraints import _Contact
+from .forces import Force
+
+
+class Sphere(_Contact):
+    """A sphere of ``radius`` m at ``center``; call :meth:`move` to animate it."""
+
+    kernel = K.sphere_contact
+
+    def __init__(self, center, radius: float, **contact):
+        contact.setdefault("restitution", 0.0)
+        super().__init__(**contact)
+        self._center = check_vec3("center", center)
+        self.radius = check_scalar("radius", radius, positive=True)
+
+    def bind(self, model, state) -> None:
+        super().bind(model, state)
+        self.center = wp.array([self._center], dtype=wp.vec3, device=model.device)
+        self.velocity = wp.zeros(1, dtype=wp.vec3, device=model.device)
+
+    def move(self, center, velocity=(0.0, 0.0, 0.0)) -> None:
+        self.center.assign(np.array([check_vec3("center", center)], dtype=np.float32))
+        self.velocity.assign(np.array([check_vec3("velocity", velocity)], dtype=np.float32))
+
+    def apply(self, model, state, dt: float) -> None:
+        wp.launch(self.kernel, model.count, inputs=[state.x, state.v, model.radius, state.alive, model.inv_mass, self.center, self.velocity, self.radius, *self._params()[:3], dt], device=model.device)
+
+
+class Capsule(_Contact):
+    """A capsule: segment ``a``-``b`` swept by ``radius`` m; :meth:`move` animates it."""
+
+    kernel = K.capsule_contact
+
+    def __init__(self, a, b, radius: float, **contact):
+        contact.setdefault("restitution", 0.0)
+        super().__init__(**contact)
+        self._ends = [check_vec3("a", a), check_vec3("b", b)]
+        self.radius = check_scalar("radius", radius, positive=True)
+
+    def bind(self, model, state) -> None:
+        super().bind(model, state)
+        self.ends = wp.array(self._ends, dtype=wp.vec3, device=model.device)
+        self.velocity = wp.zeros(1, dtype=wp.vec3, device=model.device)
+
+    def move(self, a, b, velocity=(0.0, 0.0, 0.0)) -> None:
+        self.ends.assign(np.array([check_vec3("a", a), check_vec3("b", b)], dtype=np.float32))
+        self.velocity.assign(np.array([check_vec3("velocity", velocity)], dtype=np.float32))
+
+    def apply(self, model, state, dt: float) -> None:
+        wp.launch(self.kernel, model.count, inputs=[state.x, state.v, model.radius, state.alive, model.inv_mass, self.ends, self.velocity, self.radius, *self._params()[:3], dt], device=model.device)
+
+
+class MeshCollider(_Contact):
+    """A static triangle mesh (``wp.Mesh`` closest-point queries) with a ``thickness`` (m);
+    particles are kept that far from either side."""
+
+    kernel = K.mesh_contact
+
+    def __init__(self, points, triangles, thickness: float = 0.01, **contact):
+        contact.setdefault("restitution", 0.0)
+        super().__init__(**contact)
+        self._points = as_float_array("points", points, (None, 3))
+        self._tris = as_index_array("triangles", triangles, (None, 3), len(self._points))
+        self.thickness = check_scalar("thickness", thickness, nonnegative=True)
+
+    def bind(self, model, state) -> None:
+        super().bind(model, state)
+        dev = model.device
+        self.mesh = wp.Mesh(points=wp.array(self._points, dtype=wp.vec3, device=dev), indices=wp.array(self._tris.reshape(-1), dtype=wp.int32, device=dev))
+
+    def apply(self, model, state, dt: float) -> None:
+        wp.launch(self.kernel, model.count, inputs=[state.x, state.v, model.radius, state.alive, model.inv_mass, self.mesh.id, self.thickness, *self._params()[:3], dt], device=model.device)
+
+
+class SelfCollision(Force):
+    """Opt-in particle-particle repulsion within ``thickness`` m, found with ``wp.HashGrid``.
+
+    A penalty ``k (h - d)`` plus damping of approach. Keep ``thickness`` below
+    the rest spring length so neighbours along the cloth don't repel. The grid
+    is rebuilt every step; that rebuild is not captured in graphs, so a system
+    with self-collision steps without graph replay.
+    """
+
+    graph_safe = False
+
+    def __init__(self, thickness: float, stiffness: float = 1000.0, damping: float = 1.0):
+        self.thickness = check_scalar("thickness", thickness, positive=True)
+        self.stiffness = check_scalar("stiffness", stiffness, nonnegative=True)
+        self.damping = check_scalar("damping", damping, nonnegative=True)
+        self.kernel = K.self_repulsion
+
+    def bind(self, model, state) -> None:
+        super().bind(model, state)
+        dim = max(8, int(round(model.count ** (1 / 3) * 2)))
+        self.grid = wp.HashGrid(dim, dim, dim, device=model.device)
+
+    def apply(self, model, state) -> None:
+        self.grid.build(state.x, self.thickness)
+        wp.launch(self.kernel, model.count, inputs=[self.grid.id, state.x, state.v, self.thickness, self.stiffness, self.damping, state.f], device=model.device)
+
+
+class PinTargets:
+    """Pinned (kinematic) particles that follow moving targets (a flagpole, a joint).
+
+    The particles must be pinned in the system (``inv_mass = 0``). Before each
+    frame, :meth:`set` puts them on this frame's targets with the velocity that
+    carries them to the next frame's targets, so they track exactly at frame
+    boundaries and the springs see the motion's velocity.
+    """
+
+    def __init__(self, system, indices):
+        idx = as_index_array("pin indices", indices, (None,), system.count)
+        inv = system.model.inv_mass.numpy()[idx]
+        if np.any(inv != 0):
+            raise ValidationError(f"pin indices: particle {int(idx[np.flatnonzero(inv != 0)[0]])} is not pinned in the system")
+        self.system = system
+        self.indices = idx
+        dev = system.device
+        self._idx = wp.array(idx, dtype=wp.int32, device=dev)
+        self._now = wp.zeros(len(idx), dtype=wp.vec3, device=dev)
+        self._next = wp.zeros(len(idx), dtype=wp.vec3, device=dev)
+
+    def set(self, now, next_, frame_dt: float) -> None:
+        now = as_float_array("targets", now, (len(self.indices), 3))
+        nxt = as_float_array("next targets", next_, (len(self.indices), 3))
+        frame_dt = check_scalar("frame_dt", frame_dt, positive=True)
+        self._now.assign(now.astype(np.float32))
+        self._next.assign(nxt.astype(np.float32))
+        s = self.system
+        wp.launch(K.set_pins, len(self.indices), inputs=[self._idx, self._now, self._next, 1.0 / frame_dt], outputs=[s.state.x, s.state.v], device=s.device)
