@@ -79,12 +79,19 @@ def sphere_contact(
     mu_static: float,
     mu_dynamic: float,
     dt: float,
+    status: wp.array(dtype=wp.int32),
+    clock: wp.array(dtype=wp.int32),
 ):
-    """Keep particles outside the (moving) sphere; the impulse uses the relative velocity."""
+    """Keep particles outside the (moving) sphere; the impulse uses the relative velocity.
+
+    The sphere moves through the frame's substeps: its centre at the end of
+    this step is ``center + v (steps since move) dt`` (``status[0]`` counts steps).
+    """
     i = wp.tid()
     if alive[i] == 0 or inv_mass[i] == 0.0:  # dead, or kinematic (pinned)
         return
-    d = x[i] - center[0]
+    c = center[0] + sphere_v[0] * (float(status[0] - clock[0]) * dt)
+    d = x[i] - c
     dist = wp.length(d)
     r = radius[i]
     if dist >= sphere_r + r:
@@ -93,7 +100,7 @@ def sphere_contact(
     if dist > 1.0e-9:
         n = d / dist
     vo = sphere_v[0]
-    xo, vr = resolve_plane(x[i], v[i] - vo, n, wp.dot(n, center[0]) + sphere_r, r, restitution, mu_static, mu_dynamic, 0.0, dt)
+    xo, vr = resolve_plane(x[i], v[i] - vo, n, wp.dot(n, c) + sphere_r, r, restitution, mu_static, mu_dynamic, 0.0, dt)
     x[i] = xo
     v[i] = vr + vo
 
@@ -112,13 +119,16 @@ def capsule_contact(
     mu_static: float,
     mu_dynamic: float,
     dt: float,
+    status: wp.array(dtype=wp.int32),
+    clock: wp.array(dtype=wp.int32),
 ):
-    """Keep particles outside the capsule around segment ``ends[0] - ends[1]``."""
+    """Keep particles outside the capsule around segment ``ends[0] - ends[1]`` (moving like the sphere)."""
     i = wp.tid()
     if alive[i] == 0 or inv_mass[i] == 0.0:  # dead, or kinematic (pinned)
         return
-    a = ends[0]
-    b = ends[1]
+    shift = capsule_v[0] * (float(status[0] - clock[0]) * dt)
+    a = ends[0] + shift
+    b = ends[1] + shift
     ab = b - a
     s = wp.clamp(wp.dot(x[i] - a, ab) / wp.max(wp.dot(ab, ab), 1.0e-12), 0.0, 1.0)
     c = a + s * ab

@@ -3,8 +3,10 @@ and opt-in self-collision (CSE169 review, "Collisions").
 
 Each resolves penetration with position correction and an impulse
 (restitution, Coulomb friction) on the velocity relative to the collider,
-like :mod:`warpanim.sim.constraints`. Moving spheres and capsules take a new
-pose each frame (:meth:`Sphere.move`), with the velocity the impulse uses.
+like :mod:`warpanim.sim.constraints`. Moving spheres and capsules take a pose
+and a velocity each frame (:meth:`Sphere.move`) and move on through the
+frame's substeps (a device clock counts the steps), so fast colliders don't
+lag behind the particles.
 """
 
 from __future__ import annotations
@@ -34,13 +36,17 @@ class Sphere(_Contact):
         super().bind(model, state)
         self.center = wp.array([self._center], dtype=wp.vec3, device=model.device)
         self.velocity = wp.zeros(1, dtype=wp.vec3, device=model.device)
+        self.status = model.status
+        self.clock = wp.zeros(1, dtype=wp.int32, device=model.device)
 
     def move(self, center, velocity=(0.0, 0.0, 0.0)) -> None:
+        """Put the sphere at ``center`` now, moving at ``velocity`` (m/s) through the next steps."""
         self.center.assign(np.array([check_vec3("center", center)], dtype=np.float32))
         self.velocity.assign(np.array([check_vec3("velocity", velocity)], dtype=np.float32))
+        wp.copy(self.clock, self.status, count=1)
 
     def apply(self, model, state, dt: float) -> None:
-        wp.launch(self.kernel, model.count, inputs=[state.x, state.v, model.radius, state.alive, model.inv_mass, self.center, self.velocity, self.radius, *self._params()[:3], dt], device=model.device)
+        wp.launch(self.kernel, model.count, inputs=[state.x, state.v, model.radius, state.alive, model.inv_mass, self.center, self.velocity, self.radius, *self._params()[:3], dt, self.status, self.clock], device=model.device)
 
 
 class Capsule(_Contact):
@@ -58,13 +64,17 @@ class Capsule(_Contact):
         super().bind(model, state)
         self.ends = wp.array(self._ends, dtype=wp.vec3, device=model.device)
         self.velocity = wp.zeros(1, dtype=wp.vec3, device=model.device)
+        self.status = model.status
+        self.clock = wp.zeros(1, dtype=wp.int32, device=model.device)
 
     def move(self, a, b, velocity=(0.0, 0.0, 0.0)) -> None:
+        """Put the capsule's segment at ``a``-``b`` now, moving at ``velocity`` through the next steps."""
         self.ends.assign(np.array([check_vec3("a", a), check_vec3("b", b)], dtype=np.float32))
         self.velocity.assign(np.array([check_vec3("velocity", velocity)], dtype=np.float32))
+        wp.copy(self.clock, self.status, count=1)
 
     def apply(self, model, state, dt: float) -> None:
-        wp.launch(self.kernel, model.count, inputs=[state.x, state.v, model.radius, state.alive, model.inv_mass, self.ends, self.velocity, self.radius, *self._params()[:3], dt], device=model.device)
+        wp.launch(self.kernel, model.count, inputs=[state.x, state.v, model.radius, state.alive, model.inv_mass, self.ends, self.velocity, self.radius, *self._params()[:3], dt, self.status, self.clock], device=model.device)
 
 
 class MeshCollider(_Contact):

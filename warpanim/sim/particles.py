@@ -118,6 +118,7 @@ class ParticleSystem:
         self.constraints: list = []
         self.emitters: list = []
         self.status = wp.array([0, K.NO_FAULT, K.NO_FAULT], dtype=wp.int32, device=self.device)
+        self.model.status = self.status  # the step counter, for components that move with time
         self._graphs: dict = {}
         self.time = 0.0  # s simulated so far (host clock; fields sample it before each frame)
 

@@ -1,0 +1,64 @@
+"""Cloth and hair scenes: USD output as the issue specifies, and rendering."""
+
+import imageio.v3 as iio
+import numpy as np
+from pxr import Usd, UsdGeom
+
+from warpanim.render import render_image
+from warpanim.scene import load_scene_module, run_scene
+
+
+def _run(name, tmp_path, **cfg):
+    mod = load_scene_module(name)
+    sc = mod.build(mod.Config(device="cpu", **cfg))
+    return sc, Usd.Stage.Open(str(run_scene(sc, tmp_path / f"{name}.usdc")))
+
+
+def test_flag_writes_a_mesh_with_topology_once_and_time_sampled_points_normals(tmp_path):
+    sc, stage = _run("flag", tmp_path, frames=12, nx=12, ny=8)
+    mesh = UsdGeom.Mesh(stage.GetPrimAtPath("/World/Flag"))
+    assert mesh.GetFaceVertexIndicesAttr().GetNumTimeSamples() == 0  # topology once
+    assert mesh.GetPointsAttr().GetNumTimeSamples() == 12
+    assert mesh.GetNormalsAttr().GetNumTimeSamples() == 12
+    assert mesh.GetSubdivisionSchemeAttr().Get() == "none"
+    st = UsdGeom.PrimvarsAPI(mesh).GetPrimvar("st")
+    assert st.HasValue() and len(st.Get()) == 12 * 8
+    n = np.asarray(mesh.GetNormalsAttr().Get(11))
+    np.testing.assert_allclose(np.linalg.norm(n, axis=1), 1.0, atol=1e-5)
+    # the pole side follows the swaying pole; the free edge flies downwind
+    p = np.asarray(mesh.GetPointsAttr().Get(11))
+    assert p[:, 0].max() > -0.8 + 1.0
+
+
+def test_drape_rests_on_the_sphere_and_ground(tmp_path):
+    sc, stage = _run("drape", tmp_path, frames=48, n=20)
+    p = np.asarray(UsdGeom.Mesh(stage.GetPrimAtPath("/World/Cloth")).GetPointsAttr().Get(47))
+    d = np.linalg.norm(p - np.array([0.0, 0.55, 0.0]), axis=1)
+    assert d.min() >= 0.5 + 0.01 - 1e-4  # outside the ball by the particle radius
+    assert p[:, 1].min() >= 0.01 - 1e-4
+    top = p[np.argmin(np.abs(p[:, 0]) + np.abs(p[:, 2]))]
+    assert abs(top[1] - (0.55 + 0.51)) < 0.03  # the middle lies on top of the ball
+
+
+def test_hair_scene_writes_basis_curves_whose_roots_follow_the_head(tmp_path):
+    sc, stage = _run("hair", tmp_path, frames=10, strands=40, segments=8)
+    curves = UsdGeom.BasisCurves(stage.GetPrimAtPath("/World/Hair"))
+    assert curves.GetTypeAttr().Get() == "linear"
+    counts = np.asarray(curves.GetCurveVertexCountsAttr().Get())
+    assert len(counts) == 40 and set(counts) == {9}
+    assert curves.GetPointsAttr().GetNumTimeSamples() == 10 and curves.GetWidthsAttr().GetNumTimeSamples() == 10
+    p = np.asarray(curves.GetPointsAttr().Get(9))
+    c = sc.head_center(9 * sc.frame_dt)
+    np.testing.assert_allclose(p[::9], c + 0.12 * sc.dirs, atol=1e-5)  # roots on the moving scalp
+    free = np.ones(len(p), bool)
+    free[::9] = False  # roots sit on the scalp by construction
+    assert np.linalg.norm(p[free] - c, axis=1).min() >= 0.12 + 0.004 - 1e-4  # strands stay out of the moving head
+
+
+def test_render_draws_two_sided_cloth_and_curves(tmp_path):
+    for name, cfg in (("hair", dict(frames=4, strands=60, segments=6)), ("flag", dict(frames=4, nx=10, ny=6))):
+        _run(name, tmp_path, **cfg)
+        out = render_image(tmp_path / f"{name}.usdc", tmp_path / f"{name}.png", frame=3, size=(240, 160))
+        img = iio.imread(out).astype(float)
+        bg = np.array([0.05, 0.06, 0.09]) * 255
+        assert (np.abs(img - bg).sum(-1) > 40).mean() > 0.01, name
