@@ -16,33 +16,37 @@ def aero_triangles(
     wind: wp.array(dtype=wp.vec3),
     per_triangle_wind: int,
     half_rho_cd: float,
+    block: int,
     f: wp.array(dtype=wp.vec3),
 ):
     """Aerodynamic force on triangle t, split equally to its vertices.
 
     ``v = v_surface - v_air`` (``v_surface`` the mean of the vertex velocities),
     ``n`` the unit normal, ``a = a0 (v . n) / |v|`` the exposed cross-section and
-    ``f = -1/2 rho |v|^2 c_d a n = -1/2 rho c_d a0 |v| (v . n) n``.
+    ``f = -1/2 rho |v|^2 c_d a n = -1/2 rho c_d a0 |v| (v . n) n``. With
+    ``c = (x1 - x0) x (x2 - x0)`` (``|c| = 2 a0``) that is
+    ``-1/4 rho c_d |v| (v . c) c / |c|``: one square root besides ``|v|``.
+    Each thread does ``block`` consecutive triangles (32 on the CPU, 1 on CUDA).
     """
-    t = wp.tid()
-    tri = tris[t]
-    i = tri[0]
-    j = tri[1]
-    k = tri[2]
-    c = wp.cross(x[j] - x[i], x[k] - x[i])
-    twice_area = wp.length(c)
-    if twice_area <= 0.0:
-        return
-    n = c / twice_area
-    w = wind[0]
-    if per_triangle_wind != 0:
-        w = wind[t]
-    rel = (v[i] + v[j] + v[k]) * (1.0 / 3.0) - w
-    speed = wp.length(rel)
-    fa = (-half_rho_cd * 0.5 * twice_area * speed * wp.dot(rel, n) / 3.0) * n
-    wp.atomic_add(f, i, fa)
-    wp.atomic_add(f, j, fa)
-    wp.atomic_add(f, k, fa)
+    t0 = wp.tid() * block
+    t1 = wp.min(t0 + block, tris.shape[0])
+    for t in range(t0, t1):
+        tri = tris[t]
+        i = tri[0]
+        j = tri[1]
+        k = tri[2]
+        c = wp.cross(x[j] - x[i], x[k] - x[i])
+        cc = wp.dot(c, c)
+        w = wind[0]
+        if per_triangle_wind != 0:
+            w = wind[t]
+        rel = (v[i] + v[j] + v[k]) * (1.0 / 3.0) - w
+        speed = wp.length(rel)
+        if cc > 0.0 and speed > 0.0:
+            fa = (-half_rho_cd * 0.5 / 3.0 * speed * wp.dot(rel, c) / wp.sqrt(cc)) * c
+            wp.atomic_add(f, i, fa)
+            wp.atomic_add(f, j, fa)
+            wp.atomic_add(f, k, fa)
 
 
 @wp.kernel

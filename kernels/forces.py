@@ -77,24 +77,26 @@ def spring_dampers(
     rest_length: wp.array(dtype=float),
     ks: wp.array(dtype=float),
     kd: wp.array(dtype=float),
+    block: int,
     f: wp.array(dtype=wp.vec3),
 ):
     """Spring-damper between particles 1 and 2 (CSE169 review, "Spring-dampers").
 
     ``e = (x2 - x1) / l``, ``v_close = (v1 - v2) . e``,
     ``f = -k_s (l0 - l) - k_d v_close``, ``f1 = f e``, ``f2 = -f1``.
+    Each thread does ``block`` consecutive springs (32 on the CPU, 1 on CUDA).
     """
-    s = wp.tid()
-    p = pairs[s]
-    a = p[0]
-    b = p[1]
-    d = x[b] - x[a]
-    l = wp.length(d)
-    if l < 1.0e-12:
-        return
-    e = d / l
-    v_close = wp.dot(v[a] - v[b], e)
-    fs = -ks[s] * (rest_length[s] - l) - kd[s] * v_close
-    f1 = fs * e
-    wp.atomic_add(f, a, f1)
-    wp.atomic_sub(f, b, f1)
+    s0 = wp.tid() * block
+    s1 = wp.min(s0 + block, pairs.shape[0])
+    for s in range(s0, s1):
+        p = pairs[s]
+        a = p[0]
+        b = p[1]
+        d = x[b] - x[a]
+        l = wp.length(d)
+        if l > 1.0e-12:
+            inv = 1.0 / l  # one division: e = d / l, v_close = (v1 - v2) . e
+            v_close = wp.dot(v[a] - v[b], d) * inv
+            f1 = ((ks[s] * (l - rest_length[s]) - kd[s] * v_close) * inv) * d
+            wp.atomic_add(f, a, f1)
+            wp.atomic_sub(f, b, f1)

@@ -34,6 +34,97 @@ def clear_forces(f: wp.array(dtype=wp.vec3), status: wp.array(dtype=wp.int32)):
 
 
 @wp.kernel
+def clear_forces_gravity(
+    f: wp.array(dtype=wp.vec3),
+    status: wp.array(dtype=wp.int32),
+    mass: wp.array(dtype=float),
+    alive: wp.array(dtype=wp.int32),
+    g: wp.vec3,
+):
+    """``f = m g`` (live particles) or 0, and advance the step counter: clear and
+    uniform gravity fused into one pass when gravity is the first force."""
+    i = wp.tid()
+    if alive[i] != 0:
+        f[i] = mass[i] * g
+    else:
+        f[i] = wp.vec3(0.0)
+    if i == 0:
+        status[0] = status[0] + 1
+
+
+@wp.func
+def age_and_check(
+    i: int,
+    xn: wp.vec3,
+    vn: wp.vec3,
+    age: wp.array(dtype=float),
+    lifetime: wp.array(dtype=float),
+    alive: wp.array(dtype=wp.int32),
+    dt: float,
+    status: wp.array(dtype=wp.int32),
+):
+    """Age particle i, retire it past its lifetime, flag it if non-finite (see :func:`finalize`)."""
+    a = age[i] + dt
+    age[i] = a
+    life = lifetime[i]
+    if life > 0.0 and a >= life:
+        alive[i] = 0
+        return
+    if not all_finite(xn, vn):
+        step = status[0] - 1
+        wp.atomic_min(status, 1, step)
+        if status[1] == step:
+            wp.atomic_min(status, 2, i)
+
+
+@wp.kernel
+def integrate_symplectic_checked(
+    x: wp.array(dtype=wp.vec3),
+    v: wp.array(dtype=wp.vec3),
+    f: wp.array(dtype=wp.vec3),
+    inv_mass: wp.array(dtype=float),
+    alive: wp.array(dtype=wp.int32),
+    dt: float,
+    age: wp.array(dtype=float),
+    lifetime: wp.array(dtype=float),
+    status: wp.array(dtype=wp.int32),
+):
+    """Symplectic Euler fused with :func:`finalize`'s ageing and NaN check (one pass)."""
+    i = wp.tid()
+    if alive[i] == 0:
+        return
+    vn = v[i] + f[i] * (inv_mass[i] * dt)
+    xn = x[i] + vn * dt
+    v[i] = vn
+    x[i] = xn
+    age_and_check(i, xn, vn, age, lifetime, alive, dt, status)
+
+
+@wp.kernel
+def integrate_forward_euler_checked(
+    x: wp.array(dtype=wp.vec3),
+    v: wp.array(dtype=wp.vec3),
+    f: wp.array(dtype=wp.vec3),
+    inv_mass: wp.array(dtype=float),
+    alive: wp.array(dtype=wp.int32),
+    dt: float,
+    age: wp.array(dtype=float),
+    lifetime: wp.array(dtype=float),
+    status: wp.array(dtype=wp.int32),
+):
+    """Forward Euler fused with :func:`finalize`'s ageing and NaN check (one pass)."""
+    i = wp.tid()
+    if alive[i] == 0:
+        return
+    vo = v[i]
+    xn = x[i] + vo * dt
+    vn = vo + f[i] * (inv_mass[i] * dt)
+    v[i] = vn
+    x[i] = xn
+    age_and_check(i, xn, vn, age, lifetime, alive, dt, status)
+
+
+@wp.kernel
 def integrate_symplectic(
     x: wp.array(dtype=wp.vec3),
     v: wp.array(dtype=wp.vec3),

@@ -470,6 +470,79 @@ def crowd_pipeline(device):
     return [Row("crowd_pipeline", "1,000 wasps per frame: player + channels + FK + skin (694 verts)", ours, note=note)]
 
 
+# -- cloth cases -------------------------------------------------------------------
+def _warp_cloth_module(name):
+    """Import one of Warp's shipped cloth benchmark modules (they live beside each other)."""
+    import importlib
+
+    import warp
+
+    bdir = os.path.join(os.path.dirname(warp.__file__), "examples", "benchmarks")
+    if bdir not in sys.path:
+        sys.path.insert(0, bdir)
+    return importlib.import_module(name)
+
+
+def _warp_cloth_grid():
+    """The ``Cloth`` grid builder from Warp's ``benchmark_cloth.py``, unmodified.
+
+    That script runs its benchmark when imported, so only its ``Cloth`` class
+    definition is taken (with ``ast``) and executed.
+    """
+    import ast
+    import types
+
+    import warp
+
+    path = os.path.join(os.path.dirname(warp.__file__), "examples", "benchmarks", "benchmark_cloth.py")
+    tree = ast.parse(open(path).read())
+    cls = next(n for n in tree.body if isinstance(n, ast.ClassDef) and n.name == "Cloth")
+    mod = types.ModuleType("warp_benchmark_cloth_grid")
+    mod.np = np
+    exec(compile(ast.Module(body=[cls], type_ignores=[]), path, "exec"), mod.__dict__)
+    return mod
+
+
+@case
+def cloth_vs_warp(device):
+    """Cloth substep vs Warp's shipped cloth benchmark (WpIntegrator) and its numpy backend."""
+    import warp as wp
+    import warpanim as wa
+
+    bench_cloth = _warp_cloth_grid()
+    wp_cloth = _warp_cloth_module("benchmark_cloth_warp")  # note: importing it clears Warp's kernel cache
+    np_cloth = _warp_cloth_module("benchmark_cloth_numpy")
+    rows = []
+    dt, substeps = 1.0 / 60.0, 16
+    for dim in (32, 64, 128):
+        cloth = bench_cloth.Cloth(lower=(0.0, 0.0, 0.0), dx=dim, dy=dim, radius=0.1, stretch_stiffness=1000.0, bend_stiffness=1000.0, shear_stiffness=1000.0, mass=0.1, fix_corners=True)
+        theirs = wp_cloth.WpIntegrator(cloth, device)
+        sync = lambda: wp.synchronize_device(device)  # noqa: E731
+        t_theirs = timeit(lambda: theirs.simulate(dt, substeps), repeat=5, sync=sync)
+        # warpanim on the same particles and springs, plus aerodynamic triangles and ground contact
+        pinned = cloth.inv_masses == 0
+        sysm = wa.ParticleSystem(cloth.positions, mass=0.1, radius=0.0, pinned=pinned, device=device)
+        sysm.add_force(wa.Gravity())
+        sysm.add_force(wa.SpringDampers(cloth.spring_indices.reshape(-1, 2), ks=cloth.spring_stiffness, kd=cloth.spring_damping, rest_length=cloth.spring_lengths))
+        sysm.add_force(wa.AeroTriangles(np.asarray(cloth.triangles).reshape(-1, 3), wind=wa.ConstantWind((2.0, 0.0, 1.0))))
+        sysm.add_constraint(wa.Ground(height=-10.0, friction=0.5))
+        t_graph = timeit(lambda: sysm.advance(dt, substeps, graph=True), repeat=5, sync=sync)
+        t_plain = timeit(lambda: sysm.advance(dt, substeps, graph=False), repeat=5, sync=sync)
+        same = wa.ParticleSystem(cloth.positions, mass=0.1, radius=0.0, pinned=pinned, device=device)
+        same.add_force(wa.Gravity())
+        same.add_force(wa.SpringDampers(cloth.spring_indices.reshape(-1, 2), ks=cloth.spring_stiffness, kd=cloth.spring_damping, rest_length=cloth.spring_lengths))
+        t_same = timeit(lambda: same.advance(dt, substeps, graph=True), repeat=5, sync=sync)
+        per = lambda t: (t[0] / substeps, t[1] / substeps)  # noqa: E731
+        what = f"cloth {dim}x{dim} ({cloth.num_particles} particles, {cloth.num_springs} springs), per substep"
+        rows.append(Row(f"cloth_{dim}_warp_same_work", what + ", springs + gravity only (Warp's work), graph", per(t_same), per(t_theirs), "Warp's benchmark_cloth_warp WpIntegrator"))
+        rows.append(Row(f"cloth_{dim}_warp", what + ", graph; ours adds aero + ground", per(t_graph), per(t_theirs), "Warp's benchmark_cloth_warp WpIntegrator"))
+        rows.append(Row(f"cloth_{dim}_warp_nograph", what + ", no graph", per(t_plain), per(t_theirs), "Warp's benchmark_cloth_warp WpIntegrator"))
+        np_int = np_cloth.NpIntegrator(bench_cloth.Cloth(lower=(0.0, 0.0, 0.0), dx=dim, dy=dim, radius=0.1, stretch_stiffness=1000.0, bend_stiffness=1000.0, shear_stiffness=1000.0, mass=0.1, fix_corners=True))
+        t_np = timeit(lambda: np_int.simulate(dt, 4), repeat=3)
+        rows.append(Row(f"cloth_{dim}_numpy", what + ", graph", per(t_graph), (t_np[0] / 4, t_np[1] / 4), "Warp's benchmark_cloth_numpy NpIntegrator"))
+    return rows
+
+
 def write_results(rows, path, device_name):
     lines = [
         "# warpanim benchmarks",

@@ -107,9 +107,10 @@ class AeroTriangles(Force):
         self.wind.assign(np.asarray(w, dtype=np.float32).reshape(-1, 3))
 
     def apply(self, model, state) -> None:
+        block = 1 if model.device.is_cuda else 32
         wp.launch(
             self.kernel,
-            self.count,
-            inputs=[state.x, state.v, self.tris, self.wind, int(not self.field.uniform), 0.5 * self.density * self.cd, state.f],
+            (self.count + block - 1) // block,
+            inputs=[state.x, state.v, self.tris, self.wind, int(not self.field.uniform), 0.5 * self.density * self.cd, block, state.f],
             device=model.device,
         )

@@ -146,9 +146,10 @@ class SpringDampers(Force):
         self.rest_length = wp.array(rest, dtype=float, device=model.device)
 
     def apply(self, model, state) -> None:
+        block = 1 if model.device.is_cuda else 32
         wp.launch(
             self.kernel,
-            self.count,
-            inputs=[state.x, state.v, self.pairs, self.rest_length, self.ks, self.kd, state.f],
+            (self.count + block - 1) // block,
+            inputs=[state.x, state.v, self.pairs, self.rest_length, self.ks, self.kd, block, state.f],
             device=model.device,
         )

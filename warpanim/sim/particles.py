@@ -165,19 +165,31 @@ class ParticleSystem:
             e.prepare(dt, lambda: self.step_count)
 
     def _launch_step(self, dt: float) -> None:
+        """One step: clear forces (fused with gravity when it comes first), emit, forces,
+        integrate fused with ageing and the NaN check, then constraints.
+
+        The NaN check sees the integrated state; contacts only move finite
+        particles to finite places, so a fault is still caught at its step.
+        """
+        from .forces import Gravity
+
         m, s, dev = self.model, self.state, self.device
-        wp.launch(K.clear_forces, m.count, inputs=[s.f, self.status], device=dev)
+        forces = self.forces
+        if forces and type(forces[0]) is Gravity:
+            wp.launch(K.clear_forces_gravity, m.count, inputs=[s.f, self.status, m.mass, s.alive, forces[0].g], device=dev)
+            forces = forces[1:]
+        else:
+            wp.launch(K.clear_forces, m.count, inputs=[s.f, self.status], device=dev)
         for e in self.emitters:
             e.apply(m, s, self.status)
-        for force in self.forces:
+        for force in forces:
             force.apply(m, s)
-        self.integrator.apply(m, s, dt)
+        self.integrator.apply_checked(m, s, dt, self.status)
         for c in self.constraints:
             c.apply(m, s, dt)
-        wp.launch(K.finalize, m.count, inputs=[s.x, s.v, s.age, s.lifetime, s.alive, dt, self.status], device=dev)
 
     def _kernels(self):
-        ks = [K.clear_forces, K.finalize, self.integrator.kernel]
+        ks = [K.clear_forces, K.clear_forces_gravity, self.integrator.checked]
         for part in (*self.emitters, *self.forces, *self.constraints):
             ks.append(part.kernel)
         return ks
