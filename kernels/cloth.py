@@ -126,13 +126,18 @@ def capsule_contact(
     status: wp.array(dtype=wp.int32),
     clock: wp.array(dtype=wp.int32),
 ):
-    """Keep particles outside the capsule around segment ``ends[0] - ends[1]`` (moving like the sphere)."""
+    """Keep particles outside the capsule around segment ``ends[0] - ends[1]``.
+
+    Each end moves at its own velocity ``capsule_v[0]``, ``capsule_v[1]``
+    through the frame's substeps (so the capsule may turn), and the impulse
+    uses the velocity of the closest point.
+    """
     i = wp.tid()
     if alive[i] == 0 or inv_mass[i] == 0.0:  # dead, or kinematic (pinned)
         return
-    shift = capsule_v[0] * (float(status[0] - clock[0]) * dt)
-    a = ends[0] + shift
-    b = ends[1] + shift
+    elapsed = float(status[0] - clock[0]) * dt
+    a = ends[0] + capsule_v[0] * elapsed
+    b = ends[1] + capsule_v[1] * elapsed
     ab = b - a
     s = wp.clamp(wp.dot(x[i] - a, ab) / wp.max(wp.dot(ab, ab), 1.0e-12), 0.0, 1.0)
     c = a + s * ab
@@ -144,7 +149,7 @@ def capsule_contact(
     n = wp.vec3(0.0, 1.0, 0.0)
     if dist > 1.0e-9:
         n = d / dist
-    vo = capsule_v[0]
+    vo = capsule_v[0] + s * (capsule_v[1] - capsule_v[0])
     xo, vr = resolve_plane(x[i], v[i] - vo, n, wp.dot(n, c) + capsule_r, r, restitution, mu_static, mu_dynamic, 0.0, dt)
     x[i] = xo
     v[i] = vr + vo

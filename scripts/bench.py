@@ -539,8 +539,35 @@ def cloth_vs_warp(device):
         rows.append(Row(f"cloth_{dim}_warp_nograph", what + ", no graph", per(t_plain), per(t_theirs), "Warp's benchmark_cloth_warp WpIntegrator"))
         np_int = np_cloth.NpIntegrator(bench_cloth.Cloth(lower=(0.0, 0.0, 0.0), dx=dim, dy=dim, radius=0.1, stretch_stiffness=1000.0, bend_stiffness=1000.0, shear_stiffness=1000.0, mass=0.1, fix_corners=True))
         t_np = timeit(lambda: np_int.simulate(dt, 4), repeat=3)
-        rows.append(Row(f"cloth_{dim}_numpy", what + ", graph", per(t_graph), (t_np[0] / 4, t_np[1] / 4), "Warp's benchmark_cloth_numpy NpIntegrator"))
+        rows.append(Row(f"cloth_{dim}_numpy", what + ", graph; ours adds aero + ground", per(t_graph), (t_np[0] / 4, t_np[1] / 4), "Warp's benchmark_cloth_numpy NpIntegrator"))
+        rows.append(Row(f"cloth_{dim}_numpy_same_work", what + ", springs + gravity only, graph", per(t_same), (t_np[0] / 4, t_np[1] / 4), "Warp's benchmark_cloth_numpy NpIntegrator"))
     return rows
+
+
+@case
+def cloth_self_collision(device):
+    """Cost of opt-in self-collision (HashGrid repulsion) on a 64x64 cloth substep."""
+    import warp as wp
+    import warpanim as wa
+
+    mesh = wa.ClothMesh.grid_mesh(64, 64, size=(2.0, 2.0), center=(0, 1.0, 0))
+
+    def make(self_collide):
+        s, springs = wa.make_cloth(mesh, radius=0.01, device=device)
+        s.sub = wa.sim.cloth.stable_substeps(s, springs, 1 / 240)
+        s.add_force(wa.Gravity())
+        s.add_force(wa.AeroTriangles(mesh.triangles))
+        if self_collide:
+            s.add_force(wa.SelfCollision(thickness=0.02, stiffness=50.0))
+        s.add_constraint(wa.Ground())
+        return s
+
+    sync = lambda: wp.synchronize_device(device)  # noqa: E731
+    a, b = make(False), make(True)
+    ta = timeit(lambda: a.advance(1 / 240, a.sub), repeat=5, sync=sync)
+    tb = timeit(lambda: b.advance(1 / 240, b.sub), repeat=5, sync=sync)
+    per = lambda t: (t[0] / a.sub, t[1] / a.sub)  # noqa: E731
+    return [Row("cloth_self_collision", "64x64 cloth substep with self-collision (HashGrid rebuild + repulsion; no graph)", per(tb), per(ta), "the same cloth without self-collision (graph)", note="ratio < 1: the cost of self-collision")]
 
 
 def write_results(rows, path, device_name):

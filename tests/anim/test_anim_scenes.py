@@ -57,3 +57,19 @@ def test_jump_scene_follows_its_scripted_events(cse169, tmp_path):
     hy = lambda f: np.asarray(baked.GetPointsAttr().Get(f))[:, 1].mean()  # noqa: E731
     f_float = sc.states.index("float")
     assert hy(f_float + 5) > hy(0) + 0.5
+
+
+def test_the_cape_follows_the_walking_wasps_root_joint_and_stays_off_its_abdomen(cse169, tmp_path):
+    mod = load_scene_module("wasp_walk")
+    sc = mod.build(mod.Config(frames=25, data_dir=str(cse169), device="cpu", fountain=False))
+    stage = Usd.Stage.Open(str(run_scene(sc, tmp_path / "cape.usdc")))
+    cape = UsdGeom.Mesh(stage.GetPrimAtPath("/World/Cape"))
+    for f in (0, 12, 24):
+        p = np.asarray(cape.GetPointsAttr().Get(f))
+        np.testing.assert_allclose(p[: len(sc.CAPE_TOP)], sc._cape_targets(f * sc.frame_dt), atol=2e-5)  # pinned to the joint
+        a, b = sc._abdomen(f * sc.frame_dt)
+        ab = b - a
+        s_ = np.clip((p - a) @ ab / (ab @ ab), 0, 1)
+        d = np.linalg.norm(p - (a + s_[:, None] * ab), axis=1)
+        assert d.min() >= sc.ABDOMEN[2] + 0.01 - 2e-3  # draped over, not through, the abdomen
+    assert np.ptp(np.asarray(cape.GetPointsAttr().Get(24))[:, 1]) > 0.1  # it hangs

@@ -63,14 +63,17 @@ class Capsule(_Contact):
     def bind(self, model, state) -> None:
         super().bind(model, state)
         self.ends = wp.array(self._ends, dtype=wp.vec3, device=model.device)
-        self.velocity = wp.zeros(1, dtype=wp.vec3, device=model.device)
+        self.velocity = wp.zeros(2, dtype=wp.vec3, device=model.device)
         self.status = model.status
         self.clock = wp.zeros(1, dtype=wp.int32, device=model.device)
 
-    def move(self, a, b, velocity=(0.0, 0.0, 0.0)) -> None:
-        """Put the capsule's segment at ``a``-``b`` now, moving at ``velocity`` through the next steps."""
+    def move(self, a, b, velocity=(0.0, 0.0, 0.0), velocity_b=None) -> None:
+        """Put the capsule's segment at ``a``-``b`` now; its ends move at ``velocity``
+        (and ``velocity_b`` for ``b``, default the same) through the next steps."""
+        va = check_vec3("velocity", velocity)
+        vb = va if velocity_b is None else check_vec3("velocity_b", velocity_b)
         self.ends.assign(np.array([check_vec3("a", a), check_vec3("b", b)], dtype=np.float32))
-        self.velocity.assign(np.array([check_vec3("velocity", velocity)], dtype=np.float32))
+        self.velocity.assign(np.array([va, vb], dtype=np.float32))
         wp.copy(self.clock, self.status, count=1)
 
     def apply(self, model, state, dt: float) -> None:
