@@ -31,6 +31,11 @@ def main():
                 co = np.empty(len(me.vertices) * 3)
                 me.vertices.foreach_get("co", co)
                 ev.to_mesh_clear()
+            elif obj.type == "CURVES":  # hair curves (BasisCurves)
+                attr = ev.data.attributes.get("position")
+                co = np.empty(0 if attr is None else len(attr.data) * 3)
+                if attr is not None:
+                    attr.data.foreach_get("vector", co)
             elif obj.type == "POINTCLOUD":
                 attr = ev.data.attributes.get("position")  # absent while the cloud is empty
                 co = np.empty(0 if attr is None else len(attr.data) * 3)

@@ -33,7 +33,8 @@ def frames_of(path) -> list[int]:
 
 
 def export(out_dir: Path) -> list[Path]:
-    """The reference set: the wasp skinned and walking, the head with blend shapes, a particle cache."""
+    """The reference set: the wasp skinned and walking, the head with blend shapes, a particle
+    cache, a cloth mesh cache and hair curves (the export kinds that exist so far)."""
     import warpanim as wa
     from warpanim.io.course_data import course_data_dir
     from warpanim.scene import load_scene_module, run_scene
@@ -60,6 +61,10 @@ def export(out_dir: Path) -> list[Path]:
         files.append(wa.write_usd_skel(out_dir / "head_blendshapes.usdc", head, face, animation=poses, morph_animation=w, name="Head"))
     mod = load_scene_module("fountain")
     files.append(run_scene(mod.build(mod.Config(frames=24, device="cpu")), out_dir / "particles.usdc"))
+    mod = load_scene_module("flag")
+    files.append(run_scene(mod.build(mod.Config(frames=24, nx=20, ny=14, device="cpu")), out_dir / "cloth.usdc"))
+    mod = load_scene_module("hair")
+    files.append(run_scene(mod.build(mod.Config(frames=24, strands=100, segments=8, device="cpu")), out_dir / "hair_curves.usdc"))
     return files
 
 
