@@ -69,6 +69,32 @@ def set_pins(
     v[i] = (target_next[p] - target[p]) * inv_frame_dt
 
 
+@wp.func
+def resolve_round(
+    x: wp.vec3,
+    v: wp.vec3,
+    c: wp.vec3,
+    collider_r: float,
+    vo: wp.vec3,
+    r: float,
+    restitution: float,
+    mu_static: float,
+    mu_dynamic: float,
+    dt: float,
+):
+    """Resolve a particle of radius r against a ball of radius ``collider_r`` at ``c``
+    moving at ``vo`` (the tangent plane at the closest point, relative velocity)."""
+    d = x - c
+    dist = wp.length(d)
+    if dist >= collider_r + r:
+        return x, v
+    n = wp.vec3(0.0, 1.0, 0.0)
+    if dist > 1.0e-9:
+        n = d / dist
+    xo, vr = resolve_plane(x, v - vo, n, wp.dot(n, c) + collider_r, r, restitution, mu_static, mu_dynamic, 0.0, dt)
+    return xo, vr + vo
+
+
 @wp.kernel
 def sphere_contact(
     x: wp.array(dtype=wp.vec3),
@@ -95,18 +121,9 @@ def sphere_contact(
     if alive[i] == 0 or inv_mass[i] == 0.0:  # dead, or kinematic (pinned)
         return
     c = center[0] + sphere_v[0] * (float(status[0] - clock[0]) * dt)
-    d = x[i] - c
-    dist = wp.length(d)
-    r = radius[i]
-    if dist >= sphere_r + r:
-        return
-    n = wp.vec3(0.0, 1.0, 0.0)
-    if dist > 1.0e-9:
-        n = d / dist
-    vo = sphere_v[0]
-    xo, vr = resolve_plane(x[i], v[i] - vo, n, wp.dot(n, c) + sphere_r, r, restitution, mu_static, mu_dynamic, 0.0, dt)
+    xo, vo = resolve_round(x[i], v[i], c, sphere_r, sphere_v[0], radius[i], restitution, mu_static, mu_dynamic, dt)
     x[i] = xo
-    v[i] = vr + vo
+    v[i] = vo
 
 
 @wp.kernel
@@ -140,19 +157,10 @@ def capsule_contact(
     b = ends[1] + capsule_v[1] * elapsed
     ab = b - a
     s = wp.clamp(wp.dot(x[i] - a, ab) / wp.max(wp.dot(ab, ab), 1.0e-12), 0.0, 1.0)
-    c = a + s * ab
-    d = x[i] - c
-    dist = wp.length(d)
-    r = radius[i]
-    if dist >= capsule_r + r:
-        return
-    n = wp.vec3(0.0, 1.0, 0.0)
-    if dist > 1.0e-9:
-        n = d / dist
     vo = capsule_v[0] + s * (capsule_v[1] - capsule_v[0])
-    xo, vr = resolve_plane(x[i], v[i] - vo, n, wp.dot(n, c) + capsule_r, r, restitution, mu_static, mu_dynamic, 0.0, dt)
+    xo, vn = resolve_round(x[i], v[i], a + s * ab, capsule_r, vo, radius[i], restitution, mu_static, mu_dynamic, dt)
     x[i] = xo
-    v[i] = vr + vo
+    v[i] = vn
 
 
 @wp.kernel

@@ -1,4 +1,5 @@
-"""Particle step kernels: clear forces, integrate, finalize (age, death, NaN check).
+"""Particle step kernels: clear forces (optionally with gravity), integrate fused with
+ageing, retirement and the NaN check.
 
 The course's general Newtonian loop (CSE169 review, "Particle systems"):
 ``a = f / m; v += a dt; x += v dt`` per step.
@@ -122,70 +123,3 @@ def integrate_forward_euler_checked(
     v[i] = vn
     x[i] = xn
     age_and_check(i, xn, vn, age, lifetime, alive, dt, status)
-
-
-@wp.kernel
-def integrate_symplectic(
-    x: wp.array(dtype=wp.vec3),
-    v: wp.array(dtype=wp.vec3),
-    f: wp.array(dtype=wp.vec3),
-    inv_mass: wp.array(dtype=float),
-    alive: wp.array(dtype=wp.int32),
-    dt: float,
-):
-    """Semi-implicit Euler: ``v(t+dt) = v + f/m dt``, then ``x(t+dt) = x + v(t+dt) dt``."""
-    i = wp.tid()
-    if alive[i] == 0:
-        return
-    vn = v[i] + f[i] * (inv_mass[i] * dt)
-    v[i] = vn
-    x[i] = x[i] + vn * dt
-
-
-@wp.kernel
-def integrate_forward_euler(
-    x: wp.array(dtype=wp.vec3),
-    v: wp.array(dtype=wp.vec3),
-    f: wp.array(dtype=wp.vec3),
-    inv_mass: wp.array(dtype=float),
-    alive: wp.array(dtype=wp.int32),
-    dt: float,
-):
-    """Forward Euler as the course gives it: ``x += v(t) dt``, then ``v += f/m dt``."""
-    i = wp.tid()
-    if alive[i] == 0:
-        return
-    vo = v[i]
-    x[i] = x[i] + vo * dt
-    v[i] = vo + f[i] * (inv_mass[i] * dt)
-
-
-@wp.kernel
-def finalize(
-    x: wp.array(dtype=wp.vec3),
-    v: wp.array(dtype=wp.vec3),
-    age: wp.array(dtype=float),
-    lifetime: wp.array(dtype=float),
-    alive: wp.array(dtype=wp.int32),
-    dt: float,
-    status: wp.array(dtype=wp.int32),
-):
-    """Age live particles, retire those past their lifetime, flag non-finite ones.
-
-    ``status = [step counter, first bad step, first bad particle]``; the bad
-    entries keep ``NO_FAULT`` until some live particle goes non-finite.
-    """
-    i = wp.tid()
-    if alive[i] == 0:
-        return
-    a = age[i] + dt
-    age[i] = a
-    life = lifetime[i]
-    if life > 0.0 and a >= life:
-        alive[i] = 0
-        return
-    if not all_finite(x[i], v[i]):
-        step = status[0] - 1
-        wp.atomic_min(status, 1, step)
-        if status[1] == step:
-            wp.atomic_min(status, 2, i)

@@ -20,10 +20,6 @@ from ..errors import ValidationError
 from ..kernels import anim as K
 
 
-def _dev(*arrays):
-    return arrays[0].device
-
-
 def _like(a: wp.array) -> wp.array:
     return wp.empty(a.shape, dtype=float, device=a.device)
 

@@ -124,7 +124,7 @@ def _num(x):
 
 
 def _unnum(x):
-    return float(x) if not isinstance(x, str) else float(x)
+    return float(x)  # "inf" / "-inf" strings parse too
 
 
 class SkelTrack:

@@ -16,22 +16,17 @@ from ..kernels import particles as K
 class SymplecticEuler:
     """``v += f/m dt; x += v dt`` (semi-implicit Euler)."""
 
-    kernel = K.integrate_symplectic
-    checked = K.integrate_symplectic_checked
+    kernel = K.integrate_symplectic_checked
 
-    def apply(self, model, state, dt: float) -> None:
-        wp.launch(self.kernel, model.count, inputs=[state.x, state.v, state.f, model.inv_mass, state.alive, dt], device=model.device)
-
-    def apply_checked(self, model, state, dt: float, status) -> None:
-        """Integrate, age and NaN-check in one launch (the system's usual path)."""
-        wp.launch(self.checked, model.count, inputs=[state.x, state.v, state.f, model.inv_mass, state.alive, dt, state.age, state.lifetime, status], device=model.device)
+    def apply(self, model, state, dt: float, status) -> None:
+        """Integrate, age, retire expired particles and NaN-check, in one launch."""
+        wp.launch(self.kernel, model.count, inputs=[state.x, state.v, state.f, model.inv_mass, state.alive, dt, state.age, state.lifetime, status], device=model.device)
 
 
 class ForwardEuler(SymplecticEuler):
     """``x += v dt; v += f/m dt`` (explicit Euler, as the course gives it)."""
 
-    kernel = K.integrate_forward_euler
-    checked = K.integrate_forward_euler_checked
+    kernel = K.integrate_forward_euler_checked
 
 
 INTEGRATORS = {"symplectic": SymplecticEuler, "euler": ForwardEuler}

@@ -184,12 +184,12 @@ class ParticleSystem:
             e.apply(m, s, self.status)
         for force in forces:
             force.apply(m, s)
-        self.integrator.apply_checked(m, s, dt, self.status)
+        self.integrator.apply(m, s, dt, self.status)
         for c in self.constraints:
             c.apply(m, s, dt)
 
     def _kernels(self):
-        ks = [K.clear_forces, K.clear_forces_gravity, self.integrator.checked]
+        ks = [K.clear_forces, K.clear_forces_gravity, self.integrator.kernel]
         for part in (*self.emitters, *self.forces, *self.constraints):
             ks.append(part.kernel)
         return ks
