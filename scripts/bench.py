@@ -570,6 +570,38 @@ def cloth_self_collision(device):
     return [Row("cloth_self_collision", "64x64 cloth substep with self-collision (HashGrid rebuild + repulsion; no graph)", per(tb), per(ta), "the same cloth without self-collision (graph)", note="ratio < 1: the cost of self-collision")]
 
 
+# -- surface cases -----------------------------------------------------------------
+@case
+def marching_cubes(device):
+    """Marching cubes on a noisy-sphere field at 64^3 and 128^3 vs scikit-image and Warp's IsoSurfaceMarchingCubes."""
+    import warp as wp
+    from skimage import measure
+
+    from warpanim.sim.surface import MarchingCubes
+
+    rows = []
+    for n in (64, 128):
+        x = np.linspace(-1.2, 1.2, n)
+        X, Y, Z = np.meshgrid(x, x, x, indexing="ij")
+        f = (np.sqrt(X**2 + Y**2 + Z**2) - 1.0 + 0.05 * np.sin(7 * X) * np.sin(5 * Y) * np.sin(6 * Z)).astype(np.float32)
+        mc = MarchingCubes(f.shape, x[1] - x[0], (x[0],) * 3, device=device)
+        fw = wp.array(f, dtype=float, device=device)
+        sync = lambda: wp.synchronize_device(device)  # noqa: E731
+        ours = timeit(lambda: mc.extract_device(fw, 0.0), repeat=10, sync=sync)
+        sk = timeit(lambda: measure.marching_cubes(f, 0.0), repeat=5)
+        import warp.geometry
+
+        with wp.ScopedDevice(device):
+            warp_mc = warp.geometry.IsoSurfaceMarchingCubes(n, n, n, (x[0],) * 3, (x[-1],) * 3)
+        p, _, t = mc.extract(f, 0.0)
+        v, fs, _, _ = measure.marching_cubes(f, 0.0)
+        note = f"ours {len(p)} verts {len(t)} tris, scikit-image {len(v)} / {len(fs)}"
+        rows.append(Row(f"mc_{n}_skimage", f"marching cubes {n}^3, welded mesh + normals", ours, sk, "scikit-image measure.marching_cubes (Lewiner)", note=note))
+        tw = timeit(lambda: warp_mc.surface(fw, 0.0), repeat=5, sync=sync)
+        rows.append(Row(f"mc_{n}_warp", f"marching cubes {n}^3", ours, tw, "Warp's warp.geometry.IsoSurfaceMarchingCubes"))
+    return rows
+
+
 def write_results(rows, path, device_name):
     lines = [
         "# warpanim benchmarks",

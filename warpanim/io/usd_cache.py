@@ -95,6 +95,32 @@ class MeshTrack:
         self.prim.GetExtentAttr().Set(Vt.Vec3fArray([Gf.Vec3f(*map(float, lo)), Gf.Vec3f(*map(float, hi))]), t)
 
 
+class DynamicMeshTrack:
+    """A ``UsdGeomMesh`` whose topology changes every frame (marching-cubes surfaces):
+    face counts and indices are time-sampled with the points and normals."""
+
+    def __init__(self, stage: Usd.Stage, path: str):
+        self.path = path
+        self.prim = UsdGeom.Mesh.Define(stage, path)
+        self.prim.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
+        self.prim.SetNormalsInterpolation(UsdGeom.Tokens.vertex)
+
+    def write(self, frame: int, points, triangles, normals=None) -> None:
+        p = np.ascontiguousarray(points, dtype=np.float32).reshape(-1, 3)
+        tri = np.ascontiguousarray(triangles, dtype=np.int32).reshape(-1, 3)
+        _finite("points", self.path, frame, p)
+        if len(tri) and (tri.min() < 0 or tri.max() >= len(p)):
+            raise ValidationError(f"{self.path}: frame {frame}: triangle index out of range [0, {len(p)})")
+        t = Usd.TimeCode(frame)
+        self.prim.GetPointsAttr().Set(Vt.Vec3fArray.FromNumpy(p), t)
+        self.prim.GetFaceVertexCountsAttr().Set(Vt.IntArray.FromNumpy(np.full(len(tri), 3, np.int32)), t)
+        self.prim.GetFaceVertexIndicesAttr().Set(Vt.IntArray.FromNumpy(tri.reshape(-1)), t)
+        if normals is not None:
+            self.prim.GetNormalsAttr().Set(Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(normals, dtype=np.float32).reshape(-1, 3)), t)
+        lo, hi = (p.min(axis=0), p.max(axis=0)) if len(p) else (np.zeros(3), np.zeros(3))
+        self.prim.GetExtentAttr().Set(Vt.Vec3fArray([Gf.Vec3f(*map(float, lo)), Gf.Vec3f(*map(float, hi))]), t)
+
+
 class CurvesTrack:
     """A ``UsdGeomBasisCurves`` (linear) with fixed vertex counts and time-sampled points and widths."""
 
@@ -162,6 +188,10 @@ class UsdCache:
     def mesh(self, path: str, face_counts, face_indices, texcoords=None) -> MeshTrack:
         """Define a deforming ``UsdGeomMesh`` at ``path`` and return its writer."""
         return MeshTrack(self.stage, path, face_counts, face_indices, texcoords)
+
+    def dynamic_mesh(self, path: str) -> DynamicMeshTrack:
+        """Define a ``UsdGeomMesh`` whose topology is time-sampled (changes every frame)."""
+        return DynamicMeshTrack(self.stage, path)
 
     def curves(self, path: str, counts) -> CurvesTrack:
         """Define a ``UsdGeomBasisCurves`` (hair) with ``counts`` vertices per curve."""
