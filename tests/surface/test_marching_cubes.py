@@ -19,8 +19,10 @@ def _grid(n, half=1.25):
 def _sphere(cells_across_diameter):
     n = int(round(cells_across_diameter * 1.25)) + 1  # 2.5 units for a diameter of 2
     x, (X, Y, Z) = _grid(n)
-    f = (np.sqrt(X**2 + Y**2 + Z**2) - 1.0).astype(np.float32)
-    return marching_cubes(f, 0.0, x[1] - x[0], (x[0],) * 3, device="cpu"), f
+    c = (0.013, -0.007, 0.011)  # off the grid: no node exactly on the surface
+    f = (np.sqrt((X - c[0]) ** 2 + (Y - c[1]) ** 2 + (Z - c[2]) ** 2) - 1.0).astype(np.float32)
+    p, n_, t = marching_cubes(f, 0.0, x[1] - x[0], (x[0],) * 3, device="cpu")
+    return (p - np.array(c, dtype=np.float32), n_, t), f
 
 
 def _edges(t):
