@@ -62,3 +62,17 @@ def test_render_draws_two_sided_cloth_and_curves(tmp_path):
         img = iio.imread(out).astype(float)
         bg = np.array([0.05, 0.06, 0.09]) * 255
         assert (np.abs(img - bg).sum(-1) > 40).mean() > 0.01, name
+
+
+def test_dam_break_writes_particles_and_a_closed_changing_surface(tmp_path):
+    sc, stage = _run("dam_break", tmp_path, frames=4, spacing=0.08)
+    pts = stage.GetPrimAtPath("/World/Water").GetAttribute("points")
+    assert pts.GetNumTimeSamples() == 4 and len(pts.Get(3)) == sc.system.count
+    mesh = UsdGeom.Mesh(stage.GetPrimAtPath("/World/WaterSurface"))
+    assert mesh.GetFaceVertexIndicesAttr().GetNumTimeSamples() == 4
+    t = np.asarray(mesh.GetFaceVertexIndicesAttr().Get(3)).reshape(-1, 3)
+    e = np.sort(np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]]), 1)
+    _, counts = np.unique(e, axis=0, return_counts=True)
+    assert len(t) > 100 and np.all(counts == 2)  # the water's surface is closed
+    p = np.asarray(pts.Get(3))
+    assert p.min() >= -1e-5 and p[:, 0].max() <= 1.6 + 1e-5  # inside the box

@@ -1,0 +1,196 @@
+"""SPH kernels (Müller, Charypar & Gross 2003) and neighbour structures, normalised in 3D.
+
+With support radius h and r = |x_i - x_j| <= h:
+
+- poly6, for density (Müller 2003 eq. 20): ``W = 315 / (64 pi h^9) (h^2 - r^2)^3``
+- spiky gradient, for pressure (eq. 21): ``grad W = -45 / (pi h^6) (h - r)^2 r_hat``
+  (of ``W = 15 / (pi h^6) (h - r)^3``)
+- viscosity Laplacian (eq. 22): ``lap W = 45 / (pi h^6) (h - r)``
+  (of ``W = 15 / (2 pi h^3) (-r^3 / (2 h^3) + r^2 / h^2 + h / (2 r) - 1)``)
+
+Neighbours come either from ``wp.HashGrid`` or from the course's spatial
+hash: cells hashed with the primes 73856093, 19349663, 83492791 into a
+table of about the particle count, particles sorted by hash so that each
+occupied bucket is one contiguous run (Ihmsen et al. 2011, compact storage).
+"""
+
+import warp as wp
+
+wp.set_module_options({"enable_backward": False})
+
+PI = 3.141592653589793
+
+
+@wp.func
+def poly6(r2: float, h: float):
+    h2 = h * h
+    if r2 >= h2:
+        return 0.0
+    d = h2 - r2
+    return 315.0 / (64.0 * PI * h2 * h2 * h2 * h2 * h) * d * d * d
+
+
+@wp.func
+def spiky_grad(d: wp.vec3, r: float, h: float):
+    """Gradient of the spiky kernel w.r.t. x_i for ``d = x_i - x_j``."""
+    if r >= h or r <= 1.0e-12:
+        return wp.vec3(0.0)
+    q = h - r
+    return (-45.0 / (PI * h * h * h * h * h * h) * q * q / r) * d
+
+
+@wp.func
+def visc_lap(r: float, h: float):
+    if r >= h:
+        return 0.0
+    return 45.0 / (PI * h * h * h * h * h * h) * (h - r)
+
+
+# -- the course's hash table ---------------------------------------------------------------
+@wp.func
+def cell_of(x: wp.vec3, inv_cell: float):
+    return wp.vec3i(int(wp.floor(x[0] * inv_cell)), int(wp.floor(x[1] * inv_cell)), int(wp.floor(x[2] * inv_cell)))
+
+
+@wp.func
+def hash_cell(c: wp.vec3i, table_size: int):
+    hv = (c[0] * 73856093) ^ (c[1] * 19349663) ^ (c[2] * 83492791)
+    m = hv % table_size
+    if m < 0:
+        m += table_size
+    return m
+
+
+@wp.kernel
+def hash_particles(x: wp.array(dtype=wp.vec3), inv_cell: float, table_size: int, keys: wp.array(dtype=wp.int32), values: wp.array(dtype=wp.int32)):
+    i = wp.tid()
+    keys[i] = hash_cell(cell_of(x[i], inv_cell), table_size)
+    values[i] = i
+
+
+@wp.kernel
+def bucket_ranges(keys: wp.array(dtype=wp.int32), n: int, start: wp.array(dtype=wp.int32), end: wp.array(dtype=wp.int32)):
+    """After sorting by key: ``start[k]``/``end[k]`` bracket bucket k's run (empty buckets stay -1)."""
+    i = wp.tid()
+    k = keys[i]
+    if i == 0 or keys[i - 1] != k:
+        start[k] = i
+    if i == n - 1 or keys[i + 1] != k:
+        end[k] = i + 1
+
+
+@wp.kernel
+def clear_buckets(start: wp.array(dtype=wp.int32), end: wp.array(dtype=wp.int32)):
+    k = wp.tid()
+    start[k] = -1
+    end[k] = -1
+
+
+# -- WCSPH ---------------------------------------------------------------------------------
+@wp.kernel
+def density_pressure(
+    grid: wp.uint64,
+    x: wp.array(dtype=wp.vec3),
+    mass: wp.array(dtype=float),
+    alive: wp.array(dtype=wp.int32),
+    h: float,
+    rho0: float,
+    stiffness: float,
+    rho: wp.array(dtype=float),
+    p: wp.array(dtype=float),
+):
+    """``rho_i = sum_j m_j W_poly6`` and the Tait pressure ``B ((rho/rho0)^7 - 1)``, clamped at 0
+    (no tension at the free surface)."""
+    i = wp.tid()
+    if alive[i] == 0:
+        return
+    xi = x[i]
+    s = float(0.0)
+    q = wp.hash_grid_query(grid, xi, h)
+    j = int(0)
+    while wp.hash_grid_query_next(q, j):
+        if alive[j] != 0:
+            s += mass[j] * poly6(wp.length_sq(xi - x[j]), h)
+    rho[i] = s
+    r = s / rho0
+    r2 = r * r
+    p[i] = wp.max(stiffness * (r2 * r2 * r2 * r - 1.0), 0.0)
+
+
+@wp.kernel
+def pressure_viscosity(
+    grid: wp.uint64,
+    x: wp.array(dtype=wp.vec3),
+    v: wp.array(dtype=wp.vec3),
+    mass: wp.array(dtype=float),
+    alive: wp.array(dtype=wp.int32),
+    rho: wp.array(dtype=float),
+    p: wp.array(dtype=float),
+    h: float,
+    mu: float,
+    alpha_ch: float,
+    f: wp.array(dtype=wp.vec3),
+):
+    """Symmetric pressure force ``-m_i sum_j m_j (p_i/rho_i^2 + p_j/rho_j^2) grad W_spiky``,
+    Laplacian viscosity ``mu m_i sum_j m_j (v_j - v_i) / (rho_i rho_j) lap W_visc``
+    (Müller 2003 eqs. 10 and 14, momentum-conserving forms) and Monaghan's artificial
+    viscosity for approaching pairs, ``Pi_ij = -nu (v_ij . x_ij) / (|x_ij|^2 + 0.01 h^2)``
+    with ``nu = 2 alpha h c / (rho_i + rho_j)`` (Becker & Teschner 2007), which damps
+    WCSPH's acoustic noise; ``alpha_ch = alpha c h``."""
+    i = wp.tid()
+    if alive[i] == 0:
+        return
+    xi = x[i]
+    vi = v[i]
+    pi = p[i] / (rho[i] * rho[i])
+    acc = wp.vec3(0.0)
+    q = wp.hash_grid_query(grid, xi, h)
+    j = int(0)
+    while wp.hash_grid_query_next(q, j):
+        if j != i and alive[j] != 0:
+            d = xi - x[j]
+            r = wp.length(d)
+            if r < h:
+                gw = spiky_grad(d, r, h)
+                pij = pi + p[j] / (rho[j] * rho[j])
+                vx = wp.dot(vi - v[j], d)
+                if vx < 0.0:
+                    pij = pij - 2.0 * alpha_ch / (rho[i] + rho[j]) * vx / (r * r + 0.01 * h * h)
+                acc = acc - (mass[j] * pij) * gw
+                acc = acc + (mu * mass[j] * visc_lap(r, h) / (rho[i] * rho[j])) * (v[j] - vi)
+    f[i] = f[i] + mass[i] * acc
+
+
+@wp.kernel
+def splat_field(
+    grid: wp.uint64,
+    x: wp.array(dtype=wp.vec3),
+    mass: wp.array(dtype=float),
+    rho: wp.array(dtype=float),
+    alive: wp.array(dtype=wp.int32),
+    h: float,
+    origin: wp.vec3,
+    spacing: float,
+    field: wp.array3d(dtype=float),
+):
+    """The SPH colour field ``c(x) = sum_j m_j / rho_j W_poly6(x - x_j)`` at each grid node
+    (about 1 inside the fluid, 0 outside; the surface is its 0.5 level)."""
+    a, b, c = wp.tid()
+    pos = origin + wp.vec3(float(a), float(b), float(c)) * spacing
+    s = float(0.0)
+    q = wp.hash_grid_query(grid, pos, h)
+    j = int(0)
+    while wp.hash_grid_query_next(q, j):
+        if alive[j] != 0:
+            s += mass[j] / rho[j] * poly6(wp.length_sq(pos - x[j]), h)
+    field[a, b, c] = s
+
+
+@wp.kernel
+def kernel_samples(r: wp.array(dtype=float), h: float, w: wp.array(dtype=float), g: wp.array(dtype=float), lap: wp.array(dtype=float)):
+    """poly6, the radial component of the spiky gradient, and the viscosity Laplacian at distances r."""
+    i = wp.tid()
+    w[i] = poly6(r[i] * r[i], h)
+    d = wp.vec3(r[i], 0.0, 0.0)
+    g[i] = spiky_grad(d, r[i], h)[0]
+    lap[i] = visc_lap(r[i], h)

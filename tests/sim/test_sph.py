@@ -1,0 +1,127 @@
+"""SPH: kernel normalisation, rest density, neighbour search, conservation, walls, bad input."""
+
+import math
+import warnings
+
+import numpy as np
+import pytest
+import warp as wp
+
+import warpanim as wa
+from warpanim.errors import ValidationError
+from warpanim.kernels import sph as K
+from warpanim.sim.neighbors import neighbor_lists
+from warpanim.sim.sph import SPHFluid, calibrated_mass, lattice, make_fluid
+
+H = 0.1
+
+
+def _samples(r):
+    rw = wp.array(r, dtype=float, device="cpu")
+    out = [wp.zeros(len(r), dtype=float, device="cpu") for _ in range(3)]
+    wp.launch(K.kernel_samples, len(r), inputs=[rw, H], outputs=out, device="cpu")
+    return [o.numpy().astype(np.float64) for o in out]
+
+
+def test_each_kernel_integrates_to_one_over_its_support():
+    r = (np.arange(20000) + 0.5) / 20000 * H
+    dr = H / 20000
+    w, g, lap = _samples(r)
+    shell = 4 * np.pi * r**2 * dr
+    assert (w * shell).sum() == pytest.approx(1.0, abs=2e-4)  # poly6
+    # the spiky kernel W = 15/(pi h^6) (h - r)^3 has this gradient: integrate W = -int_r^h dW
+    spiky = np.cumsum(g[::-1])[::-1] * -dr
+    assert (spiky * shell).sum() == pytest.approx(1.0, abs=2e-3)
+    ref = 45 / (np.pi * H**6) * (H - r) ** 2
+    np.testing.assert_allclose(-g, ref, rtol=1e-5, atol=1e-6 * ref.max())  # float32 near r = h
+    # viscosity kernel W = 15/(2 pi h^3)(-r^3/2h^3 + r^2/h^2 + h/2r - 1); its Laplacian is 45/(pi h^6)(h - r)
+    wv = 15 / (2 * np.pi * H**3) * (-(r**3) / (2 * H**3) + r**2 / H**2 + H / (2 * r) - 1)
+    assert (wv * shell).sum() == pytest.approx(1.0, abs=2e-3)
+    ref = 45 / (np.pi * H**6) * (H - r)
+    np.testing.assert_allclose(lap, ref, rtol=1e-5, atol=1e-6 * ref.max())
+
+
+def test_pressure_gradients_are_antisymmetric():
+    rng = np.random.default_rng(0)
+    d = rng.normal(0, 0.04, (200, 3))
+
+    @wp.kernel
+    def grads(d: wp.array(dtype=wp.vec3), h: float, a: wp.array(dtype=wp.vec3), b: wp.array(dtype=wp.vec3)):
+        i = wp.tid()
+        r = wp.length(d[i])
+        a[i] = K.spiky_grad(d[i], r, h)
+        b[i] = K.spiky_grad(-d[i], r, h)
+
+    a = wp.zeros(200, dtype=wp.vec3, device="cpu")
+    b = wp.zeros(200, dtype=wp.vec3, device="cpu")
+    wp.launch(grads, 200, inputs=[wp.array(d, dtype=wp.vec3, device="cpu"), H], outputs=[a, b], device="cpu")
+    np.testing.assert_allclose(a.numpy(), -b.numpy(), atol=1e-6)
+
+
+def test_resting_interior_lattice_has_the_rest_density():
+    d = 0.05
+    x = lattice((0, 0, 0), (0.6, 0.6, 0.6), d)
+    s, fluid = make_fluid(x, d, device="cpu")
+    fluid.update_density(s.model, s.state)
+    interior = np.all(np.abs(x - 0.3) < 0.3 - fluid.h, axis=1)
+    rho = fluid.rho.numpy()[interior]
+    assert interior.sum() > 20 and np.abs(rho / 1000.0 - 1).max() < 0.01
+
+
+@pytest.mark.parametrize("method", ["hashgrid", "spatialhash"])
+def test_neighbour_sets_from_both_hash_structures_equal_brute_force(method):
+    x = np.random.default_rng(1).uniform(-1, 1, (1500, 3)) * [1, 0.5, 2]
+    h = 0.15
+    st, nb = neighbor_lists(x, h, method, device="cpu")
+    rs, rn = neighbor_lists(x, h, "brute", device="cpu")
+    for i in range(len(x)):
+        assert set(nb[st[i] : st[i + 1]].tolist()) == set(rn[rs[i] : rs[i + 1]].tolist())
+
+
+def test_momentum_is_conserved_without_gravity_or_walls():
+    d = 0.05
+    x = lattice((0, 0, 0), (0.4, 0.4, 0.4), d) + np.random.default_rng(2).normal(0, 0.005, (512, 3))
+    s, fluid = make_fluid(x, d, max_speed=2.0, device="cpu")
+    v = np.random.default_rng(3).normal(0, 0.5, x.shape)
+    s.state.v.assign(v.astype(np.float32))
+    m = s.model.mass_host[0]
+    p0 = m * v.sum(0)
+    dt = fluid.max_step()
+    for _ in range(100):
+        s.step(dt)
+    p1 = m * s.velocities().astype(np.float64).sum(0)
+    assert np.abs(p1 - p0).max() < 1e-4 * m * np.abs(v).sum()
+    assert not np.allclose(s.velocities(), v, atol=0.05)  # the fluid did push
+
+
+def test_walls_keep_the_fluid_in_and_a_resting_block_settles_near_rest_density():
+    d = 0.04
+    x = lattice((0, 0, 0), (0.32, 0.32, 0.32), d)
+    s, fluid = make_fluid(x, d, max_speed=2.5, device="cpu")
+    s.add_force(wa.Gravity())
+    s.add_constraint(wa.Box((0, 0, 0), (0.32, 1.0, 0.32), friction=0.0))
+    n = math.ceil((1 / 60) / fluid.max_step())
+    for _ in range(30):
+        s.advance(1 / 60, n)
+        p = s.positions()
+        assert p.min() >= 0.02 - 1e-5 and p[:, [0, 2]].max() <= 0.32 - 0.02 + 1e-5
+    rho = fluid.rho.numpy()
+    assert rho.max() < 1000 * 1.03  # weakly compressible: within a few percent
+    assert np.abs(s.velocities()).max() < 1.0  # settling, not exploding
+
+
+def test_bad_sph_input_is_refused_or_warned():
+    with pytest.raises(ValidationError, match="h: must be > 0"):
+        SPHFluid(h=0.0)
+    with pytest.warns(UserWarning, match="neighbours per particle"):
+        SPHFluid(h=0.05, spacing=0.05)  # h = d: too few neighbours
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        SPHFluid(h=0.1, spacing=0.05)
+    x = lattice((0, 0, 0), (0.2, 0.2, 0.2), 0.05)
+    x[3, 1] = np.nan
+    with pytest.raises(ValidationError, match=r"positions\[3\]: not finite"):
+        make_fluid(x, 0.05, device="cpu")
+    with pytest.raises(ValidationError, match="no particles"):
+        make_fluid(np.zeros((0, 3)), 0.05, device="cpu")
+    assert calibrated_mass(0.05, 0.1, 1000.0) > 0

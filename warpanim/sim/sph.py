@@ -1,0 +1,130 @@
+"""Smoothed-particle hydrodynamics: a weakly compressible fluid (WCSPH) on a particle system.
+
+(CSE169 review, "Particle fluids"; Müller, Charypar & Gross 2003; Becker &
+Teschner 2007 for the Tait equation.) :class:`SPHFluid` is a Force: each
+step it rebuilds a ``wp.HashGrid``, computes densities and Tait pressures
+``p = B ((rho/rho0)^7 - 1)`` with ``B = rho0 c^2 / 7``, then the symmetric
+pressure force and Laplacian viscosity. The speed of sound c is chosen from
+the largest expected speed (``c = 10 v_max``, so density errors stay near
+1%), and :meth:`SPHFluid.max_step` is the CFL step ``0.4 (h/2) / (c + v_max)``.
+
+Particles start on a lattice of spacing d with support ``h = 2 d``; the
+particle mass is calibrated so that an interior lattice particle has
+exactly the rest density (Warp's example_sph uses d = h and uncalibrated
+constants).
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import numpy as np
+import warp as wp
+
+from ..errors import ValidationError
+from ..validate import as_float_array, check_scalar
+from ..kernels import sph as K
+from .forces import Force
+
+
+def lattice(lo, hi, spacing: float) -> np.ndarray:
+    """Particle positions on a cubic lattice filling the box ``lo..hi`` (m)."""
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    axes = [np.arange(lo[k] + 0.5 * spacing, hi[k], spacing) for k in range(3)]
+    g = np.meshgrid(*axes, indexing="ij")
+    return np.stack([a.ravel() for a in g], 1)
+
+
+def calibrated_mass(spacing: float, h: float, rho0: float) -> float:
+    """Mass that gives an interior lattice particle exactly ``rho0`` (poly6 sum over its neighbours)."""
+    r = int(math.ceil(h / spacing))
+    o = np.arange(-r, r + 1) * spacing
+    X, Y, Z = np.meshgrid(o, o, o, indexing="ij")
+    r2 = X**2 + Y**2 + Z**2
+    w = np.where(r2 < h * h, 315.0 / (64.0 * math.pi * h**9) * (h * h - r2) ** 3, 0.0)
+    return rho0 / w.sum()
+
+
+def neighbor_count(spacing: float, h: float) -> int:
+    """Neighbours (self included) of an interior lattice particle within h."""
+    r = int(math.ceil(h / spacing))
+    o = np.arange(-r, r + 1) * spacing
+    X, Y, Z = np.meshgrid(o, o, o, indexing="ij")
+    return int(((X**2 + Y**2 + Z**2) < h * h).sum())
+
+
+class SPHFluid(Force):
+    """WCSPH forces on every live particle of a system.
+
+    Args:
+        h: support radius m (> 0). rho0: rest density kg/m^3 (water 1000).
+        max_speed: largest expected speed m/s (e.g. ``sqrt(2 g H)``); sets c.
+        viscosity: mu in Pa s for the Laplacian (physical) viscosity.
+        alpha: Monaghan's artificial viscosity (0.1-0.5 typical); damps the
+            weak compressibility's acoustic noise, which the physical term
+            cannot at these resolutions.
+        spacing: the particle spacing m, to warn when a particle would have
+            fewer than about 20 neighbours.
+    """
+
+    graph_safe = False  # the HashGrid rebuild is not captured
+
+    def __init__(self, h: float, rho0: float = 1000.0, max_speed: float = 3.0, viscosity: float = 0.01, alpha: float = 0.2, spacing: float | None = None):
+        self.h = check_scalar("h", h, positive=True)
+        self.rho0 = check_scalar("rho0", rho0, positive=True)
+        self.max_speed = check_scalar("max_speed", max_speed, positive=True)
+        self.mu = check_scalar("viscosity", viscosity, nonnegative=True)
+        self.alpha = check_scalar("alpha", alpha, nonnegative=True)
+        self.c = 10.0 * self.max_speed
+        self.B = self.rho0 * self.c**2 / 7.0
+        if spacing is not None:
+            spacing = check_scalar("spacing", spacing, positive=True)
+            nn = neighbor_count(spacing, self.h)
+            if nn < 20:
+                warnings.warn(f"SPH: spacing {spacing:g} m with h {self.h:g} m gives {nn} neighbours per particle (want about 20 or more); use h ~ 2 x spacing", stacklevel=2)
+        self.kernel = K.pressure_viscosity
+
+    def max_step(self) -> float:
+        """CFL step ``0.4 (h / 2) / (c + v_max)`` (s): the 0.4 of Becker & Teschner is for the
+        smoothing length, half of this support radius."""
+        return 0.2 * self.h / (self.c + self.max_speed)
+
+    def bind(self, model, state) -> None:
+        super().bind(model, state)
+        dev = model.device
+        dim = max(8, int(round(model.count ** (1 / 3))))
+        self.grid = wp.HashGrid(dim, dim, dim, device=dev)
+        self.rho = wp.zeros(model.count, dtype=float, device=dev)
+        self.p = wp.zeros(model.count, dtype=float, device=dev)
+
+    def update_density(self, model, state) -> None:
+        self.grid.build(state.x, self.h)
+        wp.launch(K.density_pressure, model.count, inputs=[self.grid.id, state.x, model.mass, state.alive, self.h, self.rho0, self.B], outputs=[self.rho, self.p], device=model.device)
+
+    def apply(self, model, state) -> None:
+        self.update_density(model, state)
+        wp.launch(self.kernel, model.count, inputs=[self.grid.id, state.x, state.v, model.mass, state.alive, self.rho, self.p, self.h, self.mu, self.alpha * self.c * self.h, state.f], device=model.device)
+
+    def color_field(self, model, state, origin, spacing: float, shape) -> wp.array:
+        """The colour field on a grid (for :func:`warpanim.sim.surface.marching_cubes`, level 0.5)."""
+        field = wp.zeros(tuple(int(s) for s in shape), dtype=float, device=model.device)
+        wp.launch(K.splat_field, field.shape, inputs=[self.grid.id, state.x, model.mass, self.rho, state.alive, self.h, wp.vec3(*map(float, origin)), float(spacing)], outputs=[field], device=model.device)
+        return field
+
+
+def make_fluid(positions, spacing: float, h: float | None = None, rho0: float = 1000.0, max_speed: float = 3.0, viscosity: float = 0.01, alpha: float = 0.2, device=None):
+    """A particle system of fluid particles at ``positions`` (m) on a lattice of ``spacing``.
+
+    Returns ``(system, fluid)``; the mass is :func:`calibrated_mass`.
+    """
+    from .particles import ParticleSystem
+
+    spacing = check_scalar("spacing", spacing, positive=True)
+    h = 2.0 * spacing if h is None else check_scalar("h", h, positive=True)
+    x = as_float_array("positions", positions, (None, 3))
+    if len(x) == 0:
+        raise ValidationError("make_fluid: no particles")
+    system = ParticleSystem(x, mass=calibrated_mass(spacing, h, rho0), radius=0.5 * spacing, device=device)
+    fluid = system.add_force(SPHFluid(h, rho0, max_speed, viscosity, alpha, spacing=spacing))
+    return system, fluid
