@@ -98,23 +98,34 @@ def density_pressure(
     stiffness: float,
     rho: wp.array(dtype=float),
     p: wp.array(dtype=float),
+    p_over_rho2: wp.array(dtype=float),
 ):
     """``rho_i = sum_j m_j W_poly6`` and the Tait pressure ``B ((rho/rho0)^7 - 1)``, clamped at 0
-    (no tension at the free surface)."""
-    i = wp.tid()
-    if alive[i] == 0:
+    (no tension at the free surface); also ``p / rho^2`` for the force pass.
+
+    Threads walk particles in the grid's cell order (``hash_grid_point_id``) so
+    neighbouring threads touch neighbouring memory.
+    """
+    tid = wp.tid()
+    i = wp.hash_grid_point_id(grid, tid)
+    if i < 0 or alive[i] == 0:
         return
     xi = x[i]
     s = float(0.0)
+    h2 = h * h
     q = wp.hash_grid_query(grid, xi, h)
     j = int(0)
     while wp.hash_grid_query_next(q, j):
-        if alive[j] != 0:
-            s += mass[j] * poly6(wp.length_sq(xi - x[j]), h)
+        r2 = wp.length_sq(xi - x[j])
+        if r2 < h2:
+            if alive[j] != 0:
+                s += mass[j] * poly6(r2, h)
     rho[i] = s
     r = s / rho0
     r2 = r * r
-    p[i] = wp.max(stiffness * (r2 * r2 * r2 * r - 1.0), 0.0)
+    pi = wp.max(stiffness * (r2 * r2 * r2 * r - 1.0), 0.0)
+    p[i] = pi
+    p_over_rho2[i] = pi / (s * s)
 
 
 @wp.kernel
@@ -125,7 +136,7 @@ def pressure_viscosity(
     mass: wp.array(dtype=float),
     alive: wp.array(dtype=wp.int32),
     rho: wp.array(dtype=float),
-    p: wp.array(dtype=float),
+    p_over_rho2: wp.array(dtype=float),
     h: float,
     mu: float,
     alpha_ch: float,
@@ -136,28 +147,35 @@ def pressure_viscosity(
     (Müller 2003 eqs. 10 and 14, momentum-conserving forms) and Monaghan's artificial
     viscosity for approaching pairs, ``Pi_ij = -nu (v_ij . x_ij) / (|x_ij|^2 + 0.01 h^2)``
     with ``nu = 2 alpha h c / (rho_i + rho_j)`` (Becker & Teschner 2007), which damps
-    WCSPH's acoustic noise; ``alpha_ch = alpha c h``."""
-    i = wp.tid()
-    if alive[i] == 0:
+    WCSPH's acoustic noise; ``alpha_ch = alpha c h``. Cell-ordered traversal."""
+    tid = wp.tid()
+    i = wp.hash_grid_point_id(grid, tid)
+    if i < 0 or alive[i] == 0:
         return
     xi = x[i]
     vi = v[i]
-    pi = p[i] / (rho[i] * rho[i])
+    pi = p_over_rho2[i]
+    rhoi = rho[i]
+    h2 = h * h
+    kg = -45.0 / (PI * h2 * h2 * h2)  # spiky gradient and viscosity Laplacian share 45 / (pi h^6)
     acc = wp.vec3(0.0)
     q = wp.hash_grid_query(grid, xi, h)
     j = int(0)
     while wp.hash_grid_query_next(q, j):
-        if j != i and alive[j] != 0:
-            d = xi - x[j]
-            r = wp.length(d)
-            if r < h:
-                gw = spiky_grad(d, r, h)
-                pij = pi + p[j] / (rho[j] * rho[j])
-                vx = wp.dot(vi - v[j], d)
+        d = xi - x[j]
+        r2 = wp.length_sq(d)
+        if r2 < h2 and j != i:
+            if alive[j] != 0 and r2 > 1.0e-24:
+                r = wp.sqrt(r2)
+                hr = h - r
+                rhoj = rho[j]
+                pij = pi + p_over_rho2[j]
+                vij = vi - v[j]
+                vx = wp.dot(vij, d)
                 if vx < 0.0:
-                    pij = pij - 2.0 * alpha_ch / (rho[i] + rho[j]) * vx / (r * r + 0.01 * h * h)
-                acc = acc - (mass[j] * pij) * gw
-                acc = acc + (mu * mass[j] * visc_lap(r, h) / (rho[i] * rho[j])) * (v[j] - vi)
+                    pij = pij - 2.0 * alpha_ch / (rhoi + rhoj) * vx / (r2 + 0.01 * h2)
+                mj = mass[j]
+                acc = acc - (mj * pij * kg * hr * hr / r) * d - (mu * mj * (-kg) * hr / (rhoi * rhoj)) * vij
     f[i] = f[i] + mass[i] * acc
 
 
@@ -194,3 +212,125 @@ def kernel_samples(r: wp.array(dtype=float), h: float, w: wp.array(dtype=float),
     d = wp.vec3(r[i], 0.0, 0.0)
     g[i] = spiky_grad(d, r[i], h)[0]
     lap[i] = visc_lap(r[i], h)
+
+
+
+# -- Verlet neighbour lists (one grid query reused across steps) ------------------------------
+@wp.kernel
+def build_neighbor_list(
+    grid: wp.uint64,
+    x: wp.array(dtype=wp.vec3),
+    alive: wp.array(dtype=wp.int32),
+    radius: float,
+    nbr: wp.array2d(dtype=wp.int32),
+    count: wp.array(dtype=wp.int32),
+    x_ref: wp.array(dtype=wp.vec3),
+    overflow: wp.array(dtype=wp.int32),
+):
+    """Neighbours of i within ``radius`` (h plus a skin), self excluded, at most ``nbr.shape[1]``."""
+    tid = wp.tid()
+    i = wp.hash_grid_point_id(grid, tid)
+    if i < 0:
+        return
+    xi = x[i]
+    x_ref[i] = xi
+    c = int(0)
+    cap = nbr.shape[1]
+    r2max = radius * radius
+    q = wp.hash_grid_query(grid, xi, radius)
+    j = int(0)
+    while wp.hash_grid_query_next(q, j):
+        if j != i and alive[j] != 0:
+            if wp.length_sq(xi - x[j]) < r2max:
+                if c < cap:
+                    nbr[i, c] = j
+                c += 1
+    if c > cap:
+        wp.atomic_max(overflow, 0, c)
+        c = cap
+    count[i] = c
+
+
+@wp.kernel
+def max_displacement(x: wp.array(dtype=wp.vec3), x_ref: wp.array(dtype=wp.vec3), alive: wp.array(dtype=wp.int32), out: wp.array(dtype=float)):
+    i = wp.tid()
+    if alive[i] != 0:
+        wp.atomic_max(out, 0, wp.length(x[i] - x_ref[i]))
+
+
+@wp.kernel
+def density_pressure_list(
+    nbr: wp.array2d(dtype=wp.int32),
+    count: wp.array(dtype=wp.int32),
+    x: wp.array(dtype=wp.vec3),
+    mass: wp.array(dtype=float),
+    alive: wp.array(dtype=wp.int32),
+    h: float,
+    rho0: float,
+    stiffness: float,
+    rho: wp.array(dtype=float),
+    p: wp.array(dtype=float),
+    p_over_rho2: wp.array(dtype=float),
+):
+    """As :func:`density_pressure`, over the Verlet list (self term added explicitly)."""
+    i = wp.tid()
+    if alive[i] == 0:
+        return
+    xi = x[i]
+    h2 = h * h
+    s = mass[i] * poly6(0.0, h)
+    for c in range(count[i]):
+        j = nbr[i, c]
+        r2 = wp.length_sq(xi - x[j])
+        if r2 < h2:
+            s += mass[j] * poly6(r2, h)
+    rho[i] = s
+    r = s / rho0
+    r2 = r * r
+    pi = wp.max(stiffness * (r2 * r2 * r2 * r - 1.0), 0.0)
+    p[i] = pi
+    p_over_rho2[i] = pi / (s * s)
+
+
+@wp.kernel
+def pressure_viscosity_list(
+    nbr: wp.array2d(dtype=wp.int32),
+    count: wp.array(dtype=wp.int32),
+    x: wp.array(dtype=wp.vec3),
+    v: wp.array(dtype=wp.vec3),
+    mass: wp.array(dtype=float),
+    alive: wp.array(dtype=wp.int32),
+    rho: wp.array(dtype=float),
+    p_over_rho2: wp.array(dtype=float),
+    h: float,
+    mu: float,
+    alpha_ch: float,
+    f: wp.array(dtype=wp.vec3),
+):
+    """As :func:`pressure_viscosity`, over the Verlet list."""
+    i = wp.tid()
+    if alive[i] == 0:
+        return
+    xi = x[i]
+    vi = v[i]
+    pi = p_over_rho2[i]
+    rhoi = rho[i]
+    h2 = h * h
+    kg = -45.0 / (PI * h2 * h2 * h2)
+    acc = wp.vec3(0.0)
+    for c in range(count[i]):
+        j = nbr[i, c]
+        d = xi - x[j]
+        r2 = wp.length_sq(d)
+        if r2 < h2 and r2 > 1.0e-24:
+            r = wp.sqrt(r2)
+            hr = h - r
+            rhoj = rho[j]
+            pij = pi + p_over_rho2[j]
+            vij = vi - v[j]
+            vx = wp.dot(vij, d)
+            if vx < 0.0:
+                pij = pij - 2.0 * alpha_ch / (rhoi + rhoj) * vx / (r2 + 0.01 * h2)
+            mj = mass[j]
+            acc = acc - (mj * pij * kg * hr * hr / r) * d - (mu * mj * (-kg) * hr / (rhoi * rhoj)) * vij
+    f[i] = f[i] + mass[i] * acc

@@ -570,6 +570,123 @@ def cloth_self_collision(device):
     return [Row("cloth_self_collision", "64x64 cloth substep with self-collision (HashGrid rebuild + repulsion; no graph)", per(tb), per(ta), "the same cloth without self-collision (graph)", note="ratio < 1: the cost of self-collision")]
 
 
+# -- SPH cases ---------------------------------------------------------------------
+@case
+def sph_vs_warp(device):
+    """WCSPH substep vs Warp's shipped example_sph.py (Example, stage_path=None), same particles and h."""
+    import importlib.util
+    import math
+
+    import warp as wp
+    import warpanim as wa
+    from warpanim.sim.sph import SPHFluid
+
+    path = os.path.join(os.path.dirname(wp.__file__), "examples", "core", "example_sph.py")
+    spec = importlib.util.spec_from_file_location("warp_example_sph", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    with wp.ScopedDevice(device):
+        ex = mod.Example(stage_path=None)
+    n, h = ex.n, ex.smoothing_length
+    sync = lambda: wp.synchronize_device(device)  # noqa: E731
+    steps = 4
+
+    def theirs():
+        for _ in range(steps):
+            ex.grid.build(ex.x, ex.smoothing_length)
+            wp.launch(mod.compute_density, dim=ex.n, inputs=[ex.grid.id, ex.x, ex.rho, ex.density_normalization, ex.smoothing_length], device=device)
+            wp.launch(mod.get_acceleration, dim=ex.n, inputs=[ex.grid.id, ex.x, ex.v, ex.rho, ex.a, ex.isotropic_exp, ex.base_density, ex.gravity, ex.pressure_normalization, ex.viscous_normalization, ex.smoothing_length], device=device)
+            wp.launch(mod.apply_bounds, dim=ex.n, inputs=[ex.x, ex.v, ex.damping_coef, ex.width, ex.height, ex.length], device=device)
+            wp.launch(mod.kick, dim=ex.n, inputs=[ex.v, ex.a, ex.dt], device=device)
+            wp.launch(mod.drift, dim=ex.n, inputs=[ex.x, ex.v, ex.dt], device=device)
+
+    t_theirs = timeit(theirs, repeat=5, sync=sync)
+    x0 = ex.x.numpy()
+    # the same particles, the same support radius (so the same neighbours), warpanim's WCSPH + walls
+    with warnings_off():
+        sysm = wa.ParticleSystem(x0, mass=ex.particle_mass, radius=0.0, device=device)
+        fluid = sysm.add_force(SPHFluid(h=h, rho0=1.0, max_speed=10.0))
+    sysm.forces.insert(0, wa.Gravity())
+    sysm.forces[0].bind(sysm.model, sysm.state)
+    sysm.add_constraint(wa.Box((0, 0, 0), (ex.width, ex.height, ex.length), friction=0.0))
+    dt = ex.dt
+    t_ours = timeit(lambda: sysm.advance(dt * steps, steps), repeat=5, sync=sync)
+    from warpanim.sim.neighbors import neighbor_lists
+
+    st, nb = neighbor_lists(sysm.positions(), h, "hashgrid", device=device)
+    per = lambda t: (t[0] / steps, t[1] / steps)  # noqa: E731
+    return [Row("sph_62k_warp", f"WCSPH substep, {n} particles, h = {h} ({len(nb) / n:.1f} neighbours each)", per(t_ours), per(t_theirs), "Warp's example_sph.py Example", note="ours: Tait EOS + artificial and Laplacian viscosity + NaN check")]
+
+
+class warnings_off:
+    def __enter__(self):
+        import warnings
+
+        self._c = warnings.catch_warnings()
+        self._c.__enter__()
+        warnings.simplefilter("ignore")
+
+    def __exit__(self, *a):
+        self._c.__exit__(*a)
+
+
+@case
+def neighbor_search(device):
+    """Neighbour search at 100k points: wp.HashGrid vs the course's spatial hash vs scipy's cKDTree."""
+    import warp as wp
+    from scipy.spatial import cKDTree
+
+    from warpanim.kernels import sph as K
+    from warpanim.sim.neighbors import SpatialHash, _grid_lists, _hash_lists
+
+    n = 100_000
+    rng = np.random.default_rng(0)
+    x = rng.uniform(0, 1, (n, 3)).astype(np.float32)
+    h = (30 / (n * 4 / 3 * np.pi)) ** (1 / 3)  # about 30 neighbours each
+    xw = wp.array(x, dtype=wp.vec3, device=device)
+    counts = wp.zeros(n, dtype=wp.int32, device=device)
+    start = wp.zeros(n, dtype=wp.int32, device=device)
+    dummy = wp.zeros(1, dtype=wp.int32, device=device)
+    sync = lambda: wp.synchronize_device(device)  # noqa: E731
+    dim = int(round(n ** (1 / 3)))
+    grid = wp.HashGrid(dim, dim, dim, device=device)
+
+    def hashgrid():
+        grid.build(xw, h)
+        wp.launch(_grid_lists, n, inputs=[grid.id, xw, h, start, dummy, 1], outputs=[counts], device=device)
+
+    sh = SpatialHash(n, h, device=device)
+
+    def spatial():
+        sh.build(xw)
+        wp.launch(_hash_lists, n, inputs=[xw, h, 1.0 / h, sh.table_size, sh.order, sh.start, sh.end, start, dummy, 1], outputs=[counts], device=device)
+
+    t_grid = timeit(hashgrid, repeat=5, sync=sync)
+    t_hash = timeit(spatial, repeat=5, sync=sync)
+    t_kd = timeit(lambda: cKDTree(x).query_ball_point(x, h, return_length=True), repeat=3)
+    rows = [
+        Row("neighbors_hashgrid", "100k uniform points, ~30 neighbours: build + count all pairs, wp.HashGrid", t_grid, t_kd, "scipy cKDTree (build + query_ball_point)"),
+        Row("neighbors_spatialhash", "same, the course's spatial hash (primes, radix-sorted compact buckets)", t_hash, t_kd, "scipy cKDTree (build + query_ball_point)"),
+        Row("neighbors_hash_vs_grid", "uniform: course's spatial hash vs wp.HashGrid", t_hash, t_grid, "wp.HashGrid"),
+    ]
+    # a thin splash sheet in a large domain: HashGrid's fixed table collides, the course's hash does not
+    xs = rng.uniform([0, 0, 0], [10, 0.05, 10], (n, 3)).astype(np.float32)
+    hs = (30 * 5.0 / (n * 4 / 3 * np.pi)) ** (1 / 3)
+    xsw = wp.array(xs, dtype=wp.vec3, device=device)
+    sh2 = SpatialHash(n, hs, device=device)
+
+    def grid_sheet():
+        grid.build(xsw, hs)
+        wp.launch(_grid_lists, n, inputs=[grid.id, xsw, hs, start, dummy, 1], outputs=[counts], device=device)
+
+    def hash_sheet():
+        sh2.build(xsw)
+        wp.launch(_hash_lists, n, inputs=[xsw, hs, 1.0 / hs, sh2.table_size, sh2.order, sh2.start, sh2.end, start, dummy, 1], outputs=[counts], device=device)
+
+    rows.append(Row("neighbors_sheet_hash_vs_grid", "100k points in a thin sheet of a 10 m domain: course's spatial hash vs wp.HashGrid", timeit(hash_sheet, repeat=5, sync=sync), timeit(grid_sheet, repeat=5, sync=sync), "wp.HashGrid"))
+    return rows
+
+
 # -- surface cases -----------------------------------------------------------------
 @case
 def marching_cubes(device):

@@ -34,7 +34,8 @@ def frames_of(path) -> list[int]:
 
 def export(out_dir: Path) -> list[Path]:
     """The reference set: the wasp skinned and walking, the head with blend shapes, a particle
-    cache, a cloth mesh cache and hair curves (the export kinds that exist so far)."""
+    cache, a cloth mesh cache, hair curves and a marching-cubes mesh whose topology
+    changes every frame (the export kinds that exist so far)."""
     import warpanim as wa
     from warpanim.io.course_data import course_data_dir
     from warpanim.scene import load_scene_module, run_scene
@@ -65,6 +66,8 @@ def export(out_dir: Path) -> list[Path]:
     files.append(run_scene(mod.build(mod.Config(frames=24, nx=20, ny=14, device="cpu")), out_dir / "cloth.usdc"))
     mod = load_scene_module("hair")
     files.append(run_scene(mod.build(mod.Config(frames=24, strands=100, segments=8, device="cpu")), out_dir / "hair_curves.usdc"))
+    mod = load_scene_module("dam_break")
+    files.append(run_scene(mod.build(mod.Config(frames=12, spacing=0.08, device="cpu")), out_dir / "marching_cubes.usdc"))
     return files
 
 

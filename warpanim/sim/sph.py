@@ -4,7 +4,9 @@
 Teschner 2007 for the Tait equation.) :class:`SPHFluid` is a Force: each
 step it rebuilds a ``wp.HashGrid``, computes densities and Tait pressures
 ``p = B ((rho/rho0)^7 - 1)`` with ``B = rho0 c^2 / 7``, then the symmetric
-pressure force and Laplacian viscosity. The speed of sound c is chosen from
+pressure force and Laplacian viscosity. Neighbours come from a Verlet list:
+one ``wp.HashGrid`` query within ``h + skin``, reused until some particle has
+moved half the skin (the list grows rather than drop a neighbour). The speed of sound c is chosen from
 the largest expected speed (``c = 10 v_max``, so density errors stay near
 1%), and :meth:`SPHFluid.max_step` is the CFL step ``0.4 (h/2) / (c + v_max)``.
 
@@ -70,12 +72,15 @@ class SPHFluid(Force):
 
     graph_safe = False  # the HashGrid rebuild is not captured
 
-    def __init__(self, h: float, rho0: float = 1000.0, max_speed: float = 3.0, viscosity: float = 0.01, alpha: float = 0.2, spacing: float | None = None):
+    def __init__(self, h: float, rho0: float = 1000.0, max_speed: float = 3.0, viscosity: float = 0.01, alpha: float = 0.2, spacing: float | None = None, skin: float = 0.1, max_neighbors: int = 96):
         self.h = check_scalar("h", h, positive=True)
         self.rho0 = check_scalar("rho0", rho0, positive=True)
         self.max_speed = check_scalar("max_speed", max_speed, positive=True)
         self.mu = check_scalar("viscosity", viscosity, nonnegative=True)
         self.alpha = check_scalar("alpha", alpha, nonnegative=True)
+        self.skin = check_scalar("skin", skin, nonnegative=True) * self.h
+        self.max_neighbors = int(max_neighbors)
+        self.rebuilds = 0
         self.c = 10.0 * self.max_speed
         self.B = self.rho0 * self.c**2 / 7.0
         if spacing is not None:
@@ -97,17 +102,47 @@ class SPHFluid(Force):
         self.grid = wp.HashGrid(dim, dim, dim, device=dev)
         self.rho = wp.zeros(model.count, dtype=float, device=dev)
         self.p = wp.zeros(model.count, dtype=float, device=dev)
+        self.p_over_rho2 = wp.zeros(model.count, dtype=float, device=dev)
+        self.nbr = wp.zeros((model.count, self.max_neighbors), dtype=wp.int32, device=dev)
+        self.nbr_count = wp.zeros(model.count, dtype=wp.int32, device=dev)
+        self.x_ref = wp.zeros(model.count, dtype=wp.vec3, device=dev)
+        self._overflow = wp.zeros(1, dtype=wp.int32, device=dev)
+        self._disp = wp.zeros(1, dtype=float, device=dev)
+        self._valid = False
+
+    def _neighbors(self, model, state) -> None:
+        """Rebuild the Verlet list when any particle has moved more than half the skin."""
+        dev = model.device
+        if self._valid:
+            self._disp.zero_()
+            wp.launch(K.max_displacement, model.count, inputs=[state.x, self.x_ref, state.alive], outputs=[self._disp], device=dev)
+            if float(self._disp.numpy()[0]) < 0.5 * self.skin:
+                return
+        radius = self.h + self.skin
+        while True:
+            self.grid.build(state.x, radius)
+            self._overflow.zero_()
+            wp.launch(K.build_neighbor_list, model.count, inputs=[self.grid.id, state.x, state.alive, radius], outputs=[self.nbr, self.nbr_count, self.x_ref, self._overflow], device=dev)
+            need = int(self._overflow.numpy()[0])
+            if need == 0:
+                break
+            self.max_neighbors = int(need * 1.25) + 8  # grow and redo: no neighbour is ever dropped
+            self.nbr = wp.zeros((model.count, self.max_neighbors), dtype=wp.int32, device=dev)
+        self.rebuilds += 1
+        self._valid = True
 
     def update_density(self, model, state) -> None:
-        self.grid.build(state.x, self.h)
-        wp.launch(K.density_pressure, model.count, inputs=[self.grid.id, state.x, model.mass, state.alive, self.h, self.rho0, self.B], outputs=[self.rho, self.p], device=model.device)
+        """Densities and pressures (also refreshes the hash grid for :meth:`color_field`)."""
+        self._neighbors(model, state)
+        wp.launch(K.density_pressure_list, model.count, inputs=[self.nbr, self.nbr_count, state.x, model.mass, state.alive, self.h, self.rho0, self.B], outputs=[self.rho, self.p, self.p_over_rho2], device=model.device)
 
     def apply(self, model, state) -> None:
         self.update_density(model, state)
-        wp.launch(self.kernel, model.count, inputs=[self.grid.id, state.x, state.v, model.mass, state.alive, self.rho, self.p, self.h, self.mu, self.alpha * self.c * self.h, state.f], device=model.device)
+        wp.launch(K.pressure_viscosity_list, model.count, inputs=[self.nbr, self.nbr_count, state.x, state.v, model.mass, state.alive, self.rho, self.p_over_rho2, self.h, self.mu, self.alpha * self.c * self.h, state.f], device=model.device)
 
     def color_field(self, model, state, origin, spacing: float, shape) -> wp.array:
         """The colour field on a grid (for :func:`warpanim.sim.surface.marching_cubes`, level 0.5)."""
+        self.grid.build(state.x, self.h)
         field = wp.zeros(tuple(int(s) for s in shape), dtype=float, device=model.device)
         wp.launch(K.splat_field, field.shape, inputs=[self.grid.id, state.x, model.mass, self.rho, state.alive, self.h, wp.vec3(*map(float, origin)), float(spacing)], outputs=[field], device=model.device)
         return field
