@@ -5,6 +5,10 @@ set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$ROOT"
 EXTRAS="${1:-}"
+case "$EXTRAS" in
+  ""|dev) ;;
+  *) echo "_setup.sh: unknown extras '$EXTRAS' (callers pass \"\" or dev)" >&2; exit 1 ;;
+esac
 
 PY="${PYTHON:-python3}"
 if ! "$PY" -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else 1)' 2>/dev/null; then
