@@ -86,99 +86,7 @@ def clear_buckets(start: wp.array(dtype=wp.int32), end: wp.array(dtype=wp.int32)
     end[k] = -1
 
 
-# -- WCSPH ---------------------------------------------------------------------------------
-@wp.kernel
-def density_pressure(
-    grid: wp.uint64,
-    x: wp.array(dtype=wp.vec3),
-    mass: wp.array(dtype=float),
-    alive: wp.array(dtype=wp.int32),
-    h: float,
-    rho0: float,
-    stiffness: float,
-    rho: wp.array(dtype=float),
-    p: wp.array(dtype=float),
-    p_over_rho2: wp.array(dtype=float),
-):
-    """``rho_i = sum_j m_j W_poly6`` and the Tait pressure ``B ((rho/rho0)^7 - 1)``, clamped at 0
-    (no tension at the free surface); also ``p / rho^2`` for the force pass.
-
-    Threads walk particles in the grid's cell order (``hash_grid_point_id``) so
-    neighbouring threads touch neighbouring memory.
-    """
-    tid = wp.tid()
-    i = wp.hash_grid_point_id(grid, tid)
-    if i < 0 or alive[i] == 0:
-        return
-    xi = x[i]
-    s = float(0.0)
-    h2 = h * h
-    q = wp.hash_grid_query(grid, xi, h)
-    j = int(0)
-    while wp.hash_grid_query_next(q, j):
-        r2 = wp.length_sq(xi - x[j])
-        if r2 < h2:
-            if alive[j] != 0:
-                s += mass[j] * poly6(r2, h)
-    rho[i] = s
-    r = s / rho0
-    r2 = r * r
-    pi = wp.max(stiffness * (r2 * r2 * r2 * r - 1.0), 0.0)
-    p[i] = pi
-    p_over_rho2[i] = pi / (s * s)
-
-
-@wp.kernel
-def pressure_viscosity(
-    grid: wp.uint64,
-    x: wp.array(dtype=wp.vec3),
-    v: wp.array(dtype=wp.vec3),
-    mass: wp.array(dtype=float),
-    alive: wp.array(dtype=wp.int32),
-    rho: wp.array(dtype=float),
-    p_over_rho2: wp.array(dtype=float),
-    h: float,
-    mu: float,
-    alpha_ch: float,
-    f: wp.array(dtype=wp.vec3),
-):
-    """Symmetric pressure force ``-m_i sum_j m_j (p_i/rho_i^2 + p_j/rho_j^2) grad W_spiky``,
-    Laplacian viscosity ``mu m_i sum_j m_j (v_j - v_i) / (rho_i rho_j) lap W_visc``
-    (Müller 2003 eqs. 10 and 14, momentum-conserving forms) and Monaghan's artificial
-    viscosity for approaching pairs, ``Pi_ij = -nu (v_ij . x_ij) / (|x_ij|^2 + 0.01 h^2)``
-    with ``nu = 2 alpha h c / (rho_i + rho_j)`` (Becker & Teschner 2007), which damps
-    WCSPH's acoustic noise; ``alpha_ch = alpha c h``. Cell-ordered traversal."""
-    tid = wp.tid()
-    i = wp.hash_grid_point_id(grid, tid)
-    if i < 0 or alive[i] == 0:
-        return
-    xi = x[i]
-    vi = v[i]
-    pi = p_over_rho2[i]
-    rhoi = rho[i]
-    h2 = h * h
-    kg = -45.0 / (PI * h2 * h2 * h2)  # spiky gradient and viscosity Laplacian share 45 / (pi h^6)
-    acc = wp.vec3(0.0)
-    q = wp.hash_grid_query(grid, xi, h)
-    j = int(0)
-    while wp.hash_grid_query_next(q, j):
-        d = xi - x[j]
-        r2 = wp.length_sq(d)
-        if r2 < h2 and j != i:
-            if alive[j] != 0 and r2 > 1.0e-24:
-                r = wp.sqrt(r2)
-                hr = h - r
-                rhoj = rho[j]
-                pij = pi + p_over_rho2[j]
-                vij = vi - v[j]
-                vx = wp.dot(vij, d)
-                if vx < 0.0:
-                    pij = pij - 2.0 * alpha_ch / (rhoi + rhoj) * vx / (r2 + 0.01 * h2)
-                mj = mass[j]
-                acc = acc - (mj * pij * kg * hr * hr / r) * d - (mu * mj * (-kg) * hr / (rhoi * rhoj)) * vij
-    f[i] = f[i] + mass[i] * acc
-
-
+# -- surfaces from particles ------------------------------------------------------------------
 @wp.kernel
 def splat_field(
     grid: wp.uint64,
@@ -272,7 +180,9 @@ def density_pressure_list(
     p: wp.array(dtype=float),
     p_over_rho2: wp.array(dtype=float),
 ):
-    """As :func:`density_pressure`, over the Verlet list (self term added explicitly)."""
+    """``rho_i = sum_j m_j W_poly6`` over the Verlet list (self term added explicitly) and the
+    Tait pressure ``B ((rho/rho0)^7 - 1)``, clamped at 0 (no tension at the free surface);
+    also ``p / rho^2`` for the force pass."""
     i = wp.tid()
     if alive[i] == 0:
         return
@@ -307,7 +217,12 @@ def pressure_viscosity_list(
     alpha_ch: float,
     f: wp.array(dtype=wp.vec3),
 ):
-    """As :func:`pressure_viscosity`, over the Verlet list."""
+    """Symmetric pressure force ``-m_i sum_j m_j (p_i/rho_i^2 + p_j/rho_j^2) grad W_spiky``,
+    Laplacian viscosity ``mu m_i sum_j m_j (v_j - v_i) / (rho_i rho_j) lap W_visc``
+    (Müller 2003 eqs. 10 and 14, momentum-conserving forms) and Monaghan's artificial
+    viscosity for approaching pairs, ``Pi_ij = -nu (v_ij . x_ij) / (|x_ij|^2 + 0.01 h^2)``
+    with ``nu = 2 alpha h c / (rho_i + rho_j)`` (Becker & Teschner 2007), which damps
+    WCSPH's acoustic noise; ``alpha_ch = alpha c h``. Over the Verlet list."""
     i = wp.tid()
     if alive[i] == 0:
         return

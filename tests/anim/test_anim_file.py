@@ -42,10 +42,8 @@ def _reference(path, times):
             rule = keys[k][2] if side == 0 else keys[k][3]
             if n == 1 or rule == "flat":
                 return 0.0
-            try:
-                return float(rule)
-            except ValueError:
-                pass
+            if rule not in ("linear", "smooth"):
+                return float(rule)  # a fixed number
             if rule == "smooth" and 0 < k < n - 1:
                 return (p[k + 1] - p[k - 1]) / (t[k + 1] - t[k - 1])
             if (side == 0 and k > 0) or k == n - 1:

@@ -88,7 +88,7 @@ class SPHFluid(Force):
             nn = neighbor_count(spacing, self.h)
             if nn < 20:
                 warnings.warn(f"SPH: spacing {spacing:g} m with h {self.h:g} m gives {nn} neighbours per particle (want about 20 or more); use h ~ 2 x spacing", stacklevel=2)
-        self.kernel = K.pressure_viscosity
+        self.kernel = K.pressure_viscosity_list
 
     def max_step(self) -> float:
         """CFL step ``0.4 (h / 2) / (c + v_max)`` (s): the 0.4 of Becker & Teschner is for the
