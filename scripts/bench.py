@@ -758,7 +758,12 @@ def main(argv=None):
     rows = []
     for name in args.cases or CASES:
         print(f"== {name}: {CASES[name].__doc__.splitlines()[0]}", flush=True)
-        for r in CASES[name](args.device):
+        try:
+            results = CASES[name](args.device)
+        except ImportError as exc:  # a peer library absent on this machine (e.g. a bare GPU node)
+            print(f"   skipped: {exc}", flush=True)
+            continue
+        for r in results:
             rows.append(r)
             peer = "" if r.peer is None else f"  peer {_fmt(r.peer[0])} / {_fmt(r.peer[1])}  ratio {r.ratio:.1f}x"
             print(f"   {r.name:28s} warpanim {_fmt(r.ours[0])} / {_fmt(r.ours[1])}{peer} {r.note}", flush=True)

@@ -7,7 +7,6 @@ from .anim import BakedClip, BlendState, Channel, Clip, ClipSet, CrossDissolve, 
 from .errors import ConfigError, ParseError, SimulationError, ValidationError, WarpanimError
 from .device import resolve_device
 from .io.cse169 import read_anim, read_morph, read_skel, read_skin
-from .io.usd_skel import read_usd_skel, write_usd_skel
 from .rig import DOF, DofMap, Joint, Morph, Rig, Skeleton, Skin, ball_dofs, free_dofs, hinge_dof
 from .sim import (
     AeroTriangles,
@@ -41,6 +40,21 @@ from .sim import (
 )
 
 __version__ = "0.1.0"
+
+
+def write_usd_skel(*args, **kwargs):
+    """See :func:`warpanim.io.usd_skel.write_usd_skel` (imported on use, so that the kernels
+    and simulations import without usd-core, e.g. on a bare GPU node)."""
+    from .io.usd_skel import write_usd_skel as impl
+
+    return impl(*args, **kwargs)
+
+
+def read_usd_skel(*args, **kwargs):
+    """See :func:`warpanim.io.usd_skel.read_usd_skel` (imported on use)."""
+    from .io.usd_skel import read_usd_skel as impl
+
+    return impl(*args, **kwargs)
 
 __all__ = [
     "AeroTriangles",

@@ -15,7 +15,6 @@ import pkgutil
 from pathlib import Path
 
 from .errors import ConfigError, SimulationError
-from .io.usd_cache import UsdCache
 
 
 @dataclasses.dataclass
@@ -47,7 +46,7 @@ class Scene(abc.ABC):
         return 1.0 / self.cfg.fps
 
     @abc.abstractmethod
-    def define(self, cache: UsdCache) -> None:
+    def define(self, cache) -> None:
         """Create this scene's prims in ``cache``."""
 
     @abc.abstractmethod
@@ -55,7 +54,7 @@ class Scene(abc.ABC):
         """Simulate from ``frame - 1`` to ``frame``."""
 
     @abc.abstractmethod
-    def write(self, cache: UsdCache, frame: int) -> None:
+    def write(self, cache, frame: int) -> None:
         """Write the state at ``frame`` to ``cache``."""
 
 
@@ -75,6 +74,8 @@ def run_scene(scene: Scene, out, frames: int | None = None, progress: bool = Fal
         from tqdm import tqdm
 
         it = tqdm(it, desc=scene.name, unit="frame")
+    from .io.usd_cache import UsdCache  # usd-core only where files are written
+
     cache = UsdCache(out, fps=scene.cfg.fps)
     with cache:
         scene.define(cache)

@@ -1,0 +1,148 @@
+#!/usr/bin/env python3
+"""Run the same warpanim computations on the CPU and on CUDA and compare (no usd-core needed).
+
+    python scripts/gpu_check.py [--device cuda:0] [--out report.json]
+
+Each check builds identical inputs on both devices; results must agree to
+float32 tolerances (contacts and chaotic fluids get looser bounds).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+
+import numpy as np
+import warp as wp
+
+import warpanim as wa
+
+
+def springs(dev):
+    rng = np.random.default_rng(0)
+    x = rng.uniform(-1, 1, (500, 3))
+    pairs = rng.integers(0, 500, (2000, 2))
+    pairs = pairs[pairs[:, 0] != pairs[:, 1]]
+    s = wa.ParticleSystem(x, rng.normal(0, 1, (500, 3)), mass=rng.uniform(0.5, 2, 500), radius=0.05, device=dev)
+    s.add_force(wa.Gravity())
+    s.add_force(wa.Drag(wind=(1, 0, 0)))
+    s.add_force(wa.SpringDampers(pairs, ks=50.0, kd=0.1))
+    for _ in range(10):
+        s.advance(0.01, 10)
+    return s.positions()
+
+
+def fountain(dev):
+    s = wa.ParticleSystem.empty(2000, mass=0.002, radius=0.02, device=dev)
+    s.add_emitter(wa.Emitter(rate=800, speed=5, spread=0.2, lifetime=2.0, seed=3))
+    s.add_force(wa.Gravity())
+    s.add_force(wa.Drag())
+    for _ in range(24):
+        s.advance(1 / 24, 8)
+    return np.sort(s.positions()[s.alive_mask()][:, 1])  # heights, order-free
+
+
+def skinning(dev):
+    from warpanim.rig import Joint, Skeleton, Skin, ball_dofs
+
+    rng = np.random.default_rng(1)
+    joints = [Joint(f"j{i}", -1 if i == 0 else int(rng.integers(0, i)), tuple(rng.uniform(-0.3, 0.3, 3)), ball_dofs()) for i in range(32)]
+    sk = Skeleton(joints, device=dev)
+    V = 20000
+    idx = np.argsort(rng.random((V, 32)), 1)[:, :4]
+    w = rng.uniform(0.1, 1, (V, 4))
+    skin = Skin(sk, rng.uniform(-1, 1, (V, 3)), (idx, w), rng.integers(0, V, (100, 3)), sk.fk(np.zeros(sk.num_dofs))[0])
+    p, n = skin.deform(sk.fk(rng.uniform(-1, 1, (3, sk.num_dofs))))
+    return np.concatenate([p.reshape(-1), n.reshape(-1)])
+
+
+def channels(dev):
+    from warpanim.anim import Channel, Clip
+
+    keys = [(0.0, 1.0), (0.3, 2.5), (1.5, -1.0), (1.9, 0.5), (4.0, 3.0)]
+    chans = [Channel([(t, v, r, r) for t, v in keys], e) for r in ("flat", "linear", "smooth", 1.3) for e in (("constant", "linear"), ("cycle", "cycle_offset"), ("bounce", "bounce"))]
+    return Clip(chans, device=dev).evaluate(np.linspace(-20, 25, 5000)).reshape(-1)
+
+
+def cloth(dev):
+    mesh = wa.ClothMesh.grid_mesh(24, 24, size=(1.0, 1.0), center=(0, 1.0, 0))
+    s, sp = wa.make_cloth(mesh, radius=0.01, device=dev)
+    s.add_force(wa.Gravity())
+    s.add_force(wa.AeroTriangles(mesh.triangles, wind=wa.ConstantWind((1.0, 0.0, 0.5))))
+    s.add_constraint(wa.Sphere((0, 0.4, 0), 0.3, friction=0.3))
+    s.add_constraint(wa.Ground())
+    n = wa.sim.cloth.stable_substeps(s, sp, 1 / 24)
+    for _ in range(12):
+        s.advance(1 / 24, n)
+    return s.positions()
+
+
+def sph(dev):
+    from warpanim.sim.sph import lattice, make_fluid
+
+    d = 0.05
+    s, fl = make_fluid(lattice((0, 0, 0), (0.4, 0.4, 0.4), d), d, max_speed=2.0, device=dev)
+    s.add_force(wa.Gravity())
+    s.add_constraint(wa.Box((0, 0, 0), (0.8, 1.0, 0.4)))
+    for _ in range(20):
+        s.step(fl.max_step())
+    fl.update_density(s.model, s.state)
+    return np.sort(fl.rho.numpy())
+
+
+def surface(dev):
+    from warpanim.sim.surface import marching_cubes
+
+    x = np.linspace(-1.2, 1.2, 48)
+    X, Y, Z = np.meshgrid(x, x, x, indexing="ij")
+    f = (np.sqrt((X - 0.013) ** 2 + Y**2 + (Z + 0.011) ** 2) - 1.0).astype(np.float32)
+    p, n, t = marching_cubes(f, 0.0, x[1] - x[0], (x[0],) * 3, device=dev)
+    return np.concatenate([p.reshape(-1), t.reshape(-1).astype(np.float64)])
+
+
+def jump(dev):
+    from warpanim.anim.jump import jump_clips, jump_machine
+    from warpanim.anim.statemachine import run_script
+
+    sm = jump_machine(jump_clips([0, 1, 0], [0, 0.6, 0.5], [0, 1, -0.3], height_dof=1, device=dev)).instantiate(4, device=dev)
+    hist = run_script(sm, [(0.1, "JUMP_PRESS"), (1.0, "JUMP_RELEASE"), (2.0, "NEAR_GROUND")], fps=60, frames=200)
+    return np.array([sm.state_names.index(s) for frame in hist for s in frame], dtype=np.float64)
+
+
+CHECKS = {"springs": (springs, 1e-4), "fountain": (fountain, 1e-3), "skinning": (skinning, 1e-5), "channels": (channels, 1e-5), "cloth": (cloth, 1e-3), "sph": (sph, 2e-2), "marching_cubes": (surface, 1e-5), "jump_state_machine": (jump, 0.0)}
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--device", default="cuda:0")
+    ap.add_argument("--out", default=None)
+    args = ap.parse_args()
+    wp.init()
+    dev = wp.get_device(args.device)
+    report = {"device": f"{dev.alias} ({dev.name})", "checks": {}}
+    ok_all = True
+    for name, (fn, tol) in CHECKS.items():
+        t = time.perf_counter()
+        a = np.asarray(fn("cpu"), dtype=np.float64)
+        b = np.asarray(fn(args.device), dtype=np.float64)
+        if a.shape != b.shape:
+            err, ok = float("inf"), False
+        else:
+            scale = max(1.0, float(np.abs(a).max()))
+            err = float(np.abs(a - b).max() / scale)
+            ok = err <= tol
+        ok_all &= ok
+        report["checks"][name] = {"max_relative_difference": err, "tolerance": tol, "pass": bool(ok), "seconds": round(time.perf_counter() - t, 2)}
+        print(f"{'PASS' if ok else 'FAIL'} {name:20s} cpu vs {args.device}: {err:.2e} (tol {tol:g})", flush=True)
+    report["pass"] = bool(ok_all)
+    if args.out:
+        with open(args.out, "w") as fh:
+            json.dump(report, fh, indent=2)
+    return 0 if ok_all else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
