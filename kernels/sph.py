@@ -249,3 +249,53 @@ def pressure_viscosity_list(
             mj = mass[j]
             acc = acc - (mj * pij * kg * hr * hr / r) * d - (mu * mj * (-kg) * hr / (rhoi * rhoj)) * vij
     f[i] = f[i] + mass[i] * acc
+
+
+# -- boundary particles (Akinci et al. 2012) ---------------------------------------------------
+@wp.kernel
+def boundary_volume(grid: wp.uint64, xb: wp.array(dtype=wp.vec3), h: float, scale: float, psi: wp.array(dtype=float)):
+    """``psi_b = scale / sum_k W(x_b - x_k)`` over boundary neighbours k (Akinci 2012 eq. 4 with
+    ``scale = gamma rho0``): a boundary particle's rest mass, corrected for uneven sampling."""
+    b = wp.tid()
+    s = float(0.0)
+    q = wp.hash_grid_query(grid, xb[b], h)
+    k = int(0)
+    while wp.hash_grid_query_next(q, k):
+        s += poly6(wp.length_sq(xb[b] - xb[k]), h)
+    psi[b] = scale / s
+
+
+@wp.kernel
+def boundary_density(grid: wp.uint64, xb: wp.array(dtype=wp.vec3), psi: wp.array(dtype=float), x: wp.array(dtype=wp.vec3), alive: wp.array(dtype=wp.int32), h: float, rho0: float, stiffness: float, rho: wp.array(dtype=float), p: wp.array(dtype=float), p_over_rho2: wp.array(dtype=float)):
+    """``rho_i += sum_b psi_b W(x_i - x_b)`` (Akinci 2012 eq. 6), then the Tait pressure again."""
+    i = wp.tid()
+    if alive[i] == 0:
+        return
+    xi = x[i]
+    s = rho[i]
+    q = wp.hash_grid_query(grid, xi, h)
+    b = int(0)
+    while wp.hash_grid_query_next(q, b):
+        s += psi[b] * poly6(wp.length_sq(xi - xb[b]), h)
+    rho[i] = s
+    r = s / rho0
+    r2 = r * r
+    pi = wp.max(stiffness * (r2 * r2 * r2 * r - 1.0), 0.0)
+    p[i] = pi
+    p_over_rho2[i] = pi / (s * s)
+
+
+@wp.kernel
+def boundary_pressure(grid: wp.uint64, xb: wp.array(dtype=wp.vec3), psi: wp.array(dtype=float), x: wp.array(dtype=wp.vec3), mass: wp.array(dtype=float), alive: wp.array(dtype=wp.int32), p_over_rho2: wp.array(dtype=float), h: float, f: wp.array(dtype=wp.vec3)):
+    """``f_i -= m_i sum_b psi_b (p_i / rho_i^2) grad W_spiky(x_i - x_b)`` (Akinci 2012 eq. 10)."""
+    i = wp.tid()
+    if alive[i] == 0:
+        return
+    xi = x[i]
+    acc = wp.vec3(0.0)
+    q = wp.hash_grid_query(grid, xi, h)
+    b = int(0)
+    while wp.hash_grid_query_next(q, b):
+        d = xi - xb[b]
+        acc = acc - (psi[b] * p_over_rho2[i]) * spiky_grad(d, wp.length(d), h)
+    f[i] = f[i] + mass[i] * acc

@@ -125,3 +125,45 @@ def test_bad_sph_input_is_refused_or_warned():
     with pytest.raises(ValidationError, match="no particles"):
         make_fluid(np.zeros((0, 3)), 0.05, device="cpu")
     assert calibrated_mass(0.05, 0.1, 1000.0) > 0
+
+
+def test_calibrated_boundary_particles_give_rest_density_next_to_walls():
+    from warpanim.sim.sph import box_boundary
+
+    d, W = 0.04, 0.32
+    x = lattice((0, 0, 0), (W, 0.4, W), d)
+    s, fluid = make_fluid(x, d, boundary=box_boundary((0, 0, 0), (W, 1.0, W), d / 2), boundary_spacing=d / 2, device="cpu")
+    fluid.update_density(s.model, s.state)
+    r = fluid.rho.numpy()
+    y = x[:, 1]
+    floor = (y < 0.03) & (np.abs(x[:, 0] - W / 2) < 0.1) & (np.abs(x[:, 2] - W / 2) < 0.1)
+    wall = (x[:, 0] < 0.03) & (y > 0.1) & (y < 0.3) & (np.abs(x[:, 2] - W / 2) < 0.1)
+    assert abs(np.median(r[floor]) / 1000 - 1) < 0.01 and abs(np.median(r[wall]) / 1000 - 1) < 0.01
+    assert 0.1 < fluid.gamma < 1.0  # a single Akinci layer at gamma = 1 would overshoot
+
+
+def test_boundary_particles_and_the_contact_guard_keep_the_fluid_out_of_an_obstacle_mesh():
+    import trimesh
+
+    from warpanim.sim.sph import box_boundary, mesh_boundary
+
+    d = 0.04
+    ball = trimesh.creation.icosphere(subdivisions=3, radius=0.12)
+    c = np.array([0.3, 0.12, 0.16])
+    wall = box_boundary((0, 0, 0), (0.6, 1.0, 0.32), d / 2)
+    obstacle = mesh_boundary(ball.vertices + c, ball.faces, d / 2)
+    x = lattice((0, 0.3, 0), (0.6, 0.5, 0.32), d)  # a slab falling onto the ball
+    s, fluid = make_fluid(x, d, max_speed=3.0, boundary=np.vstack([wall, obstacle]), boundary_spacing=d / 2, device="cpu")
+    s.add_force(wa.Gravity())
+    s.add_constraint(wa.Box((0, 0, 0), (0.6, 2.0, 0.32), friction=0.0))
+    # splash particles are too sparse to build pressure: the mesh contact guards them
+    s.add_constraint(wa.MeshCollider(ball.vertices + c, ball.faces, thickness=0.0, friction=0.0))
+    n = math.ceil((1 / 60) / fluid.max_step())
+    for _ in range(30):
+        s.advance(1 / 60, n)
+        r = np.linalg.norm(s.positions() - c, axis=1)
+        assert r.min() > 0.12 * 0.995  # outside the ball (its icosphere faces lie up to 0.5% inside)
+    rho = fluid.rho.numpy()
+    assert np.median(rho) < 1030  # the fluid around the obstacle is not crushed
+    p = s.positions()
+    assert p.min() >= 0.0 and p[:, 0].max() <= 0.6 and p[:, 2].max() <= 0.32

@@ -38,6 +38,56 @@ def lattice(lo, hi, spacing: float) -> np.ndarray:
     return np.stack([a.ravel() for a in g], 1)
 
 
+def box_boundary(lo, hi, spacing: float, open_top: bool = True) -> np.ndarray:
+    """Boundary particles on the walls of the box ``lo..hi`` (floor and sides, and the lid
+    unless ``open_top``), on a square grid of ``spacing`` m."""
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    pts = []
+    for axis in range(3):
+        sides = [lo[axis]] if (axis == 1 and open_top) else [lo[axis], hi[axis]]
+        u, v = [k for k in range(3) if k != axis]
+        U, V = np.meshgrid(np.arange(lo[u], hi[u] + 0.5 * spacing, spacing), np.arange(lo[v], hi[v] + 0.5 * spacing, spacing), indexing="ij")
+        for c in sides:
+            q = np.zeros((U.size, 3))
+            q[:, u], q[:, v], q[:, axis] = U.ravel(), V.ravel(), c
+            pts.append(q)
+    return np.unique(np.concatenate(pts).round(9), axis=0)
+
+
+def mesh_boundary(points, triangles, spacing: float, seed: int = 0) -> np.ndarray:
+    """Boundary particles sampled evenly on a triangle mesh (an obstacle), about ``spacing`` apart."""
+    import trimesh
+
+    m = trimesh.Trimesh(np.asarray(points, float), np.asarray(triangles), process=False)
+    # even sampling rejects points closer than the radius, so ask for more than will come back
+    pts, _ = trimesh.sample.sample_surface_even(m, max(16, int(3.0 * m.area / (spacing * spacing))), radius=0.6 * spacing, seed=seed)
+    return np.asarray(pts)
+
+
+def boundary_gamma(spacing: float, h: float, boundary_spacing: float) -> float:
+    """The factor gamma in ``psi_b = gamma rho0 V_b`` that puts a lattice particle ``spacing / 2``
+    from a flat, evenly sampled wall at exactly rho0.
+
+    A single boundary layer with gamma = 1 (Akinci 2012) adds ``rho0 ((h^2 - z^2)/h^2)^4`` at
+    distance z with the poly6 kernel, which overshoots the missing half-space (by about 40%
+    at z = d/2, h = 2d); this is calibrated once, like the particle mass.
+    """
+    W = lambda r2: np.where(r2 < h * h, 315.0 / (64.0 * math.pi * h**9) * (h * h - r2) ** 3, 0.0)  # noqa: E731
+    r = int(math.ceil(h / spacing)) + 1
+    o = np.arange(-r, r + 1) * spacing
+    X, Y, Z = np.meshgrid(o, o, o, indexing="ij")
+    z0 = 0.5 * spacing
+    fluid = (Y >= 0) * 1.0  # fluid lattice above the wall; the probe sits at height z0
+    m = 1.0 / W(X**2 + Y**2 + Z**2).sum()  # mass that gives rho0 = 1 in the interior
+    rho_f = m * (W(X**2 + Y**2 + Z**2) * fluid).sum()
+    rb = int(math.ceil(h / boundary_spacing)) + 1
+    ob = np.arange(-rb, rb + 1) * boundary_spacing
+    BX, BZ = np.meshgrid(ob, ob, indexing="ij")
+    vb = 1.0 / W(BX**2 + BZ**2).sum()  # V_b of a boundary particle in the plane
+    rho_b = vb * W(BX**2 + z0**2 + BZ**2).sum()
+    return float((1.0 - rho_f) / rho_b)
+
+
 def calibrated_mass(spacing: float, h: float, rho0: float) -> float:
     """Mass that gives an interior lattice particle exactly ``rho0`` (poly6 sum over its neighbours)."""
     r = int(math.ceil(h / spacing))
@@ -72,7 +122,7 @@ class SPHFluid(Force):
 
     graph_safe = False  # the HashGrid rebuild is not captured
 
-    def __init__(self, h: float, rho0: float = 1000.0, max_speed: float = 3.0, viscosity: float = 0.01, alpha: float = 0.2, spacing: float | None = None, skin: float = 0.1, max_neighbors: int = 96):
+    def __init__(self, h: float, rho0: float = 1000.0, max_speed: float = 3.0, viscosity: float = 0.01, alpha: float = 0.2, spacing: float | None = None, skin: float = 0.1, max_neighbors: int = 96, boundary=None, boundary_spacing: float | None = None):
         self.h = check_scalar("h", h, positive=True)
         self.rho0 = check_scalar("rho0", rho0, positive=True)
         self.max_speed = check_scalar("max_speed", max_speed, positive=True)
@@ -81,6 +131,12 @@ class SPHFluid(Force):
         self.skin = check_scalar("skin", skin, nonnegative=True) * self.h
         self.max_neighbors = int(max_neighbors)
         self.rebuilds = 0
+        self._boundary = None if boundary is None else as_float_array("boundary", boundary, (None, 3))
+        self.gamma = 1.0
+        if self._boundary is not None:
+            if spacing is None:
+                raise ValidationError("SPHFluid: give spacing with boundary particles (to calibrate them)")
+            self.gamma = boundary_gamma(spacing, self.h, boundary_spacing or spacing)
         self.c = 10.0 * self.max_speed
         self.B = self.rho0 * self.c**2 / 7.0
         if spacing is not None:
@@ -109,6 +165,15 @@ class SPHFluid(Force):
         self._overflow = wp.zeros(1, dtype=wp.int32, device=dev)
         self._disp = wp.zeros(1, dtype=float, device=dev)
         self._valid = False
+        self.xb = None
+        if self._boundary is not None and len(self._boundary):
+            nb = len(self._boundary)
+            self.xb = wp.array(self._boundary, dtype=wp.vec3, device=dev)
+            bd = max(8, int(round(nb ** (1 / 3))))
+            self.bgrid = wp.HashGrid(bd, bd, bd, device=dev)
+            self.bgrid.build(self.xb, self.h)  # static: built once
+            self.psi = wp.zeros(nb, dtype=float, device=dev)
+            wp.launch(K.boundary_volume, nb, inputs=[self.bgrid.id, self.xb, self.h, self.gamma * self.rho0], outputs=[self.psi], device=dev)
 
     def _neighbors(self, model, state) -> None:
         """Rebuild the Verlet list when any particle has moved more than half the skin."""
@@ -135,10 +200,14 @@ class SPHFluid(Force):
         """Densities and pressures (also refreshes the hash grid for :meth:`color_field`)."""
         self._neighbors(model, state)
         wp.launch(K.density_pressure_list, model.count, inputs=[self.nbr, self.nbr_count, state.x, model.mass, state.alive, self.h, self.rho0, self.B], outputs=[self.rho, self.p, self.p_over_rho2], device=model.device)
+        if self.xb is not None:  # walls and obstacles add their share (Akinci 2012)
+            wp.launch(K.boundary_density, model.count, inputs=[self.bgrid.id, self.xb, self.psi, state.x, state.alive, self.h, self.rho0, self.B], outputs=[self.rho, self.p, self.p_over_rho2], device=model.device)
 
     def apply(self, model, state) -> None:
         self.update_density(model, state)
         wp.launch(K.pressure_viscosity_list, model.count, inputs=[self.nbr, self.nbr_count, state.x, state.v, model.mass, state.alive, self.rho, self.p_over_rho2, self.h, self.mu, self.alpha * self.c * self.h, state.f], device=model.device)
+        if self.xb is not None:
+            wp.launch(K.boundary_pressure, model.count, inputs=[self.bgrid.id, self.xb, self.psi, state.x, model.mass, state.alive, self.p_over_rho2, self.h, state.f], device=model.device)
 
     def color_field(self, model, state, origin, spacing: float, shape) -> wp.array:
         """The colour field on a grid (for :func:`warpanim.sim.surface.marching_cubes`, level 0.5)."""
@@ -148,7 +217,7 @@ class SPHFluid(Force):
         return field
 
 
-def make_fluid(positions, spacing: float, h: float | None = None, rho0: float = 1000.0, max_speed: float = 3.0, viscosity: float = 0.01, alpha: float = 0.2, device=None):
+def make_fluid(positions, spacing: float, h: float | None = None, rho0: float = 1000.0, max_speed: float = 3.0, viscosity: float = 0.01, alpha: float = 0.2, boundary=None, boundary_spacing: float | None = None, device=None):
     """A particle system of fluid particles at ``positions`` (m) on a lattice of ``spacing``.
 
     Returns ``(system, fluid)``; the mass is :func:`calibrated_mass`.
@@ -161,5 +230,5 @@ def make_fluid(positions, spacing: float, h: float | None = None, rho0: float = 
     if len(x) == 0:
         raise ValidationError("make_fluid: no particles")
     system = ParticleSystem(x, mass=calibrated_mass(spacing, h, rho0), radius=0.5 * spacing, device=device)
-    fluid = system.add_force(SPHFluid(h, rho0, max_speed, viscosity, alpha, spacing=spacing))
+    fluid = system.add_force(SPHFluid(h, rho0, max_speed, viscosity, alpha, spacing=spacing, boundary=boundary, boundary_spacing=boundary_spacing))
     return system, fluid
