@@ -76,3 +76,14 @@ def test_dam_break_writes_particles_and_a_closed_changing_surface(tmp_path):
     assert len(t) > 100 and np.all(counts == 2)  # the water's surface is closed
     p = np.asarray(pts.Get(3))
     assert p.min() >= -1e-5 and p[:, 0].max() <= 1.6 + 1e-5  # inside the box
+
+
+def test_pour_fills_the_container_around_the_obstacle_without_leaks(tmp_path):
+    sc, stage = _run("pour", tmp_path, frames=16, spacing=0.05, capacity=2000, surface=False)
+    pts = np.asarray(stage.GetPrimAtPath("/World/Water").GetAttribute("points").Get(15))
+    assert len(pts) > 200 and sc.emitted > 10  # the nozzle keeps emitting whole layers
+    inside = pts[pts[:, 1] < 0.45]
+    assert inside[:, [0, 2]].min() >= 0.0 - 1e-5 and inside[:, [0, 2]].max() <= 0.6 + 1e-5  # within the walls
+    assert pts[:, 1].min() >= -1e-5
+    c = np.array([0.3, 0.12, 0.3])
+    assert np.linalg.norm(pts - c, axis=1).min() > 0.12 * 0.99  # not inside the ball
