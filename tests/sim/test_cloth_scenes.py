@@ -81,7 +81,7 @@ def test_dam_break_writes_particles_and_a_closed_changing_surface(tmp_path):
 def test_pour_fills_the_container_around_the_obstacle_without_leaks(tmp_path):
     sc, stage = _run("pour", tmp_path, frames=16, spacing=0.05, capacity=2000, surface=False)
     pts = np.asarray(stage.GetPrimAtPath("/World/Water").GetAttribute("points").Get(15))
-    assert len(pts) > 200 and sc.emitted > 10  # the nozzle keeps emitting whole layers
+    assert sc.emitted >= 15 and len(pts) == sc.emitted * len(sc.layer)  # whole layers, one per d / speed, none lost
     inside = pts[pts[:, 1] < 0.45]
     assert inside[:, [0, 2]].min() >= 0.0 - 1e-5 and inside[:, [0, 2]].max() <= 0.6 + 1e-5  # within the walls
     assert pts[:, 1].min() >= -1e-5
