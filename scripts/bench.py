@@ -618,6 +618,53 @@ def sph_vs_warp(device):
     return [Row("sph_62k_warp", f"WCSPH substep, {n} particles, h = {h} ({len(nb) / n:.1f} neighbours each)", per(t_ours), per(t_theirs), "Warp's example_sph.py Example", note="ours: Tait EOS + artificial and Laplacian viscosity + NaN check")]
 
 
+@case
+def pcisph_cost(device):
+    """PCISPH (incompressible, 0.1% tolerance) substep cost and iterations vs WCSPH, on a dam break."""
+    import math
+
+    import warp as wp
+    import warpanim as wa
+    from warpanim.sim.pcisph import PCISPHFluid
+    from warpanim.sim.sph import box_boundary, calibrated_mass, lattice
+
+    d, dt = 0.03, 1.5e-3
+    h = 2 * d
+    x = lattice((0, 0, 0), (0.5, 0.8, 0.6), d)
+    wall = box_boundary((0, 0, 0), (1.6, 1.2, 0.6), d / 2)
+
+    def make(solver):
+        s = wa.ParticleSystem(x, mass=calibrated_mass(d, h, 1000.0), radius=0.5 * d, device=device)
+        s.add_force(wa.Gravity())
+        if solver == "pcisph":
+            f = s.add_force(PCISPHFluid(h, d, dt, max_speed=4.0, boundary=wall, boundary_spacing=d / 2))
+        else:
+            f = s.add_force(wa.sim.sph.SPHFluid(h, 1000.0, max_speed=4.0, spacing=d, boundary=wall, boundary_spacing=d / 2))
+        s.add_constraint(wa.Box((0, 0, 0), (1.6, 2.0, 0.6), friction=0.0))
+        return s, f
+
+    sync = lambda: wp.synchronize_device(device)  # noqa: E731
+    sp, fp = make("pcisph")
+    sw, fw = make("wcsph")
+    hw = fw.max_step()
+    for _ in range(20):  # let the column start falling
+        sp.step(dt)
+    its = []
+
+    def pci():
+        sp.step(dt)
+        its.append(fp.iterations)
+
+    t_p = timeit(pci, repeat=10, sync=sync)
+    t_w = timeit(lambda: sw.step(hw), repeat=10, sync=sync)
+    note = f"{len(x)} particles; PCISPH dt {dt * 1e3:.2f} ms, {np.mean(its):.1f} iterations/step to 0.1%; WCSPH CFL dt {hw * 1e3:.2f} ms"
+    per_sim_second = (t_p[1] / dt, t_w[1] / hw)
+    return [
+        Row("pcisph_substep", "PCISPH substep (dam break) vs a WCSPH substep", t_p, t_w, "warpanim WCSPH", note=note),
+        Row("pcisph_per_sim_second", "cost per simulated second: PCISPH vs WCSPH (ratio > 1: PCISPH cheaper)", (per_sim_second[0], per_sim_second[0]), (per_sim_second[1], per_sim_second[1]), "warpanim WCSPH"),
+    ]
+
+
 class warnings_off:
     def __enter__(self):
         import warnings

@@ -167,3 +167,35 @@ def test_boundary_particles_and_the_contact_guard_keep_the_fluid_out_of_an_obsta
     assert np.median(rho) < 1030  # the fluid around the obstacle is not crushed
     p = s.positions()
     assert p.min() >= 0.0 and p[:, 0].max() <= 0.6 and p[:, 2].max() <= 0.32
+
+
+def test_pcisph_resting_column_reaches_hydrostatic_pressure_with_density_error_below_tolerance():
+    from warpanim.sim.pcisph import PCISPHFluid
+    from warpanim.sim.sph import box_boundary
+
+    d, H, W, dt = 0.04, 0.6, 0.32, 2e-3
+    h = 2 * d
+    x = lattice((0, 0, 0), (W, H, W), d)
+    s = wa.ParticleSystem(x, mass=calibrated_mass(d, h, 1000.0), radius=0.5 * d, device="cpu")
+    s.add_force(wa.Gravity())
+    fluid = s.add_force(PCISPHFluid(h, d, dt, viscosity=1.0, boundary=box_boundary((0, 0, 0), (W, 1.0, W), d / 2), boundary_spacing=d / 2))
+    s.add_constraint(wa.Box((0, 0, 0), (W, 2.0, W), friction=0.0))
+    for _ in range(50):
+        s.advance(10 * dt, 10)
+        assert fluid.density_error <= fluid.tolerance or fluid.iterations == fluid.max_iterations
+    assert fluid.density_error < 1e-3  # average density error below 0.1%
+    y = s.positions()[:, 1]
+    xz = s.positions()[:, [0, 2]]
+    core = (np.abs(xz[:, 0] - W / 2) < 0.09) & (np.abs(xz[:, 1] - W / 2) < 0.09) & (y > 0.1) & (y < 0.45)
+    slope, intercept = np.linalg.lstsq(np.stack([y[core], np.ones(core.sum())], 1), fluid.p.numpy()[core].astype(np.float64), rcond=None)[0]
+    assert slope / (-1000.0 * 9.81) == pytest.approx(1.0, abs=0.05)  # dp/dy = -rho0 g: p = rho0 g depth
+    surface = -intercept / slope
+    assert abs(surface - (y.max() + 0.5 * d)) < 0.5 * d  # p vanishes at the free surface
+    assert np.abs(s.velocities()).max() < 0.3  # at rest
+
+
+def test_pcisph_delta_is_positive_and_scales_with_one_over_dt_squared():
+    from warpanim.sim.pcisph import pcisph_delta
+
+    a, b = pcisph_delta(0.04, 0.08, 1000.0, 1e-3), pcisph_delta(0.04, 0.08, 1000.0, 2e-3)
+    assert a > 0 and a / b == pytest.approx(4.0, rel=1e-9)

@@ -1,0 +1,101 @@
+"""Incompressible SPH: predictive-corrective pressure (PCISPH, Solenthaler & Pajarola 2009).
+
+:class:`PCISPHFluid` is a Force for a fixed step ``dt`` that must come after
+every other force: it takes ``state.f`` (gravity and the rest) plus its own
+viscosity (Laplacian and artificial, as :class:`~warpanim.sim.sph.SPHFluid`)
+as the non-pressure forces. Then, starting from zero pressure each step, it
+predicts positions, measures the predicted compression (fluid and boundary
+particles), raises pressures by ``delta * error`` and recomputes the
+pressure forces, until the average density error is below ``tolerance``
+(0.1% by default) or ``max_iterations`` pass (at least ``min_iterations``).
+
+``delta = -1 / (beta (-sum grad W_rho . sum grad W_p - sum grad W_rho . grad W_p))`` with
+``beta = 2 (dt m / rho0)^2``, evaluated once for a full lattice neighbourhood;
+``W_rho`` is poly6 (the density kernel) and ``W_p`` spiky (the pressure kernel).
+Walls must be boundary particles (:func:`~warpanim.sim.sph.box_boundary`):
+without them near-wall densities read low and the column sinks unnoticed.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import warp as wp
+
+from ..validate import check_scalar
+from ..kernels import sph as K
+from .sph import SPHFluid, calibrated_mass
+
+
+def pcisph_delta(spacing: float, h: float, rho0: float, dt: float) -> float:
+    """PCISPH's pressure-correction factor for a particle with a full lattice neighbourhood."""
+    m = calibrated_mass(spacing, h, rho0)
+    r = int(math.ceil(h / spacing))
+    o = np.arange(-r, r + 1) * spacing
+    X, Y, Z = np.meshgrid(o, o, o, indexing="ij")
+    d = np.stack([X.ravel(), Y.ravel(), Z.ravel()], 1)
+    rr = np.linalg.norm(d, axis=1)
+    keep = (rr > 0) & (rr < h)
+    d, rr = d[keep], rr[keep]
+    g_p = (-45.0 / (math.pi * h**6) * (h - rr) ** 2 / rr)[:, None] * d
+    g_rho = (-945.0 / (32.0 * math.pi * h**9) * (h * h - rr * rr) ** 2)[:, None] * d
+    beta = 2.0 * (dt * m / rho0) ** 2
+    return -1.0 / (beta * (-(g_rho.sum(0) @ g_p.sum(0)) - (g_rho * g_p).sum()))
+
+
+class PCISPHFluid(SPHFluid):
+    """PCISPH forces for steps of ``dt`` s; ``iterations`` and ``density_error`` report the last step.
+
+    Args:
+        h, spacing: support radius and lattice spacing (m); rho0 kg/m^3.
+        max_speed: largest expected speed (m/s), for the artificial viscosity's c = 10 v_max.
+        tolerance: target average relative density error (0.001 = 0.1%).
+        boundary: boundary particle positions (walls, obstacles), as for SPHFluid.
+    """
+
+    def __init__(self, h: float, spacing: float, dt: float, rho0: float = 1000.0, max_speed: float = 1.0, viscosity: float = 0.01, alpha: float = 0.2, tolerance: float = 1e-3, max_iterations: int = 50, min_iterations: int = 3, boundary=None, boundary_spacing: float | None = None):
+        super().__init__(h, rho0, max_speed=max_speed, viscosity=viscosity, alpha=alpha, spacing=spacing, boundary=boundary, boundary_spacing=boundary_spacing)
+        self.dt = check_scalar("dt", dt, positive=True)
+        self.tolerance = check_scalar("tolerance", tolerance, positive=True)
+        self.max_iterations, self.min_iterations = int(max_iterations), int(min_iterations)
+        self.delta = pcisph_delta(spacing, h, rho0, self.dt)
+        self.iterations = 0
+        self.density_error = 0.0
+
+    def max_step(self) -> float:
+        """The step this solver was built for (s)."""
+        return self.dt
+
+    def bind(self, model, state) -> None:
+        super().bind(model, state)
+        dev, n = model.device, model.count
+        self.f_other = wp.zeros(n, dtype=wp.vec3, device=dev)
+        self.fp = wp.zeros(n, dtype=wp.vec3, device=dev)
+        self.xp = wp.zeros(n, dtype=wp.vec3, device=dev)
+        self._err = wp.zeros(1, dtype=float, device=dev)
+        self._none = wp.zeros(1, dtype=wp.vec3, device=dev)
+        self._nonef = wp.zeros(1, dtype=float, device=dev)
+
+    def apply(self, model, state) -> None:
+        dev, n = model.device, model.count
+        self.update_density(model, state)
+        self.p_over_rho2.zero_()  # viscosity only: pressures come from the solve below
+        wp.launch(K.pressure_viscosity_list, n, inputs=[self.nbr, self.nbr_count, state.x, state.v, model.mass, state.alive, self.rho, self.p_over_rho2, self.h, self.mu, self.alpha * self.c * self.h, state.f], device=dev)
+        wp.copy(self.f_other, state.f)
+        self.fp.zero_()
+        self.p.zero_()
+        ub = int(self.xb is not None)
+        bgrid = self.bgrid.id if ub else 0
+        xb, psi = (self.xb, self.psi) if ub else (self._none, self._nonef)
+        live = max(1, int(state.alive.numpy().sum()))
+        it, err = 0, float("inf")
+        while it < self.max_iterations and (it < self.min_iterations or err > self.tolerance):
+            wp.launch(K.pcisph_predict, n, inputs=[state.x, state.v, self.f_other, self.fp, model.inv_mass, state.alive, self.dt], outputs=[self.xp], device=dev)
+            self._err.zero_()
+            wp.launch(K.pcisph_correct, n, inputs=[self.nbr, self.nbr_count, self.xp, model.mass, state.alive, bgrid, xb, psi, ub, self.h, self.rho0, self.delta], outputs=[self.rho, self.p, self._err], device=dev)
+            wp.launch(K.pcisph_pressure_force, n, inputs=[self.nbr, self.nbr_count, self.xp, model.mass, state.alive, bgrid, xb, psi, ub, self.p, self.h, self.rho0], outputs=[self.fp], device=dev)
+            err = float(self._err.numpy()[0]) / live / self.rho0
+            it += 1
+        self.iterations, self.density_error = it, err
+        wp.launch(K.add_vec3, n, inputs=[state.f, self.fp], device=dev)
