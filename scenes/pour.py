@@ -18,8 +18,8 @@ import trimesh
 
 import warpanim as wa
 from warpanim.scene import Scene, SceneConfig
-from warpanim.sim.sph import box_boundary, calibrated_mass, mesh_boundary
-from warpanim.sim.sph import SPHFluid
+from warpanim.sim.nozzle import Nozzle, remove_outside
+from warpanim.sim.sph import SPHFluid, box_boundary, calibrated_mass, mesh_boundary
 from warpanim.sim.surface import MarchingCubes
 
 LO, HI = np.array([0.0, 0.0, 0.0]), np.array([0.6, 0.5, 0.6])
@@ -52,38 +52,10 @@ class Pour(Scene):
         self.system.add_constraint(wa.Box(LO, (HI[0], 3.0, HI[2]), friction=0.05))
         self.system.add_constraint(wa.MeshCollider(self.ball.vertices, self.ball.faces, thickness=0.0))
         self.substeps = max(1, math.ceil(self.frame_dt / self.fluid.max_step()))
-        # one nozzle layer: lattice points in the disk, emitted every d / speed seconds
-        r = cfg.nozzle_radius
-        g = np.arange(-r, r + 1e-9, d)
-        X, Z = np.meshgrid(g, g, indexing="ij")
-        keep = X**2 + Z**2 <= r * r
-        self.layer = np.stack([X[keep] + 0.15, np.full(keep.sum(), 0.8), Z[keep] + 0.2], 1)
-        self.period = d / cfg.jet_speed
-        self.emitted = 0
-        self.next_slot = 0
+        self.nozzle = Nozzle(self.system, (0.15, 0.8, 0.2), (0.0, -1.0, 0.0), cfg.nozzle_radius, cfg.jet_speed, d)
         g2 = 0.45 * d
         self.grid = (LO - 2 * g2, g2, tuple(int(math.ceil((HI[k] - LO[k] + 0.5 + 4 * g2) / g2)) + 1 for k in range(3)))
         self.mc = MarchingCubes(self.grid[2], g2, self.grid[0], device=cfg.device) if cfg.surface else None
-
-    def _emit(self, t: float) -> None:
-        """Emit the layers due by time t into the oldest free slots; remove escaped particles."""
-        s = self.system
-        x, v, alive = s.positions(), s.velocities(), s.alive_mask()
-        gone = alive & ((x[:, 1] < LO[1] - 0.3) | np.any(np.abs(x[:, [0, 2]] - 0.3) > 0.8, axis=1))
-        alive[gone] = False
-        due = int(math.floor(t / self.period)) + 1
-        free = np.flatnonzero(~alive)
-        while self.emitted < due and len(free) >= len(self.layer):
-            k = free[: len(self.layer)]
-            free = free[len(self.layer):]
-            lag = t - self.emitted * self.period  # layers emitted late start further down the jet
-            x[k] = self.layer - [0, self.cfg.jet_speed * lag, 0]
-            v[k] = [0.0, -self.cfg.jet_speed, 0.0]
-            alive[k] = True
-            self.emitted += 1
-        s.state.x.assign(x.astype(np.float32))
-        s.state.v.assign(v.astype(np.float32))
-        s.state.alive.assign(alive.astype(np.int32))
 
     def define(self, cache) -> None:
         b = self.ball
@@ -96,8 +68,17 @@ class Pour(Scene):
         if self.surface is not None:
             self.surface.prim.CreateDisplayColorAttr([(0.15, 0.45, 0.85)])
 
+    @property
+    def emitted(self) -> int:
+        return self.nozzle.emitted
+
+    @property
+    def layer(self):
+        return self.nozzle.layer
+
     def advance(self, frame: int) -> None:
-        self._emit(frame * self.frame_dt)
+        remove_outside(self.system, LO - [0.3, 0.3, 0.3], HI + [0.3, 1.0, 0.3])
+        self.nozzle.emit(frame * self.frame_dt)
         self.system.advance(self.frame_dt, self.substeps)
 
     def write(self, cache, frame: int) -> None:

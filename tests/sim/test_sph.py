@@ -199,3 +199,19 @@ def test_pcisph_delta_is_positive_and_scales_with_one_over_dt_squared():
 
     a, b = pcisph_delta(0.04, 0.08, 1000.0, 1e-3), pcisph_delta(0.04, 0.08, 1000.0, 2e-3)
     assert a > 0 and a / b == pytest.approx(4.0, rel=1e-9)
+
+
+def test_nozzle_emits_whole_layers_on_schedule_and_removal_frees_their_slots():
+    from warpanim.sim.nozzle import Nozzle, remove_outside
+
+    s = wa.ParticleSystem.empty(200, device="cpu")
+    nz = Nozzle(s, (0, 1, 0), (0, -1, 0), radius=0.05, speed=2.0, spacing=0.02)
+    k = len(nz.layer)
+    assert nz.emit(0.1) == int(0.1 / 0.01) + 1  # a layer every d / speed = 10 ms
+    x = s.positions()[s.alive_mask()]
+    d = np.linalg.norm(x[:, None] - x[None], axis=-1) + np.eye(len(x))
+    assert d.min() >= 0.02 - 1e-6  # never closer than the spacing
+    assert remove_outside(s, (-1, 0.99, -1), (1, 2, 1)) > 0
+    before = s.alive_mask().sum()
+    nz.emit(0.2)
+    assert s.alive_mask().sum() > before and s.alive_mask().sum() % k == 0
