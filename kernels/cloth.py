@@ -12,41 +12,52 @@ wp.set_module_options({"enable_backward": False})
 def aero_triangles(
     x: wp.array(dtype=wp.vec3),
     v: wp.array(dtype=wp.vec3),
-    tris: wp.array(dtype=wp.vec3i),
+    owner: wp.array(dtype=wp.int32),
+    start: wp.array(dtype=wp.int32),
+    others: wp.array(dtype=wp.vec2i),
     wind: wp.array(dtype=wp.vec3),
     per_triangle_wind: int,
     half_rho_cd: float,
-    block: int,
     f: wp.array(dtype=wp.vec3),
 ):
-    """Aerodynamic force on triangle t, split equally to its vertices.
+    """Aerodynamic force on each triangle ``(i, j, k)``, split equally to its vertices.
 
     ``v = v_surface - v_air`` (``v_surface`` the mean of the vertex velocities),
     ``n`` the unit normal, ``a = a0 (v . n) / |v|`` the exposed cross-section and
-    ``f = -1/2 rho |v|^2 c_d a n = -1/2 rho c_d a0 |v| (v . n) n``. With
-    ``c = (x1 - x0) x (x2 - x0)`` (``|c| = 2 a0``) that is
-    ``-1/4 rho c_d |v| (v . c) c / |c|``: one square root besides ``|v|``.
-    Each thread does ``block`` consecutive triangles (32 on the CPU, 1 on CUDA).
+    ``f = -1/2 rho |v|^2 c_d a n = -1/2 rho c_d a0 |v| (v . n) n`` (CSE169
+    review, "Aerodynamic force"). With ``c = (x_j - x_i) x (x_k - x_i)``
+    (``|c| = 2 a0``) that is ``-1/4 rho c_d (v . c) c sqrt(|v|^2 / |c|^2)``:
+    one square root and one division.
+
+    Triangles are grouped by vertex i (CSR): thread o takes ``i = owner[o]``
+    and triangles ``start[o] .. start[o+1]`` with ``others[t] = (j, k)``;
+    ``wind[t]`` is triangle t's air velocity when ``per_triangle_wind``.
     """
-    t0 = wp.tid() * block
-    t1 = wp.min(t0 + block, tris.shape[0])
-    for t in range(t0, t1):
-        tri = tris[t]
-        i = tri[0]
-        j = tri[1]
-        k = tri[2]
-        c = wp.cross(x[j] - x[i], x[k] - x[i])
+    o = wp.tid()
+    i = owner[o]
+    xi = x[i]
+    vi = v[i]
+    acc = wp.vec3(0.0)
+    t = start[o]
+    e = start[o + 1]
+    w = wind[0]
+    while t < e:  # while, not range(): Warp's range iterator is slower on the CPU
+        jk = others[t]
+        j = jk[0]
+        k = jk[1]
+        c = wp.cross(x[j] - xi, x[k] - xi)
         cc = wp.dot(c, c)
-        w = wind[0]
         if per_triangle_wind != 0:
             w = wind[t]
-        rel = (v[i] + v[j] + v[k]) * (1.0 / 3.0) - w
-        speed = wp.length(rel)
-        if cc > 0.0 and speed > 0.0:
-            fa = (-half_rho_cd * 0.5 / 3.0 * speed * wp.dot(rel, c) / wp.sqrt(cc)) * c
-            wp.atomic_add(f, i, fa)
+        rel = (vi + v[j] + v[k]) * (1.0 / 3.0) - w
+        r2 = wp.dot(rel, rel)
+        if cc > 0.0 and r2 > 0.0:
+            fa = (-half_rho_cd * 0.5 / 3.0 * wp.dot(rel, c) * wp.sqrt(r2 / cc)) * c
+            acc += fa
             wp.atomic_add(f, j, fa)
             wp.atomic_add(f, k, fa)
+        t += 1
+    wp.atomic_add(f, i, acc)
 
 
 @wp.kernel

@@ -61,11 +61,13 @@ def nbody_gravity(
     xi = x[i]
     acc = wp.vec3(0.0)
     n = x.shape[0]
-    for j in range(n):
+    j = int(0)
+    while j < n:  # a while loop: Warp's range() iterator costs ~1.7x here on the CPU
         if j != i and alive[j] != 0:
             d = x[j] - xi
             r2 = wp.dot(d, d) + eps2
             acc = acc + (mass[j] / (r2 * wp.sqrt(r2))) * d
+        j += 1
     f[i] = f[i] + (G * mass[i]) * acc
 
 
@@ -73,30 +75,40 @@ def nbody_gravity(
 def spring_dampers(
     x: wp.array(dtype=wp.vec3),
     v: wp.array(dtype=wp.vec3),
-    pairs: wp.array(dtype=wp.vec2i),
-    rest_length: wp.array(dtype=float),
-    ks: wp.array(dtype=float),
-    kd: wp.array(dtype=float),
-    block: int,
+    owner: wp.array(dtype=wp.int32),
+    start: wp.array(dtype=wp.int32),
+    other: wp.array(dtype=wp.int32),
+    params: wp.array(dtype=wp.vec3),
     f: wp.array(dtype=wp.vec3),
 ):
-    """Spring-damper between particles 1 and 2 (CSE169 review, "Spring-dampers").
+    """Spring-dampers between particles 1 and 2 (CSE169 review, "Spring-dampers").
 
     ``e = (x2 - x1) / l``, ``v_close = (v1 - v2) . e``,
     ``f = -k_s (l0 - l) - k_d v_close``, ``f1 = f e``, ``f2 = -f1``.
-    Each thread does ``block`` consecutive springs (32 on the CPU, 1 on CUDA).
+
+    Springs are grouped by one end (CSR): thread o takes particle 1 =
+    ``owner[o]`` and its springs ``start[o] .. start[o+1]`` to particles 2 =
+    ``other[s]``, with ``params[s] = (l0, k_s, k_d)``. Particle 1's position,
+    velocity and force stay in registers, so each spring loads one end and
+    scatters to one end (1.3x faster than one thread per spring on the CPU).
     """
-    s0 = wp.tid() * block
-    s1 = wp.min(s0 + block, pairs.shape[0])
-    for s in range(s0, s1):
-        p = pairs[s]
-        a = p[0]
-        b = p[1]
-        d = x[b] - x[a]
+    o = wp.tid()
+    a = owner[o]
+    xa = x[a]
+    va = v[a]
+    acc = wp.vec3(0.0)
+    s = start[o]
+    e = start[o + 1]
+    while s < e:  # while, not range(): Warp's range iterator is slower on the CPU
+        b = other[s]
+        d = x[b] - xa
         l = wp.length(d)
         if l > 1.0e-12:
+            p = params[s]
             inv = 1.0 / l  # one division: e = d / l, v_close = (v1 - v2) . e
-            v_close = wp.dot(v[a] - v[b], d) * inv
-            f1 = ((ks[s] * (l - rest_length[s]) - kd[s] * v_close) * inv) * d
-            wp.atomic_add(f, a, f1)
+            v_close = wp.dot(va - v[b], d) * inv
+            f1 = ((p[1] * (l - p[0]) - p[2] * v_close) * inv) * d
+            acc += f1
             wp.atomic_sub(f, b, f1)
+        s += 1
+    wp.atomic_add(f, a, acc)

@@ -7,6 +7,8 @@ The course's general Newtonian loop (CSE169 review, "Particle systems"):
 
 import warp as wp
 
+from .contact import resolve_plane
+
 wp.set_module_options({"enable_backward": False})
 
 # Sentinel stored in status[1] / status[2] while no step has gone non-finite.
@@ -78,6 +80,35 @@ def age_and_check(
             wp.atomic_min(status, 2, i)
 
 
+@wp.func
+def fused_planes(
+    i: int,
+    x: wp.vec3,
+    v: wp.vec3,
+    inv_mass: float,
+    radius: wp.array(dtype=float),
+    planes: wp.array(dtype=wp.vec4),
+    plane_params: wp.array(dtype=wp.vec4),
+    dt: float,
+):
+    """Apply the leading plane contacts in the integrating thread (saves a pass per plane).
+
+    ``planes[p] = (n, offset)``, ``plane_params[p] = (e, mu_s, mu_d, rest_speed)``,
+    as :func:`~warpanim.kernels.contact.resolve_plane`; pinned particles are skipped.
+    """
+    if inv_mass == 0.0:
+        return x, v
+    r = radius[i]
+    p = int(0)
+    n = planes.shape[0]
+    while p < n:
+        q = planes[p]
+        c = plane_params[p]
+        x, v = resolve_plane(x, v, wp.vec3(q[0], q[1], q[2]), q[3], r, c[0], c[1], c[2], c[3], dt)
+        p += 1
+    return x, v
+
+
 @wp.kernel
 def integrate_symplectic_checked(
     x: wp.array(dtype=wp.vec3),
@@ -89,13 +120,19 @@ def integrate_symplectic_checked(
     age: wp.array(dtype=float),
     lifetime: wp.array(dtype=float),
     status: wp.array(dtype=wp.int32),
+    radius: wp.array(dtype=float),
+    planes: wp.array(dtype=wp.vec4),
+    plane_params: wp.array(dtype=wp.vec4),
 ):
-    """Symplectic Euler fused with :func:`finalize`'s ageing and NaN check (one pass)."""
+    """Symplectic Euler fused with the leading plane contacts (:func:`fused_planes`)
+    and :func:`finalize`'s ageing and NaN check (one pass)."""
     i = wp.tid()
     if alive[i] == 0:
         return
-    vn = v[i] + f[i] * (inv_mass[i] * dt)
+    w = inv_mass[i]
+    vn = v[i] + f[i] * (w * dt)
     xn = x[i] + vn * dt
+    xn, vn = fused_planes(i, xn, vn, w, radius, planes, plane_params, dt)
     v[i] = vn
     x[i] = xn
     age_and_check(i, xn, vn, age, lifetime, alive, dt, status)
@@ -112,14 +149,20 @@ def integrate_forward_euler_checked(
     age: wp.array(dtype=float),
     lifetime: wp.array(dtype=float),
     status: wp.array(dtype=wp.int32),
+    radius: wp.array(dtype=float),
+    planes: wp.array(dtype=wp.vec4),
+    plane_params: wp.array(dtype=wp.vec4),
 ):
-    """Forward Euler fused with :func:`finalize`'s ageing and NaN check (one pass)."""
+    """Forward Euler fused with the leading plane contacts (:func:`fused_planes`)
+    and :func:`finalize`'s ageing and NaN check (one pass)."""
     i = wp.tid()
     if alive[i] == 0:
         return
+    w = inv_mass[i]
     vo = v[i]
     xn = x[i] + vo * dt
-    vn = vo + f[i] * (inv_mass[i] * dt)
+    vn = vo + f[i] * (w * dt)
+    xn, vn = fused_planes(i, xn, vn, w, radius, planes, plane_params, dt)
     v[i] = vn
     x[i] = xn
     age_and_check(i, xn, vn, age, lifetime, alive, dt, status)

@@ -93,6 +93,17 @@ class AeroTriangles(Force):
         self.count = len(t)
         self.tris_host = t
         self.tris = wp.array(t, dtype=wp.vec3i, device=model.device)
+        # group by the lowest vertex (a cyclic rotation keeps the winding) for the kernel
+        first = np.argmin(t, axis=1) if len(t) else np.zeros(0, dtype=int)
+        rows = np.arange(len(t))
+        rot = np.stack([t[rows, (first + r) % 3] for r in range(3)], axis=1).reshape(-1, 3)
+        order = np.argsort(rot[:, 0], kind="stable")
+        self._packed_host = rot[order]
+        owners, counts = np.unique(self._packed_host[:, 0], return_counts=True)
+        self._owners = len(owners)
+        self._owner = wp.array(owners.astype(np.int32), dtype=wp.int32, device=model.device)
+        self._start = wp.array(np.concatenate([[0], np.cumsum(counts)]).astype(np.int32), dtype=wp.int32, device=model.device)
+        self._others = wp.array(self._packed_host[:, 1:].astype(np.int32).copy(), dtype=wp.vec2i, device=model.device)
         n = 1 if self.field.uniform else self.count
         self.wind = wp.zeros(n, dtype=wp.vec3, device=model.device)
         self.before_frame(0.0, state)
@@ -102,15 +113,16 @@ class AeroTriangles(Force):
         centres = None
         if not self.field.uniform:
             x = state.x.numpy()
-            centres = x[self.tris_host].mean(1)
+            centres = x[self._packed_host].mean(1)  # the kernel's triangle order
         w = self.field.sample(t, centres)
         self.wind.assign(np.asarray(w, dtype=np.float32).reshape(-1, 3))
 
     def apply(self, model, state) -> None:
-        block = 1 if model.device.is_cuda else 32
+        if self._owners == 0:
+            return
         wp.launch(
             self.kernel,
-            (self.count + block - 1) // block,
-            inputs=[state.x, state.v, self.tris, self.wind, int(not self.field.uniform), 0.5 * self.density * self.cd, block, state.f],
+            self._owners,
+            inputs=[state.x, state.v, self._owner, self._start, self._others, self.wind, int(not self.field.uniform), 0.5 * self.density * self.cd, state.f],
             device=model.device,
         )

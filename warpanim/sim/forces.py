@@ -144,12 +144,28 @@ class SpringDampers(Force):
             rest = as_float_array("rest_length", self._rest, (m,), broadcast=True)
             check_positive("rest_length", rest, allow_zero=True)
         self.rest_length = wp.array(rest, dtype=float, device=model.device)
+        self._pack(pairs, rest, ks, kd, model.device)
+
+    def _pack(self, pairs, rest, ks, kd, device) -> None:
+        """Group the springs by their lower-index end for the kernel (CSR, see
+        :func:`warpanim.kernels.forces.spring_dampers`). ``pairs``, ``ks``,
+        ``kd`` and ``rest_length`` keep the caller's order for queries."""
+        lo, hi = pairs.min(axis=1), pairs.max(axis=1)
+        order = np.argsort(lo, kind="stable")
+        owners, counts = np.unique(lo[order], return_counts=True)
+        self._owner = wp.array(owners.astype(np.int32), dtype=wp.int32, device=device)
+        self._start = wp.array(np.concatenate([[0], np.cumsum(counts)]).astype(np.int32), dtype=wp.int32, device=device)
+        self._other = wp.array(hi[order].astype(np.int32), dtype=wp.int32, device=device)
+        params = np.stack([rest, ks, kd], axis=1)[order]
+        self._params = wp.array(params.astype(np.float32), dtype=wp.vec3, device=device)
+        self._owners = len(owners)
 
     def apply(self, model, state) -> None:
-        block = 1 if model.device.is_cuda else 32
+        if self._owners == 0:
+            return
         wp.launch(
             self.kernel,
-            (self.count + block - 1) // block,
-            inputs=[state.x, state.v, self.pairs, self.rest_length, self.ks, self.kd, block, state.f],
+            self._owners,
+            inputs=[state.x, state.v, self._owner, self._start, self._other, self._params, state.f],
             device=model.device,
         )

@@ -145,6 +145,7 @@ class ParticleSystem:
         constraint.bind(self.model, self.state)
         self.constraints.append(constraint)
         self._graphs.clear()
+        self._fused_planes()
         return constraint
 
     def add_emitter(self, emitter):
@@ -184,9 +185,27 @@ class ParticleSystem:
             e.apply(m, s, self.status)
         for force in forces:
             force.apply(m, s)
-        self.integrator.apply(m, s, dt, self.status)
-        for c in self.constraints:
+        fused = self._fused_planes()
+        self.integrator.apply(m, s, dt, self.status, fused)
+        for c in self.constraints[fused.count :]:
             c.apply(m, s, dt)
+
+    def _fused_planes(self):
+        """The leading :class:`Plane` constraints, packed for the integrator kernel
+        (they run in the integrating thread; later constraints keep their order)."""
+        from .constraints import Plane
+        from .integrators import FusedPlanes
+
+        lead = []
+        for c in self.constraints:
+            if not isinstance(c, Plane):
+                break
+            lead.append(c)
+        key = tuple(id(c) for c in lead)
+        if getattr(self, "_fused_key", None) != key:
+            self._fused = FusedPlanes(lead, self.device)  # built outside graph capture (add_constraint)
+            self._fused_key = key
+        return self._fused
 
     def _kernels(self):
         ks = [K.clear_forces, K.clear_forces_gravity, self.integrator.kernel]
