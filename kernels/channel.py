@@ -131,7 +131,9 @@ def evaluate_channels(
     c1 = wp.min(c0 + block, values.shape[1])
     base = channel_base[clip_of[n]]
     t = instance_time[n]
-    for c in range(c0, c1):
+    c = int(c0)
+    c_end = c1
+    while c < c_end:
         guess = int(-1)
         if use_cache != 0:
             guess = span_cache[n, c]
@@ -141,3 +143,4 @@ def evaluate_channels(
             derivatives[n, c] = dv
         if use_cache != 0 and s >= 0:
             span_cache[n, c] = s
+        c += 1

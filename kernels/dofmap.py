@@ -27,11 +27,14 @@ def eval_curve(x: float, keys_x: wp.array(dtype=float), keys_y: wp.array(dtype=f
     if x >= keys_x[last]:
         return keys_y[last]
     y = keys_y[last]
-    for k in range(start, last):
+    k = int(start)
+    k_end = last
+    while k < k_end:
         if x < keys_x[k + 1]:
             u = (x - keys_x[k]) / (keys_x[k + 1] - keys_x[k])
             y = keys_y[k] + u * (keys_y[k + 1] - keys_y[k])
             break
+        k += 1
     return y
 
 
@@ -57,11 +60,19 @@ def evaluate_drivers(
     """Fill ``slots[n] = [inputs[n], defaults]`` then run every driver in order."""
     n = wp.tid()
     ni = inputs.shape[1]
-    for i in range(ni):
+    i = int(0)
+    i_end = ni
+    while i < i_end:
         slots[n, i] = inputs[n, i]
-    for o in range(defaults.shape[0]):
+        i += 1
+    o = int(0)
+    o_end = defaults.shape[0]
+    while o < o_end:
         slots[n, ni + o] = defaults[o]
-    for d in range(num_drivers):
+        o += 1
+    d = int(0)
+    d_end = num_drivers
+    while d < d_end:
         x = slots[n, src[d]]
         y = float(0.0)
         if op[d] == OP_LINEAR:
@@ -75,6 +86,7 @@ def evaluate_drivers(
         elif mode[d] == MODE_MUL:
             y = slots[n, t] * y
         slots[n, t] = y
+        d += 1
 
 
 @wp.kernel

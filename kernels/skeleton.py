@@ -33,15 +33,20 @@ def forward_kinematics(
     ``t_w = R_p t_l + t_p``, which is about half the work of 4x4 products.
     """
     n = wp.tid()
-    for j in range(parent.shape[0]):
+    j = int(0)
+    j_end = parent.shape[0]
+    while j < j_end:
         q = wp.quat_identity(dtype=float)
         t = offset[j]
-        for d in range(dof_start[j], dof_start[j + 1]):
+        d = int(dof_start[j])
+        d_end = dof_start[j + 1]
+        while d < d_end:
             val = wp.clamp(dofs[n, d], dof_min[d], dof_max[d])
             if dof_kind[d] == DOF_ROTATE:
                 q = wp.quat_from_axis_angle(dof_axis[d], val) * q
             else:
                 t = t + val * dof_axis[d]
+            d += 1
         r = wp.quat_to_matrix(q)
         p = parent[j]
         if p >= 0:
@@ -55,3 +60,4 @@ def forward_kinematics(
             r[2, 0], r[2, 1], r[2, 2], t[2],
             0.0, 0.0, 0.0, 1.0,
         )
+        j += 1

@@ -66,15 +66,20 @@ def skin_kernel(width: int, with_normals: bool, with_morphs: bool = True):
         b = tid - n * blocks
         v0 = b * block
         v1 = wp.min(v0 + block, base_points.shape[0])
-        for v in range(v0, v1):
+        v = int(v0)
+        v_end = v1
+        while v < v_end:
             p = base_points[v]
             q = base_normals[v]
             if wp.static(with_morphs):
-                for e in range(morph_start[v], morph_start[v + 1]):
+                e = int(morph_start[v])
+                e_end = morph_start[v + 1]
+                while e < e_end:
                     phi = morph_weight[n, morph_target[e]]
                     p = p + phi * morph_dpos[e]
                     if wp.static(with_normals):
                         q = q + phi * morph_dnrm[e]
+                    e += 1
             a = mat34()
             for k in range(wp.static(width)):
                 a = a + joint_weight[v, k] * mats[n, joint_index[v, k]]
@@ -87,6 +92,7 @@ def skin_kernel(width: int, with_normals: bool, with_morphs: bool = True):
                 nn = q[0] * x12 + q[1] * wp.cross(c2, c0) + q[2] * wp.cross(c0, c1)
                 s = wp.sign(wp.dot(c0, x12)) / wp.sqrt(wp.dot(nn, nn) + 1.0e-30)
                 normals[n, v] = nn * s
+            v += 1
 
     _CACHE[key] = skin_vertices
     return skin_vertices

@@ -189,11 +189,14 @@ def density_pressure_list(
     xi = x[i]
     h2 = h * h
     s = mass[i] * poly6(0.0, h)
-    for c in range(count[i]):
+    c = int(0)
+    c_end = count[i]
+    while c < c_end:
         j = nbr[i, c]
         r2 = wp.length_sq(xi - x[j])
         if r2 < h2:
             s += mass[j] * poly6(r2, h)
+        c += 1
     rho[i] = s
     r = s / rho0
     r2 = r * r
@@ -233,7 +236,9 @@ def pressure_viscosity_list(
     h2 = h * h
     kg = -45.0 / (PI * h2 * h2 * h2)
     acc = wp.vec3(0.0)
-    for c in range(count[i]):
+    c = int(0)
+    c_end = count[i]
+    while c < c_end:
         j = nbr[i, c]
         d = xi - x[j]
         r2 = wp.length_sq(d)
@@ -248,6 +253,7 @@ def pressure_viscosity_list(
                 pij = pij - 2.0 * alpha_ch / (rhoi + rhoj) * vx / (r2 + 0.01 * h2)
             mj = mass[j]
             acc = acc - (mj * pij * kg * hr * hr / r) * d - (mu * mj * (-kg) * hr / (rhoi * rhoj)) * vij
+        c += 1
     f[i] = f[i] + mass[i] * acc
 
 
@@ -347,11 +353,14 @@ def pcisph_correct(
     xi = xp[i]
     h2 = h * h
     s = mass[i] * poly6(0.0, h)
-    for c in range(count[i]):
+    c = int(0)
+    c_end = count[i]
+    while c < c_end:
         j = nbr[i, c]
         r2 = wp.length_sq(xi - xp[j])
         if r2 < h2:
             s += mass[j] * poly6(r2, h)
+        c += 1
     if use_boundary != 0:
         q = wp.hash_grid_query(bgrid, xi, h)
         b = int(0)
@@ -388,12 +397,15 @@ def pcisph_pressure_force(
     h2 = h * h
     pi = p[i] / (rho0 * rho0)
     acc = wp.vec3(0.0)
-    for c in range(count[i]):
+    c = int(0)
+    c_end = count[i]
+    while c < c_end:
         j = nbr[i, c]
         d = xi - xp[j]
         r2 = wp.length_sq(d)
         if r2 < h2 and r2 > 1.0e-24:
             acc = acc - (mass[j] * (pi + p[j] / (rho0 * rho0))) * spiky_grad(d, wp.sqrt(r2), h)
+        c += 1
     if use_boundary != 0:
         q = wp.hash_grid_query(bgrid, xi, h)
         b = int(0)

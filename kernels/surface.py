@@ -69,7 +69,9 @@ def mc_count(
         b3 = inside(f, i, j + 1, 0, level)
     if has_x and has_y:
         b2 = inside(f, i + 1, j + 1, 0, level)
-    for k in range(nz):
+    k = int(0)
+    k_end = nz
+    while k < k_end:
         u0 = int(0)
         u1 = int(0)
         u2 = int(0)
@@ -99,6 +101,7 @@ def mc_count(
         b1 = u1
         b2 = u2
         b3 = u3
+        k += 1
     row_vcount[row] = nv
     row_tcount[row] = nt
 
@@ -156,7 +159,9 @@ def mc_vertices(
     inv2h = wp.vec3(0.5 / h[0], 0.5 / h[1], 0.5 / h[2])
     row = i * ny + j
     v = row_voffset[row]
-    for k in range(nz):
+    k = int(0)
+    k_end = nz
+    while k < k_end:
         node = row * nz + k
         m = int(edge_mask[node])
         if m != 0:
@@ -178,6 +183,7 @@ def mc_vertices(
                 normals[v] = n
                 edge_vertex_id[3 * node + 2] = v
                 v += 1
+        k += 1
 
 
 @wp.kernel
@@ -195,11 +201,15 @@ def mc_triangles(
     """Each cell's triangles, from the case table, through its edges' owner slots."""
     i, j = wp.tid()
     out = row_toffset[i * ny + j]
-    for k in range(nz - 1):
+    k = int(0)
+    k_end = nz - 1
+    while k < k_end:
         c = int(cases[(i * ny + j) * nz + k])
         t0 = tri_range[c]
         t1 = tri_range[c + 1]
-        for t in range(t0, t1, 3):
+        t = int(t0)
+        t_end = t1
+        while t < t_end:
             ids = wp.vec3i()
             for s in range(3):
                 o = edge_owner[tri_edges[t + s]]
@@ -207,3 +217,5 @@ def mc_triangles(
                 ids[s] = edge_vertex_id[3 * owner + o[3]]
             triangles[out] = wp.vec3i(ids[0], ids[2], ids[1])  # counter-clockwise seen from outside
             out += 1
+            t += 3
+        k += 1
