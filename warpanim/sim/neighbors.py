@@ -48,9 +48,11 @@ class SpatialHash:
 def _brute_counts(x: wp.array(dtype=wp.vec3), h: float, counts: wp.array(dtype=wp.int32)):
     i = wp.tid()
     c = int(0)
-    for j in range(x.shape[0]):
+    j = int(0)
+    while j < x.shape[0]:
         if wp.length_sq(x[i] - x[j]) < h * h:
             c += 1
+        j += 1
     counts[i] = c
 
 
@@ -82,7 +84,9 @@ def _hash_lists(
                 b = K.hash_cell(wp.vec3i(ci[0] + dx, ci[1] + dy, ci[2] + dz), table_size)
                 s = bstart[b]
                 if s >= 0:
-                    for e in range(s, bend[b]):
+                    e = int(s)
+                    e_end = bend[b]
+                    while e < e_end:
                         j = order[e]
                         # a bucket can hold other cells too (hash collisions): keep only this cell's
                         cj = K.cell_of(x[j], inv_cell)
@@ -91,6 +95,7 @@ def _hash_lists(
                                 if count_only == 0:
                                     out[start[i] + c] = j
                                 c += 1
+                        e += 1
     counts[i] = c
 
 
