@@ -109,3 +109,14 @@ def box_contact(
     p = wp.min(wp.max(p, lo + rv), hi - rv)
     x[i] = p
     v[i] = q
+
+
+@wp.kernel
+def periodic_wrap(x: wp.array(dtype=wp.vec3), alive: wp.array(dtype=wp.int32), lo: wp.vec3, size: wp.vec3):
+    """Wrap positions into the periodic box ``lo <= x < lo + size`` (velocities unchanged)."""
+    i = wp.tid()
+    if alive[i] == 0:
+        return
+    u = x[i] - lo
+    u = u - wp.cw_mul(size, wp.vec3(wp.floor(u[0] / size[0]), wp.floor(u[1] / size[1]), wp.floor(u[2] / size[2])))
+    x[i] = lo + u

@@ -123,6 +123,42 @@ def kernel_samples(r: wp.array(dtype=float), h: float, w: wp.array(dtype=float),
 
 
 
+# -- periodic domains ---------------------------------------------------------------------
+@wp.struct
+class Periodic:
+    """A periodic box: ``size`` (m) per axis, ``inv = 1 / size`` (0 on open axes), ``lo`` its
+    lower corner and ``on`` = 1 when any axis wraps."""
+
+    size: wp.vec3
+    inv: wp.vec3
+    lo: wp.vec3
+    on: int
+
+
+@wp.func
+def min_image(d: wp.vec3, per: Periodic):
+    """The shortest periodic image of the separation ``d`` (``d - L round(d / L)`` per axis)."""
+    if per.on == 0:
+        return d
+    return d - wp.cw_mul(per.size, wp.vec3(wp.round(d[0] * per.inv[0]), wp.round(d[1] * per.inv[1]), wp.round(d[2] * per.inv[2])))
+
+
+@wp.func
+def image_shift(xi: wp.vec3, per: Periodic, radius: float, a: int, axis: int):
+    """Shift along ``axis`` for image code ``a`` (0: none, 1: +L when near the low face,
+    2: -L when near the high face); ``-1`` when that image is not needed."""
+    if a == 0:
+        return 0.0
+    if per.inv[axis] == 0.0:
+        return -1.0e30
+    u = xi[axis] - per.lo[axis]
+    if a == 1 and u < radius:
+        return per.size[axis]
+    if a == 2 and u > per.size[axis] - radius:
+        return -per.size[axis]
+    return -1.0e30
+
+
 # -- Verlet neighbour lists (one grid query reused across steps) ------------------------------
 @wp.kernel
 def build_neighbor_list(
@@ -134,8 +170,14 @@ def build_neighbor_list(
     count: wp.array(dtype=wp.int32),
     x_ref: wp.array(dtype=wp.vec3),
     overflow: wp.array(dtype=wp.int32),
+    per: Periodic,
 ):
-    """Neighbours of i within ``radius`` (h plus a skin), self excluded, at most ``nbr.shape[1]``."""
+    """Neighbours of i within ``radius`` (h plus a skin), self excluded, at most ``nbr.shape[1]``.
+
+    In a periodic box the grid is also queried at the images ``x_i +- L`` of particles
+    within ``radius`` of a face (up to 8 queries at a corner); ``L > 2 radius`` keeps
+    each neighbour's image unique, and the pair kernels use :func:`min_image`.
+    """
     tid = wp.tid()
     i = wp.hash_grid_point_id(grid, tid)
     if i < 0:
@@ -145,14 +187,31 @@ def build_neighbor_list(
     c = int(0)
     cap = nbr.shape[1]
     r2max = radius * radius
-    q = wp.hash_grid_query(grid, xi, radius)
-    j = int(0)
-    while wp.hash_grid_query_next(q, j):
-        if j != i and alive[j] != 0:
-            if wp.length_sq(xi - x[j]) < r2max:
-                if c < cap:
-                    nbr[i, c] = j
-                c += 1
+    na = int(1)
+    if per.on != 0:
+        na = 3
+    a0 = int(0)
+    while a0 < na:
+        s0 = image_shift(xi, per, radius, a0, 0)
+        a1 = int(0)
+        while a1 < na:
+            s1 = image_shift(xi, per, radius, a1, 1)
+            a2 = int(0)
+            while a2 < na:
+                s2 = image_shift(xi, per, radius, a2, 2)
+                if s0 > -1.0e29 and s1 > -1.0e29 and s2 > -1.0e29:
+                    xq = xi + wp.vec3(s0, s1, s2)
+                    q = wp.hash_grid_query(grid, xq, radius)
+                    j = int(0)
+                    while wp.hash_grid_query_next(q, j):
+                        if j != i and alive[j] != 0:
+                            if wp.length_sq(xq - x[j]) < r2max:
+                                if c < cap:
+                                    nbr[i, c] = j
+                                c += 1
+                a2 += 1
+            a1 += 1
+        a0 += 1
     if c > cap:
         wp.atomic_max(overflow, 0, c)
         c = cap
@@ -160,10 +219,10 @@ def build_neighbor_list(
 
 
 @wp.kernel
-def max_displacement(x: wp.array(dtype=wp.vec3), x_ref: wp.array(dtype=wp.vec3), alive: wp.array(dtype=wp.int32), out: wp.array(dtype=float)):
+def max_displacement(x: wp.array(dtype=wp.vec3), x_ref: wp.array(dtype=wp.vec3), alive: wp.array(dtype=wp.int32), per: Periodic, out: wp.array(dtype=float)):
     i = wp.tid()
     if alive[i] != 0:
-        wp.atomic_max(out, 0, wp.length(x[i] - x_ref[i]))
+        wp.atomic_max(out, 0, wp.length(min_image(x[i] - x_ref[i], per)))
 
 
 @wp.kernel
@@ -179,6 +238,7 @@ def density_pressure_list(
     rho: wp.array(dtype=float),
     p: wp.array(dtype=float),
     p_over_rho2: wp.array(dtype=float),
+    per: Periodic,
 ):
     """``rho_i = sum_j m_j W_poly6`` over the Verlet list (self term added explicitly) and the
     Tait pressure ``B ((rho/rho0)^7 - 1)``, clamped at 0 (no tension at the free surface);
@@ -193,7 +253,7 @@ def density_pressure_list(
     c_end = count[i]
     while c < c_end:
         j = nbr[i, c]
-        r2 = wp.length_sq(xi - x[j])
+        r2 = wp.length_sq(min_image(xi - x[j], per))
         if r2 < h2:
             s += mass[j] * poly6(r2, h)
         c += 1
@@ -219,6 +279,7 @@ def pressure_viscosity_list(
     mu: float,
     alpha_ch: float,
     f: wp.array(dtype=wp.vec3),
+    per: Periodic,
 ):
     """Symmetric pressure force ``-m_i sum_j m_j (p_i/rho_i^2 + p_j/rho_j^2) grad W_spiky``,
     Laplacian viscosity ``mu m_i sum_j m_j (v_j - v_i) / (rho_i rho_j) lap W_visc``
@@ -240,7 +301,7 @@ def pressure_viscosity_list(
     c_end = count[i]
     while c < c_end:
         j = nbr[i, c]
-        d = xi - x[j]
+        d = min_image(xi - x[j], per)
         r2 = wp.length_sq(d)
         if r2 < h2 and r2 > 1.0e-24:
             r = wp.sqrt(r2)
@@ -344,6 +405,7 @@ def pcisph_correct(
     rho: wp.array(dtype=float),
     p: wp.array(dtype=float),
     err_sum: wp.array(dtype=float),
+    per: Periodic,
 ):
     """Predicted density (fluid and boundary), its compression ``max(rho* - rho0, 0)`` and the
     pressure update ``p += delta * err`` (Solenthaler & Pajarola 2009, eq. 8)."""
@@ -357,7 +419,7 @@ def pcisph_correct(
     c_end = count[i]
     while c < c_end:
         j = nbr[i, c]
-        r2 = wp.length_sq(xi - xp[j])
+        r2 = wp.length_sq(min_image(xi - xp[j], per))
         if r2 < h2:
             s += mass[j] * poly6(r2, h)
         c += 1
@@ -387,6 +449,7 @@ def pcisph_pressure_force(
     h: float,
     rho0: float,
     fp: wp.array(dtype=wp.vec3),
+    per: Periodic,
 ):
     """``f_p,i = -m_i [sum_j m_j (p_i + p_j) / rho0^2 grad W + sum_b psi_b p_i / rho0^2 grad W]``
     at the predicted positions (spiky gradient)."""
@@ -401,7 +464,7 @@ def pcisph_pressure_force(
     c_end = count[i]
     while c < c_end:
         j = nbr[i, c]
-        d = xi - xp[j]
+        d = min_image(xi - xp[j], per)
         r2 = wp.length_sq(d)
         if r2 < h2 and r2 > 1.0e-24:
             acc = acc - (mass[j] * (pi + p[j] / (rho0 * rho0))) * spiky_grad(d, wp.sqrt(r2), h)

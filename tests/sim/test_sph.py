@@ -94,6 +94,66 @@ def test_momentum_is_conserved_without_gravity_or_walls():
     assert not np.allclose(s.velocities(), v, atol=0.05)  # the fluid did push
 
 
+def test_a_periodic_lattice_is_at_rest_density_everywhere():
+    # no free surface in a periodic box: every particle has a full neighbourhood
+    d = 0.05
+    x = lattice((0, 0, 0), (0.4, 0.4, 0.4), d)
+    s, fluid = make_fluid(x, d, periodic=((0, 0, 0), (0.4, 0.4, 0.4)), device="cpu")
+    fluid.update_density(s.model, s.state)
+    rho = fluid.rho.numpy()
+    assert np.abs(rho / 1000.0 - 1.0).max() < 1e-4
+    # the same lattice without the periodic box reads low at its faces
+    s2, fluid2 = make_fluid(x, d, device="cpu")
+    fluid2.update_density(s2.model, s2.state)
+    assert fluid2.rho.numpy().min() < 0.7 * 1000.0
+
+
+def test_momentum_is_conserved_in_a_closed_periodic_box_without_gravity():
+    d = 0.05
+    lo, hi = (0, 0, 0), (0.4, 0.4, 0.4)
+    rng = np.random.default_rng(4)
+    x = lattice(lo, hi, d) + rng.normal(0, 0.004, (512, 3))
+    s, fluid = make_fluid(x, d, max_speed=2.0, periodic=(lo, hi), device="cpu")
+    v = rng.normal(0, 0.5, x.shape)
+    s.state.v.assign(v.astype(np.float32))
+    m = s.model.mass_host[0]
+    p0 = m * v.sum(0)
+    dt = fluid.max_step()
+    wrapped = 0
+    for _ in range(20):
+        s.advance(10 * dt, 10)
+        p = s.positions()
+        assert p.min() >= 0.0 and p.max() < 0.4  # always inside the box
+    disp = np.abs(s.positions() - x)
+    wrapped = int((disp > 0.2).any(1).sum())  # particles that crossed a face and came back in
+    p1 = m * s.velocities().astype(np.float64).sum(0)
+    assert wrapped > 10
+    assert np.abs(p1 - p0).max() < 1e-4 * m * np.abs(v).sum()
+    assert not np.allclose(s.velocities(), v, atol=0.05)  # the fluid did push
+    rho = fluid.rho.numpy()
+    assert np.abs(rho / 1000.0 - 1.0).max() < 0.05  # still a full-density fluid: no gaps at the faces
+
+
+def test_periodic_neighbours_match_a_minimum_image_brute_force():
+    d = 0.05
+    rng = np.random.default_rng(5)
+    x = rng.uniform(0, 0.4, (300, 3))
+    s, fluid = make_fluid(x, d, periodic=((0, 0, 0), (0.4, 0.4, 0.4)), device="cpu")
+    fluid.update_density(s.model, s.state)
+    nbr, cnt = fluid.nbr.numpy(), fluid.nbr_count.numpy()
+    r = fluid.h + fluid.skin
+    dx = x[:, None, :] - x[None, :, :]
+    dx -= 0.4 * np.round(dx / 0.4)
+    close = (np.linalg.norm(dx, axis=2) < r) & ~np.eye(len(x), dtype=bool)
+    for i in range(len(x)):
+        assert set(nbr[i, : cnt[i]].tolist()) == set(np.flatnonzero(close[i]).tolist()), i
+
+
+def test_a_periodic_box_smaller_than_the_support_is_refused():
+    with pytest.raises(ValidationError, match="periodic box size"):
+        SPHFluid(h=0.1, periodic=((0, 0, 0), (0.2, 1.0, 1.0)))
+
+
 def test_walls_keep_the_fluid_in_and_a_resting_block_settles_near_rest_density():
     d = 0.04
     x = lattice((0, 0, 0), (0.32, 0.32, 0.32), d)

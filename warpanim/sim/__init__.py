@@ -3,7 +3,7 @@
 from .aero import AeroTriangles, ConstantWind, FieldWind, GustWind
 from .cloth import ClothMesh, check_step, make_cloth, stability_limit
 from .colliders import Capsule, MeshCollider, PinTargets, SelfCollision, Sphere
-from .constraints import Box, Ground, Plane
+from .constraints import Box, Ground, PeriodicBox, Plane
 from .hair import make_hair
 from .emitter import Emitter
 from .forces import Drag, Force, Gravity, NBodyGravity, SpringDampers
@@ -26,6 +26,7 @@ __all__ = [
     "make_hair",
     "stability_limit",
     "Box",
+    "PeriodicBox",
     "Drag",
     "Emitter",
     "Force",

@@ -88,3 +88,23 @@ class Box(_Contact):
             inputs=[state.x, state.v, model.radius, state.alive, model.inv_mass, self.lo, self.hi, *self._params(), dt],
             device=model.device,
         )
+
+
+class PeriodicBox:
+    """A periodic domain ``lo <= x < hi`` (m): particles leaving one face re-enter at the
+    opposite one with the same velocity (no walls, so no contact parameters)."""
+
+    kernel = K.periodic_wrap
+
+    def __init__(self, lo, hi):
+        lo, hi = check_vec3("lo", lo), check_vec3("hi", hi)
+        if not all(a < b for a, b in zip(lo, hi)):
+            raise ValidationError(f"PeriodicBox: lo {lo} must be below hi {hi} on every axis")
+        self.lo = wp.vec3(*lo)
+        self.size = wp.vec3(*(b - a for a, b in zip(lo, hi)))
+
+    def bind(self, model, state) -> None:
+        self.device = model.device
+
+    def apply(self, model, state, dt: float) -> None:
+        wp.launch(self.kernel, model.count, inputs=[state.x, state.alive, self.lo, self.size], device=model.device)

@@ -25,7 +25,7 @@ import numpy as np
 import warp as wp
 
 from ..errors import ValidationError
-from ..validate import as_float_array, check_scalar
+from ..validate import as_float_array, check_scalar, check_vec3
 from ..kernels import sph as K
 from .forces import Force
 
@@ -118,11 +118,16 @@ class SPHFluid(Force):
             cannot at these resolutions.
         spacing: the particle spacing m, to warn when a particle would have
             fewer than about 20 neighbours.
+        periodic: ``(lo, hi)`` corners (m) of a periodic box: pairs interact
+            through the nearest image. Pair it with a
+            :class:`~warpanim.sim.constraints.PeriodicBox` constraint over the
+            same box, which wraps positions (``make_fluid(periodic=...)`` adds both).
+            Each side must exceed ``2 (h + skin)``; not combined with boundary particles.
     """
 
     graph_safe = False  # the HashGrid rebuild is not captured
 
-    def __init__(self, h: float, rho0: float = 1000.0, max_speed: float = 3.0, viscosity: float = 0.01, alpha: float = 0.2, spacing: float | None = None, skin: float = 0.1, max_neighbors: int = 96, boundary=None, boundary_spacing: float | None = None):
+    def __init__(self, h: float, rho0: float = 1000.0, max_speed: float = 3.0, viscosity: float = 0.01, alpha: float = 0.2, spacing: float | None = None, skin: float = 0.1, max_neighbors: int = 96, boundary=None, boundary_spacing: float | None = None, periodic=None):
         self.h = check_scalar("h", h, positive=True)
         self.rho0 = check_scalar("rho0", rho0, positive=True)
         self.max_speed = check_scalar("max_speed", max_speed, positive=True)
@@ -132,6 +137,18 @@ class SPHFluid(Force):
         self.max_neighbors = int(max_neighbors)
         self.rebuilds = 0
         self._boundary = None if boundary is None else as_float_array("boundary", boundary, (None, 3))
+        self.periodic = K.Periodic()
+        self.periodic.on = 0
+        self.periodic.size = self.periodic.inv = self.periodic.lo = wp.vec3(0.0)
+        if periodic is not None:
+            lo, hi = (np.asarray(check_vec3(name, c), float) for name, c in zip(("periodic lo", "periodic hi"), periodic))
+            size = hi - lo
+            if np.any(size <= 2.0 * (self.h + self.skin)):
+                raise ValidationError(f"SPHFluid: periodic box size {size.tolist()} m must exceed 2 (h + skin) = {2 * (self.h + self.skin):g} m on every axis")
+            if self._boundary is not None:
+                raise ValidationError("SPHFluid: a periodic box cannot also have boundary particles")
+            self.periodic.on = 1
+            self.periodic.size, self.periodic.inv, self.periodic.lo = wp.vec3(*size), wp.vec3(*(1.0 / size)), wp.vec3(*lo)
         self.gamma = 1.0
         if self._boundary is not None:
             if spacing is None:
@@ -180,14 +197,14 @@ class SPHFluid(Force):
         dev = model.device
         if self._valid:
             self._disp.zero_()
-            wp.launch(K.max_displacement, model.count, inputs=[state.x, self.x_ref, state.alive], outputs=[self._disp], device=dev)
+            wp.launch(K.max_displacement, model.count, inputs=[state.x, self.x_ref, state.alive, self.periodic], outputs=[self._disp], device=dev)
             if float(self._disp.numpy()[0]) < 0.5 * self.skin:
                 return
         radius = self.h + self.skin
         while True:
             self.grid.build(state.x, radius)
             self._overflow.zero_()
-            wp.launch(K.build_neighbor_list, model.count, inputs=[self.grid.id, state.x, state.alive, radius], outputs=[self.nbr, self.nbr_count, self.x_ref, self._overflow], device=dev)
+            wp.launch(K.build_neighbor_list, model.count, inputs=[self.grid.id, state.x, state.alive, radius], outputs=[self.nbr, self.nbr_count, self.x_ref, self._overflow, self.periodic], device=dev)
             need = int(self._overflow.numpy()[0])
             if need == 0:
                 break
@@ -199,13 +216,13 @@ class SPHFluid(Force):
     def update_density(self, model, state) -> None:
         """Densities and pressures (also refreshes the hash grid for :meth:`color_field`)."""
         self._neighbors(model, state)
-        wp.launch(K.density_pressure_list, model.count, inputs=[self.nbr, self.nbr_count, state.x, model.mass, state.alive, self.h, self.rho0, self.B], outputs=[self.rho, self.p, self.p_over_rho2], device=model.device)
+        wp.launch(K.density_pressure_list, model.count, inputs=[self.nbr, self.nbr_count, state.x, model.mass, state.alive, self.h, self.rho0, self.B], outputs=[self.rho, self.p, self.p_over_rho2, self.periodic], device=model.device)
         if self.xb is not None:  # walls and obstacles add their share (Akinci 2012)
             wp.launch(K.boundary_density, model.count, inputs=[self.bgrid.id, self.xb, self.psi, state.x, state.alive, self.h, self.rho0, self.B], outputs=[self.rho, self.p, self.p_over_rho2], device=model.device)
 
     def apply(self, model, state) -> None:
         self.update_density(model, state)
-        wp.launch(K.pressure_viscosity_list, model.count, inputs=[self.nbr, self.nbr_count, state.x, state.v, model.mass, state.alive, self.rho, self.p_over_rho2, self.h, self.mu, self.alpha * self.c * self.h, state.f], device=model.device)
+        wp.launch(K.pressure_viscosity_list, model.count, inputs=[self.nbr, self.nbr_count, state.x, state.v, model.mass, state.alive, self.rho, self.p_over_rho2, self.h, self.mu, self.alpha * self.c * self.h, state.f, self.periodic], device=model.device)
         if self.xb is not None:
             wp.launch(K.boundary_pressure, model.count, inputs=[self.bgrid.id, self.xb, self.psi, state.x, model.mass, state.alive, self.p_over_rho2, self.h, state.f], device=model.device)
 
@@ -217,10 +234,12 @@ class SPHFluid(Force):
         return field
 
 
-def make_fluid(positions, spacing: float, h: float | None = None, rho0: float = 1000.0, max_speed: float = 3.0, viscosity: float = 0.01, alpha: float = 0.2, boundary=None, boundary_spacing: float | None = None, device=None):
+def make_fluid(positions, spacing: float, h: float | None = None, rho0: float = 1000.0, max_speed: float = 3.0, viscosity: float = 0.01, alpha: float = 0.2, boundary=None, boundary_spacing: float | None = None, periodic=None, device=None):
     """A particle system of fluid particles at ``positions`` (m) on a lattice of ``spacing``.
 
-    Returns ``(system, fluid)``; the mass is :func:`calibrated_mass`.
+    Returns ``(system, fluid)``; the mass is :func:`calibrated_mass`. With
+    ``periodic=(lo, hi)`` the fluid lives in that periodic box (a
+    :class:`~warpanim.sim.constraints.PeriodicBox` wraps the positions).
     """
     from .particles import ParticleSystem
 
@@ -230,5 +249,9 @@ def make_fluid(positions, spacing: float, h: float | None = None, rho0: float = 
     if len(x) == 0:
         raise ValidationError("make_fluid: no particles")
     system = ParticleSystem(x, mass=calibrated_mass(spacing, h, rho0), radius=0.5 * spacing, device=device)
-    fluid = system.add_force(SPHFluid(h, rho0, max_speed, viscosity, alpha, spacing=spacing, boundary=boundary, boundary_spacing=boundary_spacing))
+    fluid = system.add_force(SPHFluid(h, rho0, max_speed, viscosity, alpha, spacing=spacing, boundary=boundary, boundary_spacing=boundary_spacing, periodic=periodic))
+    if periodic is not None:
+        from .constraints import PeriodicBox
+
+        system.add_constraint(PeriodicBox(*periodic))
     return system, fluid
