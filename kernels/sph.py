@@ -46,6 +46,20 @@ def visc_lap(r: float, h: float):
     return 45.0 / (PI * h * h * h * h * h * h) * (h - r)
 
 
+@wp.func
+def cohesion_spline(r: float, h: float):
+    """Akinci, Akinci & Teschner 2013 eq. 2, ``C(r) = 32 / (pi h^9) (h - r)^3 r^3`` for
+    ``h/2 < r <= h`` and ``2 (h - r)^3 r^3 - h^6 / 64`` for ``0 < r <= h/2`` (1/m^3):
+    attractive at long range, repulsive close in, zero beyond h."""
+    if r >= h or r <= 0.0:
+        return 0.0
+    q = (h - r) * (h - r) * (h - r) * r * r * r
+    h3 = h * h * h
+    if 2.0 * r <= h:
+        q = 2.0 * q - h3 * h3 / 64.0
+    return 32.0 / (PI * h3 * h3 * h3) * q
+
+
 # -- the course's hash table ---------------------------------------------------------------
 @wp.func
 def cell_of(x: wp.vec3, inv_cell: float):
@@ -280,13 +294,17 @@ def pressure_viscosity_list(
     alpha_ch: float,
     f: wp.array(dtype=wp.vec3),
     per: Periodic,
+    cohesion: float,
+    rho0: float,
 ):
     """Symmetric pressure force ``-m_i sum_j m_j (p_i/rho_i^2 + p_j/rho_j^2) grad W_spiky``,
     Laplacian viscosity ``mu m_i sum_j m_j (v_j - v_i) / (rho_i rho_j) lap W_visc``
     (Müller 2003 eqs. 10 and 14, momentum-conserving forms) and Monaghan's artificial
     viscosity for approaching pairs, ``Pi_ij = -nu (v_ij . x_ij) / (|x_ij|^2 + 0.01 h^2)``
     with ``nu = 2 alpha h c / (rho_i + rho_j)`` (Becker & Teschner 2007), which damps
-    WCSPH's acoustic noise; ``alpha_ch = alpha c h``. Over the Verlet list."""
+    WCSPH's acoustic noise; ``alpha_ch = alpha c h``. With ``cohesion = gamma > 0`` also
+    Akinci 2013's cohesion ``-gamma m_i m_j 2 rho0 / (rho_i + rho_j) C(r) r_hat`` (surface
+    tension). Over the Verlet list."""
     i = wp.tid()
     if alive[i] == 0:
         return
@@ -314,6 +332,8 @@ def pressure_viscosity_list(
                 pij = pij - 2.0 * alpha_ch / (rhoi + rhoj) * vx / (r2 + 0.01 * h2)
             mj = mass[j]
             acc = acc - (mj * pij * kg * hr * hr / r) * d - (mu * mj * (-kg) * hr / (rhoi * rhoj)) * vij
+            if cohesion > 0.0:  # surface tension: -gamma m_i m_j K_ij C(r) r_hat (Akinci 2013 eqs. 1, 4)
+                acc = acc - (cohesion * mj * 2.0 * rho0 / (rhoi + rhoj) * cohesion_spline(r, h) / r) * d
         c += 1
     f[i] = f[i] + mass[i] * acc
 

@@ -149,7 +149,31 @@ def test_periodic_neighbours_match_a_minimum_image_brute_force():
         assert set(nbr[i, : cnt[i]].tolist()) == set(np.flatnonzero(close[i]).tolist()), i
 
 
+def test_surface_tension_pulls_a_floating_cube_of_fluid_into_a_ball():
+    # zero gravity: cohesion (Akinci 2013) rounds the cube; without it nothing moves
+    # (pressure is clamped at 0, so the free surface feels no tension)
+    d = 0.025
+    x = lattice((0, 0, 0), (0.2, 0.2, 0.2), d)
+
+    def roundness(p):  # max / rms distance from the centroid: lattice cube 1.53, ball ~1.29
+        r = np.linalg.norm(p - p.mean(0), axis=1)
+        return r.max() / np.sqrt((r**2).mean())
+
+    assert roundness(x) > 1.5
+    for gamma, lo, hi in ((0.0, 1.52, 1.54), (0.5, 1.15, 1.32)):
+        s, fluid = make_fluid(x, d, max_speed=1.0, cohesion=gamma, device="cpu")
+        dt = fluid.max_step()
+        for _ in range(10):
+            s.advance(0.05, math.ceil(0.05 / dt))
+        p = s.positions().astype(np.float64)
+        assert lo < roundness(p) < hi, gamma
+        assert np.abs(p.mean(0) - x.mean(0)).max() < 1e-4  # pairwise forces: the centre stays put
+        assert np.abs(s.velocities()).max() < 0.5  # rounding, not flying apart
+
+
 def test_a_periodic_box_smaller_than_the_support_is_refused():
+    with pytest.raises(ValidationError, match="cohesion: must be >= 0"):
+        SPHFluid(h=0.1, cohesion=-1.0)
     with pytest.raises(ValidationError, match="periodic box size"):
         SPHFluid(h=0.1, periodic=((0, 0, 0), (0.2, 1.0, 1.0)))
 

@@ -54,8 +54,8 @@ class PCISPHFluid(SPHFluid):
         boundary: boundary particle positions (walls, obstacles), as for SPHFluid.
     """
 
-    def __init__(self, h: float, spacing: float, dt: float, rho0: float = 1000.0, max_speed: float = 1.0, viscosity: float = 0.01, alpha: float = 0.2, tolerance: float = 1e-3, max_iterations: int = 50, min_iterations: int = 3, boundary=None, boundary_spacing: float | None = None, periodic=None):
-        super().__init__(h, rho0, max_speed=max_speed, viscosity=viscosity, alpha=alpha, spacing=spacing, boundary=boundary, boundary_spacing=boundary_spacing, periodic=periodic)
+    def __init__(self, h: float, spacing: float, dt: float, rho0: float = 1000.0, max_speed: float = 1.0, viscosity: float = 0.01, alpha: float = 0.2, tolerance: float = 1e-3, max_iterations: int = 50, min_iterations: int = 3, boundary=None, boundary_spacing: float | None = None, periodic=None, cohesion: float = 0.0):
+        super().__init__(h, rho0, max_speed=max_speed, viscosity=viscosity, alpha=alpha, spacing=spacing, boundary=boundary, boundary_spacing=boundary_spacing, periodic=periodic, cohesion=cohesion)
         self.dt = check_scalar("dt", dt, positive=True)
         self.tolerance = check_scalar("tolerance", tolerance, positive=True)
         self.max_iterations, self.min_iterations = int(max_iterations), int(min_iterations)
@@ -81,7 +81,7 @@ class PCISPHFluid(SPHFluid):
         dev, n = model.device, model.count
         self.update_density(model, state)
         self.p_over_rho2.zero_()  # viscosity only: pressures come from the solve below
-        wp.launch(K.pressure_viscosity_list, n, inputs=[self.nbr, self.nbr_count, state.x, state.v, model.mass, state.alive, self.rho, self.p_over_rho2, self.h, self.mu, self.alpha * self.c * self.h, state.f, self.periodic], device=dev)
+        wp.launch(K.pressure_viscosity_list, n, inputs=[self.nbr, self.nbr_count, state.x, state.v, model.mass, state.alive, self.rho, self.p_over_rho2, self.h, self.mu, self.alpha * self.c * self.h, state.f, self.periodic, self.cohesion, self.rho0], device=dev)
         wp.copy(self.f_other, state.f)
         self.fp.zero_()
         self.p.zero_()

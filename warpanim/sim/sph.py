@@ -123,12 +123,16 @@ class SPHFluid(Force):
             :class:`~warpanim.sim.constraints.PeriodicBox` constraint over the
             same box, which wraps positions (``make_fluid(periodic=...)`` adds both).
             Each side must exceed ``2 (h + skin)``; not combined with boundary particles.
+        cohesion: surface tension gamma (m^4 / (kg s^2)), Akinci et al. 2013's
+            cohesion force ``-gamma m_i m_j K_ij C(r) r_hat``; 0 (default) is off.
+            Water at these resolutions wants about 0.5-5.
     """
 
     graph_safe = False  # the HashGrid rebuild is not captured
 
-    def __init__(self, h: float, rho0: float = 1000.0, max_speed: float = 3.0, viscosity: float = 0.01, alpha: float = 0.2, spacing: float | None = None, skin: float = 0.1, max_neighbors: int = 96, boundary=None, boundary_spacing: float | None = None, periodic=None):
+    def __init__(self, h: float, rho0: float = 1000.0, max_speed: float = 3.0, viscosity: float = 0.01, alpha: float = 0.2, spacing: float | None = None, skin: float = 0.1, max_neighbors: int = 96, boundary=None, boundary_spacing: float | None = None, periodic=None, cohesion: float = 0.0):
         self.h = check_scalar("h", h, positive=True)
+        self.cohesion = check_scalar("cohesion", cohesion, nonnegative=True)
         self.rho0 = check_scalar("rho0", rho0, positive=True)
         self.max_speed = check_scalar("max_speed", max_speed, positive=True)
         self.mu = check_scalar("viscosity", viscosity, nonnegative=True)
@@ -222,7 +226,7 @@ class SPHFluid(Force):
 
     def apply(self, model, state) -> None:
         self.update_density(model, state)
-        wp.launch(K.pressure_viscosity_list, model.count, inputs=[self.nbr, self.nbr_count, state.x, state.v, model.mass, state.alive, self.rho, self.p_over_rho2, self.h, self.mu, self.alpha * self.c * self.h, state.f, self.periodic], device=model.device)
+        wp.launch(K.pressure_viscosity_list, model.count, inputs=[self.nbr, self.nbr_count, state.x, state.v, model.mass, state.alive, self.rho, self.p_over_rho2, self.h, self.mu, self.alpha * self.c * self.h, state.f, self.periodic, self.cohesion, self.rho0], device=model.device)
         if self.xb is not None:
             wp.launch(K.boundary_pressure, model.count, inputs=[self.bgrid.id, self.xb, self.psi, state.x, model.mass, state.alive, self.p_over_rho2, self.h, state.f], device=model.device)
 
@@ -234,7 +238,7 @@ class SPHFluid(Force):
         return field
 
 
-def make_fluid(positions, spacing: float, h: float | None = None, rho0: float = 1000.0, max_speed: float = 3.0, viscosity: float = 0.01, alpha: float = 0.2, boundary=None, boundary_spacing: float | None = None, periodic=None, device=None):
+def make_fluid(positions, spacing: float, h: float | None = None, rho0: float = 1000.0, max_speed: float = 3.0, viscosity: float = 0.01, alpha: float = 0.2, boundary=None, boundary_spacing: float | None = None, periodic=None, cohesion: float = 0.0, device=None):
     """A particle system of fluid particles at ``positions`` (m) on a lattice of ``spacing``.
 
     Returns ``(system, fluid)``; the mass is :func:`calibrated_mass`. With
@@ -249,7 +253,7 @@ def make_fluid(positions, spacing: float, h: float | None = None, rho0: float = 
     if len(x) == 0:
         raise ValidationError("make_fluid: no particles")
     system = ParticleSystem(x, mass=calibrated_mass(spacing, h, rho0), radius=0.5 * spacing, device=device)
-    fluid = system.add_force(SPHFluid(h, rho0, max_speed, viscosity, alpha, spacing=spacing, boundary=boundary, boundary_spacing=boundary_spacing, periodic=periodic))
+    fluid = system.add_force(SPHFluid(h, rho0, max_speed, viscosity, alpha, spacing=spacing, boundary=boundary, boundary_spacing=boundary_spacing, periodic=periodic, cohesion=cohesion))
     if periodic is not None:
         from .constraints import PeriodicBox
 
