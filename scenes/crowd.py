@@ -8,11 +8,16 @@ advances by ``weight * speed * d(root z)/dt``, the channel's derivative.
 
 Output ``mode``:
 
-- ``skel`` (default): one prototype (Skeleton + skinned Mesh) under a class
-  prim, and per character an instanceable SkelRoot that references it and
-  binds its own SkelAnimation (joint samples only: 23 joints x 34 bytes per
-  character-frame). UsdSkel-aware tools (usdview, Houdini, Blender's importer)
-  skin every instance.
+- ``skel`` (default): one prototype (Skeleton + skinned Mesh + Anim) under a
+  class prim, and per character a SkelRoot under the ``/World/Crowd`` Xform
+  that references it and overrides the Anim's samples (joint samples only:
+  23 joints x 34 bytes per character-frame). Blender 5.0.1 imports every
+  character skinned and walking (checked by scripts/dcc-check).
+- ``skel`` with ``instanced=true``: the same roots made instanceable, each
+  binding its own SkelAnimation outside the instance. USD's UsdSkel skins
+  every instance correctly and Hydra tools share the prototype's data, but
+  Blender 5.0.1 shows every instance in the prototype's pose (measured by
+  scripts/dcc-crowd), so it is not the default.
 - ``baked``: one Mesh holding every character's skinned points each frame
   (694 vertices x 12 bytes per character-frame), for tools without UsdSkel.
 
@@ -26,7 +31,7 @@ import math
 
 import numpy as np
 import warp as wp
-from pxr import Sdf, UsdSkel, Vt
+from pxr import Sdf, UsdGeom, UsdSkel, Vt
 
 import warpanim as wa
 from warpanim.anim import lerp
@@ -42,6 +47,7 @@ class Config(SceneConfig):
     count: int = 1000
     spacing: float = 2.4
     mode: str = "skel"
+    instanced: bool = False  # skel mode: instanceable roots (Hydra tools; Blender 5.0.1 poses them all alike) or plain references
     data_dir: str | None = None
 
 
@@ -97,6 +103,7 @@ class Crowd(Scene):
             faces = (T[None] + V * np.arange(self.n)[:, None, None]).reshape(-1)
             self.mesh = cache.mesh("/World/Crowd", [3] * (len(T) * self.n), faces)
             return
+        UsdGeom.Xform.Define(stage, "/World/Crowd")  # typed, so DCCs parent the characters under it
         stage.CreateClassPrim("/_prototypes")
         SkelTrack(stage, self.skel, self.skin, root_path="/_prototypes/Wasp")
         paths = Vt.TokenArray(joint_paths(self.skel))
@@ -104,12 +111,15 @@ class Crowd(Scene):
         for i in range(self.n):
             root = stage.DefinePrim(f"/World/Crowd/wasp_{i:04d}", "SkelRoot")
             root.GetReferences().AddInternalReference(Sdf.Path("/_prototypes/Wasp"))
-            root.SetInstanceable(True)
-            anim = UsdSkel.Animation.Define(stage, f"/World/CrowdAnims/wasp_{i:04d}")
-            anim.CreateJointsAttr(paths)
-            for create in (anim.CreateTranslationsAttr, anim.CreateRotationsAttr, anim.CreateScalesAttr):
-                create()
-            UsdSkel.BindingAPI.Apply(root).CreateAnimationSourceRel().SetTargets([anim.GetPath()])
+            if self.cfg.instanced:
+                root.SetInstanceable(True)
+                anim = UsdSkel.Animation.Define(stage, f"/World/CrowdAnims/wasp_{i:04d}")
+                anim.CreateJointsAttr(paths)
+                for create in (anim.CreateTranslationsAttr, anim.CreateRotationsAttr, anim.CreateScalesAttr):
+                    create()
+                UsdSkel.BindingAPI.Apply(root).CreateAnimationSourceRel().SetTargets([anim.GetPath()])
+            else:  # the prototype's own Anim prim, overridden per character
+                anim = UsdSkel.Animation(stage.GetPrimAtPath(f"/World/Crowd/wasp_{i:04d}/Anim"))
             self.anims.append(anim)
 
     def advance(self, frame: int) -> None:

@@ -112,7 +112,79 @@ def jump(dev):
     return np.array([sm.state_names.index(s) for frame in hist for s in frame], dtype=np.float64)
 
 
-CHECKS = {"springs": (springs, 1e-4), "fountain": (fountain, 1e-3), "skinning": (skinning, 1e-5), "channels": (channels, 1e-5), "cloth": (cloth, 1e-3), "sph": (sph, 2e-2), "marching_cubes": (surface, 1e-5), "jump_state_machine": (jump, 0.0)}
+def nbody(dev):
+    rng = np.random.default_rng(2)
+    s = wa.ParticleSystem(rng.normal(0, 1, (512, 3)), rng.normal(0, 0.1, (512, 3)), mass=rng.uniform(0.5, 1.5, 512), radius=0.0, device=dev)
+    s.add_force(wa.NBodyGravity(G=0.01, softening=0.05))
+    for _ in range(10):
+        s.advance(0.01, 5)
+    return s.positions()
+
+
+def fk(dev):
+    from warpanim.rig import Joint, Skeleton, ball_dofs
+
+    rng = np.random.default_rng(3)
+    joints = [Joint(f"j{i}", -1 if i == 0 else int(rng.integers(0, i)), tuple(rng.uniform(-0.3, 0.3, 3)), ball_dofs()) for i in range(40)]
+    sk = Skeleton(joints, device=dev)
+    return sk.fk(rng.uniform(-2, 2, (64, sk.num_dofs))).reshape(-1)
+
+
+def sph_periodic(dev):
+    from warpanim.sim.sph import lattice, make_fluid
+
+    d = 0.05
+    rng = np.random.default_rng(4)
+    x = lattice((0, 0, 0), (0.4, 0.4, 0.4), d) + rng.normal(0, 0.004, (512, 3))
+    s, fl = make_fluid(x, d, max_speed=2.0, periodic=((0, 0, 0), (0.4, 0.4, 0.4)), cohesion=0.5, device=dev)
+    s.state.v.assign(rng.normal(0, 0.3, x.shape).astype(np.float32))
+    for _ in range(10):
+        s.step(fl.max_step())
+    fl.update_density(s.model, s.state)
+    return np.sort(fl.rho.numpy())
+
+
+def pcisph(dev):
+    from warpanim.sim.pcisph import PCISPHFluid
+    from warpanim.sim.sph import box_boundary, calibrated_mass, lattice
+
+    d, dt = 0.05, 2e-3
+    x = lattice((0, 0, 0), (0.3, 0.4, 0.3), d)
+    s = wa.ParticleSystem(x, mass=calibrated_mass(d, 2 * d, 1000.0), radius=0.5 * d, device=dev)
+    s.add_force(wa.Gravity())
+    fl = s.add_force(PCISPHFluid(2 * d, d, dt, boundary=box_boundary((0, 0, 0), (0.3, 0.8, 0.3), d / 2), boundary_spacing=d / 2))
+    for _ in range(20):
+        s.step(dt)
+    return np.concatenate([np.sort(fl.rho.numpy()), [fl.iterations]])
+
+
+def neighbours(dev):
+    from warpanim.sim.neighbors import neighbor_lists
+
+    rng = np.random.default_rng(5)
+    x = rng.uniform(0, 1, (4000, 3))
+    out = []
+    for method in ("hashgrid", "spatialhash"):
+        start, nbr = neighbor_lists(x, 0.08, method=method, device=dev)
+        start, nbr = (a.numpy() if hasattr(a, "numpy") else np.asarray(a) for a in (start, nbr))
+        counts = np.diff(start)
+        out.append(counts.astype(np.float64))
+        out.append(np.sort(np.asarray(nbr)[: int(start[1])]).astype(np.float64))  # particle 0's neighbours
+    return np.concatenate(out)
+
+
+def hair(dev):
+    roots = np.random.default_rng(6).normal(0, 1, (200, 3)) * np.array([0.1, 0.0, 0.1]) + np.array([0, 1.0, 0])
+    s, springs, _ = wa.make_hair(roots, np.tile([0.3, 0.2, 0.0], (200, 1)), length=0.3, segments=8, device=dev)
+    s.add_force(wa.Gravity())
+    s.add_constraint(wa.Sphere((0, 0.8, 0), 0.15))
+    n = wa.sim.cloth.stable_substeps(s, springs, 1 / 24)
+    for _ in range(6):
+        s.advance(1 / 24, n)
+    return s.positions()
+
+
+CHECKS = {"springs": (springs, 1e-4), "fountain": (fountain, 1e-3), "skinning": (skinning, 1e-5), "channels": (channels, 1e-5), "cloth": (cloth, 1e-3), "sph": (sph, 2e-2), "marching_cubes": (surface, 1e-5), "jump_state_machine": (jump, 0.0), "nbody": (nbody, 1e-4), "fk": (fk, 1e-5), "sph_periodic_cohesion": (sph_periodic, 2e-2), "pcisph_boundary": (pcisph, 2e-2), "neighbour_lists": (neighbours, 0.0), "hair": (hair, 1e-3)}
 
 
 def main():

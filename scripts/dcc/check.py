@@ -33,7 +33,8 @@ def frames_of(path) -> list[int]:
 
 
 def export(out_dir: Path) -> list[Path]:
-    """The reference set: the wasp skinned and walking, the head with blend shapes, a particle
+    """The reference set: the wasp skinned and walking, the head with blend shapes, a crowd
+    (skinned characters sharing a referenced prototype, and baked), a particle
     cache, a cloth mesh cache, hair curves and a marching-cubes mesh whose topology
     changes every frame (the export kinds that exist so far)."""
     import warpanim as wa
@@ -60,6 +61,9 @@ def export(out_dir: Path) -> list[Path]:
         poses = np.tile(head.pose_dofs(), (T, 1))
         poses[:, 4] = np.linspace(-0.5, 0.5, T)
         files.append(wa.write_usd_skel(out_dir / "head_blendshapes.usdc", head, face, animation=poses, morph_animation=w, name="Head"))
+        mod = load_scene_module("crowd")  # several characters in one file: referenced prototype, and baked
+        files.append(run_scene(mod.build(mod.Config(frames=12, count=4, mode="skel", device="cpu")), out_dir / "crowd_skel.usdc"))
+        files.append(run_scene(mod.build(mod.Config(frames=12, count=4, mode="baked", device="cpu")), out_dir / "crowd_baked.usdc"))
     mod = load_scene_module("fountain")
     files.append(run_scene(mod.build(mod.Config(frames=24, device="cpu")), out_dir / "particles.usdc"))
     mod = load_scene_module("flag")
@@ -88,7 +92,7 @@ def expected(path, frames) -> dict:
 
     stage = Usd.Stage.Open(str(path))
     out = {}
-    for prim in stage.Traverse():
+    for prim in stage.Traverse(Usd.TraverseInstanceProxies()):  # instanced characters too
         name = str(prim.GetPath())
         per = {}
         for f in frames:

@@ -1,6 +1,7 @@
 """The animation scenes: the walking wasp, the crowd (both output modes) and the jump."""
 
 import numpy as np
+import pytest
 from pxr import Usd, UsdGeom
 
 from warpanim.render.stage_geometry import MeshGeom, PointsGeom, frame_geometry
@@ -18,11 +19,13 @@ def test_wasp_walk_scene_walks_the_skinned_wasp_forward_beside_the_fountain(cse1
     assert any(isinstance(g, PointsGeom) and len(g.points) > 100 for g in geo)  # the fountain sprays
 
 
-def test_crowd_instances_are_skinned_by_usdskel_exactly_as_warpanim_skins_them(cse169, tmp_path):
+@pytest.mark.parametrize("instanced", [False, True])
+def test_crowd_characters_are_skinned_by_usdskel_exactly_as_warpanim_skins_them(cse169, tmp_path, instanced):
     mod = load_scene_module("crowd")
-    sc = mod.build(mod.Config(count=6, frames=6, data_dir=str(cse169), device="cpu"))
+    sc = mod.build(mod.Config(count=6, frames=6, instanced=instanced, data_dir=str(cse169), device="cpu"))
     stage = Usd.Stage.Open(str(run_scene(sc, tmp_path / "c.usdc")))
-    assert stage.GetPrimAtPath("/World/Crowd/wasp_0003").IsInstance()
+    assert stage.GetPrimAtPath("/World/Crowd/wasp_0003").IsInstance() == instanced
+    assert stage.GetPrimAtPath("/World/Crowd").IsA(UsdGeom.Xform)  # typed parent: DCCs keep the hierarchy
     ours, _ = sc.rig.evaluate(sc.pose)
     meshes = [g for g in frame_geometry(stage, 5) if isinstance(g, MeshGeom)]
     assert len(meshes) == 6

@@ -61,14 +61,26 @@ def dofs_from_locals(skeleton, locals_: np.ndarray) -> np.ndarray:
 
 
 def read_usd_anim(path, skeleton, root: str | None = None):
-    """The first ``UsdSkelAnimation`` in ``path`` (under ``root`` if given) as a baked clip of ``skeleton``'s DOFs."""
+    """The first ``UsdSkelAnimation`` in ``path`` as a baked clip of ``skeleton``'s DOFs.
+
+    With ``root`` (a SkelRoot path, instanced or not): the animation that root binds
+    (``skel:animationSource``), else the first one under it.
+    """
     from ..anim.clip import BakedClip
     from .usd_skel import _from_m4, joint_paths
 
     stage = Usd.Stage.Open(str(path))
     if stage is None:
         raise ValidationError(f"{path}: USD could not open it")
-    prim = next((p for p in stage.Traverse() if p.IsA(UsdSkel.Animation) and (root is None or str(p.GetPath()).startswith(root.rstrip("/") + "/"))), None)
+    prim = None
+    if root is not None:
+        rp = stage.GetPrimAtPath(root)
+        targets = UsdSkel.BindingAPI(rp).GetAnimationSourceRel().GetTargets() if rp and rp.HasAPI(UsdSkel.BindingAPI) else []
+        if targets and stage.GetPrimAtPath(targets[0]).IsA(UsdSkel.Animation):
+            prim = stage.GetPrimAtPath(targets[0])
+    if prim is None:
+        prims = stage.Traverse(Usd.TraverseInstanceProxies())
+        prim = next((p for p in prims if p.IsA(UsdSkel.Animation) and (root is None or str(p.GetPath()).startswith(root.rstrip("/") + "/"))), None)
     if prim is None:
         raise ValidationError(f"{path}: no UsdSkelAnimation prim")
     anim = UsdSkel.Animation(prim)

@@ -311,7 +311,7 @@ def read_usd_skel(path, device=None, root: str | None = None):
     stage = Usd.Stage.Open(str(path))
     if stage is None:
         raise ValidationError(f"{path}: USD could not open it")
-    scope = [p for p in stage.Traverse() if root is None or str(p.GetPath()).startswith(root.rstrip("/") + "/")]
+    scope = [p for p in stage.Traverse(Usd.TraverseInstanceProxies()) if root is None or str(p.GetPath()).startswith(root.rstrip("/") + "/")]
     skel_prim = next((p for p in scope if p.IsA(UsdSkel.Skeleton)), None)
     if skel_prim is None:
         raise ValidationError(f"{path}: no UsdSkel Skeleton prim")
