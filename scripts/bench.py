@@ -570,6 +570,37 @@ def cloth_self_collision(device):
     return [Row("cloth_self_collision", "64x64 cloth substep with self-collision (HashGrid rebuild + repulsion; no graph)", per(tb), per(ta), "the same cloth without self-collision (graph)", note="ratio < 1: the cost of self-collision")]
 
 
+@case
+def cloth_implicit(device):
+    """Stiff cloth per frame: semi-implicit backward Euler at large steps vs symplectic Euler at its stability limit."""
+    import warp as wp
+    import warpanim as wa
+
+    mesh = wa.ClothMesh.grid_mesh(48, 48, size=(1.0, 1.0), center=(0, 1.0, 0), axes="xy")
+    frame = 1 / 60
+
+    def make(integrator):
+        s, springs = wa.make_cloth(mesh, ks=(2.0e4, 5.0e3, 500.0), kd=(0.5, 0.2, 0.05), pinned=[48 * 47, 48 * 48 - 1], integrator=integrator, cg_iterations=20, device=device)
+        s.add_force(wa.Gravity())
+        s.add_force(wa.AeroTriangles(mesh.triangles, wind=wa.ConstantWind((3.0, 0.0, 1.0))))
+        s.add_constraint(wa.Ground(height=0.0))
+        return s, springs
+
+    ex, sp = make("symplectic")
+    n_ex = wa.sim.cloth.stable_substeps(ex, sp, frame)
+    im, _ = make("implicit")
+    n_im = 2
+    sync = lambda: wp.synchronize_device(device)  # noqa: E731
+    t_ex = timeit(lambda: ex.advance(frame, n_ex), repeat=5, sync=sync)
+    t_im = timeit(lambda: im.advance(frame, n_im), repeat=5, sync=sync)
+    for _ in range(60):  # one more simulated second: the large step stays stable
+        im.advance(frame, n_im)
+    stable = bool(np.all(np.isfinite(im.positions())))
+    gain = (frame / n_im) / wa.stability_limit(ex, sp)[0]
+    what = f"48x48 stiff cloth (k_s 2e4 N/m) + aero + ground, per 1/60 s frame: implicit {n_im} steps x 20 CG iterations (step {gain:.0f}x the explicit limit, stable over 1 s: {stable})"
+    return [Row("cloth_implicit", what, t_im, t_ex, f"symplectic Euler, {n_ex} substeps (0.8 of its limit), graph")]
+
+
 # -- SPH cases ---------------------------------------------------------------------
 @case
 def sph_vs_warp(device):

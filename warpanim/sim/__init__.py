@@ -7,6 +7,7 @@ from .constraints import Box, Ground, PeriodicBox, Plane
 from .hair import make_hair
 from .emitter import Emitter
 from .forces import Drag, Force, Gravity, NBodyGravity, SpringDampers
+from .implicit import ImplicitEuler
 from .integrators import ForwardEuler, SymplecticEuler
 from .particles import ParticleModel, ParticleState, ParticleSystem
 
@@ -31,6 +32,7 @@ __all__ = [
     "Emitter",
     "Force",
     "ForwardEuler",
+    "ImplicitEuler",
     "Gravity",
     "Ground",
     "NBodyGravity",

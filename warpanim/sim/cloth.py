@@ -156,7 +156,7 @@ class ClothMesh:
         return np.array(out, dtype=np.int64).reshape(-1, 2)
 
 
-def make_cloth(mesh: ClothMesh, mass: float | None = None, density: float = 0.2, ks=(2000.0, 500.0, 50.0), kd=(0.05, 0.02, 0.005), pinned=None, radius: float = 0.005, device=None):
+def make_cloth(mesh: ClothMesh, mass: float | None = None, density: float = 0.2, ks=(2000.0, 500.0, 50.0), kd=(0.05, 0.02, 0.005), pinned=None, radius: float = 0.005, integrator: str = "symplectic", cg_iterations: int = 20, device=None):
     """A particle system for ``mesh`` plus its springs.
 
     Args:
@@ -164,6 +164,9 @@ def make_cloth(mesh: ClothMesh, mass: float | None = None, density: float = 0.2,
         ks, kd: ``(structural, shear, bend)`` stiffness N/m and damping N s/m, each >= 0.
         pinned: vertex indices (or a bool mask) held fixed (kinematic).
         radius: particle radius m (collision thickness).
+        integrator: ``"symplectic"`` (explicit, substep within :func:`stability_limit`)
+            or ``"implicit"`` (:class:`~warpanim.sim.implicit.ImplicitEuler` on the
+            springs with ``cg_iterations`` CG iterations: large steps for stiff cloth).
 
     Returns ``(system, springs)``.
     """
@@ -195,6 +198,12 @@ def make_cloth(mesh: ClothMesh, mass: float | None = None, density: float = 0.2,
     springs = system.add_force(SpringDampers(pairs, ks=ks[kind], kd=kd[kind]))
     springs.kind = kind
     system.cloth_mesh = mesh
+    if integrator == "implicit":
+        from .implicit import ImplicitEuler
+
+        system.set_integrator(ImplicitEuler(springs, iterations=cg_iterations))
+    elif integrator != "symplectic":
+        raise ValidationError(f"make_cloth: integrator must be 'symplectic' or 'implicit', got {integrator!r}")
     return system, springs
 
 

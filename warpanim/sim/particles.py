@@ -148,6 +148,18 @@ class ParticleSystem:
         self._fused_planes()
         return constraint
 
+    def set_integrator(self, integrator):
+        """Replace the integrator (``"symplectic"``, ``"euler"``, or an object such as
+        :class:`~warpanim.sim.implicit.ImplicitEuler`); returns it. Invalidates graphs."""
+        if isinstance(integrator, str):
+            integrator = make_integrator(integrator)
+        bind = getattr(integrator, "bind", None)
+        if bind is not None:
+            bind(self.model, self.state)
+        self.integrator = integrator
+        self._graphs.clear()
+        return integrator
+
     def add_emitter(self, emitter):
         """Append an emitter (run before forces each step); returns it."""
         emitter.bind(self, self.step_count)

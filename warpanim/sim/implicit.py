@@ -1,0 +1,82 @@
+"""Semi-implicit backward Euler for stiff spring-damper systems (Baraff & Witkin 1998).
+
+Explicit (symplectic) Euler is stable only while ``h`` stays under about
+``2 sqrt(m / k)`` per spring (:func:`warpanim.sim.cloth.stability_limit`),
+so stiff cloth needs many substeps. :class:`ImplicitEuler` linearises
+backward Euler around the current state and solves for the velocity change
+with a fixed number of preconditioned conjugate-gradient iterations in Warp
+kernels (see :mod:`warpanim.kernels.implicit`), which stays stable at steps
+many times the explicit limit; it damps more than symplectic Euler (it is
+first-order and dissipative), the price of the large step.
+
+Only the springs of one :class:`~warpanim.sim.forces.SpringDampers` force are
+treated implicitly; every other force (gravity, aerodynamics, colliders'
+penalty forces) enters explicitly through ``f0``. Constraints run after the
+step as with the explicit integrators.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import warp as wp
+
+from ..errors import ValidationError
+from ..kernels import implicit as K
+from .integrators import FusedPlanes
+
+
+class ImplicitEuler:
+    """Linearised backward Euler on ``springs`` with ``iterations`` CG iterations a step.
+
+    Use with :meth:`warpanim.sim.particles.ParticleSystem.set_integrator` (or
+    ``make_cloth(..., integrator="implicit")``). Graph capture works: the
+    iteration count is fixed and every reduction stays on the device.
+    """
+
+    kernel = K.implicit_finish
+
+    def __init__(self, springs, iterations: int = 20):
+        if not hasattr(springs, "_owner"):
+            raise ValidationError("ImplicitEuler: springs must be a SpringDampers force already added to the system")
+        self.iterations = int(iterations)
+        if self.iterations < 1:
+            raise ValidationError(f"ImplicitEuler: iterations must be >= 1, got {iterations}")
+        self.springs = springs
+
+    def bind(self, model, state) -> None:
+        dev, n = model.device, model.count
+        self.device = dev
+        self.k_blocks = wp.zeros(max(1, int(self.springs.count)), dtype=wp.mat33, device=dev)
+        self.diag = wp.zeros(n, dtype=wp.mat33, device=dev)
+        self.pinv = wp.zeros(n, dtype=wp.mat33, device=dev)
+        self.b, self.dv, self.r, self.z, self.p, self.ap = (wp.zeros(n, dtype=wp.vec3, device=dev) for _ in range(6))
+        self.scal = wp.zeros(3 * (self.iterations + 1) + 2, dtype=float, device=dev)
+
+    def residual(self) -> float:
+        """The last step's CG residual relative to its start, ``sqrt(r.P^-1 r / r0.P^-1 r0)``
+        (host read; for tests and tuning ``iterations``)."""
+        sc = self.scal.numpy()
+        return float(np.sqrt(max(0.0, sc[3 * self.iterations]) / sc[0])) if sc[0] > 0 else 0.0
+
+    def apply(self, model, state, dt: float, status, planes=None) -> None:
+        """Solve for dv, then ``v += dv``, ``x += dt v``, planes, ageing and the NaN check."""
+        if planes is None:
+            planes = FusedPlanes.none(model.device)
+        sp, dev, n = self.springs, model.device, model.count
+        for a in (self.diag, self.b, self.scal):
+            a.zero_()
+        if sp._owners:
+            wp.launch(K.spring_jacobians, sp._owners, inputs=[state.x, state.v, sp._owner, sp._start, sp._other, sp._params, dt], outputs=[self.k_blocks, self.diag, self.b], device=dev)
+        wp.launch(K.cg_start, n, inputs=[state.f, model.mass, model.inv_mass, state.alive, dt, self.b, self.diag], outputs=[self.dv, self.r, self.pinv, self.p, self.ap, self.scal], device=dev)
+        for k in range(self.iterations):
+            if sp._owners:
+                wp.launch(K.cg_matvec, sp._owners, inputs=[self.p, sp._owner, sp._start, sp._other, self.k_blocks, k], outputs=[self.ap, self.scal], device=dev)
+            wp.launch(K.cg_update, n, inputs=[model.inv_mass, state.alive, self.p, self.ap, self.pinv, k], outputs=[self.dv, self.r, self.z, self.scal], device=dev)
+            if k + 1 < self.iterations:
+                wp.launch(K.cg_direction, n, inputs=[model.mass, self.z, k], outputs=[self.p, self.ap, self.scal], device=dev)
+        wp.launch(
+            K.implicit_finish,
+            n,
+            inputs=[state.x, state.v, self.dv, model.inv_mass, state.alive, dt, state.age, state.lifetime, status, model.radius, planes.planes, planes.params],
+            device=dev,
+        )
