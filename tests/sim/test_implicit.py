@@ -90,3 +90,15 @@ def test_implicit_integrator_refuses_bad_input():
     mesh = wa.ClothMesh.grid_mesh(4, 4)
     with pytest.raises(ValidationError, match="integrator must be"):
         wa.make_cloth(mesh, integrator="rk4", device="cpu")
+
+
+def test_a_non_finite_implicit_step_stops_naming_the_step_and_particle():
+    s, springs = _chain()
+    s.set_integrator(wa.ImplicitEuler(springs, iterations=5))
+    s.step(0.01)
+    v = s.velocities()
+    v[4] = np.nan
+    s.state.v.assign(v)
+    # the NaN spreads through the global CG solve, so the named particle is the first of all
+    with pytest.raises(SimulationError, match=r"non-finite at step 1: particle"):
+        s.step(0.01)

@@ -174,6 +174,8 @@ def test_surface_tension_pulls_a_floating_cube_of_fluid_into_a_ball():
 def test_a_periodic_box_smaller_than_the_support_is_refused():
     with pytest.raises(ValidationError, match="cohesion: must be >= 0"):
         SPHFluid(h=0.1, cohesion=-1.0)
+    with pytest.raises(ValidationError, match="PeriodicBox: lo"):
+        wa.PeriodicBox((0, 0, 0), (1.0, -1.0, 1.0))
     with pytest.raises(ValidationError, match="periodic box size"):
         SPHFluid(h=0.1, periodic=((0, 0, 0), (0.2, 1.0, 1.0)))
 
