@@ -102,3 +102,18 @@ def test_a_non_finite_implicit_step_stops_naming_the_step_and_particle():
     # the NaN spreads through the global CG solve, so the named particle is the first of all
     with pytest.raises(SimulationError, match=r"non-finite at step 1: particle"):
         s.step(0.01)
+
+
+def test_an_implicit_frame_replayed_from_a_captured_graph_equals_step_by_step_launches():
+    def make():
+        mesh = wa.ClothMesh.grid_mesh(12, 12, size=(1.0, 1.0), center=(0.0, 1.0, 0.0), axes="xy")
+        s, _ = wa.make_cloth(mesh, ks=(2.0e4, 5.0e3, 500.0), kd=(0.5, 0.2, 0.05), pinned=[132, 143], integrator="implicit", device="cpu")
+        s.add_force(wa.Gravity())
+        return s
+
+    a, b = make(), make()
+    for _ in range(10):  # the CG scalars and blocks are re-zeroed inside the graph every step
+        a.advance(1 / 60, 2, graph=True)
+        b.advance(1 / 60, 2, graph=False)
+    np.testing.assert_array_equal(a.positions(), b.positions())
+    assert np.abs(a.positions() - make().positions()).max() > 5e-5  # it sagged under gravity (stiff springs: a little)
