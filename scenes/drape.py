@@ -27,6 +27,8 @@ class Config(SceneConfig):
     n: int = 40
     collider: str = "sphere"
     self_collision: bool = False
+    integrator: str = "symplectic"  # or "implicit": Baraff-Witkin steps, 4 a frame by default
+    stiffness: float = 800.0  # structural k_s N/m (shear and bend scale with it)
 
 
 CENTER, RADIUS = (0.0, 0.55, 0.0), 0.5
@@ -38,7 +40,10 @@ class Drape(Scene):
     def __init__(self, cfg: Config):
         super().__init__(cfg)
         self.mesh = wa.ClothMesh.grid_mesh(cfg.n, cfg.n, size=(2.0, 2.0), center=(0.0, 1.6, 0.0), axes="xz")
-        self.system, self.springs = wa.make_cloth(self.mesh, density=0.2, ks=(800.0, 200.0, 5.0), kd=(0.02, 0.01, 0.001), radius=0.01, device=cfg.device)
+        if cfg.integrator not in ("symplectic", "implicit"):
+            raise ConfigError(f"--set integrator={cfg.integrator}: expected symplectic or implicit")
+        k = cfg.stiffness
+        self.system, self.springs = wa.make_cloth(self.mesh, density=0.2, ks=(k, k / 4, k / 160), kd=(0.02, 0.01, 0.001), radius=0.01, integrator=cfg.integrator, device=cfg.device)
         self.system.add_force(wa.Gravity())
         self.system.add_force(wa.AeroTriangles(self.mesh.triangles, cd=1.0))  # still air: drag slows the fall
         self.ball = trimesh.creation.icosphere(subdivisions=3, radius=RADIUS)
@@ -52,8 +57,11 @@ class Drape(Scene):
         if cfg.self_collision:
             self.system.add_force(wa.SelfCollision(thickness=0.03, stiffness=50.0, damping=0.01))
         self.system.add_constraint(wa.Ground(restitution=0.0, friction=0.6))
-        self.substeps = cfg.substeps or stable_substeps(self.system, self.springs, self.frame_dt)
-        wa.check_step(self.system, self.springs, self.frame_dt / self.substeps)
+        if cfg.integrator == "implicit":
+            self.substeps = cfg.substeps or 4
+        else:
+            self.substeps = cfg.substeps or stable_substeps(self.system, self.springs, self.frame_dt)
+            wa.check_step(self.system, self.springs, self.frame_dt / self.substeps)
 
     def define(self, cache) -> None:
         self.track = cache.mesh("/World/Cloth", [3] * len(self.mesh.triangles), self.mesh.triangles.reshape(-1), self.mesh.texcoords)

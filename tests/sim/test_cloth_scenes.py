@@ -2,6 +2,7 @@
 
 import imageio.v3 as iio
 import numpy as np
+import pytest
 from pxr import Usd, UsdGeom
 
 from warpanim.render import render_image
@@ -30,8 +31,11 @@ def test_flag_writes_a_mesh_with_topology_once_and_time_sampled_points_normals(t
     assert p[:, 0].max() > -0.8 + 1.0
 
 
-def test_drape_rests_on_the_sphere_and_ground(tmp_path):
-    sc, stage = _run("drape", tmp_path, frames=48, n=20)
+
+@pytest.mark.parametrize("integrator, stiffness", [("symplectic", 800.0), ("implicit", 20000.0)])
+def test_drape_rests_on_the_sphere_and_ground(tmp_path, integrator, stiffness):
+    # implicit: 25x stiffer cloth at 4 steps a frame (explicitly it would need ~160)
+    sc, stage = _run("drape", tmp_path, frames=48, n=20, integrator=integrator, stiffness=stiffness)
     p = np.asarray(UsdGeom.Mesh(stage.GetPrimAtPath("/World/Cloth")).GetPointsAttr().Get(47))
     d = np.linalg.norm(p - np.array([0.0, 0.55, 0.0]), axis=1)
     assert d.min() >= 0.5 + 0.01 - 1e-4  # outside the ball by the particle radius
