@@ -502,3 +502,43 @@ def pcisph_pressure_force(
 def add_vec3(a: wp.array(dtype=wp.vec3), b: wp.array(dtype=wp.vec3)):
     i = wp.tid()
     a[i] = a[i] + b[i]
+
+
+# -- XSPH velocity smoothing (Monaghan 1989) ------------------------------------------------
+@wp.kernel
+def xsph_velocity(
+    nbr: wp.array2d(dtype=wp.int32),
+    count: wp.array(dtype=wp.int32),
+    x: wp.array(dtype=wp.vec3),
+    v: wp.array(dtype=wp.vec3),
+    mass: wp.array(dtype=float),
+    alive: wp.array(dtype=wp.int32),
+    inv_mass: wp.array(dtype=float),
+    rho: wp.array(dtype=float),
+    h: float,
+    eps: float,
+    per: Periodic,
+    v_out: wp.array(dtype=wp.vec3),
+):
+    """``v_i + eps sum_j 2 m_j / (rho_i + rho_j) (v_j - v_i) W_poly6(x_ij)`` into ``v_out``
+    (Monaghan 1989's XSPH): neighbours move more alike, and since the pair terms are
+    antisymmetric once weighted by m_i, momentum is unchanged. Pinned and dead
+    particles keep their velocity."""
+    i = wp.tid()
+    vi = v[i]
+    if alive[i] == 0 or inv_mass[i] == 0.0:
+        v_out[i] = vi
+        return
+    xi = x[i]
+    rhoi = rho[i]
+    h2 = h * h
+    acc = wp.vec3(0.0)
+    c = int(0)
+    c_end = count[i]
+    while c < c_end:
+        j = nbr[i, c]
+        r2 = wp.length_sq(min_image(xi - x[j], per))
+        if r2 < h2:
+            acc += (2.0 * mass[j] / (rhoi + rho[j]) * poly6(r2, h)) * (v[j] - vi)
+        c += 1
+    v_out[i] = vi + eps * acc

@@ -134,6 +134,30 @@ def test_momentum_is_conserved_in_a_closed_periodic_box_without_gravity():
     assert np.abs(rho / 1000.0 - 1.0).max() < 0.05  # still a full-density fluid: no gaps at the faces
 
 
+def test_xsph_smooths_velocity_noise_and_keeps_momentum():
+    from warpanim.sim.sph import XSPH
+
+    d = 0.05
+    lo, hi = (0, 0, 0), (0.4, 0.4, 0.4)
+    rng = np.random.default_rng(7)
+    x = lattice(lo, hi, d)
+    v = rng.normal(0, 0.3, x.shape) + np.array([0.2, 0.0, 0.0])  # noise on a uniform drift
+    spread = {}
+    for eps in (0.0, 0.5):
+        s, fluid = make_fluid(x, d, max_speed=1.0, alpha=0.0, viscosity=0.0, periodic=(lo, hi), device="cpu")
+        s.add_constraint(XSPH(fluid, eps))
+        s.state.v.assign(v.astype(np.float32))
+        for _ in range(20):
+            s.step(fluid.max_step())
+        u = s.velocities().astype(np.float64)
+        spread[eps] = np.std(u - u.mean(0))
+        m = s.model.mass_host[0]
+        np.testing.assert_allclose(m * u.sum(0), m * v.sum(0), atol=1e-4 * m * np.abs(v).sum())
+    assert spread[0.5] < 0.2 * spread[0.0]  # neighbours move more alike (measured: 0.25 -> 0.015 m/s)
+    with pytest.raises(ValidationError, match="eps must be in"):
+        XSPH(fluid, 2.0)
+
+
 def test_periodic_neighbours_match_a_minimum_image_brute_force():
     d = 0.05
     rng = np.random.default_rng(5)

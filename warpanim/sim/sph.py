@@ -238,6 +238,35 @@ class SPHFluid(Force):
         return field
 
 
+class XSPH:
+    """XSPH velocity smoothing (Monaghan 1989) after each step, over ``fluid``'s
+    neighbour lists and last densities: ``v_i += eps sum_j 2 m_j / (rho_i + rho_j)
+    (v_j - v_i) W_ij``. It damps the particle-scale noise of WCSPH without the
+    Laplacian's shear viscosity and conserves momentum; ``eps`` about 0.05-0.5.
+    Add it as a constraint (after contacts): ``system.add_constraint(XSPH(fluid, 0.1))``.
+    """
+
+    kernel = K.xsph_velocity
+
+    def __init__(self, fluid: SPHFluid, eps: float = 0.1):
+        if not isinstance(fluid, SPHFluid):
+            raise ValidationError("XSPH: fluid must be an SPHFluid force")
+        self.fluid = fluid
+        self.eps = check_scalar("eps", eps, nonnegative=True)
+        if self.eps > 1.0:
+            raise ValidationError(f"XSPH: eps must be in [0, 1], got {self.eps}")
+
+    def bind(self, model, state) -> None:
+        self.v_out = wp.zeros(model.count, dtype=wp.vec3, device=model.device)
+
+    def apply(self, model, state, dt: float) -> None:
+        fl = self.fluid
+        if not fl._valid:  # no list yet (the fluid has not run)
+            return
+        wp.launch(K.xsph_velocity, model.count, inputs=[fl.nbr, fl.nbr_count, state.x, state.v, model.mass, state.alive, model.inv_mass, fl.rho, fl.h, self.eps, fl.periodic], outputs=[self.v_out], device=model.device)
+        wp.copy(state.v, self.v_out)
+
+
 def make_fluid(positions, spacing: float, h: float | None = None, rho0: float = 1000.0, max_speed: float = 3.0, viscosity: float = 0.01, alpha: float = 0.2, boundary=None, boundary_spacing: float | None = None, periodic=None, cohesion: float = 0.0, device=None):
     """A particle system of fluid particles at ``positions`` (m) on a lattice of ``spacing``.
 
