@@ -131,12 +131,13 @@ def fk(dev):
 
 
 def sph_periodic(dev):
-    from warpanim.sim.sph import lattice, make_fluid
+    from warpanim.sim.sph import XSPH, lattice, make_fluid
 
     d = 0.05
     rng = np.random.default_rng(4)
     x = lattice((0, 0, 0), (0.4, 0.4, 0.4), d) + rng.normal(0, 0.004, (512, 3))
     s, fl = make_fluid(x, d, max_speed=2.0, periodic=((0, 0, 0), (0.4, 0.4, 0.4)), cohesion=0.5, device=dev)
+    s.add_constraint(XSPH(fl, 0.1))
     s.state.v.assign(rng.normal(0, 0.3, x.shape).astype(np.float32))
     for _ in range(10):
         s.step(fl.max_step())
@@ -184,7 +185,7 @@ def hair(dev):
     return s.positions()
 
 
-CHECKS = {"springs": (springs, 1e-4), "fountain": (fountain, 1e-3), "skinning": (skinning, 1e-5), "channels": (channels, 1e-5), "cloth": (cloth, 1e-3), "sph": (sph, 2e-2), "marching_cubes": (surface, 1e-5), "jump_state_machine": (jump, 0.0), "nbody": (nbody, 1e-4), "fk": (fk, 1e-5), "sph_periodic_cohesion": (sph_periodic, 2e-2), "pcisph_boundary": (pcisph, 2e-2), "neighbour_lists": (neighbours, 0.0), "hair": (hair, 1e-3)}
+CHECKS = {"springs": (springs, 1e-4), "fountain": (fountain, 1e-3), "skinning": (skinning, 1e-5), "channels": (channels, 1e-5), "cloth": (cloth, 1e-3), "sph": (sph, 2e-2), "marching_cubes": (surface, 1e-5), "jump_state_machine": (jump, 0.0), "nbody": (nbody, 1e-4), "fk": (fk, 1e-5), "sph_periodic_cohesion_xsph": (sph_periodic, 2e-2), "pcisph_boundary": (pcisph, 2e-2), "neighbour_lists": (neighbours, 0.0), "hair": (hair, 1e-3)}
 
 
 def main():
