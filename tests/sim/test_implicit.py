@@ -117,3 +117,29 @@ def test_an_implicit_frame_replayed_from_a_captured_graph_equals_step_by_step_la
         b.advance(1 / 60, 2, graph=False)
     np.testing.assert_array_equal(a.positions(), b.positions())
     assert np.abs(a.positions() - make().positions()).max() > 5e-5  # it sagged under gravity (stiff springs: a little)
+
+
+def test_implicit_steps_never_increase_the_energy_of_an_unforced_cloth_even_at_huge_steps():
+    mesh = wa.ClothMesh.grid_mesh(12, 12)
+    rng = np.random.default_rng(0)
+    s, springs = wa.make_cloth(mesh, ks=(500.0, 100.0, 10.0), kd=(0.0, 0.0, 0.0), integrator="implicit", cg_iterations=40, device="cpu")
+    s.state.x.assign((mesh.points + rng.normal(0, 0.01, mesh.points.shape)).astype(np.float32))
+    s.state.v.assign(rng.normal(0, 0.5, mesh.points.shape).astype(np.float32))
+    pairs = springs.pairs.numpy()
+    ks, rest = springs.ks.numpy().astype(np.float64), springs.rest_length.numpy().astype(np.float64)
+    m = s.model.mass_host
+
+    def energy():
+        x, v = s.positions().astype(np.float64), s.velocities().astype(np.float64)
+        ln = np.linalg.norm(x[pairs[:, 1]] - x[pairs[:, 0]], axis=1)
+        return 0.5 * (m[:, None] * v * v).sum() + 0.5 * (ks * (ln - rest) ** 2).sum()
+
+    h = 10 * wa.stability_limit(s, springs)[0]  # explicit Euler would explode here
+    e = [energy()]
+    for _ in range(30):
+        s.step(h)
+        e.append(energy())
+    e = np.array(e)
+    # no damping at all: backward Euler's own dissipation is all that removes energy
+    assert np.all(np.diff(e) <= 1e-3 * e[0])
+    assert e[-1] < 0.5 * e[0]
