@@ -651,15 +651,16 @@ def sph_vs_warp(device):
 
 @case
 def pcisph_cost(device):
-    """PCISPH (incompressible, 0.1% tolerance) substep cost and iterations vs WCSPH, on a dam break."""
+    """PCISPH and DFSPH (incompressible, 0.1% tolerance) substep cost and iterations vs WCSPH, on a dam break."""
     import math
 
     import warp as wp
     import warpanim as wa
+    from warpanim.sim.dfsph import DFSPHFluid
     from warpanim.sim.pcisph import PCISPHFluid
     from warpanim.sim.sph import box_boundary, calibrated_mass, lattice
 
-    d, dt = 0.03, 1.5e-3
+    d, dt, dt_df = 0.03, 1.5e-3, 1.5e-3  # DFSPH here spikes splash particles at 3 ms (no warm start; see README)
     h = 2 * d
     x = lattice((0, 0, 0), (0.5, 0.8, 0.6), d)
     wall = box_boundary((0, 0, 0), (1.6, 1.2, 0.6), d / 2)
@@ -669,6 +670,8 @@ def pcisph_cost(device):
         s.add_force(wa.Gravity())
         if solver == "pcisph":
             f = s.add_force(PCISPHFluid(h, d, dt, max_speed=4.0, boundary=wall, boundary_spacing=d / 2))
+        elif solver == "dfsph":
+            f = s.add_force(DFSPHFluid(h, d, dt_df, max_speed=4.0, boundary=wall, boundary_spacing=d / 2))
         else:
             f = s.add_force(wa.sim.sph.SPHFluid(h, 1000.0, max_speed=4.0, spacing=d, boundary=wall, boundary_spacing=d / 2))
         s.add_constraint(wa.Box((0, 0, 0), (1.6, 2.0, 0.6), friction=0.0))
@@ -688,11 +691,26 @@ def pcisph_cost(device):
 
     t_p = timeit(pci, repeat=10, sync=sync)
     t_w = timeit(lambda: sw.step(hw), repeat=10, sync=sync)
+    sd, fd = make("dfsph")
+    for _ in range(10):
+        sd.step(dt_df)
+    its_d = []
+
+    def dfs():
+        sd.step(dt_df)
+        its_d.append((fd.iterations, fd.divergence_iterations))
+
+    t_d = timeit(dfs, repeat=10, sync=sync)
+    stable = bool(np.all(np.isfinite(sd.positions())) and fd.density_error <= fd.tolerance)
     note = f"{len(x)} particles; PCISPH dt {dt * 1e3:.2f} ms, {np.mean(its):.1f} iterations/step to 0.1%; WCSPH CFL dt {hw * 1e3:.2f} ms"
-    per_sim_second = (t_p[1] / dt, t_w[1] / hw)
+    di, dv = np.mean(its_d, 0)
+    note_d = f"DFSPH dt {dt_df * 1e3:.1f} ms, {di:.1f} density + {dv:.1f} divergence iterations/step to 0.1%, converged: {stable}"
+    per_sim_second = (t_p[1] / dt, t_w[1] / hw, t_d[1] / dt_df)
     return [
         Row("pcisph_substep", "PCISPH substep (dam break) vs a WCSPH substep", t_p, t_w, "warpanim WCSPH", note=note),
         Row("pcisph_per_sim_second", "cost per simulated second: PCISPH vs WCSPH (ratio > 1: PCISPH cheaper)", (per_sim_second[0], per_sim_second[0]), (per_sim_second[1], per_sim_second[1]), "warpanim WCSPH"),
+        Row("dfsph_substep", "DFSPH substep (dam break) vs a WCSPH substep", t_d, t_w, "warpanim WCSPH", note=note_d),
+        Row("dfsph_per_sim_second", "cost per simulated second: DFSPH vs WCSPH (ratio > 1: DFSPH cheaper)", (per_sim_second[2], per_sim_second[2]), (per_sim_second[1], per_sim_second[1]), "warpanim WCSPH"),
     ]
 
 

@@ -159,6 +159,20 @@ def pcisph(dev):
     return np.concatenate([np.sort(fl.rho.numpy()), [fl.iterations]])
 
 
+def dfsph(dev):
+    from warpanim.sim.dfsph import DFSPHFluid
+    from warpanim.sim.sph import box_boundary, calibrated_mass, lattice
+
+    d, dt = 0.05, 2e-3
+    x = lattice((0, 0, 0), (0.3, 0.4, 0.3), d)
+    s = wa.ParticleSystem(x, mass=calibrated_mass(d, 2 * d, 1000.0), radius=0.5 * d, device=dev)
+    s.add_force(wa.Gravity())
+    fl = s.add_force(DFSPHFluid(2 * d, d, dt, boundary=box_boundary((0, 0, 0), (0.3, 0.8, 0.3), d / 2), boundary_spacing=d / 2))
+    for _ in range(20):
+        s.step(dt)
+    return np.concatenate([np.sort(fl.rho.numpy()), [fl.iterations, fl.divergence_iterations]])
+
+
 def neighbours(dev):
     from warpanim.sim.neighbors import neighbor_lists
 
@@ -185,7 +199,7 @@ def hair(dev):
     return s.positions()
 
 
-CHECKS = {"springs": (springs, 1e-4), "fountain": (fountain, 1e-3), "skinning": (skinning, 1e-5), "channels": (channels, 1e-5), "cloth": (cloth, 1e-3), "sph": (sph, 2e-2), "marching_cubes": (surface, 1e-5), "jump_state_machine": (jump, 0.0), "nbody": (nbody, 1e-4), "fk": (fk, 1e-5), "sph_periodic_cohesion_xsph": (sph_periodic, 2e-2), "pcisph_boundary": (pcisph, 2e-2), "neighbour_lists": (neighbours, 0.0), "hair": (hair, 1e-3)}
+CHECKS = {"springs": (springs, 1e-4), "fountain": (fountain, 1e-3), "skinning": (skinning, 1e-5), "channels": (channels, 1e-5), "cloth": (cloth, 1e-3), "sph": (sph, 2e-2), "marching_cubes": (surface, 1e-5), "jump_state_machine": (jump, 0.0), "nbody": (nbody, 1e-4), "fk": (fk, 1e-5), "sph_periodic_cohesion_xsph": (sph_periodic, 2e-2), "pcisph_boundary": (pcisph, 2e-2), "dfsph_boundary": (dfsph, 2e-2), "neighbour_lists": (neighbours, 0.0), "hair": (hair, 1e-3)}
 
 
 def main():

@@ -304,6 +304,33 @@ def test_pcisph_resting_column_reaches_hydrostatic_pressure_with_density_error_b
     assert np.abs(s.velocities()).max() < 0.3  # at rest
 
 
+def test_dfsph_resting_column_reaches_hydrostatic_pressure_with_density_error_below_tolerance():
+    from warpanim.sim.dfsph import DFSPHFluid
+    from warpanim.sim.sph import box_boundary
+
+    d, H, W, dt = 0.04, 0.6, 0.32, 2e-3
+    h = 2 * d
+    x = lattice((0, 0, 0), (W, H, W), d)
+    s = wa.ParticleSystem(x, mass=calibrated_mass(d, h, 1000.0), radius=0.5 * d, device="cpu")
+    s.add_force(wa.Gravity())
+    fluid = s.add_force(DFSPHFluid(h, d, dt, viscosity=1.0, boundary=box_boundary((0, 0, 0), (W, 1.0, W), d / 2), boundary_spacing=d / 2))
+    s.add_constraint(wa.Box((0, 0, 0), (W, 2.0, W), friction=0.0))
+    fits = []
+    steps = 600
+    for k in range(steps):
+        s.step(dt)
+        assert fluid.density_error <= fluid.tolerance or fluid.iterations == fluid.max_iterations
+        if k >= 3 * steps // 4:  # DFSPH's per-step pressure is noisy: fit the last quarter's average
+            y, xz = s.positions()[:, 1], s.positions()[:, [0, 2]]
+            core = (np.abs(xz[:, 0] - W / 2) < 0.09) & (np.abs(xz[:, 1] - W / 2) < 0.09) & (y > 0.1) & (y < 0.45)
+            fits.append(np.linalg.lstsq(np.stack([y[core], np.ones(core.sum())], 1), fluid.p.numpy()[core].astype(np.float64), rcond=None)[0])
+    slope, intercept = np.mean(fits, axis=0)
+    assert slope / (-1000.0 * 9.81) == pytest.approx(1.0, abs=0.05)  # dp/dy = -rho0 g
+    assert abs(-intercept / slope - (s.positions()[:, 1].max() + 0.5 * d)) < 0.5 * d  # p vanishes at the surface
+    assert fluid.density_error < 1e-3 and fluid.divergence_error < 1e-3
+    assert np.abs(s.velocities()).max() < 0.3
+
+
 def test_pcisph_delta_is_positive_and_scales_with_one_over_dt_squared():
     from warpanim.sim.pcisph import pcisph_delta
 

@@ -1,0 +1,203 @@
+"""Divergence-free SPH kernels (Bender & Koschier 2015, 2017), on the Verlet lists and
+boundary particles of :mod:`warpanim.kernels.sph`.
+
+Density and its gradient use the same kernel, poly6 (Müller 2003 eq. 20), whose
+gradient for ``d = x_i - x_j`` is ``grad W = -945 / (32 pi h^9) (h^2 - r^2)^2 d``.
+
+For particle i, ``D_i = |sum_j m_j grad W_ij + sum_b psi_b grad W_ib|^2 +
+sum_j |m_j grad W_ij|^2`` (Bender & Koschier 2017 eq. 8, the denominator of the
+factor alpha_i, boundary particles in the first sum as in SPlisHSPlasH). A
+source ``s_i`` (the density's rate of change, or its predicted excess) gives
+``k_i = s_i / (c D_i)`` (``c = dt`` for divergence, ``dt^2`` for density), and the
+velocity correction is ``v_i -= dt [sum_j m_j (k_i + k_j) grad W_ij +
+sum_b psi_b k_i grad W_ib]``: the symmetric pressure form with
+``k = p / rho^2``, so momentum between fluid particles is conserved.
+"""
+
+import warp as wp
+
+from .sph import PI, Periodic, min_image, poly6
+
+wp.set_module_options({"enable_backward": False})
+
+
+@wp.func
+def poly6_grad(d: wp.vec3, r2: float, h: float):
+    """Gradient of poly6 with respect to x_i for ``d = x_i - x_j`` (zero outside h)."""
+    h2 = h * h
+    if r2 >= h2:
+        return wp.vec3(0.0)
+    q = h2 - r2
+    return (-945.0 / (32.0 * PI * h2 * h2 * h2 * h2 * h) * q * q) * d
+
+
+@wp.kernel
+def dfsph_factor(
+    nbr: wp.array2d(dtype=wp.int32),
+    count: wp.array(dtype=wp.int32),
+    x: wp.array(dtype=wp.vec3),
+    mass: wp.array(dtype=float),
+    alive: wp.array(dtype=wp.int32),
+    bgrid: wp.uint64,
+    xb: wp.array(dtype=wp.vec3),
+    psi: wp.array(dtype=float),
+    use_boundary: int,
+    h: float,
+    floor: float,
+    per: Periodic,
+    denom: wp.array(dtype=float),
+):
+    """``D_i`` (see the module docstring), at least ``floor``: a particle with few neighbours
+    (a splash, or one that sits where poly6's gradient vanishes, right on another) would
+    otherwise get an unbounded correction."""
+    i = wp.tid()
+    if alive[i] == 0:
+        return
+    xi = x[i]
+    g = wp.vec3(0.0)
+    sq = float(0.0)
+    c = int(0)
+    c_end = count[i]
+    while c < c_end:
+        j = nbr[i, c]
+        d = min_image(xi - x[j], per)
+        gj = mass[j] * poly6_grad(d, wp.length_sq(d), h)
+        g += gj
+        sq += wp.dot(gj, gj)
+        c += 1
+    if use_boundary != 0:
+        q = wp.hash_grid_query(bgrid, xi, h)
+        b = int(0)
+        while wp.hash_grid_query_next(q, b):
+            d = xi - xb[b]
+            g += psi[b] * poly6_grad(d, wp.length_sq(d), h)
+    denom[i] = wp.max(wp.dot(g, g) + sq, floor)
+
+
+@wp.kernel
+def dfsph_source(
+    nbr: wp.array2d(dtype=wp.int32),
+    count: wp.array(dtype=wp.int32),
+    x: wp.array(dtype=wp.vec3),
+    v: wp.array(dtype=wp.vec3),
+    mass: wp.array(dtype=float),
+    alive: wp.array(dtype=wp.int32),
+    bgrid: wp.uint64,
+    xb: wp.array(dtype=wp.vec3),
+    psi: wp.array(dtype=float),
+    use_boundary: int,
+    rho: wp.array(dtype=float),
+    denom: wp.array(dtype=float),
+    h: float,
+    rho0: float,
+    dt: float,
+    density_mode: int,
+    min_neighbors: int,
+    per: Periodic,
+    k: wp.array(dtype=float),
+    err_sum: wp.array(dtype=float),
+    slot: int,
+):
+    """``drho/dt_i = sum_j m_j (v_i - v_j) . grad W_ij + sum_b psi_b v_i . grad W_ib``.
+
+    Divergence mode: ``s = max(drho/dt, 0)`` (0 for particles with fewer than
+    ``min_neighbors`` neighbours, at the free surface) and ``k = s / (dt D)``.
+    Density mode: ``s = max(rho + dt drho/dt - rho0, 0)`` and ``k = s / (dt^2 D)``.
+    ``err_sum[slot]`` accumulates s (for the average error).
+    """
+    i = wp.tid()
+    if alive[i] == 0:
+        k[i] = 0.0
+        return
+    xi = x[i]
+    vi = v[i]
+    s = float(0.0)
+    c = int(0)
+    c_end = count[i]
+    while c < c_end:
+        j = nbr[i, c]
+        d = min_image(xi - x[j], per)
+        s += mass[j] * wp.dot(vi - v[j], poly6_grad(d, wp.length_sq(d), h))
+        c += 1
+    if use_boundary != 0:
+        q = wp.hash_grid_query(bgrid, xi, h)
+        b = int(0)
+        while wp.hash_grid_query_next(q, b):
+            d = xi - xb[b]
+            s += psi[b] * wp.dot(vi, poly6_grad(d, wp.length_sq(d), h))
+    if density_mode != 0:
+        e = wp.max(rho[i] + dt * s - rho0, 0.0)
+        k[i] = 0.5 * e / (dt * dt * denom[i])
+    else:
+        e = wp.max(s, 0.0)
+        if c_end < min_neighbors:
+            e = 0.0
+        k[i] = 0.5 * e / (dt * denom[i])
+    wp.atomic_add(err_sum, slot, e)
+
+
+@wp.kernel
+def dfsph_correct(
+    nbr: wp.array2d(dtype=wp.int32),
+    count: wp.array(dtype=wp.int32),
+    x: wp.array(dtype=wp.vec3),
+    mass: wp.array(dtype=float),
+    alive: wp.array(dtype=wp.int32),
+    inv_mass: wp.array(dtype=float),
+    bgrid: wp.uint64,
+    xb: wp.array(dtype=wp.vec3),
+    psi: wp.array(dtype=float),
+    use_boundary: int,
+    k: wp.array(dtype=float),
+    h: float,
+    dt: float,
+    per: Periodic,
+    v: wp.array(dtype=wp.vec3),
+    k_total: wp.array(dtype=float),
+):
+    """``v_i -= dt [sum_j m_j (k_i + k_j) grad W_ij + sum_b psi_b k_i grad W_ib]``;
+    ``k_total += k`` (the pressure ``p = rho^2 k_total`` of the density solve)."""
+    i = wp.tid()
+    if alive[i] == 0 or inv_mass[i] == 0.0:
+        return
+    xi = x[i]
+    ki = k[i]
+    acc = wp.vec3(0.0)
+    c = int(0)
+    c_end = count[i]
+    while c < c_end:
+        j = nbr[i, c]
+        d = min_image(xi - x[j], per)
+        acc += (mass[j] * (ki + k[j])) * poly6_grad(d, wp.length_sq(d), h)
+        c += 1
+    if use_boundary != 0 and ki != 0.0:
+        q = wp.hash_grid_query(bgrid, xi, h)
+        b = int(0)
+        while wp.hash_grid_query_next(q, b):
+            d = xi - xb[b]
+            acc += (psi[b] * ki) * poly6_grad(d, wp.length_sq(d), h)
+    v[i] = v[i] - dt * acc
+    k_total[i] = k_total[i] + ki
+
+
+@wp.kernel
+def predict_velocity(v: wp.array(dtype=wp.vec3), f: wp.array(dtype=wp.vec3), inv_mass: wp.array(dtype=float), dt: float, vs: wp.array(dtype=wp.vec3)):
+    """``v* = v + dt f / m`` (the non-pressure forces)."""
+    i = wp.tid()
+    vs[i] = v[i] + (dt * inv_mass[i]) * f[i]
+
+
+@wp.kernel
+def force_from_velocity(v: wp.array(dtype=wp.vec3), vs: wp.array(dtype=wp.vec3), mass: wp.array(dtype=float), inv_mass: wp.array(dtype=float), dt: float, f: wp.array(dtype=wp.vec3)):
+    """The total force whose symplectic step gives ``v*``: ``f = m (v* - v) / dt``."""
+    i = wp.tid()
+    if inv_mass[i] != 0.0:
+        f[i] = (mass[i] / dt) * (vs[i] - v[i])
+
+
+@wp.kernel
+def pressure_from_k(rho: wp.array(dtype=float), k_density: wp.array(dtype=float), k_divergence: wp.array(dtype=float), p: wp.array(dtype=float)):
+    """``p = rho^2 (sum k_density + sum k_divergence)``: k is p / rho^2 in the symmetric
+    pressure form, and both solves apply their k over the same step."""
+    i = wp.tid()
+    p[i] = rho[i] * rho[i] * (k_density[i] + k_divergence[i])

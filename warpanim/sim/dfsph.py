@@ -1,0 +1,134 @@
+"""Incompressible SPH: divergence-free SPH (DFSPH, Bender & Koschier 2015, 2017).
+
+:class:`DFSPHFluid` is a Force for a fixed step ``dt`` that must come after
+every other force. DFSPH's loop, rotated to fit the particle system's
+"forces, then integrate" step:
+
+1. neighbours, densities (fluid and boundary particles) and the factors ``D_i``;
+2. the divergence-free solve: correct the current velocities until the average
+   ``max(drho/dt, 0) dt / rho0`` is below ``divergence_tolerance`` (this is
+   DFSPH's step 8 for the previous step's new positions);
+3. the non-pressure forces already in ``state.f`` (gravity and the rest) plus
+   this solver's viscosity give predicted velocities ``v*``;
+4. the constant-density solve: correct ``v*`` until the average predicted
+   compression ``max(rho + dt drho*/dt - rho0, 0) / rho0`` is below
+   ``tolerance`` (0.1% by default; at least ``min_iterations``);
+5. ``state.f = m (v* - v) / dt``, so the symplectic step lands on ``v*`` and
+   ``x + dt v*``.
+
+Both solves use the symmetric pressure form (see
+:mod:`warpanim.kernels.dfsph`), poly6 for the density and its gradient, and
+no warm start. ``p = rho^2 sum k`` over the density solve is the pressure
+(``self.p``). Walls are boundary particles, as for PCISPH.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import warp as wp
+
+from ..validate import check_scalar
+from ..kernels import dfsph as K
+from ..kernels import sph as KS
+from .sph import SPHFluid, calibrated_mass
+
+
+def lattice_denominator(spacing: float, h: float, rho0: float) -> float:
+    """``sum_j |m grad W_ij|^2`` for a particle with a full lattice neighbourhood (there the
+    other term of D, ``|sum_j m grad W_ij|^2``, is 0): DFSPH's D for an interior particle."""
+    m = calibrated_mass(spacing, h, rho0)
+    r = int(math.ceil(h / spacing))
+    o = np.arange(-r, r + 1) * spacing
+    X, Y, Z = np.meshgrid(o, o, o, indexing="ij")
+    d = np.stack([X.ravel(), Y.ravel(), Z.ravel()], 1)
+    r2 = (d * d).sum(1)
+    keep = (r2 > 0) & (r2 < h * h)
+    g = (-945.0 / (32.0 * math.pi * h**9) * (h * h - r2[keep]) ** 2)[:, None] * d[keep]
+    return float(((m * g) ** 2).sum())
+
+
+class DFSPHFluid(SPHFluid):
+    """DFSPH forces for steps of ``dt`` s.
+
+    After each step: ``iterations`` and ``density_error`` (the density solve),
+    ``divergence_iterations`` and ``divergence_error``.
+
+    Args:
+        h, spacing: support radius and lattice spacing (m); rho0 kg/m^3.
+        dt: the fixed step (s). max_speed: m/s, for the artificial viscosity's c.
+        tolerance: average relative density error (0.001 = 0.1%).
+        divergence_tolerance: average ``drho/dt * dt / rho0``.
+        boundary, boundary_spacing, periodic: as for :class:`SPHFluid`.
+    """
+
+    def __init__(self, h: float, spacing: float, dt: float, rho0: float = 1000.0, max_speed: float = 1.0, viscosity: float = 0.01, alpha: float = 0.2, tolerance: float = 1e-3, divergence_tolerance: float = 1e-3, max_iterations: int = 100, min_iterations: int = 2, warm_start: bool = False, boundary=None, boundary_spacing: float | None = None, periodic=None):
+        super().__init__(h, rho0, max_speed=max_speed, viscosity=viscosity, alpha=alpha, spacing=spacing, boundary=boundary, boundary_spacing=boundary_spacing, periodic=periodic)
+        self.dt = check_scalar("dt", dt, positive=True)
+        self.tolerance = check_scalar("tolerance", tolerance, positive=True)
+        self.divergence_tolerance = check_scalar("divergence_tolerance", divergence_tolerance, positive=True)
+        self.max_iterations, self.min_iterations = int(max_iterations), int(min_iterations)
+        self.warm_start = bool(warm_start)
+        self.floor = 0.5 * lattice_denominator(spacing, h, rho0)  # D never below half an interior particle's
+        self.iterations = self.divergence_iterations = 0
+        self.density_error = self.divergence_error = 0.0
+
+    def max_step(self) -> float:
+        """The step this solver was built for (s)."""
+        return self.dt
+
+    def bind(self, model, state) -> None:
+        super().bind(model, state)
+        dev, n = model.device, model.count
+        self.denom = wp.zeros(n, dtype=float, device=dev)
+        self.k = wp.zeros(n, dtype=float, device=dev)
+        self.k_total = wp.zeros(n, dtype=float, device=dev)
+        self.k_div = wp.zeros(n, dtype=float, device=dev)
+        self.vs = wp.zeros(n, dtype=wp.vec3, device=dev)
+        self._err = wp.zeros(self.max_iterations + 1, dtype=float, device=dev)
+        self._none = wp.zeros(1, dtype=wp.vec3, device=dev)
+        self._nonef = wp.zeros(1, dtype=float, device=dev)
+
+    def _solve(self, model, state, v, density_mode: bool, tolerance: float, k_total, live: int, warm: bool) -> tuple[int, float]:
+        """Warm-start with last step's ``k_total`` (applied once), then iterate to ``tolerance``."""
+        dev, n, dt = model.device, model.count, self.dt
+        ub = int(self.xb is not None)
+        bgrid = self.bgrid.id if ub else 0
+        xb, psi = (self.xb, self.psi) if ub else (self._none, self._nonef)
+        wp.copy(self.k, k_total)
+        k_total.zero_()
+        if warm:
+            wp.launch(K.dfsph_correct, n, inputs=[self.nbr, self.nbr_count, state.x, model.mass, state.alive, model.inv_mass, bgrid, xb, psi, ub, self.k, self.h, dt, self.periodic], outputs=[v, k_total], device=dev)
+        self._err.zero_()
+        it, err = 0, float("inf")
+        while it < self.max_iterations and (it < self.min_iterations or err > tolerance):
+            wp.launch(K.dfsph_source, n, inputs=[self.nbr, self.nbr_count, state.x, v, model.mass, state.alive, bgrid, xb, psi, ub, self.rho, self.denom, self.h, self.rho0, dt, int(density_mode), 20, self.periodic], outputs=[self.k, self._err, it], device=dev)
+            err = float(self._err.numpy()[it]) / live / self.rho0
+            if not density_mode:
+                err *= dt
+            if it >= self.min_iterations and err <= tolerance:
+                break
+            wp.launch(K.dfsph_correct, n, inputs=[self.nbr, self.nbr_count, state.x, model.mass, state.alive, model.inv_mass, bgrid, xb, psi, ub, self.k, self.h, dt, self.periodic], outputs=[v, k_total], device=dev)
+            it += 1
+        return it, err
+
+    def apply(self, model, state) -> None:
+        dev, n, dt = model.device, model.count, self.dt
+        self.update_density(model, state)
+        ub = int(self.xb is not None)
+        bgrid = self.bgrid.id if ub else 0
+        xb, psi = (self.xb, self.psi) if ub else (self._none, self._nonef)
+        wp.launch(K.dfsph_factor, n, inputs=[self.nbr, self.nbr_count, state.x, model.mass, state.alive, bgrid, xb, psi, ub, self.h, self.floor, self.periodic], outputs=[self.denom], device=dev)
+        live = max(1, int(state.alive.numpy().sum()))
+        # 2. divergence-free velocities at the current positions
+        self.divergence_iterations, self.divergence_error = self._solve(model, state, state.v, False, self.divergence_tolerance, self.k_div, live, False)
+        # 3. non-pressure forces (state.f has the earlier forces) and viscosity -> v*
+        self.p_over_rho2.zero_()
+        wp.launch(KS.pressure_viscosity_list, n, inputs=[self.nbr, self.nbr_count, state.x, state.v, model.mass, state.alive, self.rho, self.p_over_rho2, self.h, self.mu, self.alpha * self.c * self.h, state.f, self.periodic, self.cohesion, self.rho0], device=dev)
+        wp.launch(K.predict_velocity, n, inputs=[state.v, state.f, model.inv_mass, dt], outputs=[self.vs], device=dev)
+        # 4. constant density
+        self.iterations, self.density_error = self._solve(model, state, self.vs, True, self.tolerance, self.k_total, live, self.warm_start)
+        # 5. the force that lands the symplectic step on v*
+        wp.launch(K.force_from_velocity, n, inputs=[state.v, self.vs, model.mass, model.inv_mass, dt], outputs=[state.f], device=dev)
+        wp.launch(K.pressure_from_k, n, inputs=[self.rho, self.k_total, self.k_div], outputs=[self.p], device=dev)
