@@ -201,3 +201,14 @@ def pressure_from_k(rho: wp.array(dtype=float), k_density: wp.array(dtype=float)
     pressure form, and both solves apply their k over the same step."""
     i = wp.tid()
     p[i] = rho[i] * rho[i] * (k_density[i] + k_divergence[i])
+
+
+@wp.kernel
+def warm_start_mask(k_prev: wp.array(dtype=float), k_now: wp.array(dtype=float), k_warm: wp.array(dtype=float)):
+    """Warm start only where the particle is compressed now (``k_now > 0``, SPlisHSPlasH's
+    rule): a surface particle must not be pushed by last step's pressure."""
+    i = wp.tid()
+    w = float(0.0)
+    if k_now[i] > 0.0:
+        w = k_prev[i]
+    k_warm[i] = w

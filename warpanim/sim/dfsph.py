@@ -17,9 +17,13 @@ every other force. DFSPH's loop, rotated to fit the particle system's
    ``x + dt v*``.
 
 Both solves use the symmetric pressure form (see
-:mod:`warpanim.kernels.dfsph`), poly6 for the density and its gradient, and
-no warm start. ``p = rho^2 sum k`` over the density solve is the pressure
-(``self.p``). Walls are boundary particles, as for PCISPH.
+:mod:`warpanim.kernels.dfsph`), poly6 for the density and its gradient, and a
+Jacobi relaxation of 0.5; the density solve starts from the previous step's
+solution where a particle is compressed now (SPlisHSPlasH's warm start).
+``p = rho^2 (sum k_density + sum k_divergence)`` is the pressure (``self.p``).
+Walls are boundary particles, as for PCISPH. Measured limit: on a dam break
+with h = 2d, steps above about PCISPH's (1.5 ms at d = 4 cm) pump the particles
+in the edges of box walls, where two walls' boundary particles overlap.
 """
 
 from __future__ import annotations
@@ -63,7 +67,7 @@ class DFSPHFluid(SPHFluid):
         boundary, boundary_spacing, periodic: as for :class:`SPHFluid`.
     """
 
-    def __init__(self, h: float, spacing: float, dt: float, rho0: float = 1000.0, max_speed: float = 1.0, viscosity: float = 0.01, alpha: float = 0.2, tolerance: float = 1e-3, divergence_tolerance: float = 1e-3, max_iterations: int = 100, min_iterations: int = 2, warm_start: bool = False, boundary=None, boundary_spacing: float | None = None, periodic=None):
+    def __init__(self, h: float, spacing: float, dt: float, rho0: float = 1000.0, max_speed: float = 1.0, viscosity: float = 0.01, alpha: float = 0.2, tolerance: float = 1e-3, divergence_tolerance: float = 1e-3, max_iterations: int = 100, min_iterations: int = 2, warm_start: bool = True, boundary=None, boundary_spacing: float | None = None, periodic=None):
         super().__init__(h, rho0, max_speed=max_speed, viscosity=viscosity, alpha=alpha, spacing=spacing, boundary=boundary, boundary_spacing=boundary_spacing, periodic=periodic)
         self.dt = check_scalar("dt", dt, positive=True)
         self.tolerance = check_scalar("tolerance", tolerance, positive=True)
@@ -84,6 +88,7 @@ class DFSPHFluid(SPHFluid):
         self.denom = wp.zeros(n, dtype=float, device=dev)
         self.k = wp.zeros(n, dtype=float, device=dev)
         self.k_total = wp.zeros(n, dtype=float, device=dev)
+        self.k_prev = wp.zeros(n, dtype=float, device=dev)
         self.k_div = wp.zeros(n, dtype=float, device=dev)
         self.vs = wp.zeros(n, dtype=wp.vec3, device=dev)
         self._err = wp.zeros(self.max_iterations + 1, dtype=float, device=dev)
@@ -96,10 +101,15 @@ class DFSPHFluid(SPHFluid):
         ub = int(self.xb is not None)
         bgrid = self.bgrid.id if ub else 0
         xb, psi = (self.xb, self.psi) if ub else (self._none, self._nonef)
-        wp.copy(self.k, k_total)
-        k_total.zero_()
-        if warm:
+        if warm:  # last step's k where the particle is compressed now, applied once
+            wp.copy(self.k_prev, k_total)
+            self._err.zero_()
+            wp.launch(K.dfsph_source, n, inputs=[self.nbr, self.nbr_count, state.x, v, model.mass, state.alive, bgrid, xb, psi, ub, self.rho, self.denom, self.h, self.rho0, dt, int(density_mode), 20, self.periodic], outputs=[self.k, self._err, 0], device=dev)
+            wp.launch(K.warm_start_mask, n, inputs=[self.k_prev, self.k], outputs=[self.k], device=dev)
+            k_total.zero_()
             wp.launch(K.dfsph_correct, n, inputs=[self.nbr, self.nbr_count, state.x, model.mass, state.alive, model.inv_mass, bgrid, xb, psi, ub, self.k, self.h, dt, self.periodic], outputs=[v, k_total], device=dev)
+        else:
+            k_total.zero_()
         self._err.zero_()
         it, err = 0, float("inf")
         while it < self.max_iterations and (it < self.min_iterations or err > tolerance):
