@@ -1,8 +1,10 @@
 """Divergence-free SPH kernels (Bender & Koschier 2015, 2017), on the Verlet lists and
 boundary particles of :mod:`warpanim.kernels.sph`.
 
-Density and its gradient use the same kernel, poly6 (Müller 2003 eq. 20), whose
-gradient for ``d = x_i - x_j`` is ``grad W = -945 / (32 pi h^9) (h^2 - r^2)^2 d``.
+Densities are poly6 sums (Müller 2003 eq. 20), as for the other solvers, and the
+gradients are the spiky kernel's (eq. 21), as in PCISPH's pressure force: with
+poly6's gradient, which vanishes at short range, particles tunnelled through
+one-layer boundaries at larger steps.
 
 For particle i, ``D_i = |sum_j m_j grad W_ij + sum_b psi_b grad W_ib|^2 +
 sum_j |m_j grad W_ij|^2`` (Bender & Koschier 2017 eq. 8, the denominator of the
@@ -16,19 +18,17 @@ sum_b psi_b k_i grad W_ib]``: the symmetric pressure form with
 
 import warp as wp
 
-from .sph import PI, Periodic, min_image, poly6
+from .sph import Periodic, min_image, spiky_grad
 
 wp.set_module_options({"enable_backward": False})
 
 
 @wp.func
-def poly6_grad(d: wp.vec3, r2: float, h: float):
-    """Gradient of poly6 with respect to x_i for ``d = x_i - x_j`` (zero outside h)."""
-    h2 = h * h
-    if r2 >= h2:
-        return wp.vec3(0.0)
-    q = h2 - r2
-    return (-945.0 / (32.0 * PI * h2 * h2 * h2 * h2 * h) * q * q) * d
+def grad_w(d: wp.vec3, r2: float, h: float):
+    """The pressure kernel's gradient with respect to x_i for ``d = x_i - x_j``: spiky
+    (Müller 2003 eq. 21), whose gradient stays strong at short range (poly6's
+    vanishes there, and particles tunnelled through one-layer boundaries)."""
+    return spiky_grad(d, wp.sqrt(r2), h)
 
 
 @wp.kernel
@@ -47,9 +47,8 @@ def dfsph_factor(
     per: Periodic,
     denom: wp.array(dtype=float),
 ):
-    """``D_i`` (see the module docstring), at least ``floor``: a particle with few neighbours
-    (a splash, or one that sits where poly6's gradient vanishes, right on another) would
-    otherwise get an unbounded correction."""
+    """``D_i`` (see the module docstring), at least ``floor``: a particle with few
+    neighbours (a splash) would otherwise get an unbounded correction."""
     i = wp.tid()
     if alive[i] == 0:
         return
@@ -61,7 +60,7 @@ def dfsph_factor(
     while c < c_end:
         j = nbr[i, c]
         d = min_image(xi - x[j], per)
-        gj = mass[j] * poly6_grad(d, wp.length_sq(d), h)
+        gj = mass[j] * grad_w(d, wp.length_sq(d), h)
         g += gj
         sq += wp.dot(gj, gj)
         c += 1
@@ -70,7 +69,7 @@ def dfsph_factor(
         b = int(0)
         while wp.hash_grid_query_next(q, b):
             d = xi - xb[b]
-            g += psi[b] * poly6_grad(d, wp.length_sq(d), h)
+            g += psi[b] * grad_w(d, wp.length_sq(d), h)
     denom[i] = wp.max(wp.dot(g, g) + sq, floor)
 
 
@@ -117,14 +116,14 @@ def dfsph_source(
     while c < c_end:
         j = nbr[i, c]
         d = min_image(xi - x[j], per)
-        s += mass[j] * wp.dot(vi - v[j], poly6_grad(d, wp.length_sq(d), h))
+        s += mass[j] * wp.dot(vi - v[j], grad_w(d, wp.length_sq(d), h))
         c += 1
     if use_boundary != 0:
         q = wp.hash_grid_query(bgrid, xi, h)
         b = int(0)
         while wp.hash_grid_query_next(q, b):
             d = xi - xb[b]
-            s += psi[b] * wp.dot(vi, poly6_grad(d, wp.length_sq(d), h))
+            s += psi[b] * wp.dot(vi, grad_w(d, wp.length_sq(d), h))
     if density_mode != 0:
         e = wp.max(rho[i] + dt * s - rho0, 0.0)
         k[i] = 0.5 * e / (dt * dt * denom[i])
@@ -168,14 +167,14 @@ def dfsph_correct(
     while c < c_end:
         j = nbr[i, c]
         d = min_image(xi - x[j], per)
-        acc += (mass[j] * (ki + k[j])) * poly6_grad(d, wp.length_sq(d), h)
+        acc += (mass[j] * (ki + k[j])) * grad_w(d, wp.length_sq(d), h)
         c += 1
     if use_boundary != 0 and ki != 0.0:
         q = wp.hash_grid_query(bgrid, xi, h)
         b = int(0)
         while wp.hash_grid_query_next(q, b):
             d = xi - xb[b]
-            acc += (psi[b] * ki) * poly6_grad(d, wp.length_sq(d), h)
+            acc += (psi[b] * ki) * grad_w(d, wp.length_sq(d), h)
     v[i] = v[i] - dt * acc
     k_total[i] = k_total[i] + ki
 

@@ -660,7 +660,7 @@ def pcisph_cost(device):
     from warpanim.sim.pcisph import PCISPHFluid
     from warpanim.sim.sph import box_boundary, calibrated_mass, lattice
 
-    d, dt, dt_df = 0.03, 1.5e-3, 1.5e-3  # DFSPH here spikes splash particles at 3 ms (no warm start; see README)
+    d, dt, dt_df = 0.03, 1.5e-3, 2.25e-3  # DFSPH: 0.3 d / v_max; at 3 ms impact particles spike here
     h = 2 * d
     x = lattice((0, 0, 0), (0.5, 0.8, 0.6), d)
     wall = box_boundary((0, 0, 0), (1.6, 1.2, 0.6), d / 2)
@@ -704,7 +704,7 @@ def pcisph_cost(device):
     stable = bool(np.all(np.isfinite(sd.positions())) and fd.density_error <= fd.tolerance)
     note = f"{len(x)} particles; PCISPH dt {dt * 1e3:.2f} ms, {np.mean(its):.1f} iterations/step to 0.1%; WCSPH CFL dt {hw * 1e3:.2f} ms"
     di, dv = np.mean(its_d, 0)
-    note_d = f"DFSPH dt {dt_df * 1e3:.1f} ms, {di:.1f} density + {dv:.1f} divergence iterations/step to 0.1%, converged: {stable}"
+    note_d = f"DFSPH dt {dt_df * 1e3:.2f} ms, {di:.1f} density + {dv:.1f} divergence iterations/step to 0.1%, converged: {stable}"
     per_sim_second = (t_p[1] / dt, t_w[1] / hw, t_d[1] / dt_df)
     return [
         Row("pcisph_substep", "PCISPH substep (dam break) vs a WCSPH substep", t_p, t_w, "warpanim WCSPH", note=note),

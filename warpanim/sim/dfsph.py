@@ -17,13 +17,12 @@ every other force. DFSPH's loop, rotated to fit the particle system's
    ``x + dt v*``.
 
 Both solves use the symmetric pressure form (see
-:mod:`warpanim.kernels.dfsph`), poly6 for the density and its gradient, and a
+:mod:`warpanim.kernels.dfsph`), poly6 densities with spiky gradients, and a
 Jacobi relaxation of 0.5; the density solve starts from the previous step's
 solution where a particle is compressed now (SPlisHSPlasH's warm start).
 ``p = rho^2 (sum k_density + sum k_divergence)`` is the pressure (``self.p``).
-Walls are boundary particles, as for PCISPH. Measured limit: on a dam break
-with h = 2d, steps above about PCISPH's (1.5 ms at d = 4 cm) pump the particles
-in the edges of box walls, where two walls' boundary particles overlap.
+Walls are boundary particles plus a contact guard, as for PCISPH. On a dam
+break with h = 2d it takes steps up to about ``0.3 d / v_max`` (1.5-2x PCISPH's).
 """
 
 from __future__ import annotations
@@ -40,8 +39,9 @@ from .sph import SPHFluid, calibrated_mass
 
 
 def lattice_denominator(spacing: float, h: float, rho0: float) -> float:
-    """``sum_j |m grad W_ij|^2`` for a particle with a full lattice neighbourhood (there the
-    other term of D, ``|sum_j m grad W_ij|^2``, is 0): DFSPH's D for an interior particle."""
+    """``sum_j |m grad W_ij|^2`` (spiky gradient) for a particle with a full lattice
+    neighbourhood, where the other term of D, ``|sum_j m grad W_ij|^2``, is 0: DFSPH's D
+    for an interior particle."""
     m = calibrated_mass(spacing, h, rho0)
     r = int(math.ceil(h / spacing))
     o = np.arange(-r, r + 1) * spacing
@@ -49,7 +49,8 @@ def lattice_denominator(spacing: float, h: float, rho0: float) -> float:
     d = np.stack([X.ravel(), Y.ravel(), Z.ravel()], 1)
     r2 = (d * d).sum(1)
     keep = (r2 > 0) & (r2 < h * h)
-    g = (-945.0 / (32.0 * math.pi * h**9) * (h * h - r2[keep]) ** 2)[:, None] * d[keep]
+    rr = np.sqrt(r2[keep])
+    g = (-45.0 / (math.pi * h**6) * (h - rr) ** 2 / rr)[:, None] * d[keep]  # spiky gradient
     return float(((m * g) ** 2).sum())
 
 
