@@ -46,14 +46,18 @@ def dfsph_factor(
     floor: float,
     per: Periodic,
     denom: wp.array(dtype=float),
+    gb: wp.array(dtype=wp.vec3),
 ):
     """``D_i`` (see the module docstring), at least ``floor``: a particle with few
-    neighbours (a splash) would otherwise get an unbounded correction."""
+    neighbours (a splash) would otherwise get an unbounded correction. Also
+    ``gb_i = sum_b psi_b grad W_ib``: positions stay fixed through both solves, so
+    the iterations reuse it instead of querying the boundary grid again."""
     i = wp.tid()
     if alive[i] == 0:
         return
     xi = x[i]
     g = wp.vec3(0.0)
+    gbi = wp.vec3(0.0)
     sq = float(0.0)
     c = int(0)
     c_end = count[i]
@@ -69,7 +73,9 @@ def dfsph_factor(
         b = int(0)
         while wp.hash_grid_query_next(q, b):
             d = xi - xb[b]
-            g += psi[b] * grad_w(d, wp.length_sq(d), h)
+            gbi += psi[b] * grad_w(d, wp.length_sq(d), h)
+    g += gbi
+    gb[i] = gbi
     denom[i] = wp.max(wp.dot(g, g) + sq, floor)
 
 
@@ -81,10 +87,7 @@ def dfsph_source(
     v: wp.array(dtype=wp.vec3),
     mass: wp.array(dtype=float),
     alive: wp.array(dtype=wp.int32),
-    bgrid: wp.uint64,
-    xb: wp.array(dtype=wp.vec3),
-    psi: wp.array(dtype=float),
-    use_boundary: int,
+    gb: wp.array(dtype=wp.vec3),
     rho: wp.array(dtype=float),
     denom: wp.array(dtype=float),
     h: float,
@@ -97,7 +100,8 @@ def dfsph_source(
     err_sum: wp.array(dtype=float),
     slot: int,
 ):
-    """``drho/dt_i = sum_j m_j (v_i - v_j) . grad W_ij + sum_b psi_b v_i . grad W_ib``.
+    """``drho/dt_i = sum_j m_j (v_i - v_j) . grad W_ij + v_i . gb_i`` (the boundary term
+    ``sum_b psi_b v_i . grad W_ib`` with ``gb`` from :func:`dfsph_factor`).
 
     Divergence mode: ``s = max(drho/dt, 0)`` (0 for particles with fewer than
     ``min_neighbors`` neighbours, at the free surface) and ``k = s / (dt D)``.
@@ -118,12 +122,7 @@ def dfsph_source(
         d = min_image(xi - x[j], per)
         s += mass[j] * wp.dot(vi - v[j], grad_w(d, wp.length_sq(d), h))
         c += 1
-    if use_boundary != 0:
-        q = wp.hash_grid_query(bgrid, xi, h)
-        b = int(0)
-        while wp.hash_grid_query_next(q, b):
-            d = xi - xb[b]
-            s += psi[b] * wp.dot(vi, grad_w(d, wp.length_sq(d), h))
+    s += wp.dot(vi, gb[i])
     if density_mode != 0:
         e = wp.max(rho[i] + dt * s - rho0, 0.0)
         k[i] = 0.5 * e / (dt * dt * denom[i])
@@ -143,10 +142,7 @@ def dfsph_correct(
     mass: wp.array(dtype=float),
     alive: wp.array(dtype=wp.int32),
     inv_mass: wp.array(dtype=float),
-    bgrid: wp.uint64,
-    xb: wp.array(dtype=wp.vec3),
-    psi: wp.array(dtype=float),
-    use_boundary: int,
+    gb: wp.array(dtype=wp.vec3),
     k: wp.array(dtype=float),
     h: float,
     dt: float,
@@ -154,8 +150,8 @@ def dfsph_correct(
     v: wp.array(dtype=wp.vec3),
     k_total: wp.array(dtype=float),
 ):
-    """``v_i -= dt [sum_j m_j (k_i + k_j) grad W_ij + sum_b psi_b k_i grad W_ib]``;
-    ``k_total += k`` (the pressure ``p = rho^2 k_total`` of the density solve)."""
+    """``v_i -= dt [sum_j m_j (k_i + k_j) grad W_ij + k_i gb_i]`` (``gb_i = sum_b psi_b
+    grad W_ib``); ``k_total += k`` (the solve's share of ``p / rho^2``)."""
     i = wp.tid()
     if alive[i] == 0 or inv_mass[i] == 0.0:
         return
@@ -169,13 +165,7 @@ def dfsph_correct(
         d = min_image(xi - x[j], per)
         acc += (mass[j] * (ki + k[j])) * grad_w(d, wp.length_sq(d), h)
         c += 1
-    if use_boundary != 0 and ki != 0.0:
-        q = wp.hash_grid_query(bgrid, xi, h)
-        b = int(0)
-        while wp.hash_grid_query_next(q, b):
-            d = xi - xb[b]
-            acc += (psi[b] * ki) * grad_w(d, wp.length_sq(d), h)
-    v[i] = v[i] - dt * acc
+    v[i] = v[i] - dt * (acc + ki * gb[i])
     k_total[i] = k_total[i] + ki
 
 
@@ -195,11 +185,13 @@ def force_from_velocity(v: wp.array(dtype=wp.vec3), vs: wp.array(dtype=wp.vec3),
 
 
 @wp.kernel
-def pressure_from_k(rho: wp.array(dtype=float), k_density: wp.array(dtype=float), k_divergence: wp.array(dtype=float), p: wp.array(dtype=float)):
-    """``p = rho^2 (sum k_density + sum k_divergence)``: k is p / rho^2 in the symmetric
-    pressure form, and both solves apply their k over the same step."""
+def pressure_from_k(rho: wp.array(dtype=float), k_density: wp.array(dtype=float), p: wp.array(dtype=float)):
+    """``p = rho^2 sum k`` over the constant-density solve (k is p / rho^2 in the symmetric
+    pressure form). The divergence solve's k is left out, as SPlisHSPlasH does: it
+    corrects only positive divergence, so it rectifies velocity noise, and adding it
+    read a resting column's pressure gradient about 6% high (measured)."""
     i = wp.tid()
-    p[i] = rho[i] * rho[i] * (k_density[i] + k_divergence[i])
+    p[i] = rho[i] * rho[i] * k_density[i]
 
 
 @wp.kernel

@@ -145,31 +145,31 @@ def sph_periodic(dev):
     return np.sort(fl.rho.numpy())
 
 
-def pcisph(dev):
-    from warpanim.sim.pcisph import PCISPHFluid
+def _column(dev, solver):
+    """20 steps of a small walled water column with an incompressible ``solver``."""
     from warpanim.sim.sph import box_boundary, calibrated_mass, lattice
 
     d, dt = 0.05, 2e-3
     x = lattice((0, 0, 0), (0.3, 0.4, 0.3), d)
     s = wa.ParticleSystem(x, mass=calibrated_mass(d, 2 * d, 1000.0), radius=0.5 * d, device=dev)
     s.add_force(wa.Gravity())
-    fl = s.add_force(PCISPHFluid(2 * d, d, dt, boundary=box_boundary((0, 0, 0), (0.3, 0.8, 0.3), d / 2), boundary_spacing=d / 2))
+    fl = s.add_force(solver(2 * d, d, dt, boundary=box_boundary((0, 0, 0), (0.3, 0.8, 0.3), d / 2), boundary_spacing=d / 2))
     for _ in range(20):
         s.step(dt)
+    return fl
+
+
+def pcisph(dev):
+    from warpanim.sim.pcisph import PCISPHFluid
+
+    fl = _column(dev, PCISPHFluid)
     return np.concatenate([np.sort(fl.rho.numpy()), [fl.iterations]])
 
 
 def dfsph(dev):
     from warpanim.sim.dfsph import DFSPHFluid
-    from warpanim.sim.sph import box_boundary, calibrated_mass, lattice
 
-    d, dt = 0.05, 2e-3
-    x = lattice((0, 0, 0), (0.3, 0.4, 0.3), d)
-    s = wa.ParticleSystem(x, mass=calibrated_mass(d, 2 * d, 1000.0), radius=0.5 * d, device=dev)
-    s.add_force(wa.Gravity())
-    fl = s.add_force(DFSPHFluid(2 * d, d, dt, boundary=box_boundary((0, 0, 0), (0.3, 0.8, 0.3), d / 2), boundary_spacing=d / 2))
-    for _ in range(20):
-        s.step(dt)
+    fl = _column(dev, DFSPHFluid)
     return np.concatenate([np.sort(fl.rho.numpy()), [fl.iterations, fl.divergence_iterations]])
 
 

@@ -8,7 +8,6 @@ space (Z up). bpy prints to stdout, so the result goes to a file.
 """
 
 import json
-import os
 import sys
 
 import bpy
@@ -18,8 +17,7 @@ import numpy as np
 def main():
     out, frames, path = sys.argv[1], json.loads(sys.argv[2]), sys.argv[3]
     bpy.ops.wm.read_factory_settings(use_empty=True)
-    # WARPANIM_BLENDER_INSTANCING=0 imports with "scene instancing" off (instanced prims expanded)
-    bpy.ops.wm.usd_import(filepath=path, support_scene_instancing=os.environ.get("WARPANIM_BLENDER_INSTANCING", "1") != "0")
+    bpy.ops.wm.usd_import(filepath=path)  # Blender's default options: what an artist gets
     scene = bpy.context.scene
     data, meta = {}, {"blender": bpy.app.version_string, "fps": scene.render.fps, "frame_start": scene.frame_start, "frame_end": scene.frame_end, "objects": {}}
     for f in frames:

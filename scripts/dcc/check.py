@@ -95,14 +95,16 @@ def expected(path, frames) -> dict:
     for prim in stage.Traverse(Usd.TraverseInstanceProxies()):  # instanced characters too
         name = str(prim.GetPath())
         per = {}
+        skinned = prim.IsA(UsdGeom.Mesh) and prim.HasAPI(UsdSkel.BindingAPI)
+        if skinned:  # the rig and clip once per character, not per frame
+            root = UsdSkel.Root.Find(prim)
+            skel, skin = read_usd_skel(path, device="cpu", root=str(root.GetPath()))
+            clip = read_usd_anim(path, skel, root=str(root.GetPath()))
+            anim = UsdSkel.Animation(stage.GetPrimAtPath(str(UsdSkel.BindingAPI(root.GetPrim()).GetAnimationSourceRel().GetTargets()[0])))
         for f in frames:
             t = Usd.TimeCode(f)
             world = np.array(UsdGeom.XformCache(t).GetLocalToWorldTransform(prim), dtype=np.float64)
-            if prim.IsA(UsdGeom.Mesh) and prim.HasAPI(UsdSkel.BindingAPI):
-                root = str(UsdSkel.Root.Find(prim).GetPath())
-                skel, skin = read_usd_skel(path, device="cpu", root=root)
-                clip = read_usd_anim(path, skel, root=root)
-                anim = UsdSkel.Animation(stage.GetPrimAtPath(str(UsdSkel.BindingAPI(UsdSkel.Root.Find(prim).GetPrim()).GetAnimationSourceRel().GetTargets()[0])))
+            if skinned:
                 w = anim.GetBlendShapeWeightsAttr().Get(t) if skin.num_morphs else None
                 dofs = clip.evaluate([(f - stage.GetStartTimeCode()) / clip.fps + clip.start])
                 p, _ = skin.deform(skel.fk(dofs), None if w is None else np.asarray(w, dtype=np.float64)[None])

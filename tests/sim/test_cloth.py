@@ -10,6 +10,8 @@ import warpanim as wa
 from warpanim.errors import ValidationError
 from warpanim.sim.cloth import BEND, SHEAR, STRUCTURAL, ClothMesh, stable_substeps
 
+from .shaken_cloth import shaken_cloth
+
 G = 9.81
 
 
@@ -109,20 +111,7 @@ def test_pinned_vertices_never_move_and_moving_pins_track_their_targets_exactly(
 
 
 def test_damping_makes_the_energy_of_an_unforced_cloth_non_increasing():
-    mesh = ClothMesh.grid_mesh(12, 12)
-    rng = np.random.default_rng(0)
-    s, springs = wa.make_cloth(mesh, ks=(500.0, 100.0, 10.0), kd=(0.05, 0.02, 0.005), device="cpu")
-    s.state.x.assign((mesh.points + rng.normal(0, 0.01, mesh.points.shape)).astype(np.float32))
-    s.state.v.assign(rng.normal(0, 0.5, mesh.points.shape).astype(np.float32))
-    pairs = springs.pairs.numpy()
-    ks, rest = springs.ks.numpy().astype(np.float64), springs.rest_length.numpy().astype(np.float64)
-    m = s.model.mass_host
-
-    def energy():
-        x, v = s.positions().astype(np.float64), s.velocities().astype(np.float64)
-        ln = np.linalg.norm(x[pairs[:, 1]] - x[pairs[:, 0]], axis=1)
-        return 0.5 * (m[:, None] * v * v).sum() + 0.5 * (ks * (ln - rest) ** 2).sum()
-
+    s, springs, energy = shaken_cloth(kd=(0.05, 0.02, 0.005))
     h = 0.5 * wa.stability_limit(s, springs)[0]
     e = [energy()]
     for _ in range(60):

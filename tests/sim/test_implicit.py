@@ -8,6 +8,8 @@ import pytest
 import warpanim as wa
 from warpanim.errors import SimulationError, ValidationError
 
+from .shaken_cloth import shaken_cloth
+
 G = 9.81
 
 
@@ -120,20 +122,7 @@ def test_an_implicit_frame_replayed_from_a_captured_graph_equals_step_by_step_la
 
 
 def test_implicit_steps_never_increase_the_energy_of_an_unforced_cloth_even_at_huge_steps():
-    mesh = wa.ClothMesh.grid_mesh(12, 12)
-    rng = np.random.default_rng(0)
-    s, springs = wa.make_cloth(mesh, ks=(500.0, 100.0, 10.0), kd=(0.0, 0.0, 0.0), integrator="implicit", cg_iterations=40, device="cpu")
-    s.state.x.assign((mesh.points + rng.normal(0, 0.01, mesh.points.shape)).astype(np.float32))
-    s.state.v.assign(rng.normal(0, 0.5, mesh.points.shape).astype(np.float32))
-    pairs = springs.pairs.numpy()
-    ks, rest = springs.ks.numpy().astype(np.float64), springs.rest_length.numpy().astype(np.float64)
-    m = s.model.mass_host
-
-    def energy():
-        x, v = s.positions().astype(np.float64), s.velocities().astype(np.float64)
-        ln = np.linalg.norm(x[pairs[:, 1]] - x[pairs[:, 0]], axis=1)
-        return 0.5 * (m[:, None] * v * v).sum() + 0.5 * (ks * (ln - rest) ** 2).sum()
-
+    s, springs, energy = shaken_cloth(kd=(0.0, 0.0, 0.0), integrator="implicit", cg_iterations=40)
     h = 10 * wa.stability_limit(s, springs)[0]  # explicit Euler would explode here
     e = [energy()]
     for _ in range(30):

@@ -279,25 +279,42 @@ def test_boundary_particles_and_the_contact_guard_keep_the_fluid_out_of_an_obsta
     assert p.min() >= 0.0 and p[:, 0].max() <= 0.6 and p[:, 2].max() <= 0.32
 
 
-def test_pcisph_resting_column_reaches_hydrostatic_pressure_with_density_error_below_tolerance():
-    from warpanim.sim.pcisph import PCISPHFluid
+COLUMN_D, COLUMN_H, COLUMN_W, COLUMN_DT = 0.04, 0.6, 0.32, 2e-3
+
+
+def _resting_column(solver):
+    """A 0.32 x 0.6 x 0.32 m water column in a walled box (boundary particles plus a Box
+    guard) for an incompressible ``solver`` class; returns ``(system, fluid)``."""
     from warpanim.sim.sph import box_boundary
 
-    d, H, W, dt = 0.04, 0.6, 0.32, 2e-3
-    h = 2 * d
-    x = lattice((0, 0, 0), (W, H, W), d)
-    s = wa.ParticleSystem(x, mass=calibrated_mass(d, h, 1000.0), radius=0.5 * d, device="cpu")
+    d, W = COLUMN_D, COLUMN_W
+    x = lattice((0, 0, 0), (W, COLUMN_H, W), d)
+    s = wa.ParticleSystem(x, mass=calibrated_mass(d, 2 * d, 1000.0), radius=0.5 * d, device="cpu")
     s.add_force(wa.Gravity())
-    fluid = s.add_force(PCISPHFluid(h, d, dt, viscosity=1.0, boundary=box_boundary((0, 0, 0), (W, 1.0, W), d / 2), boundary_spacing=d / 2))
+    fluid = s.add_force(solver(2 * d, d, COLUMN_DT, viscosity=1.0, boundary=box_boundary((0, 0, 0), (W, 1.0, W), d / 2), boundary_spacing=d / 2))
     s.add_constraint(wa.Box((0, 0, 0), (W, 2.0, W), friction=0.0))
+    return s, fluid
+
+
+def _pressure_fit(s, fluid):
+    """``(dp/dy, intercept)`` of the pressure over the column's core (Pa/m, Pa)."""
+    W = COLUMN_W
+    y, xz = s.positions()[:, 1], s.positions()[:, [0, 2]]
+    core = (np.abs(xz[:, 0] - W / 2) < 0.09) & (np.abs(xz[:, 1] - W / 2) < 0.09) & (y > 0.1) & (y < 0.45)
+    return np.linalg.lstsq(np.stack([y[core], np.ones(core.sum())], 1), fluid.p.numpy()[core].astype(np.float64), rcond=None)[0]
+
+
+def test_pcisph_resting_column_reaches_hydrostatic_pressure_with_density_error_below_tolerance():
+    from warpanim.sim.pcisph import PCISPHFluid
+
+    d, dt = COLUMN_D, COLUMN_DT
+    s, fluid = _resting_column(PCISPHFluid)
     for _ in range(50):
         s.advance(10 * dt, 10)
         assert fluid.density_error <= fluid.tolerance or fluid.iterations == fluid.max_iterations
     assert fluid.density_error < 1e-3  # average density error below 0.1%
     y = s.positions()[:, 1]
-    xz = s.positions()[:, [0, 2]]
-    core = (np.abs(xz[:, 0] - W / 2) < 0.09) & (np.abs(xz[:, 1] - W / 2) < 0.09) & (y > 0.1) & (y < 0.45)
-    slope, intercept = np.linalg.lstsq(np.stack([y[core], np.ones(core.sum())], 1), fluid.p.numpy()[core].astype(np.float64), rcond=None)[0]
+    slope, intercept = _pressure_fit(s, fluid)
     assert slope / (-1000.0 * 9.81) == pytest.approx(1.0, abs=0.05)  # dp/dy = -rho0 g: p = rho0 g depth
     surface = -intercept / slope
     assert abs(surface - (y.max() + 0.5 * d)) < 0.5 * d  # p vanishes at the free surface
@@ -306,24 +323,16 @@ def test_pcisph_resting_column_reaches_hydrostatic_pressure_with_density_error_b
 
 def test_dfsph_resting_column_reaches_hydrostatic_pressure_with_density_error_below_tolerance():
     from warpanim.sim.dfsph import DFSPHFluid
-    from warpanim.sim.sph import box_boundary
 
-    d, H, W, dt = 0.04, 0.6, 0.32, 2e-3
-    h = 2 * d
-    x = lattice((0, 0, 0), (W, H, W), d)
-    s = wa.ParticleSystem(x, mass=calibrated_mass(d, h, 1000.0), radius=0.5 * d, device="cpu")
-    s.add_force(wa.Gravity())
-    fluid = s.add_force(DFSPHFluid(h, d, dt, viscosity=1.0, boundary=box_boundary((0, 0, 0), (W, 1.0, W), d / 2), boundary_spacing=d / 2))
-    s.add_constraint(wa.Box((0, 0, 0), (W, 2.0, W), friction=0.0))
+    d = COLUMN_D
+    s, fluid = _resting_column(DFSPHFluid)
     fits = []
-    steps = 600
+    steps = 1000
     for k in range(steps):
-        s.step(dt)
+        s.step(COLUMN_DT)
         assert fluid.density_error <= fluid.tolerance or fluid.iterations == fluid.max_iterations
-        if k >= 3 * steps // 4:  # DFSPH's per-step pressure is noisy: fit the last quarter's average
-            y, xz = s.positions()[:, 1], s.positions()[:, [0, 2]]
-            core = (np.abs(xz[:, 0] - W / 2) < 0.09) & (np.abs(xz[:, 1] - W / 2) < 0.09) & (y > 0.1) & (y < 0.45)
-            fits.append(np.linalg.lstsq(np.stack([y[core], np.ones(core.sum())], 1), fluid.p.numpy()[core].astype(np.float64), rcond=None)[0])
+        if k >= steps // 2:  # DFSPH's per-step pressure is noisy: fit the second second's average
+            fits.append(_pressure_fit(s, fluid))
     slope, intercept = np.mean(fits, axis=0)
     assert slope / (-1000.0 * 9.81) == pytest.approx(1.0, abs=0.05)  # dp/dy = -rho0 g
     assert abs(-intercept / slope - (s.positions()[:, 1].max() + 0.5 * d)) < 0.5 * d  # p vanishes at the surface

@@ -18,7 +18,7 @@ import warp as wp
 from ..errors import ValidationError
 from ..validate import as_index_array, check_scalar, check_vec3
 from ..kernels import cloth as K
-from .forces import Force
+from .forces import Force, group_by_owner
 
 
 class ConstantWind:
@@ -97,12 +97,9 @@ class AeroTriangles(Force):
         first = np.argmin(t, axis=1) if len(t) else np.zeros(0, dtype=int)
         rows = np.arange(len(t))
         rot = np.stack([t[rows, (first + r) % 3] for r in range(3)], axis=1).reshape(-1, 3)
-        order = np.argsort(rot[:, 0], kind="stable")
+        order, self._owner, self._start = group_by_owner(rot[:, 0], model.device)
+        self._owners = self._owner.shape[0]
         self._packed_host = rot[order]
-        owners, counts = np.unique(self._packed_host[:, 0], return_counts=True)
-        self._owners = len(owners)
-        self._owner = wp.array(owners.astype(np.int32), dtype=wp.int32, device=model.device)
-        self._start = wp.array(np.concatenate([[0], np.cumsum(counts)]).astype(np.int32), dtype=wp.int32, device=model.device)
         self._others = wp.array(self._packed_host[:, 1:].astype(np.int32).copy(), dtype=wp.vec2i, device=model.device)
         n = 1 if self.field.uniform else self.count
         self.wind = wp.zeros(n, dtype=wp.vec3, device=model.device)

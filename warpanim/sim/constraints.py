@@ -43,6 +43,9 @@ class Plane(_Contact):
         friction: dynamic Coulomb coefficient mu_d.
         static_friction: mu_s (default mu_d); sliding stops when ``|v_t| <= mu_s j_n``.
         rest_speed: m/s; slower approaches bounce with e = 0 (resting contact).
+
+    Planes at the head of a system's constraint list run inside the integrator's
+    kernel; their parameters are read when they are added.
     """
 
     kernel = K.plane_contact

@@ -20,7 +20,7 @@ Both solves use the symmetric pressure form (see
 :mod:`warpanim.kernels.dfsph`), poly6 densities with spiky gradients, and a
 Jacobi relaxation of 0.5; the density solve starts from the previous step's
 solution where a particle is compressed now (SPlisHSPlasH's warm start).
-``p = rho^2 (sum k_density + sum k_divergence)`` is the pressure (``self.p``).
+``p = rho^2 sum k`` over the density solve is the pressure (``self.p``).
 Walls are boundary particles plus a contact guard, as for PCISPH. On a dam
 break with h = 2d it takes steps up to about ``0.3 d / v_max`` (1.5-2x PCISPH's).
 """
@@ -34,7 +34,6 @@ import warp as wp
 
 from ..validate import check_scalar
 from ..kernels import dfsph as K
-from ..kernels import sph as KS
 from .sph import SPHFluid, calibrated_mass
 
 
@@ -92,54 +91,56 @@ class DFSPHFluid(SPHFluid):
         self.k_prev = wp.zeros(n, dtype=float, device=dev)
         self.k_div = wp.zeros(n, dtype=float, device=dev)
         self.vs = wp.zeros(n, dtype=wp.vec3, device=dev)
+        self.gb = wp.zeros(n, dtype=wp.vec3, device=dev)
         self._err = wp.zeros(self.max_iterations + 1, dtype=float, device=dev)
-        self._none = wp.zeros(1, dtype=wp.vec3, device=dev)
-        self._nonef = wp.zeros(1, dtype=float, device=dev)
 
     def _solve(self, model, state, v, density_mode: bool, tolerance: float, k_total, live: int, warm: bool) -> tuple[int, float]:
-        """Warm-start with last step's ``k_total`` (applied once), then iterate to ``tolerance``."""
+        """Correct ``v`` until the average error is below ``tolerance``; ``k_total`` sums the
+        k applied. With ``warm``, last step's ``k_total`` is first applied once where a
+        particle is compressed now."""
         dev, n, dt = model.device, model.count, self.dt
-        ub = int(self.xb is not None)
-        bgrid = self.bgrid.id if ub else 0
-        xb, psi = (self.xb, self.psi) if ub else (self._none, self._nonef)
-        if warm:  # last step's k where the particle is compressed now, applied once
+
+        def source(slot: int) -> None:  # k and the error sum for slot
+            wp.launch(K.dfsph_source, n, inputs=[self.nbr, self.nbr_count, state.x, v, model.mass, state.alive, self.gb, self.rho, self.denom, self.h, self.rho0, dt, int(density_mode), 20, self.periodic], outputs=[self.k, self._err, slot], device=dev)
+
+        def correct() -> None:  # v -= dt (...) with k; k_total += k
+            wp.launch(K.dfsph_correct, n, inputs=[self.nbr, self.nbr_count, state.x, model.mass, state.alive, model.inv_mass, self.gb, self.k, self.h, dt, self.periodic], outputs=[v, k_total], device=dev)
+
+        self._err.zero_()
+        if warm:
             wp.copy(self.k_prev, k_total)
-            self._err.zero_()
-            wp.launch(K.dfsph_source, n, inputs=[self.nbr, self.nbr_count, state.x, v, model.mass, state.alive, bgrid, xb, psi, ub, self.rho, self.denom, self.h, self.rho0, dt, int(density_mode), 20, self.periodic], outputs=[self.k, self._err, 0], device=dev)
+            source(0)
             wp.launch(K.warm_start_mask, n, inputs=[self.k_prev, self.k], outputs=[self.k], device=dev)
             k_total.zero_()
-            wp.launch(K.dfsph_correct, n, inputs=[self.nbr, self.nbr_count, state.x, model.mass, state.alive, model.inv_mass, bgrid, xb, psi, ub, self.k, self.h, dt, self.periodic], outputs=[v, k_total], device=dev)
+            correct()
+            self._err.zero_()
         else:
             k_total.zero_()
-        self._err.zero_()
         it, err = 0, float("inf")
         while it < self.max_iterations and (it < self.min_iterations or err > tolerance):
-            wp.launch(K.dfsph_source, n, inputs=[self.nbr, self.nbr_count, state.x, v, model.mass, state.alive, bgrid, xb, psi, ub, self.rho, self.denom, self.h, self.rho0, dt, int(density_mode), 20, self.periodic], outputs=[self.k, self._err, it], device=dev)
+            source(it)
             err = float(self._err.numpy()[it]) / live / self.rho0
             if not density_mode:
                 err *= dt
             if it >= self.min_iterations and err <= tolerance:
                 break
-            wp.launch(K.dfsph_correct, n, inputs=[self.nbr, self.nbr_count, state.x, model.mass, state.alive, model.inv_mass, bgrid, xb, psi, ub, self.k, self.h, dt, self.periodic], outputs=[v, k_total], device=dev)
+            correct()
             it += 1
         return it, err
 
     def apply(self, model, state) -> None:
         dev, n, dt = model.device, model.count, self.dt
         self.update_density(model, state)
-        ub = int(self.xb is not None)
-        bgrid = self.bgrid.id if ub else 0
-        xb, psi = (self.xb, self.psi) if ub else (self._none, self._nonef)
-        wp.launch(K.dfsph_factor, n, inputs=[self.nbr, self.nbr_count, state.x, model.mass, state.alive, bgrid, xb, psi, ub, self.h, self.floor, self.periodic], outputs=[self.denom], device=dev)
+        wp.launch(K.dfsph_factor, n, inputs=[self.nbr, self.nbr_count, state.x, model.mass, state.alive, *self._boundary_args(), self.h, self.floor, self.periodic], outputs=[self.denom, self.gb], device=dev)
         live = max(1, int(state.alive.numpy().sum()))
         # 2. divergence-free velocities at the current positions
         self.divergence_iterations, self.divergence_error = self._solve(model, state, state.v, False, self.divergence_tolerance, self.k_div, live, False)
         # 3. non-pressure forces (state.f has the earlier forces) and viscosity -> v*
         self.p_over_rho2.zero_()
-        wp.launch(KS.pressure_viscosity_list, n, inputs=[self.nbr, self.nbr_count, state.x, state.v, model.mass, state.alive, self.rho, self.p_over_rho2, self.h, self.mu, self.alpha * self.c * self.h, state.f, self.periodic, self.cohesion, self.rho0], device=dev)
+        self._pair_forces(model, state)
         wp.launch(K.predict_velocity, n, inputs=[state.v, state.f, model.inv_mass, dt], outputs=[self.vs], device=dev)
         # 4. constant density
         self.iterations, self.density_error = self._solve(model, state, self.vs, True, self.tolerance, self.k_total, live, self.warm_start)
         # 5. the force that lands the symplectic step on v*
         wp.launch(K.force_from_velocity, n, inputs=[state.v, self.vs, model.mass, model.inv_mass, dt], outputs=[state.f], device=dev)
-        wp.launch(K.pressure_from_k, n, inputs=[self.rho, self.k_total, self.k_div], outputs=[self.p], device=dev)
+        wp.launch(K.pressure_from_k, n, inputs=[self.rho, self.k_total], outputs=[self.p], device=dev)

@@ -104,6 +104,17 @@ class Drag(Force):
         )
 
 
+def group_by_owner(owner: np.ndarray, device):
+    """CSR grouping of elements by an owning particle: ``(order, owners, start)`` with
+    ``order`` the host permutation that sorts the elements by owner (stable),
+    ``owners[o]`` the o-th distinct owner and ``start[o] .. start[o+1]`` its run in
+    sorted order (device arrays, int32)."""
+    order = np.argsort(owner, kind="stable")
+    owners, counts = np.unique(owner[order], return_counts=True)
+    start = np.concatenate([[0], np.cumsum(counts)]).astype(np.int32)
+    return order, wp.array(owners.astype(np.int32), dtype=wp.int32, device=device), wp.array(start, dtype=wp.int32, device=device)
+
+
 class SpringDampers(Force):
     """Spring-dampers between particle pairs (CSE169 review, "Spring-dampers").
 
@@ -151,14 +162,11 @@ class SpringDampers(Force):
         :func:`warpanim.kernels.forces.spring_dampers`). ``pairs``, ``ks``,
         ``kd`` and ``rest_length`` keep the caller's order for queries."""
         lo, hi = pairs.min(axis=1), pairs.max(axis=1)
-        order = np.argsort(lo, kind="stable")
-        owners, counts = np.unique(lo[order], return_counts=True)
-        self._owner = wp.array(owners.astype(np.int32), dtype=wp.int32, device=device)
-        self._start = wp.array(np.concatenate([[0], np.cumsum(counts)]).astype(np.int32), dtype=wp.int32, device=device)
+        order, self._owner, self._start = group_by_owner(lo, device)
+        self._owners = self._owner.shape[0]
         self._other = wp.array(hi[order].astype(np.int32), dtype=wp.int32, device=device)
         params = np.stack([rest, ks, kd], axis=1)[order]
         self._params = wp.array(params.astype(np.float32), dtype=wp.vec3, device=device)
-        self._owners = len(owners)
 
     def apply(self, model, state) -> None:
         if self._owners == 0:

@@ -120,6 +120,7 @@ class ParticleSystem:
         self.status = wp.array([0, K.NO_FAULT, K.NO_FAULT], dtype=wp.int32, device=self.device)
         self.model.status = self.status  # the step counter, for components that move with time
         self._graphs: dict = {}
+        self._pack_planes()
         self.time = 0.0  # s simulated so far (host clock; fields sample it before each frame)
 
     @classmethod
@@ -145,7 +146,7 @@ class ParticleSystem:
         constraint.bind(self.model, self.state)
         self.constraints.append(constraint)
         self._graphs.clear()
-        self._fused_planes()
+        self._pack_planes()
         return constraint
 
     def set_integrator(self, integrator):
@@ -197,14 +198,16 @@ class ParticleSystem:
             e.apply(m, s, self.status)
         for force in forces:
             force.apply(m, s)
-        fused = self._fused_planes()
+        fused = self._fused
         self.integrator.apply(m, s, dt, self.status, fused)
         for c in self.constraints[fused.count :]:
             c.apply(m, s, dt)
 
-    def _fused_planes(self):
-        """The leading :class:`Plane` constraints, packed for the integrator kernel
-        (they run in the integrating thread; later constraints keep their order)."""
+    def _pack_planes(self) -> None:
+        """Pack the leading :class:`Plane` constraints for the integrator kernel, which
+        resolves them in the integrating thread (later constraints keep their order).
+        Done when constraints are added, outside any graph capture; a plane's parameters
+        are read then."""
         from .constraints import Plane
         from .integrators import FusedPlanes
 
@@ -213,11 +216,7 @@ class ParticleSystem:
             if not isinstance(c, Plane):
                 break
             lead.append(c)
-        key = tuple(id(c) for c in lead)
-        if getattr(self, "_fused_key", None) != key:
-            self._fused = FusedPlanes(lead, self.device)  # built outside graph capture (add_constraint)
-            self._fused_key = key
-        return self._fused
+        self._fused = FusedPlanes(lead, self.device) if lead else FusedPlanes.none(self.device)
 
     def _kernels(self):
         ks = [K.clear_forces, K.clear_forces_gravity, self.integrator.kernel]

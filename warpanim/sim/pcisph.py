@@ -74,20 +74,16 @@ class PCISPHFluid(SPHFluid):
         self.fp = wp.zeros(n, dtype=wp.vec3, device=dev)
         self.xp = wp.zeros(n, dtype=wp.vec3, device=dev)
         self._err = wp.zeros(1, dtype=float, device=dev)
-        self._none = wp.zeros(1, dtype=wp.vec3, device=dev)
-        self._nonef = wp.zeros(1, dtype=float, device=dev)
 
     def apply(self, model, state) -> None:
         dev, n = model.device, model.count
         self.update_density(model, state)
         self.p_over_rho2.zero_()  # viscosity only: pressures come from the solve below
-        wp.launch(K.pressure_viscosity_list, n, inputs=[self.nbr, self.nbr_count, state.x, state.v, model.mass, state.alive, self.rho, self.p_over_rho2, self.h, self.mu, self.alpha * self.c * self.h, state.f, self.periodic, self.cohesion, self.rho0], device=dev)
+        self._pair_forces(model, state)
         wp.copy(self.f_other, state.f)
         self.fp.zero_()
         self.p.zero_()
-        ub = int(self.xb is not None)
-        bgrid = self.bgrid.id if ub else 0
-        xb, psi = (self.xb, self.psi) if ub else (self._none, self._nonef)
+        bgrid, xb, psi, ub = self._boundary_args()
         live = max(1, int(state.alive.numpy().sum()))
         it, err = 0, float("inf")
         while it < self.max_iterations and (it < self.min_iterations or err > self.tolerance):

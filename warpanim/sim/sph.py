@@ -187,6 +187,8 @@ class SPHFluid(Force):
         self._disp = wp.zeros(1, dtype=float, device=dev)
         self._valid = False
         self.xb = None
+        self._no_xb = wp.zeros(1, dtype=wp.vec3, device=dev)  # placeholders for kernels without boundary particles
+        self._no_psi = wp.zeros(1, dtype=float, device=dev)
         if self._boundary is not None and len(self._boundary):
             nb = len(self._boundary)
             self.xb = wp.array(self._boundary, dtype=wp.vec3, device=dev)
@@ -224,9 +226,22 @@ class SPHFluid(Force):
         if self.xb is not None:  # walls and obstacles add their share (Akinci 2012)
             wp.launch(K.boundary_density, model.count, inputs=[self.bgrid.id, self.xb, self.psi, state.x, state.alive, self.h, self.rho0, self.B], outputs=[self.rho, self.p, self.p_over_rho2], device=model.device)
 
+    def _boundary_args(self) -> list:
+        """``[grid id, positions, psi, use]`` of the boundary particles for the kernels
+        (placeholders with ``use = 0`` when there are none)."""
+        if self.xb is not None:
+            return [self.bgrid.id, self.xb, self.psi, 1]
+        return [0, self._no_xb, self._no_psi, 0]
+
+    def _pair_forces(self, model, state) -> None:
+        """Add the pressure (from ``p_over_rho2``), viscosity and cohesion forces over the
+        Verlet list to ``state.f``; solvers that find their own pressures zero
+        ``p_over_rho2`` first, which leaves viscosity and cohesion."""
+        wp.launch(K.pressure_viscosity_list, model.count, inputs=[self.nbr, self.nbr_count, state.x, state.v, model.mass, state.alive, self.rho, self.p_over_rho2, self.h, self.mu, self.alpha * self.c * self.h, state.f, self.periodic, self.cohesion, self.rho0], device=model.device)
+
     def apply(self, model, state) -> None:
         self.update_density(model, state)
-        wp.launch(K.pressure_viscosity_list, model.count, inputs=[self.nbr, self.nbr_count, state.x, state.v, model.mass, state.alive, self.rho, self.p_over_rho2, self.h, self.mu, self.alpha * self.c * self.h, state.f, self.periodic, self.cohesion, self.rho0], device=model.device)
+        self._pair_forces(model, state)
         if self.xb is not None:
             wp.launch(K.boundary_pressure, model.count, inputs=[self.bgrid.id, self.xb, self.psi, state.x, model.mass, state.alive, self.p_over_rho2, self.h, state.f], device=model.device)
 
