@@ -18,7 +18,7 @@ sum_b psi_b k_i grad W_ib]``: the symmetric pressure form with
 
 import warp as wp
 
-from .sph import Periodic, min_image, spiky_grad
+from .sph_common import Periodic, min_image, spiky_grad
 
 wp.set_module_options({"enable_backward": False})
 
@@ -99,6 +99,7 @@ def dfsph_source(
     k: wp.array(dtype=float),
     err_sum: wp.array(dtype=float),
     slot: int,
+    done: wp.array(dtype=wp.int32),
 ):
     """``drho/dt_i = sum_j m_j (v_i - v_j) . grad W_ij + v_i . gb_i`` (the boundary term
     ``sum_b psi_b v_i . grad W_ib`` with ``gb`` from :func:`dfsph_factor`).
@@ -109,6 +110,8 @@ def dfsph_source(
     ``err_sum[slot]`` accumulates s (for the average error).
     """
     i = wp.tid()
+    if done[0] != 0:
+        return
     if alive[i] == 0:
         k[i] = 0.0
         return
@@ -149,11 +152,12 @@ def dfsph_correct(
     per: Periodic,
     v: wp.array(dtype=wp.vec3),
     k_total: wp.array(dtype=float),
+    done: wp.array(dtype=wp.int32),
 ):
     """``v_i -= dt [sum_j m_j (k_i + k_j) grad W_ij + k_i gb_i]`` (``gb_i = sum_b psi_b
     grad W_ib``); ``k_total += k`` (the solve's share of ``p / rho^2``)."""
     i = wp.tid()
-    if alive[i] == 0 or inv_mass[i] == 0.0:
+    if alive[i] == 0 or inv_mass[i] == 0.0 or done[0] != 0:
         return
     xi = x[i]
     ki = k[i]

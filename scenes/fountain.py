@@ -83,7 +83,7 @@ class Fountain(Scene):
 
     def write(self, cache, frame: int) -> None:
         alive = self.system.alive_mask()
-        ids = np.flatnonzero(alive)
+        ids = self.system.ids()[alive]  # each particle's id for life
         self.track.write(
             frame,
             self.system.positions()[alive],

@@ -47,7 +47,7 @@ class Pour(Scene):
         boundary = np.vstack([box_boundary(LO, HI, d / 2), mesh_boundary(self.ball.vertices, self.ball.faces, d / 2)])
         self.system = wa.ParticleSystem.empty(cfg.capacity, mass=calibrated_mass(d, h, 1000.0), radius=0.5 * d, device=cfg.device)
         self.system.add_force(wa.Gravity())
-        self.fluid = self.system.add_force(SPHFluid(h, 1000.0, max_speed=math.sqrt(2 * 9.81 * 0.8) + cfg.jet_speed, spacing=d, boundary=boundary, boundary_spacing=d / 2))
+        self.fluid = self.system.set_solver(SPHFluid(h, 1000.0, max_speed=math.sqrt(2 * 9.81 * 0.8) + cfg.jet_speed, spacing=d, boundary=boundary, boundary_spacing=d / 2))
         # contacts guard the boundary particles (splashes are too sparse to build pressure)
         self.system.add_constraint(wa.Box(LO, (HI[0], 3.0, HI[2]), friction=0.05))
         self.system.add_constraint(wa.MeshCollider(self.ball.vertices, self.ball.faces, thickness=0.0))
@@ -84,7 +84,7 @@ class Pour(Scene):
     def write(self, cache, frame: int) -> None:
         s = self.system
         alive = s.alive_mask()
-        self.points.write(frame, s.positions()[alive], s.velocities()[alive], widths=0.5 * self.d, ids=np.flatnonzero(alive))
+        self.points.write(frame, s.positions()[alive], s.velocities()[alive], widths=0.5 * self.d, ids=s.ids()[alive])
         if self.mc is not None and alive.any():
             self.fluid.update_density(s.model, s.state)
             field = self.fluid.color_field(s.model, s.state, self.grid[0], self.grid[1], self.grid[2])

@@ -636,9 +636,8 @@ def sph_vs_warp(device):
     # the same particles, the same support radius (so the same neighbours), warpanim's WCSPH + walls
     with warnings_off():
         sysm = wa.ParticleSystem(x0, mass=ex.particle_mass, radius=0.0, device=device)
-        fluid = sysm.add_force(SPHFluid(h=h, rho0=1.0, max_speed=10.0))
-    sysm.forces.insert(0, wa.Gravity())
-    sysm.forces[0].bind(sysm.model, sysm.state)
+        fluid = sysm.set_solver(SPHFluid(h=h, rho0=1.0, max_speed=10.0))
+    sysm.add_force(wa.Gravity())
     sysm.add_constraint(wa.Box((0, 0, 0), (ex.width, ex.height, ex.length), friction=0.0))
     dt = ex.dt
     t_ours = timeit(lambda: sysm.advance(dt * steps, steps), repeat=5, sync=sync)
@@ -669,11 +668,11 @@ def pcisph_cost(device):
         s = wa.ParticleSystem(x, mass=calibrated_mass(d, h, 1000.0), radius=0.5 * d, device=device)
         s.add_force(wa.Gravity())
         if solver == "pcisph":
-            f = s.add_force(PCISPHFluid(h, d, dt, max_speed=4.0, boundary=wall, boundary_spacing=d / 2))
+            f = s.set_solver(PCISPHFluid(h, d, dt, max_speed=4.0, boundary=wall, boundary_spacing=d / 2))
         elif solver == "dfsph":
-            f = s.add_force(DFSPHFluid(h, d, dt_df, max_speed=4.0, boundary=wall, boundary_spacing=d / 2))
+            f = s.set_solver(DFSPHFluid(h, d, dt_df, max_speed=4.0, boundary=wall, boundary_spacing=d / 2))
         else:
-            f = s.add_force(wa.sim.sph.SPHFluid(h, 1000.0, max_speed=4.0, spacing=d, boundary=wall, boundary_spacing=d / 2))
+            f = s.set_solver(wa.sim.sph.SPHFluid(h, 1000.0, max_speed=4.0, spacing=d, boundary=wall, boundary_spacing=d / 2))
         s.add_constraint(wa.Box((0, 0, 0), (1.6, 2.0, 0.6), friction=0.0))
         return s, f
 
@@ -732,8 +731,8 @@ def neighbor_search(device):
     import warp as wp
     from scipy.spatial import cKDTree
 
-    from warpanim.kernels import sph as K
-    from warpanim.sim.neighbors import SpatialHash, _grid_lists, _hash_lists
+    from warpanim.kernels import neighbors as K
+    from warpanim.sim.neighbors import SpatialHash
 
     n = 100_000
     rng = np.random.default_rng(0)
@@ -749,13 +748,13 @@ def neighbor_search(device):
 
     def hashgrid():
         grid.build(xw, h)
-        wp.launch(_grid_lists, n, inputs=[grid.id, xw, h, start, dummy, 1], outputs=[counts], device=device)
+        wp.launch(K.grid_lists, n, inputs=[grid.id, xw, h, start, dummy, 1], outputs=[counts], device=device)
 
     sh = SpatialHash(n, h, device=device)
 
     def spatial():
         sh.build(xw)
-        wp.launch(_hash_lists, n, inputs=[xw, h, 1.0 / h, sh.table_size, sh.order, sh.start, sh.end, start, dummy, 1], outputs=[counts], device=device)
+        wp.launch(K.hash_lists, n, inputs=[xw, h, 1.0 / h, sh.table_size, sh.order, sh.start, sh.end, start, dummy, 1], outputs=[counts], device=device)
 
     t_grid = timeit(hashgrid, repeat=5, sync=sync)
     t_hash = timeit(spatial, repeat=5, sync=sync)
@@ -773,11 +772,11 @@ def neighbor_search(device):
 
     def grid_sheet():
         grid.build(xsw, hs)
-        wp.launch(_grid_lists, n, inputs=[grid.id, xsw, hs, start, dummy, 1], outputs=[counts], device=device)
+        wp.launch(K.grid_lists, n, inputs=[grid.id, xsw, hs, start, dummy, 1], outputs=[counts], device=device)
 
     def hash_sheet():
         sh2.build(xsw)
-        wp.launch(_hash_lists, n, inputs=[xsw, hs, 1.0 / hs, sh2.table_size, sh2.order, sh2.start, sh2.end, start, dummy, 1], outputs=[counts], device=device)
+        wp.launch(K.hash_lists, n, inputs=[xsw, hs, 1.0 / hs, sh2.table_size, sh2.order, sh2.start, sh2.end, start, dummy, 1], outputs=[counts], device=device)
 
     rows.append(Row("neighbors_sheet_hash_vs_grid", "100k points in a thin sheet of a 10 m domain: course's spatial hash vs wp.HashGrid", timeit(hash_sheet, repeat=5, sync=sync), timeit(grid_sheet, repeat=5, sync=sync), "wp.HashGrid"))
     return rows

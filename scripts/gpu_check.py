@@ -153,7 +153,7 @@ def _column(dev, solver):
     x = lattice((0, 0, 0), (0.3, 0.4, 0.3), d)
     s = wa.ParticleSystem(x, mass=calibrated_mass(d, 2 * d, 1000.0), radius=0.5 * d, device=dev)
     s.add_force(wa.Gravity())
-    fl = s.add_force(solver(2 * d, d, dt, boundary=box_boundary((0, 0, 0), (0.3, 0.8, 0.3), d / 2), boundary_spacing=d / 2))
+    fl = s.set_solver(solver(2 * d, d, dt, boundary=box_boundary((0, 0, 0), (0.3, 0.8, 0.3), d / 2), boundary_spacing=d / 2))
     for _ in range(20):
         s.step(dt)
     return fl

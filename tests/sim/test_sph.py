@@ -9,7 +9,7 @@ import warp as wp
 
 import warpanim as wa
 from warpanim.errors import ValidationError
-from warpanim.kernels import sph as K
+from warpanim.kernels import sph_common as K
 from warpanim.sim.neighbors import neighbor_lists
 from warpanim.sim.sph import SPHFluid, calibrated_mass, lattice, make_fluid
 
@@ -291,7 +291,7 @@ def _resting_column(solver):
     x = lattice((0, 0, 0), (W, COLUMN_H, W), d)
     s = wa.ParticleSystem(x, mass=calibrated_mass(d, 2 * d, 1000.0), radius=0.5 * d, device="cpu")
     s.add_force(wa.Gravity())
-    fluid = s.add_force(solver(2 * d, d, COLUMN_DT, viscosity=1.0, boundary=box_boundary((0, 0, 0), (W, 1.0, W), d / 2), boundary_spacing=d / 2))
+    fluid = s.set_solver(solver(2 * d, d, COLUMN_DT, viscosity=1.0, boundary=box_boundary((0, 0, 0), (W, 1.0, W), d / 2), boundary_spacing=d / 2))
     s.add_constraint(wa.Box((0, 0, 0), (W, 2.0, W), friction=0.0))
     return s, fluid
 
@@ -309,15 +309,19 @@ def test_pcisph_resting_column_reaches_hydrostatic_pressure_with_density_error_b
 
     d, dt = COLUMN_D, COLUMN_DT
     s, fluid = _resting_column(PCISPHFluid)
-    for _ in range(50):
+    fits = []
+    for frame in range(50):
         s.advance(10 * dt, 10)
         assert fluid.density_error <= fluid.tolerance or fluid.iterations == fluid.max_iterations
+        if frame >= 40:  # a step's pressure depends on whether it took 3 or 4 passes: average the last 10
+            fits.append(_pressure_fit(s, fluid))
     assert fluid.density_error < 1e-3  # average density error below 0.1%
     y = s.positions()[:, 1]
-    slope, intercept = _pressure_fit(s, fluid)
+    slope, intercept = np.mean(fits, axis=0)
     assert slope / (-1000.0 * 9.81) == pytest.approx(1.0, abs=0.05)  # dp/dy = -rho0 g: p = rho0 g depth
     surface = -intercept / slope
-    assert abs(surface - (y.max() + 0.5 * d)) < 0.5 * d  # p vanishes at the free surface
+    height = len(y) * d**3 / COLUMN_W**2  # the column's volume over its base: where the surface must be
+    assert abs(surface - height) < 0.5 * d  # p vanishes at the free surface
     assert np.abs(s.velocities()).max() < 0.3  # at rest
 
 

@@ -18,7 +18,8 @@ import warp as wp
 from ..errors import ValidationError
 from ..validate import as_index_array, check_scalar, check_vec3
 from ..kernels import cloth as K
-from .forces import Force, group_by_owner
+from .core import Force
+from .forces import group_by_owner
 
 
 class ConstantWind:
@@ -103,10 +104,12 @@ class AeroTriangles(Force):
         self._others = wp.array(self._packed_host[:, 1:].astype(np.int32).copy(), dtype=wp.vec2i, device=model.device)
         n = 1 if self.field.uniform else self.count
         self.wind = wp.zeros(n, dtype=wp.vec3, device=model.device)
-        self.before_frame(0.0, state)
+        self.before_frame(model, state, 0.0)
 
-    def before_frame(self, t: float, state) -> None:
-        """Sample the wind field for the coming frame (host, outside captured graphs)."""
+    def before_frame(self, model, state, dt: float) -> None:
+        """Sample the wind field at the state's time for the coming frame (host, outside
+        captured graphs)."""
+        t = state.time
         centres = None
         if not self.field.uniform:
             x = state.x.numpy()

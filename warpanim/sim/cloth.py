@@ -25,6 +25,7 @@ import numpy as np
 from ..errors import ValidationError
 from ..validate import as_float_array, as_index_array, check_scalar
 from .forces import SpringDampers
+from .implicit import ImplicitEuler
 from .particles import ParticleSystem
 
 STRUCTURAL, SHEAR, BEND = 0, 1, 2
@@ -193,17 +194,13 @@ def make_cloth(mesh: ClothMesh, mass: float | None = None, density: float = 0.2,
     for name, arr in (("ks", ks), ("kd", kd)):
         if np.any(~np.isfinite(arr)) or np.any(arr < 0):
             raise ValidationError(f"{name}: {arr.tolist()} must be finite and >= 0")
-    system = ParticleSystem(p, mass=m, radius=radius, pinned=pin, device=device)
-    pairs, kind = mesh.springs()
-    springs = system.add_force(SpringDampers(pairs, ks=ks[kind], kd=kd[kind]))
-    springs.kind = kind
-    system.cloth_mesh = mesh
-    if integrator == "implicit":
-        from .implicit import ImplicitEuler
-
-        system.set_integrator(ImplicitEuler(springs, iterations=cg_iterations))
-    elif integrator != "symplectic":
+    if integrator not in ("symplectic", "implicit"):
         raise ValidationError(f"make_cloth: integrator must be 'symplectic' or 'implicit', got {integrator!r}")
+    system = ParticleSystem(p, mass=m, radius=radius, pinned=pin, device=device, mesh=mesh)
+    pairs, kind = mesh.springs()
+    springs = system.add_force(SpringDampers(pairs, ks=ks[kind], kd=kd[kind], kind=kind))
+    if integrator == "implicit":
+        system.set_solver(ImplicitEuler(springs, iterations=cg_iterations))
     return system, springs
 
 

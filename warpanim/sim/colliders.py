@@ -6,7 +6,8 @@ Each resolves penetration with position correction and an impulse
 like :mod:`warpanim.sim.constraints`. Moving spheres and capsules take a pose
 and a velocity each frame (:meth:`Sphere.move`) and move on through the
 frame's substeps (a device clock counts the steps), so fast colliders don't
-lag behind the particles.
+lag behind the particles. A moving collider's pose, velocity and clock are
+fields of the system's state, so they rewind with it.
 """
 
 from __future__ import annotations
@@ -18,7 +19,24 @@ from ..errors import ValidationError
 from ..validate import as_float_array, as_index_array, check_scalar, check_vec3
 from ..kernels import cloth as K
 from .constraints import _Contact
-from .forces import Force
+from .core import Force
+
+
+def _register_pose(state, stem: str, points, n: int, device) -> tuple[str, str, str]:
+    """Register a moving collider's points, velocities and clock (the step of its last
+    :meth:`move`) in ``state``; returns the three field names."""
+    name = state.unique_name(stem)
+    state.add(name + "pose", wp.array(points, dtype=wp.vec3, device=device))
+    state.add(name + "velocity", wp.zeros(n, dtype=wp.vec3, device=device))
+    state.add(name + "clock", wp.zeros(1, dtype=wp.int32, device=device))
+    return name + "pose", name + "velocity", name + "clock"
+
+
+def _move(state, fields, points, velocities) -> None:
+    pose, vel, clock = (getattr(state, n) for n in fields)
+    pose.assign(np.asarray(points, dtype=np.float32))
+    vel.assign(np.asarray(velocities, dtype=np.float32))
+    wp.copy(clock, state.status, count=1)
 
 
 class Sphere(_Contact):
@@ -34,19 +52,20 @@ class Sphere(_Contact):
 
     def bind(self, model, state) -> None:
         super().bind(model, state)
-        self.center = wp.array([self._center], dtype=wp.vec3, device=model.device)
-        self.velocity = wp.zeros(1, dtype=wp.vec3, device=model.device)
-        self.status = model.status
-        self.clock = wp.zeros(1, dtype=wp.int32, device=model.device)
+        self._fields = _register_pose(state, "sphere", [self._center], 1, model.device)
+        self._state = state
+
+    @property
+    def center(self) -> wp.array:
+        return getattr(self._state, self._fields[0])
 
     def move(self, center, velocity=(0.0, 0.0, 0.0)) -> None:
         """Put the sphere at ``center`` now, moving at ``velocity`` (m/s) through the next steps."""
-        self.center.assign(np.array([check_vec3("center", center)], dtype=np.float32))
-        self.velocity.assign(np.array([check_vec3("velocity", velocity)], dtype=np.float32))
-        wp.copy(self.clock, self.status, count=1)
+        _move(self._state, self._fields, [check_vec3("center", center)], [check_vec3("velocity", velocity)])
 
     def apply(self, model, state, dt: float) -> None:
-        wp.launch(self.kernel, model.count, inputs=[state.x, state.v, model.radius, state.alive, model.inv_mass, self.center, self.velocity, self.radius, *self._params()[:3], dt, self.status, self.clock], device=model.device)
+        c, vel, clock = (getattr(state, n) for n in self._fields)
+        wp.launch(self.kernel, model.count, inputs=[state.x, state.v, model.radius, state.alive, model.inv_mass, c, vel, self.radius, *self._params()[:3], dt, state.status, clock], device=model.device)
 
 
 class Capsule(_Contact):
@@ -62,22 +81,23 @@ class Capsule(_Contact):
 
     def bind(self, model, state) -> None:
         super().bind(model, state)
-        self.ends = wp.array(self._ends, dtype=wp.vec3, device=model.device)
-        self.velocity = wp.zeros(2, dtype=wp.vec3, device=model.device)
-        self.status = model.status
-        self.clock = wp.zeros(1, dtype=wp.int32, device=model.device)
+        self._fields = _register_pose(state, "capsule", self._ends, 2, model.device)
+        self._state = state
+
+    @property
+    def ends(self) -> wp.array:
+        return getattr(self._state, self._fields[0])
 
     def move(self, a, b, velocity=(0.0, 0.0, 0.0), velocity_b=None) -> None:
         """Put the capsule's segment at ``a``-``b`` now; its ends move at ``velocity``
         (and ``velocity_b`` for ``b``, default the same) through the next steps."""
         va = check_vec3("velocity", velocity)
         vb = va if velocity_b is None else check_vec3("velocity_b", velocity_b)
-        self.ends.assign(np.array([check_vec3("a", a), check_vec3("b", b)], dtype=np.float32))
-        self.velocity.assign(np.array([va, vb], dtype=np.float32))
-        wp.copy(self.clock, self.status, count=1)
+        _move(self._state, self._fields, [check_vec3("a", a), check_vec3("b", b)], [va, vb])
 
     def apply(self, model, state, dt: float) -> None:
-        wp.launch(self.kernel, model.count, inputs=[state.x, state.v, model.radius, state.alive, model.inv_mass, self.ends, self.velocity, self.radius, *self._params()[:3], dt, self.status, self.clock], device=model.device)
+        ends, vel, clock = (getattr(state, n) for n in self._fields)
+        wp.launch(self.kernel, model.count, inputs=[state.x, state.v, model.radius, state.alive, model.inv_mass, ends, vel, self.radius, *self._params()[:3], dt, state.status, clock], device=model.device)
 
 
 class MeshCollider(_Contact):

@@ -14,9 +14,10 @@ import warp as wp
 from ..errors import ValidationError
 from ..validate import check_scalar, check_vec3, unit_vec3
 from ..kernels import contact as K
+from .core import Constraint
 
 
-class _Contact:
+class _Contact(Constraint):
     def __init__(self, restitution=0.5, friction=0.3, static_friction=None, rest_speed=0.0):
         self.restitution = check_scalar("restitution", restitution, nonnegative=True)
         if self.restitution > 1.0:
@@ -25,9 +26,6 @@ class _Contact:
         ms = self.mu_dynamic if static_friction is None else static_friction
         self.mu_static = check_scalar("static_friction", ms, nonnegative=True)
         self.rest_speed = check_scalar("rest_speed", rest_speed, nonnegative=True)
-
-    def bind(self, model, state) -> None:
-        self.device = model.device
 
     def _params(self):
         return [self.restitution, self.mu_static, self.mu_dynamic, self.rest_speed]
@@ -44,17 +42,23 @@ class Plane(_Contact):
         static_friction: mu_s (default mu_d); sliding stops when ``|v_t| <= mu_s j_n``.
         rest_speed: m/s; slower approaches bounce with e = 0 (resting contact).
 
-    Planes at the head of a system's constraint list run inside the integrator's
-    kernel; their parameters are read when they are added.
+    Declares ``fuse_into_integrator``: planes at the head of a system's
+    constraint list run inside the integrator's kernel; their parameters are
+    read when they are added.
     """
 
     kernel = K.plane_contact
+    fuse_into_integrator = True
 
     def __init__(self, normal=(0.0, 1.0, 0.0), point=(0.0, 0.0, 0.0), **contact):
         super().__init__(**contact)
         n = unit_vec3("normal", normal)
         self.normal = wp.vec3(*n)
         self.offset = float(np.dot(n, check_vec3("point", point)))
+
+    def fused_row(self):
+        """``((n, offset), (e, mu_s, mu_d, rest_speed))`` for the integrator's fused planes."""
+        return (*self.normal, self.offset), self._params()
 
     def apply(self, model, state, dt: float) -> None:
         wp.launch(
@@ -93,7 +97,7 @@ class Box(_Contact):
         )
 
 
-class PeriodicBox:
+class PeriodicBox(Constraint):
     """A periodic domain ``lo <= x < hi`` (m): particles leaving one face re-enter at the
     opposite one with the same velocity (no walls, so no contact parameters)."""
 
@@ -105,9 +109,6 @@ class PeriodicBox:
             raise ValidationError(f"PeriodicBox: lo {lo} must be below hi {hi} on every axis")
         self.lo = wp.vec3(*lo)
         self.size = wp.vec3(*(b - a for a, b in zip(lo, hi)))
-
-    def bind(self, model, state) -> None:
-        self.device = model.device
 
     def apply(self, model, state, dt: float) -> None:
         wp.launch(self.kernel, model.count, inputs=[state.x, state.alive, self.lo, self.size], device=model.device)

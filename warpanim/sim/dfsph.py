@@ -1,7 +1,8 @@
 """Incompressible SPH: divergence-free SPH (DFSPH, Bender & Koschier 2015, 2017).
 
-:class:`DFSPHFluid` is a Force for a fixed step ``dt`` that must come after
-every other force. DFSPH's loop, rotated to fit the particle system's
+:class:`DFSPHFluid` (alias :data:`DFSPH`) is a
+:class:`~warpanim.sim.core.Solver` for a fixed step ``dt``; it runs after
+every force of the system is in ``state.f``. DFSPH's loop, rotated to fit the
 "forces, then integrate" step:
 
 1. neighbours, densities (fluid and boundary particles) and the factors ``D_i``;
@@ -13,8 +14,12 @@ every other force. DFSPH's loop, rotated to fit the particle system's
 4. the constant-density solve: correct ``v*`` until the average predicted
    compression ``max(rho + dt drho*/dt - rho0, 0) / rho0`` is below
    ``tolerance`` (0.1% by default; at least ``min_iterations``);
-5. ``state.f = m (v* - v) / dt``, so the symplectic step lands on ``v*`` and
-   ``x + dt v*``.
+5. the symplectic step from ``v*``: ``v = v*``, ``x += dt v*``.
+
+Both solves test convergence on the device (as :mod:`warpanim.sim.pcisph`):
+a fixed sequence of launches, with the host looking at the flag every
+``check_every`` passes when not captured. The last density solve's ``k``
+(the warm start) is a field of the state, so a rewound state replays exactly.
 
 Both solves use the symmetric pressure form (see
 :mod:`warpanim.kernels.dfsph`), poly6 densities with spiky gradients, and a
@@ -34,6 +39,7 @@ import warp as wp
 
 from ..validate import check_scalar
 from ..kernels import dfsph as K
+from ..kernels import sph as SK
 from .sph import SPHFluid, calibrated_mass
 
 
@@ -75,72 +81,95 @@ class DFSPHFluid(SPHFluid):
         self.max_iterations, self.min_iterations = int(max_iterations), int(min_iterations)
         self.warm_start = bool(warm_start)
         self.floor = 0.5 * lattice_denominator(spacing, h, rho0)  # D never below half an interior particle's
-        self.iterations = self.divergence_iterations = 0
-        self.density_error = self.divergence_error = 0.0
 
     def max_step(self) -> float:
         """The step this solver was built for (s)."""
         return self.dt
+
+    check_every = 4  # passes between host looks at the convergence flag (uncaptured)
 
     def bind(self, model, state) -> None:
         super().bind(model, state)
         dev, n = model.device, model.count
         self.denom = wp.zeros(n, dtype=float, device=dev)
         self.k = wp.zeros(n, dtype=float, device=dev)
-        self.k_total = wp.zeros(n, dtype=float, device=dev)
+        self._f_k_total = state.unique_name("dfsph") + "k_total"
+        state.add(self._f_k_total, wp.zeros(n, dtype=float, device=dev))
         self.k_prev = wp.zeros(n, dtype=float, device=dev)
         self.k_div = wp.zeros(n, dtype=float, device=dev)
         self.vs = wp.zeros(n, dtype=wp.vec3, device=dev)
         self.gb = wp.zeros(n, dtype=wp.vec3, device=dev)
         self._err = wp.zeros(self.max_iterations + 1, dtype=float, device=dev)
+        self._done = wp.zeros(1, dtype=wp.int32, device=dev)
+        self._report = wp.zeros(4, dtype=float, device=dev)  # density (passes, error), divergence (passes, error)
+        self._no_done = wp.zeros(1, dtype=wp.int32, device=dev)
+        self._report_density = wp.zeros(2, dtype=float, device=dev)
+        self._report_div = wp.zeros(2, dtype=float, device=dev)
 
-    def _solve(self, model, state, v, density_mode: bool, tolerance: float, k_total, live: int, warm: bool) -> tuple[int, float]:
+    @property
+    def k_total(self) -> wp.array:
+        return getattr(self._state, self._f_k_total)
+
+    iterations = property(lambda self: int(self._report.numpy()[0]), doc="density-solve passes of the last step")
+    density_error = property(lambda self: float(self._report.numpy()[1]), doc="the last step's average density error")
+    divergence_iterations = property(lambda self: int(self._report.numpy()[2]), doc="divergence-solve passes of the last step")
+    divergence_error = property(lambda self: float(self._report.numpy()[3]), doc="the last step's average divergence error")
+
+    def _solve(self, model, state, v, density_mode: bool, tolerance: float, k_total, warm: bool, report) -> None:
         """Correct ``v`` until the average error is below ``tolerance``; ``k_total`` sums the
-        k applied. With ``warm``, last step's ``k_total`` is first applied once where a
-        particle is compressed now."""
+        k applied; ``report`` (2 floats) gets the passes and the final error. With
+        ``warm``, last step's ``k_total`` is first applied once where a particle is
+        compressed now."""
         dev, n, dt = model.device, model.count, self.dt
+        nbr, count = getattr(state, self._f_nbr), getattr(state, self._f_count)
 
-        def source(slot: int) -> None:  # k and the error sum for slot
-            wp.launch(K.dfsph_source, n, inputs=[self.nbr, self.nbr_count, state.x, v, model.mass, state.alive, self.gb, self.rho, self.denom, self.h, self.rho0, dt, int(density_mode), 20, self.periodic], outputs=[self.k, self._err, slot], device=dev)
+        def source(slot: int, done) -> None:  # k and the error sum for slot
+            wp.launch(K.dfsph_source, n, inputs=[nbr, count, state.x, v, model.mass, state.alive, self.gb, self.rho, self.denom, self.h, self.rho0, dt, int(density_mode), 20, self.periodic], outputs=[self.k, self._err, slot, done], device=dev)
 
-        def correct() -> None:  # v -= dt (...) with k; k_total += k
-            wp.launch(K.dfsph_correct, n, inputs=[self.nbr, self.nbr_count, state.x, model.mass, state.alive, model.inv_mass, self.gb, self.k, self.h, dt, self.periodic], outputs=[v, k_total], device=dev)
+        def correct(done) -> None:  # v -= dt (...) with k; k_total += k
+            wp.launch(K.dfsph_correct, n, inputs=[nbr, count, state.x, model.mass, state.alive, model.inv_mass, self.gb, self.k, self.h, dt, self.periodic], outputs=[v, k_total, done], device=dev)
 
         self._err.zero_()
+        self._done.zero_()
         if warm:
             wp.copy(self.k_prev, k_total)
-            source(0)
+            source(0, self._no_done)
             wp.launch(K.warm_start_mask, n, inputs=[self.k_prev, self.k], outputs=[self.k], device=dev)
             k_total.zero_()
-            correct()
+            correct(self._no_done)
             self._err.zero_()
         else:
             k_total.zero_()
-        it, err = 0, float("inf")
-        while it < self.max_iterations and (it < self.min_iterations or err > tolerance):
-            source(it)
-            err = float(self._err.numpy()[it]) / live / self.rho0
-            if not density_mode:
-                err *= dt
-            if it >= self.min_iterations and err <= tolerance:
+        scale = (1.0 if density_mode else dt) / self.rho0
+        capturing = wp.get_device(dev).is_capturing
+        for it in range(self.max_iterations):
+            source(it, self._done)
+            wp.launch(SK.converge, 1, inputs=[self._err, it, self._live, scale, tolerance, self.min_iterations, 0], outputs=[self._done, report], device=dev)
+            correct(self._done)
+            if not capturing and (it + 1) % self.check_every == 0 and self._done.numpy()[0]:
                 break
-            correct()
-            it += 1
-        return it, err
 
-    def apply(self, model, state) -> None:
+    def step(self, model, state, dt: float) -> None:
+        """Divergence-free and constant-density solves, then the symplectic step from ``v*``."""
         dev, n, dt = model.device, model.count, self.dt
         self.update_density(model, state)
-        wp.launch(K.dfsph_factor, n, inputs=[self.nbr, self.nbr_count, state.x, model.mass, state.alive, *self._boundary_args(), self.h, self.floor, self.periodic], outputs=[self.denom, self.gb], device=dev)
-        live = max(1, int(state.alive.numpy().sum()))
+        nbr, count = getattr(state, self._f_nbr), getattr(state, self._f_count)
+        wp.launch(K.dfsph_factor, n, inputs=[nbr, count, state.x, model.mass, state.alive, *self._boundary_args(), self.h, self.floor, self.periodic], outputs=[self.denom, self.gb], device=dev)
+        self._count_live(model, state)
         # 2. divergence-free velocities at the current positions
-        self.divergence_iterations, self.divergence_error = self._solve(model, state, state.v, False, self.divergence_tolerance, self.k_div, live, False)
-        # 3. non-pressure forces (state.f has the earlier forces) and viscosity -> v*
+        self._solve(model, state, state.v, False, self.divergence_tolerance, self.k_div, False, self._report_div)
+        # 3. non-pressure forces (state.f has the system's forces) and viscosity -> v*
         self.p_over_rho2.zero_()
         self._pair_forces(model, state)
         wp.launch(K.predict_velocity, n, inputs=[state.v, state.f, model.inv_mass, dt], outputs=[self.vs], device=dev)
         # 4. constant density
-        self.iterations, self.density_error = self._solve(model, state, self.vs, True, self.tolerance, self.k_total, live, self.warm_start)
+        self._solve(model, state, self.vs, True, self.tolerance, getattr(state, self._f_k_total), self.warm_start, self._report_density)
+        wp.copy(self._report, self._report_density, dest_offset=0, count=2)
+        wp.copy(self._report, self._report_div, dest_offset=2, count=2)
         # 5. the force that lands the symplectic step on v*
         wp.launch(K.force_from_velocity, n, inputs=[state.v, self.vs, model.mass, model.inv_mass, dt], outputs=[state.f], device=dev)
-        wp.launch(K.pressure_from_k, n, inputs=[self.rho, self.k_total], outputs=[self.p], device=dev)
+        wp.launch(K.pressure_from_k, n, inputs=[self.rho, getattr(state, self._f_k_total)], outputs=[self.p], device=dev)
+        self.integrate(model, state, self.dt)
+
+
+DFSPH = DFSPHFluid

@@ -16,6 +16,9 @@ import warp as wp
 from ..errors import ValidationError
 from ..validate import check_scalar, check_vec3, unit_vec3
 from ..kernels import emit as K
+from .core import Source
+
+ID_STRIDE = 1 << 40  # emitter k's particles have ids (k + 1) * ID_STRIDE + serial
 
 
 def _basis(n):
@@ -26,8 +29,15 @@ def _basis(n):
     return t, np.cross(n, t)
 
 
-class Emitter:
+class Emitter(Source):
     """Spawns ``rate`` particles per second at ``center``.
+
+    Its cursor (first step, serial offset, step size) lives in the system's
+    state, so a state copied and assigned back re-emits the same particles.
+    The k-th emitter of a system (k from 0) gives its n-th particle the id
+    ``(k + 1) * 2**40 + n``; particles alive when the system was built keep
+    ids ``0 .. N-1``. Ids are never reused, so a DCC tool's motion blur and
+    instancing follow each particle for life.
 
     Args:
         center: m. normal: main emission direction (normalised).
@@ -72,41 +82,38 @@ class Emitter:
         self._slots = slots
         self.seed = int(seed)
 
-    def bind(self, system, first_step: int) -> None:
-        start, count = (0, system.count) if self._slots is None else map(int, self._slots)
-        if start < 0 or count <= 0 or start + count > system.count:
-            raise ValidationError(f"slots: ({start}, {count}) outside the system's {system.count} slots")
+    def bind(self, model, state) -> None:
+        super().bind(model, state)
+        start, count = (0, model.count) if self._slots is None else map(int, self._slots)
+        if start < 0 or count <= 0 or start + count > model.count:
+            raise ValidationError(f"slots: ({start}, {count}) outside the system's {model.count} slots")
         self.slot_start, self.slot_count = start, count
-        self.first_step = first_step
-        self.serial_offset = 0
-        self.device = system.device
+        name = state.unique_name("emitter")
+        self.index = int(name[len("emitter") : -1])
+        self.id_base = (self.index + 1) * ID_STRIDE
+        first = state.status.numpy()[0]
+        self._cursor = state.add(name + "cursor", wp.array([first, 0], dtype=wp.int64, device=model.device))
+        self._cursor_name = name + "cursor"
+        self._dt_name = name + "dt"
+        state.add(self._dt_name, wp.zeros(1, dtype=wp.float64, device=model.device))
         self._dt = None
 
-    def prepare(self, dt: float, step_count) -> None:
-        """Rebase the emission count when the step size changes.
-
-        ``step_count`` is a callable returning the steps taken so far; it is
-        called (a device read) only when ``dt`` differs from the last one.
-        """
-        if self._dt == dt:
-            return
-        if self._dt is not None:
-            now = step_count()
-            self.serial_offset += int(math.floor((now - self.first_step) * self.rate * self._dt))
-            self.first_step = now
+    def before_frame(self, model, state, dt: float) -> None:
+        """Rebase the emission count on the device when the step size changes (one launch)."""
         self._dt = dt
+        wp.launch(K.rebase_cursor, 1, inputs=[state.status, wp.float64(self.rate), wp.float64(dt), getattr(state, self._cursor_name), getattr(state, self._dt_name)], device=model.device)
 
-    def apply(self, model, state, status) -> None:
-        """Spawn this step's particles (one launch); :meth:`prepare` set the step size."""
-        per_step = self.rate * self._dt
+    def apply(self, model, state, dt: float) -> None:
+        """Spawn this step's particles (one launch); ``before_frame`` set the step size."""
+        per_step = self.rate * dt
         t, b = _basis(self.normal)
         wp.launch(
             self.kernel,
             int(math.ceil(per_step)) + 1,
             inputs=[
-                status,
-                self.first_step,
-                self.serial_offset,
+                state.status,
+                getattr(state, self._cursor_name),
+                wp.int64(self.id_base),
                 wp.float64(per_step),
                 self.slot_start,
                 self.slot_count,
@@ -126,6 +133,7 @@ class Emitter:
                 state.age,
                 state.lifetime,
                 state.alive,
+                state.ids,
             ],
-            device=self.device,
+            device=model.device,
         )

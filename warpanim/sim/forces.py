@@ -8,8 +8,8 @@ lives on the device so it can change every frame under a captured graph.
 
 from __future__ import annotations
 
-import abc
 import math
+from typing import NamedTuple
 
 import numpy as np
 import warp as wp
@@ -17,28 +17,25 @@ import warp as wp
 from ..errors import ValidationError
 from ..validate import as_float_array, as_index_array, check_positive, check_scalar, check_vec3
 from ..kernels import forces as K
+from .core import Force
 
-
-class Force(abc.ABC):
-    """Base class: ``bind(model, state)`` once, then ``apply(model, state)`` per step."""
-
-    kernel = None
-
-    def bind(self, model, state) -> None:
-        self.device = model.device
-
-    @abc.abstractmethod
-    def apply(self, model, state) -> None:
-        """Accumulate this force into ``state.f`` (one kernel launch)."""
+__all__ = ["Drag", "Force", "Gravity", "NBodyGravity", "SpringCSR", "SpringDampers", "group_by_owner"]
 
 
 class Gravity(Force):
-    """Uniform gravity ``f = m g`` with ``g`` in m/s^2 (default ``(0, -9.81, 0)``)."""
+    """Uniform gravity ``f = m g`` with ``g`` in m/s^2 (default ``(0, -9.81, 0)``).
+
+    Declares ``fuse_into_clear``: as the first force, a particle solver folds it
+    into its clear pass (one pass fewer per step)."""
 
     kernel = K.uniform_gravity
+    fuse_into_clear = True
 
     def __init__(self, g=(0.0, -9.81, 0.0)):
         self.g = wp.vec3(*check_vec3("g", g))
+
+    def fused_value(self):
+        return tuple(self.g)
 
     def apply(self, model, state) -> None:
         wp.launch(self.kernel, model.count, inputs=[model.mass, state.alive, self.g, state.f], device=model.device)
@@ -115,6 +112,19 @@ def group_by_owner(owner: np.ndarray, device):
     return order, wp.array(owners.astype(np.int32), dtype=wp.int32, device=device), wp.array(start, dtype=wp.int32, device=device)
 
 
+class SpringCSR(NamedTuple):
+    """Springs grouped by their lower-index end, as the spring kernels read them:
+    thread o takes particle ``owner[o]`` and springs ``start[o] .. start[o+1]``,
+    whose other ends are ``other[s]`` and parameters ``params[s] = (l0, k_s, k_d)``.
+    ``owners`` is the number of groups (the launch size)."""
+
+    owner: wp.array
+    start: wp.array
+    other: wp.array
+    params: wp.array
+    owners: int
+
+
 class SpringDampers(Force):
     """Spring-dampers between particle pairs (CSE169 review, "Spring-dampers").
 
@@ -125,12 +135,18 @@ class SpringDampers(Force):
         ks: spring constant N/m, scalar or ``[M]``, >= 0.
         kd: damping constant N s/m, scalar or ``[M]``, >= 0.
         rest_length: l0 in m, scalar or ``[M]``; default: the lengths when bound.
+        kind: optional int ``[M]`` labels kept for queries (a cloth's structural,
+            shear and bend classes).
+
+    After binding, :attr:`csr` is the grouped layout (:class:`SpringCSR`) that
+    solvers treating the springs implicitly read.
     """
 
     kernel = K.spring_dampers
 
-    def __init__(self, pairs, ks, kd=0.0, rest_length=None):
+    def __init__(self, pairs, ks, kd=0.0, rest_length=None, kind=None):
         self._pairs, self._ks, self._kd, self._rest = pairs, ks, kd, rest_length
+        self.kind = None if kind is None else np.asarray(kind, dtype=np.int32)
 
     def bind(self, model, state) -> None:
         super().bind(model, state)
@@ -145,6 +161,8 @@ class SpringDampers(Force):
         check_positive("ks", ks, allow_zero=True)
         check_positive("kd", kd, allow_zero=True)
         self.count = m
+        if self.kind is not None and self.kind.shape != (m,):
+            raise ValidationError(f"kind: expected shape ({m},), got {self.kind.shape}")
         self.pairs = wp.array(pairs, dtype=wp.vec2i, device=model.device)
         self.ks = wp.array(ks, dtype=float, device=model.device)
         self.kd = wp.array(kd, dtype=float, device=model.device)
@@ -162,18 +180,13 @@ class SpringDampers(Force):
         :func:`warpanim.kernels.forces.spring_dampers`). ``pairs``, ``ks``,
         ``kd`` and ``rest_length`` keep the caller's order for queries."""
         lo, hi = pairs.min(axis=1), pairs.max(axis=1)
-        order, self._owner, self._start = group_by_owner(lo, device)
-        self._owners = self._owner.shape[0]
-        self._other = wp.array(hi[order].astype(np.int32), dtype=wp.int32, device=device)
+        order, owner, start = group_by_owner(lo, device)
+        other = wp.array(hi[order].astype(np.int32), dtype=wp.int32, device=device)
         params = np.stack([rest, ks, kd], axis=1)[order]
-        self._params = wp.array(params.astype(np.float32), dtype=wp.vec3, device=device)
+        self.csr = SpringCSR(owner, start, other, wp.array(params.astype(np.float32), dtype=wp.vec3, device=device), int(owner.shape[0]))
 
     def apply(self, model, state) -> None:
-        if self._owners == 0:
+        c = self.csr
+        if c.owners == 0:
             return
-        wp.launch(
-            self.kernel,
-            self._owners,
-            inputs=[state.x, state.v, self._owner, self._start, self._other, self._params, state.f],
-            device=model.device,
-        )
+        wp.launch(self.kernel, c.owners, inputs=[state.x, state.v, c.owner, c.start, c.other, c.params, state.f], device=model.device)

@@ -45,9 +45,8 @@ def make_hair(roots, directions, length: float, segments: int = 12, mass: float 
     bend = np.stack([(base + np.arange(segments - 1)).ravel(), (base + np.arange(2, P)).ravel()], 1)
     pinned = np.zeros(S * P, dtype=bool)
     pinned[np.arange(S) * P] = True
-    system = ParticleSystem(x, mass=check_scalar("mass", mass, positive=True) / P, radius=radius, pinned=pinned, device=device)
+    system = ParticleSystem(x, mass=check_scalar("mass", mass, positive=True) / P, radius=radius, pinned=pinned, device=device, strands=(S, P))
     pairs = np.concatenate([stretch, bend])
     kind = np.concatenate([np.zeros(len(stretch), int), np.ones(len(bend), int)])
-    springs = system.add_force(SpringDampers(pairs, ks=np.asarray(ks, float)[kind], kd=np.asarray(kd, float)[kind]))
-    system.strands = (S, P)
+    springs = system.add_force(SpringDampers(pairs, ks=np.asarray(ks, float)[kind], kd=np.asarray(kd, float)[kind], kind=kind))
     return system, springs, np.arange(S) * P

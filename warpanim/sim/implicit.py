@@ -22,21 +22,23 @@ import warp as wp
 
 from ..errors import ValidationError
 from ..kernels import implicit as K
-from .integrators import FusedPlanes
+from .integrators import ParticleSolver
 
 
-class ImplicitEuler:
+class ImplicitEuler(ParticleSolver):
     """Linearised backward Euler on ``springs`` with ``iterations`` CG iterations a step.
 
-    Use with :meth:`warpanim.sim.particles.ParticleSystem.set_integrator` (or
-    ``make_cloth(..., integrator="implicit")``). Graph capture works: the
+    A :class:`~warpanim.sim.core.Solver`: use it with
+    :meth:`~warpanim.sim.core.System.set_solver` (or
+    ``make_cloth(..., integrator="implicit")``). It reads the springs' public
+    grouped layout (:attr:`SpringDampers.csr`). Graph capture works: the
     iteration count is fixed and every reduction stays on the device.
     """
 
     kernel = K.implicit_finish
 
     def __init__(self, springs, iterations: int = 20):
-        if not hasattr(springs, "_owner"):
+        if getattr(springs, "csr", None) is None:
             raise ValidationError("ImplicitEuler: springs must be a SpringDampers force already added to the system")
         self.iterations = int(iterations)
         if self.iterations < 1:
@@ -44,8 +46,8 @@ class ImplicitEuler:
         self.springs = springs
 
     def bind(self, model, state) -> None:
+        super().bind(model, state)
         dev, n = model.device, model.count
-        self.device = dev
         self.k_blocks = wp.zeros(max(1, int(self.springs.count)), dtype=wp.mat33, device=dev)
         self.diag = wp.zeros(n, dtype=wp.mat33, device=dev)
         self.pinv = wp.zeros(n, dtype=wp.mat33, device=dev)
@@ -58,25 +60,27 @@ class ImplicitEuler:
         sc = self.scal.numpy()
         return float(np.sqrt(max(0.0, sc[3 * self.iterations]) / sc[0])) if sc[0] > 0 else 0.0
 
-    def apply(self, model, state, dt: float, status, planes=None) -> None:
+    def kernels(self) -> list:
+        return [*super().kernels(), K.spring_jacobians, K.cg_start, K.cg_matvec, K.cg_update, K.cg_direction]
+
+    def step(self, model, state, dt: float) -> None:
         """Solve for dv, then ``v += dv``, ``x += dt v``, planes, ageing and the NaN check."""
-        if planes is None:
-            planes = FusedPlanes.none(model.device)
-        sp, dev, n = self.springs, model.device, model.count
+        planes = self.planes
+        sp, dev, n = self.springs.csr, model.device, model.count
         for a in (self.diag, self.b, self.scal):
             a.zero_()
-        if sp._owners:
-            wp.launch(K.spring_jacobians, sp._owners, inputs=[state.x, state.v, sp._owner, sp._start, sp._other, sp._params, dt], outputs=[self.k_blocks, self.diag, self.b], device=dev)
+        if sp.owners:
+            wp.launch(K.spring_jacobians, sp.owners, inputs=[state.x, state.v, sp.owner, sp.start, sp.other, sp.params, dt], outputs=[self.k_blocks, self.diag, self.b], device=dev)
         wp.launch(K.cg_start, n, inputs=[state.f, model.mass, model.inv_mass, state.alive, dt, self.b, self.diag], outputs=[self.dv, self.r, self.pinv, self.p, self.ap, self.scal], device=dev)
         for k in range(self.iterations):
-            if sp._owners:
-                wp.launch(K.cg_matvec, sp._owners, inputs=[self.p, sp._owner, sp._start, sp._other, self.k_blocks, k], outputs=[self.ap, self.scal], device=dev)
+            if sp.owners:
+                wp.launch(K.cg_matvec, sp.owners, inputs=[self.p, sp.owner, sp.start, sp.other, self.k_blocks, k], outputs=[self.ap, self.scal], device=dev)
             wp.launch(K.cg_update, n, inputs=[model.inv_mass, state.alive, self.p, self.ap, self.pinv, k], outputs=[self.dv, self.r, self.z, self.scal], device=dev)
             if k + 1 < self.iterations:
                 wp.launch(K.cg_direction, n, inputs=[model.mass, self.z, k], outputs=[self.p, self.ap, self.scal], device=dev)
         wp.launch(
             K.implicit_finish,
             n,
-            inputs=[state.x, state.v, self.dv, model.inv_mass, state.alive, dt, state.age, state.lifetime, status, model.radius, planes.planes, planes.params],
+            inputs=[state.x, state.v, self.dv, model.inv_mass, state.alive, dt, state.age, state.lifetime, state.status, model.radius, planes.planes, planes.params],
             device=dev,
         )

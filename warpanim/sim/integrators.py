@@ -1,8 +1,13 @@
-"""Time integrators for particles (CSE169 review, "Integration").
+"""Particle solvers: forward and symplectic Euler (CSE169 review, "Integration").
 
 Forward Euler is the course's scheme exactly (position from the old
 velocity); symplectic Euler updates velocity first and is the default,
-because it keeps orbits and springs bounded in energy.
+because it keeps orbits and springs bounded in energy. Both are
+:class:`~warpanim.sim.core.Solver` objects over a particle model: the clear
+pass folds in a leading :class:`~warpanim.sim.forces.Gravity` (it declares
+``fuse_into_clear``), and the integration thread resolves the leading plane
+contacts (they declare ``fuse_into_integrator``), ages particles, retires
+expired ones and flags the first non-finite one, all in one launch.
 """
 
 from __future__ import annotations
@@ -12,49 +17,72 @@ import warp as wp
 
 from ..errors import ValidationError
 from ..kernels import particles as K
+from .core import Solver
 
 
 class FusedPlanes:
     """Plane contacts packed for the integrator kernel: ``planes[p] = (n, offset)``,
     ``params[p] = (restitution, mu_static, mu_dynamic, rest_speed)``."""
 
-    _none: dict = {}
-
-    def __init__(self, planes, device):
-        self.count = len(planes)
-        rows = np.asarray([(*p.normal, p.offset) for p in planes], dtype=np.float32).reshape(-1, 4)
-        pars = np.asarray([p._params() for p in planes], dtype=np.float32).reshape(-1, 4)
-        self.planes = wp.array(rows, dtype=wp.vec4, device=device)
-        self.params = wp.array(pars, dtype=wp.vec4, device=device)
-
-    @classmethod
-    def none(cls, device) -> "FusedPlanes":
-        """The empty set (cached per device)."""
-        key = str(device)
-        if key not in cls._none:
-            cls._none[key] = cls([], device)
-        return cls._none[key]
+    def __init__(self, constraints, device):
+        rows = [c.fused_row() for c in constraints]
+        self.count = len(rows)
+        self.planes = wp.array(np.asarray([r[0] for r in rows], dtype=np.float32).reshape(-1, 4), dtype=wp.vec4, device=device)
+        self.params = wp.array(np.asarray([r[1] for r in rows], dtype=np.float32).reshape(-1, 4), dtype=wp.vec4, device=device)
 
 
-class SymplecticEuler:
+class ParticleSolver(Solver):
+    """What every particle solver shares: the clear pass (with a fused uniform force and
+    the step counter) and the fused plane contacts handed to the integration kernel."""
+
+    kernel = K.integrate_symplectic_checked
+
+    def bind(self, model, state) -> None:
+        super().bind(model, state)
+        self.configure(model, None, [])
+
+    def configure(self, model, fused_force, fused_constraints) -> None:
+        super().configure(model, fused_force, fused_constraints)
+        self.g = None if fused_force is None else wp.vec3(*fused_force.fused_value())
+        self.planes = FusedPlanes(self.fused_constraints, model.device)
+
+    def accepts_fused_clear(self, force) -> bool:
+        return True
+
+    def accepts_fused_constraint(self, constraint) -> bool:
+        return True
+
+    def begin_step(self, model, state) -> None:
+        """``f = m g`` for live particles with a fused gravity (else 0); ``status[0] += 1``."""
+        if self.g is not None:
+            wp.launch(K.clear_forces_gravity, model.count, inputs=[state.f, state.status, model.mass, state.alive, self.g], device=model.device)
+        else:
+            wp.launch(K.clear_forces, model.count, inputs=[state.f, state.status], device=model.device)
+
+    def integrate(self, model, state, dt: float) -> None:
+        """Integrate with ``self.kernel``, the fused planes, ageing and the NaN check (one launch)."""
+        p = self.planes
+        wp.launch(
+            self.kernel,
+            model.count,
+            inputs=[state.x, state.v, state.f, model.inv_mass, state.alive, dt, state.age, state.lifetime, state.status, model.radius, p.planes, p.params],
+            device=model.device,
+        )
+
+    def step(self, model, state, dt: float) -> None:
+        self.integrate(model, state, dt)
+
+    def kernels(self) -> list:
+        return [K.clear_forces, K.clear_forces_gravity, self.kernel]
+
+
+class SymplecticEuler(ParticleSolver):
     """``v += f/m dt; x += v dt`` (semi-implicit Euler)."""
 
     kernel = K.integrate_symplectic_checked
 
-    def apply(self, model, state, dt: float, status, planes=None) -> None:
-        """Integrate, resolve ``planes`` (a :class:`FusedPlanes`, or none), age,
-        retire expired particles and NaN-check, in one launch."""
-        if planes is None:
-            planes = FusedPlanes.none(model.device)
-        wp.launch(
-            self.kernel,
-            model.count,
-            inputs=[state.x, state.v, state.f, model.inv_mass, state.alive, dt, state.age, state.lifetime, status, model.radius, planes.planes, planes.params],
-            device=model.device,
-        )
 
-
-class ForwardEuler(SymplecticEuler):
+class ForwardEuler(ParticleSolver):
     """``x += v dt; v += f/m dt`` (explicit Euler, as the course gives it)."""
 
     kernel = K.integrate_forward_euler_checked
@@ -63,8 +91,8 @@ class ForwardEuler(SymplecticEuler):
 INTEGRATORS = {"symplectic": SymplecticEuler, "euler": ForwardEuler}
 
 
-def make_integrator(name: str):
-    """Return the integrator called ``name`` (``symplectic`` or ``euler``)."""
+def make_integrator(name: str) -> ParticleSolver:
+    """Return the particle solver called ``name`` (``symplectic`` or ``euler``)."""
     try:
         return INTEGRATORS[name]()
     except KeyError:

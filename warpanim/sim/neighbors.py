@@ -14,7 +14,7 @@ import numpy as np
 import warp as wp
 
 from ..errors import ValidationError
-from ..kernels import sph as K
+from ..kernels import neighbors as K
 
 
 class SpatialHash:
@@ -44,61 +44,6 @@ class SpatialHash:
         wp.launch(K.bucket_ranges, n, inputs=[self.keys, n], outputs=[self.start, self.end], device=dev)
 
 
-@wp.kernel
-def _brute_counts(x: wp.array(dtype=wp.vec3), h: float, counts: wp.array(dtype=wp.int32)):
-    i = wp.tid()
-    c = int(0)
-    j = int(0)
-    while j < x.shape[0]:
-        if wp.length_sq(x[i] - x[j]) < h * h:
-            c += 1
-        j += 1
-    counts[i] = c
-
-
-@wp.kernel
-def _grid_lists(grid: wp.uint64, x: wp.array(dtype=wp.vec3), h: float, start: wp.array(dtype=wp.int32), out: wp.array(dtype=wp.int32), count_only: int, counts: wp.array(dtype=wp.int32)):
-    i = wp.tid()
-    q = wp.hash_grid_query(grid, x[i], h)
-    j = int(0)
-    c = int(0)
-    while wp.hash_grid_query_next(q, j):
-        if wp.length_sq(x[i] - x[j]) < h * h:
-            if count_only == 0:
-                out[start[i] + c] = j
-            c += 1
-    counts[i] = c
-
-
-@wp.kernel
-def _hash_lists(
-    x: wp.array(dtype=wp.vec3), h: float, inv_cell: float, table_size: int, order: wp.array(dtype=wp.int32),
-    bstart: wp.array(dtype=wp.int32), bend: wp.array(dtype=wp.int32), start: wp.array(dtype=wp.int32), out: wp.array(dtype=wp.int32), count_only: int, counts: wp.array(dtype=wp.int32),
-):
-    i = wp.tid()
-    ci = K.cell_of(x[i], inv_cell)
-    c = int(0)
-    for dx in range(-1, 2):
-        for dy in range(-1, 2):
-            for dz in range(-1, 2):
-                b = K.hash_cell(wp.vec3i(ci[0] + dx, ci[1] + dy, ci[2] + dz), table_size)
-                s = bstart[b]
-                if s >= 0:
-                    e = int(s)
-                    e_end = bend[b]
-                    while e < e_end:
-                        j = order[e]
-                        # a bucket can hold other cells too (hash collisions): keep only this cell's
-                        cj = K.cell_of(x[j], inv_cell)
-                        if cj[0] == ci[0] + dx and cj[1] == ci[1] + dy and cj[2] == ci[2] + dz:
-                            if wp.length_sq(x[i] - x[j]) < h * h:
-                                if count_only == 0:
-                                    out[start[i] + c] = j
-                                c += 1
-                        e += 1
-    counts[i] = c
-
-
 def neighbor_lists(x, h: float, method: str = "hashgrid", device=None):
     """CSR ``(start [N+1], neighbours [E])`` of all j with ``|x_i - x_j| < h`` (i itself included)."""
     dev = wp.get_device(device) if device is not None else wp.get_device()
@@ -110,13 +55,12 @@ def neighbor_lists(x, h: float, method: str = "hashgrid", device=None):
         dim = max(8, int(round(n ** (1 / 3))))
         grid = wp.HashGrid(dim, dim, dim, device=dev)
         grid.build(xw, h)
-        run = lambda out, co: wp.launch(_grid_lists, n, inputs=[grid.id, xw, h, start, out, co], outputs=[counts], device=dev)  # noqa: E731
+        run = lambda out, co: wp.launch(K.grid_lists, n, inputs=[grid.id, xw, h, start, out, co], outputs=[counts], device=dev)  # noqa: E731
     elif method == "spatialhash":
         sh = SpatialHash(n, h, device=dev)
         sh.build(xw)
-        run = lambda out, co: wp.launch(_hash_lists, n, inputs=[xw, h, 1.0 / h, sh.table_size, sh.order, sh.start, sh.end, start, out, co], outputs=[counts], device=dev)  # noqa: E731
+        run = lambda out, co: wp.launch(K.hash_lists, n, inputs=[xw, h, 1.0 / h, sh.table_size, sh.order, sh.start, sh.end, start, out, co], outputs=[counts], device=dev)  # noqa: E731
     elif method == "brute":
-        wp.launch(_brute_counts, n, inputs=[xw, h], outputs=[counts], device=dev)
         xs = xw.numpy().astype(np.float64)
         d2 = ((xs[:, None, :] - xs[None, :, :]) ** 2).sum(-1)
         nb = [np.flatnonzero(row < h * h) for row in d2]

@@ -13,9 +13,11 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import warp as wp
 
 from ..errors import ValidationError
 from ..validate import check_scalar, check_vec3, unit_vec3
+from .emitter import ID_STRIDE
 
 
 class Nozzle:
@@ -42,27 +44,44 @@ class Nozzle:
             raise ValidationError("Nozzle: the radius holds no lattice point at this spacing")
         self.layer = self.center + A[keep, None] * u + B[keep, None] * w
         self.period = self.spacing / self.speed
-        self.emitted = 0
+        # the layer count is changing data: a field of the system's state (it rewinds)
+        name = system.state.unique_name("nozzle")
+        self._field = name + "emitted"
+        system.state.add(self._field, wp.zeros(1, dtype=wp.int64, device=system.device))
+        self.id_base = (1024 + int(name[len("nozzle") : -1])) * ID_STRIDE
+
+    @property
+    def emitted(self) -> int:
+        """Layers emitted so far."""
+        return int(getattr(self.system.state, self._field).numpy()[0])
 
     def emit(self, t: float) -> int:
-        """Emit every layer due by time ``t`` (s) that fits in free slots; returns the layers added."""
+        """Emit every layer due by time ``t`` (s) that fits in free slots; returns the layers added.
+
+        Layer n's particles get ids ``(1024 + k) * 2**40 + n * L + i`` (nozzle k of the
+        system, L particles a layer): new ids for life, as for emitters."""
         s = self.system
-        x, v, alive = s.positions(), s.velocities(), s.alive_mask()
+        x, v, alive, ids = s.positions(), s.velocities(), s.alive_mask(), s.ids()
+        emitted = self.emitted
         due = int(math.floor(t / self.period)) + 1
         free = np.flatnonzero(~alive)
         added = 0
-        while self.emitted < due and len(free) >= len(self.layer):
-            k, free = free[: len(self.layer)], free[len(self.layer):]
-            lag = max(0.0, t - self.emitted * self.period)
+        L = len(self.layer)
+        while emitted < due and len(free) >= L:
+            k, free = free[:L], free[L:]
+            lag = max(0.0, t - emitted * self.period)
             x[k] = self.layer + self.direction * (self.speed * lag)
             v[k] = self.direction * self.speed
             alive[k] = True
-            self.emitted += 1
+            ids[k] = self.id_base + emitted * L + np.arange(L)
+            emitted += 1
             added += 1
         if added:
             s.state.x.assign(x.astype(np.float32))
             s.state.v.assign(v.astype(np.float32))
             s.state.alive.assign(alive.astype(np.int32))
+            s.state.ids.assign(ids)
+            getattr(s.state, self._field).assign(np.array([emitted], dtype=np.int64))
         return added
 
 

@@ -1,10 +1,10 @@
 """Particle systems: static :class:`ParticleModel`, changing :class:`ParticleState`,
-and the :class:`ParticleSystem` that runs the course's Newtonian loop.
+and :class:`ParticleSystem`, the :class:`~warpanim.sim.core.System` built for them.
 
 Each step (CSE169 review, "Particle systems"): clear forces, run every
-emitter, apply every :class:`~warpanim.sim.forces.Force`, integrate, apply
-every :class:`~warpanim.sim.constraints.Constraint`, then age particles and
-check the result for NaN/inf. Units are SI; Y is up.
+emitter, apply every :class:`~warpanim.sim.core.Force`, integrate, apply
+every :class:`~warpanim.sim.core.Constraint`; ageing and the NaN check are
+fused into the integration. Units are SI; Y is up.
 """
 
 from __future__ import annotations
@@ -13,22 +13,23 @@ import numpy as np
 import warp as wp
 
 from ..device import resolve_device
-from ..errors import SimulationError
 from ..validate import as_float_array, check_positive, check_scalar, check_shape
-from ..kernels import particles as K
+from .core import Model, Solver, State, System, as_bool_array
 from .integrators import make_integrator
 
 
-class ParticleModel:
+class ParticleModel(Model):
     """Static per-particle data on the device.
 
     Attributes (Warp arrays of length ``count``):
         mass: kg, always > 0.
         inv_mass: 1/kg, 0 for pinned particles (they ignore forces).
         radius: m, used by contacts and as the default drag cross-section.
+    Optional topology set by the builders: ``mesh`` (a cloth's
+    :class:`~warpanim.sim.cloth.ClothMesh`), ``strands`` (hair: ``(S, P)``).
     """
 
-    def __init__(self, mass: np.ndarray, radius: np.ndarray, pinned: np.ndarray, device):
+    def __init__(self, mass: np.ndarray, radius: np.ndarray, pinned: np.ndarray, device, mesh=None, strands=None):
         self.count = int(mass.shape[0])
         self.device = device
         inv = np.where(pinned, 0.0, 1.0 / mass)
@@ -37,39 +38,38 @@ class ParticleModel:
         self.radius = wp.array(radius, dtype=float, device=device)
         self.mass_host = mass.astype(np.float64)
         self.radius_host = radius.astype(np.float64)
+        self.pinned_host = pinned.copy()
+        self.mesh = mesh
+        self.strands = strands
+
+    def describe(self, state, index: int) -> str:
+        x = state.x.numpy()[index]
+        v = state.v.numpy()[index]
+        return f"particle {index} has x={x.tolist()} v={v.tolist()}"
 
 
-class ParticleState:
+class ParticleState(State):
     """Changing per-particle data: position x (m), velocity v (m/s), force f (N),
-    alive flag, age (s) and lifetime (s, 0 = forever)."""
+    alive flag, age (s), lifetime (s, 0 = forever) and ``ids`` (int64: each
+    particle's id for life; emitted particles get fresh ids, never reused; -1
+    for slots that never held a particle), plus the step counter, fault flags
+    and time of :class:`~warpanim.sim.core.State` and whatever components register."""
 
-    def __init__(self, x, v, alive, lifetime, device):
+    def __init__(self, x, v, alive, lifetime, device, ids=None):
+        super().__init__(device)
         n = x.shape[0]
-        self.device = device
-        self.x = wp.array(x, dtype=wp.vec3, device=device)
-        self.v = wp.array(v, dtype=wp.vec3, device=device)
-        self.f = wp.zeros(n, dtype=wp.vec3, device=device)
-        self.alive = wp.array(alive.astype(np.int32), dtype=wp.int32, device=device)
-        self.age = wp.zeros(n, dtype=float, device=device)
-        self.lifetime = wp.array(lifetime, dtype=float, device=device)
-
-    _fields = ("x", "v", "f", "alive", "age", "lifetime")
-
-    def copy(self) -> "ParticleState":
-        """A deep copy on the same device (for rewind and comparison)."""
-        out = object.__new__(ParticleState)
-        out.device = self.device
-        for name in self._fields:
-            setattr(out, name, wp.clone(getattr(self, name)))
-        return out
-
-    def assign(self, other: "ParticleState") -> None:
-        """Copy ``other``'s values into this state's arrays in place (keeps graphs valid)."""
-        for name in self._fields:
-            wp.copy(getattr(self, name), getattr(other, name))
+        self.add("x", wp.array(x, dtype=wp.vec3, device=device))
+        self.add("v", wp.array(v, dtype=wp.vec3, device=device))
+        self.add("f", wp.zeros(n, dtype=wp.vec3, device=device))
+        self.add("alive", wp.array(alive.astype(np.int32), dtype=wp.int32, device=device))
+        self.add("age", wp.zeros(n, dtype=float, device=device))
+        self.add("lifetime", wp.array(lifetime, dtype=float, device=device))
+        if ids is None:
+            ids = np.where(alive, np.arange(n), -1)
+        self.add("ids", wp.array(np.asarray(ids, dtype=np.int64), dtype=wp.int64, device=device))
 
 
-class ParticleSystem:
+class ParticleSystem(System):
     """N particles on one Warp device with forces, constraints and emitters.
 
     Args:
@@ -80,7 +80,9 @@ class ParticleSystem:
         pinned: bool ``[N]``; pinned particles keep their velocity (use zero).
         alive: bool scalar or ``[N]``; dead slots wait for an emitter.
         lifetime: s, scalar or ``[N]``; 0 means the particle never expires.
-        integrator: ``"symplectic"`` (default) or ``"euler"`` (forward).
+        integrator: ``"symplectic"`` (default), ``"euler"`` (forward), or a
+            :class:`~warpanim.sim.core.Solver` (implicit Euler, an SPH solver).
+        mesh, strands: topology kept on the model (set by the cloth and hair builders).
         device: Warp device; default ``cuda:0`` when present, else ``cpu``.
     """
 
@@ -93,8 +95,10 @@ class ParticleSystem:
         pinned=None,
         alive=True,
         lifetime=0.0,
-        integrator: str = "symplectic",
+        integrator="symplectic",
         device=None,
+        mesh=None,
+        strands=None,
     ):
         x = as_float_array("positions", positions, (None, 3))
         n = x.shape[0]
@@ -107,21 +111,11 @@ class ParticleSystem:
         check_positive("lifetime", life, allow_zero=True)
         pin = np.zeros(n, dtype=bool) if pinned is None else np.asarray(pinned, dtype=bool)
         check_shape("pinned", pin, (n,))
-        live = np.broadcast_to(np.asarray(alive, dtype=bool), (n,)) if np.ndim(alive) == 0 else np.asarray(alive, dtype=bool)
-        check_shape("alive", live, (n,))
-
-        self.device = resolve_device(device)
-        self.model = ParticleModel(m, r, pin, self.device)
-        self.state = ParticleState(x, v, live, life, self.device)
-        self.integrator = make_integrator(integrator)
-        self.forces: list = []
-        self.constraints: list = []
-        self.emitters: list = []
-        self.status = wp.array([0, K.NO_FAULT, K.NO_FAULT], dtype=wp.int32, device=self.device)
-        self.model.status = self.status  # the step counter, for components that move with time
-        self._graphs: dict = {}
-        self._pack_planes()
-        self.time = 0.0  # s simulated so far (host clock; fields sample it before each frame)
+        live = as_bool_array("alive", alive, n)
+        device = resolve_device(device)
+        model = ParticleModel(m, r, pin, device, mesh=mesh, strands=strands)
+        state = ParticleState(x, v, live, life, device)
+        super().__init__(model, state, integrator if isinstance(integrator, Solver) else make_integrator(integrator))
 
     @classmethod
     def empty(cls, capacity: int, mass=1.0, radius=0.01, **kwargs) -> "ParticleSystem":
@@ -133,150 +127,22 @@ class ParticleSystem:
     def count(self) -> int:
         return self.model.count
 
-    # -- composition -----------------------------------------------------------
-    def add_force(self, force):
-        """Append a force; returns it. Invalidates captured graphs."""
-        force.bind(self.model, self.state)
-        self.forces.append(force)
-        self._graphs.clear()
-        return force
-
-    def add_constraint(self, constraint):
-        """Append a constraint (applied after integration, in order); returns it."""
-        constraint.bind(self.model, self.state)
-        self.constraints.append(constraint)
-        self._graphs.clear()
-        self._pack_planes()
-        return constraint
-
-    def set_integrator(self, integrator):
-        """Replace the integrator (``"symplectic"``, ``"euler"``, or an object such as
-        :class:`~warpanim.sim.implicit.ImplicitEuler`); returns it. Invalidates graphs."""
-        if isinstance(integrator, str):
-            integrator = make_integrator(integrator)
-        bind = getattr(integrator, "bind", None)
-        if bind is not None:
-            bind(self.model, self.state)
-        self.integrator = integrator
-        self._graphs.clear()
-        return integrator
-
-    def add_emitter(self, emitter):
-        """Append an emitter (run before forces each step); returns it."""
-        emitter.bind(self, self.step_count)
-        self.emitters.append(emitter)
-        self._graphs.clear()
-        return emitter
-
-    # -- stepping --------------------------------------------------------------
     @property
-    def step_count(self) -> int:
-        """Steps taken so far (reads the device counter)."""
-        return int(self.status.numpy()[0])
+    def integrator(self) -> Solver:
+        """The solver (kept under the course's name for particle systems)."""
+        return self.solver
 
-    def _prepare(self, dt: float) -> None:
-        for e in self.emitters:
-            e.prepare(dt, lambda: self.step_count)
+    def set_integrator(self, integrator) -> Solver:
+        """Replace the solver: ``"symplectic"``, ``"euler"`` or a Solver; returns it."""
+        return self.set_solver(make_integrator(integrator) if isinstance(integrator, str) else integrator)
 
-    def _launch_step(self, dt: float) -> None:
-        """One step: clear forces (fused with gravity when it comes first), emit, forces,
-        integrate fused with ageing and the NaN check, then constraints.
+    @property
+    def cloth_mesh(self):
+        return self.model.mesh
 
-        The NaN check sees the integrated state; contacts only move finite
-        particles to finite places, so a fault is still caught at its step.
-        """
-        from .forces import Gravity
-
-        m, s, dev = self.model, self.state, self.device
-        forces = self.forces
-        if forces and type(forces[0]) is Gravity:
-            wp.launch(K.clear_forces_gravity, m.count, inputs=[s.f, self.status, m.mass, s.alive, forces[0].g], device=dev)
-            forces = forces[1:]
-        else:
-            wp.launch(K.clear_forces, m.count, inputs=[s.f, self.status], device=dev)
-        for e in self.emitters:
-            e.apply(m, s, self.status)
-        for force in forces:
-            force.apply(m, s)
-        fused = self._fused
-        self.integrator.apply(m, s, dt, self.status, fused)
-        for c in self.constraints[fused.count :]:
-            c.apply(m, s, dt)
-
-    def _pack_planes(self) -> None:
-        """Pack the leading :class:`Plane` constraints for the integrator kernel, which
-        resolves them in the integrating thread (later constraints keep their order).
-        Done when constraints are added, outside any graph capture; a plane's parameters
-        are read then."""
-        from .constraints import Plane
-        from .integrators import FusedPlanes
-
-        lead = []
-        for c in self.constraints:
-            if not isinstance(c, Plane):
-                break
-            lead.append(c)
-        self._fused = FusedPlanes(lead, self.device) if lead else FusedPlanes.none(self.device)
-
-    def _kernels(self):
-        ks = [K.clear_forces, K.clear_forces_gravity, self.integrator.kernel]
-        for part in (*self.emitters, *self.forces, *self.constraints):
-            ks.append(part.kernel)
-        return ks
-
-    def step(self, dt: float) -> None:
-        """Advance one step of ``dt`` seconds (no graph) and check for NaN."""
-        dt = check_scalar("dt", dt, positive=True)
-        self._prepare(dt)
-        self._launch_step(dt)
-        self.time += dt
-        self.check()
-
-    def advance(self, dt: float, substeps: int = 1, graph: bool = True) -> None:
-        """Advance ``substeps`` steps of ``dt / substeps`` each, then check once.
-
-        With ``graph`` the fixed step sequence is captured once per
-        ``(dt, substeps)`` in a Warp graph and replayed, which removes the
-        per-launch overhead on the CPU as on CUDA.
-        """
-        dt = check_scalar("dt", dt, positive=True)
-        substeps = int(check_scalar("substeps", substeps, positive=True))
-        h = dt / substeps
-        self._prepare(h)
-        for part in (*self.forces, *self.constraints):
-            hook = getattr(part, "before_frame", None)
-            if hook is not None:
-                hook(self.time, self.state)
-        graph = graph and all(getattr(p, "graph_safe", True) for p in (*self.forces, *self.constraints))
-        if not graph:
-            for _ in range(substeps):
-                self._launch_step(h)
-        else:
-            key = (h, substeps)
-            g = self._graphs.get(key)
-            if g is None:
-                for k in self._kernels():
-                    wp.load_module(k.module.name, device=self.device)
-                with wp.ScopedCapture(device=self.device, force_module_load=False) as cap:
-                    for _ in range(substeps):
-                        self._launch_step(h)
-                g = self._graphs[key] = cap.graph
-            wp.capture_launch(g)
-        self.time += dt
-        self.check()
-
-    def check(self) -> None:
-        """Raise :class:`SimulationError` if any step so far went non-finite."""
-        st = self.status.numpy()
-        if st[1] != K.NO_FAULT:
-            step, idx = int(st[1]), int(st[2])
-            x = self.state.x.numpy()[idx]
-            v = self.state.v.numpy()[idx]
-            raise SimulationError(
-                f"simulation went non-finite at step {step}: particle {idx} has x={x.tolist()} v={v.tolist()}",
-                step=step,
-                index=idx,
-            )
+    @property
+    def strands(self):
+        return self.model.strands
 
     # -- host views ------------------------------------------------------------
     def positions(self) -> np.ndarray:
@@ -287,3 +153,7 @@ class ParticleSystem:
 
     def alive_mask(self) -> np.ndarray:
         return self.state.alive.numpy().astype(bool)
+
+    def ids(self) -> np.ndarray:
+        """Each slot's particle id (int64; -1 where no particle was ever born)."""
+        return self.state.ids.numpy()

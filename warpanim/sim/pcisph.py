@@ -1,13 +1,18 @@
 """Incompressible SPH: predictive-corrective pressure (PCISPH, Solenthaler & Pajarola 2009).
 
-:class:`PCISPHFluid` is a Force for a fixed step ``dt`` that must come after
-every other force: it takes ``state.f`` (gravity and the rest) plus its own
+:class:`PCISPHFluid` (alias :data:`PCISPH`) is a
+:class:`~warpanim.sim.core.Solver` for a fixed step ``dt``: it takes
+``state.f`` (gravity and every other force of the system) plus its own
 viscosity (Laplacian and artificial, as :class:`~warpanim.sim.sph.SPHFluid`)
 as the non-pressure forces. Then, starting from zero pressure each step, it
 predicts positions, measures the predicted compression (fluid and boundary
 particles), raises pressures by ``delta * error`` and recomputes the
 pressure forces, until the average density error is below ``tolerance``
-(0.1% by default) or ``max_iterations`` pass (at least ``min_iterations``).
+(0.1% by default) or ``max_iterations`` pass (at least ``min_iterations``),
+then takes the symplectic step. The convergence test runs on the device (one
+thread after each pass sets a flag that makes the remaining passes return at
+once), so the loop is a fixed sequence of launches that a graph can capture;
+uncaptured, the host looks at the flag every ``check_every`` passes to stop early.
 
 ``delta = -1 / (beta (-sum grad W_rho . sum grad W_p - sum grad W_rho . grad W_p))`` with
 ``beta = 2 (dt m / rho0)^2``, evaluated once for a full lattice neighbourhood;
@@ -24,6 +29,7 @@ import numpy as np
 import warp as wp
 
 from ..validate import check_scalar
+from ..kernels import pcisph as KP
 from ..kernels import sph as K
 from .sph import SPHFluid, calibrated_mass
 
@@ -60,12 +66,12 @@ class PCISPHFluid(SPHFluid):
         self.tolerance = check_scalar("tolerance", tolerance, positive=True)
         self.max_iterations, self.min_iterations = int(max_iterations), int(min_iterations)
         self.delta = pcisph_delta(spacing, h, rho0, self.dt)
-        self.iterations = 0
-        self.density_error = 0.0
 
     def max_step(self) -> float:
         """The step this solver was built for (s)."""
         return self.dt
+
+    check_every = 4  # passes between host looks at the convergence flag (uncaptured)
 
     def bind(self, model, state) -> None:
         super().bind(model, state)
@@ -73,25 +79,44 @@ class PCISPHFluid(SPHFluid):
         self.f_other = wp.zeros(n, dtype=wp.vec3, device=dev)
         self.fp = wp.zeros(n, dtype=wp.vec3, device=dev)
         self.xp = wp.zeros(n, dtype=wp.vec3, device=dev)
-        self._err = wp.zeros(1, dtype=float, device=dev)
+        self._err = wp.zeros(self.max_iterations, dtype=float, device=dev)
+        self._done = wp.zeros(1, dtype=wp.int32, device=dev)
+        self._report = wp.zeros(2, dtype=float, device=dev)
 
-    def apply(self, model, state) -> None:
+    @property
+    def iterations(self) -> int:
+        """Passes the last step took (a device read)."""
+        return int(self._report.numpy()[0])
+
+    @property
+    def density_error(self) -> float:
+        """The last step's average relative density error (a device read)."""
+        return float(self._report.numpy()[1])
+
+    def step(self, model, state, dt: float) -> None:
+        """Viscosity, the predictive-corrective pressure loop, then the symplectic step."""
         dev, n = model.device, model.count
         self.update_density(model, state)
         self.p_over_rho2.zero_()  # viscosity only: pressures come from the solve below
         self._pair_forces(model, state)
+        self._count_live(model, state)
         wp.copy(self.f_other, state.f)
         self.fp.zero_()
         self.p.zero_()
+        self._err.zero_()
+        self._done.zero_()
         bgrid, xb, psi, ub = self._boundary_args()
-        live = max(1, int(state.alive.numpy().sum()))
-        it, err = 0, float("inf")
-        while it < self.max_iterations and (it < self.min_iterations or err > self.tolerance):
-            wp.launch(K.pcisph_predict, n, inputs=[state.x, state.v, self.f_other, self.fp, model.inv_mass, state.alive, self.dt], outputs=[self.xp], device=dev)
-            self._err.zero_()
-            wp.launch(K.pcisph_correct, n, inputs=[self.nbr, self.nbr_count, self.xp, model.mass, state.alive, bgrid, xb, psi, ub, self.h, self.rho0, self.delta], outputs=[self.rho, self.p, self._err, self.periodic], device=dev)
-            wp.launch(K.pcisph_pressure_force, n, inputs=[self.nbr, self.nbr_count, self.xp, model.mass, state.alive, bgrid, xb, psi, ub, self.p, self.h, self.rho0], outputs=[self.fp, self.periodic], device=dev)
-            err = float(self._err.numpy()[0]) / live / self.rho0
-            it += 1
-        self.iterations, self.density_error = it, err
-        wp.launch(K.add_vec3, n, inputs=[state.f, self.fp], device=dev)
+        nbr, count = getattr(state, self._f_nbr), getattr(state, self._f_count)
+        capturing = wp.get_device(dev).is_capturing
+        for it in range(self.max_iterations):
+            wp.launch(KP.pcisph_predict, n, inputs=[state.x, state.v, self.f_other, self.fp, model.inv_mass, state.alive, self.dt], outputs=[self.xp, self._done], device=dev)
+            wp.launch(KP.pcisph_correct, n, inputs=[nbr, count, self.xp, model.mass, state.alive, bgrid, xb, psi, ub, self.h, self.rho0, self.delta], outputs=[self.rho, self.p, self._err, self.periodic, it, self._done], device=dev)
+            wp.launch(KP.pcisph_pressure_force, n, inputs=[nbr, count, self.xp, model.mass, state.alive, bgrid, xb, psi, ub, self.p, self.h, self.rho0], outputs=[self.fp, self.periodic, self._done], device=dev)
+            wp.launch(K.converge, 1, inputs=[self._err, it, self._live, 1.0 / self.rho0, self.tolerance, self.min_iterations, 1], outputs=[self._done, self._report], device=dev)
+            if not capturing and (it + 1) % self.check_every == 0 and self._done.numpy()[0]:
+                break
+        wp.launch(KP.add_vec3, n, inputs=[state.f, self.fp], device=dev)
+        self.integrate(model, state, dt)
+
+
+PCISPH = PCISPHFluid

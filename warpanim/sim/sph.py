@@ -1,8 +1,9 @@
 """Smoothed-particle hydrodynamics: a weakly compressible fluid (WCSPH) on a particle system.
 
 (CSE169 review, "Particle fluids"; Müller, Charypar & Gross 2003; Becker &
-Teschner 2007 for the Tait equation.) :class:`SPHFluid` is a Force: each
-step it rebuilds a ``wp.HashGrid``, computes densities and Tait pressures
+Teschner 2007 for the Tait equation.) :class:`SPHFluid` (alias :data:`WCSPH`)
+is a :class:`~warpanim.sim.core.Solver` of a particle system: each step, after
+the other forces (gravity and the rest) are in ``state.f``, it updates a ``wp.HashGrid``, computes densities and Tait pressures
 ``p = B ((rho/rho0)^7 - 1)`` with ``B = rho0 c^2 / 7``, then the symmetric
 pressure force and Laplacian viscosity. Neighbours come from a Verlet list:
 one ``wp.HashGrid`` query within ``h + skin``, reused until some particle has
@@ -26,8 +27,11 @@ import warp as wp
 
 from ..errors import ValidationError
 from ..validate import as_float_array, check_scalar, check_vec3
+from ..kernels import neighbors as KN
 from ..kernels import sph as K
-from .forces import Force
+from ..kernels import sph_common as KC
+from .core import Constraint
+from .integrators import SymplecticEuler
 
 
 def lattice(lo, hi, spacing: float) -> np.ndarray:
@@ -106,8 +110,12 @@ def neighbor_count(spacing: float, h: float) -> int:
     return int(((X**2 + Y**2 + Z**2) < h * h).sum())
 
 
-class SPHFluid(Force):
-    """WCSPH forces on every live particle of a system.
+class SPHFluid(SymplecticEuler):
+    """The WCSPH solver: pressure and viscosity forces on every live particle, then a
+    symplectic Euler step. Give it to a system as its solver
+    (``ParticleSystem(x, integrator=SPHFluid(...))``, ``system.set_solver(...)``,
+    or :func:`make_fluid`). After a step, ``rho`` and ``p`` hold each particle's
+    density (kg/m^3) and pressure (Pa).
 
     Args:
         h: support radius m (> 0). rho0: rest density kg/m^3 (water 1000).
@@ -141,7 +149,7 @@ class SPHFluid(Force):
         self.max_neighbors = int(max_neighbors)
         self.rebuilds = 0
         self._boundary = None if boundary is None else as_float_array("boundary", boundary, (None, 3))
-        self.periodic = K.Periodic()
+        self.periodic = KC.Periodic()
         self.periodic.on = 0
         self.periodic.size = self.periodic.inv = self.periodic.lo = wp.vec3(0.0)
         if periodic is not None:
@@ -165,7 +173,9 @@ class SPHFluid(Force):
             nn = neighbor_count(spacing, self.h)
             if nn < 20:
                 warnings.warn(f"SPH: spacing {spacing:g} m with h {self.h:g} m gives {nn} neighbours per particle (want about 20 or more); use h ~ 2 x spacing", stacklevel=2)
-        self.kernel = K.pressure_viscosity_list
+
+    def kernels(self) -> list:
+        return [*super().kernels(), K.density_pressure_list, K.pressure_viscosity_list, KN.build_neighbor_list]
 
     def max_step(self) -> float:
         """CFL step ``0.4 (h / 2) / (c + v_max)`` (s): the 0.4 of Becker & Teschner is for the
@@ -174,18 +184,24 @@ class SPHFluid(Force):
 
     def bind(self, model, state) -> None:
         super().bind(model, state)
-        dev = model.device
-        dim = max(8, int(round(model.count ** (1 / 3))))
+        dev, n = model.device, model.count
+        dim = max(8, int(round(n ** (1 / 3))))
         self.grid = wp.HashGrid(dim, dim, dim, device=dev)
-        self.rho = wp.zeros(model.count, dtype=float, device=dev)
-        self.p = wp.zeros(model.count, dtype=float, device=dev)
-        self.p_over_rho2 = wp.zeros(model.count, dtype=float, device=dev)
-        self.nbr = wp.zeros((model.count, self.max_neighbors), dtype=wp.int32, device=dev)
-        self.nbr_count = wp.zeros(model.count, dtype=wp.int32, device=dev)
-        self.x_ref = wp.zeros(model.count, dtype=wp.vec3, device=dev)
+        self.rho = wp.zeros(n, dtype=float, device=dev)
+        self.p = wp.zeros(n, dtype=float, device=dev)
+        self.p_over_rho2 = wp.zeros(n, dtype=float, device=dev)
+        # the Verlet list is changing data: it lives in the state, so a rewound state
+        # carries the list it was built with and replays bit-identically
+        name = state.unique_name("sph")
+        self._f_nbr, self._f_count, self._f_ref, self._f_valid = (name + k for k in ("nbr", "nbr_count", "x_ref", "list_valid"))
+        state.add(self._f_nbr, wp.zeros((n, self.max_neighbors), dtype=wp.int32, device=dev))
+        state.add(self._f_count, wp.zeros(n, dtype=wp.int32, device=dev))
+        state.add(self._f_ref, wp.zeros(n, dtype=wp.vec3, device=dev))
+        state.add(self._f_valid, wp.zeros(1, dtype=wp.int32, device=dev))
+        self._state = state
         self._overflow = wp.zeros(1, dtype=wp.int32, device=dev)
         self._disp = wp.zeros(1, dtype=float, device=dev)
-        self._valid = False
+        self._live = wp.zeros(1, dtype=wp.int32, device=dev)
         self.xb = None
         self._no_xb = wp.zeros(1, dtype=wp.vec3, device=dev)  # placeholders for kernels without boundary particles
         self._no_psi = wp.zeros(1, dtype=float, device=dev)
@@ -198,31 +214,38 @@ class SPHFluid(Force):
             self.psi = wp.zeros(nb, dtype=float, device=dev)
             wp.launch(K.boundary_volume, nb, inputs=[self.bgrid.id, self.xb, self.h, self.gamma * self.rho0], outputs=[self.psi], device=dev)
 
+    # the neighbour list of the state this solver was bound to (for queries and XSPH)
+    nbr = property(lambda self: getattr(self._state, self._f_nbr))
+    nbr_count = property(lambda self: getattr(self._state, self._f_count))
+
     def _neighbors(self, model, state) -> None:
-        """Rebuild the Verlet list when any particle has moved more than half the skin."""
+        """Rebuild the Verlet list when any particle has moved more than half the skin
+        (one device read a step: the largest displacement)."""
         dev = model.device
-        if self._valid:
-            self._disp.zero_()
-            wp.launch(K.max_displacement, model.count, inputs=[state.x, self.x_ref, state.alive, self.periodic], outputs=[self._disp], device=dev)
-            if float(self._disp.numpy()[0]) < 0.5 * self.skin:
-                return
+        nbr, count, x_ref, valid = (getattr(state, f) for f in (self._f_nbr, self._f_count, self._f_ref, self._f_valid))
+        self._disp.zero_()
+        wp.launch(KN.max_displacement, model.count, inputs=[state.x, x_ref, state.alive, self.periodic, valid], outputs=[self._disp], device=dev)
+        if float(self._disp.numpy()[0]) < 0.5 * self.skin:
+            return
         radius = self.h + self.skin
         while True:
             self.grid.build(state.x, radius)
             self._overflow.zero_()
-            wp.launch(K.build_neighbor_list, model.count, inputs=[self.grid.id, state.x, state.alive, radius], outputs=[self.nbr, self.nbr_count, self.x_ref, self._overflow, self.periodic], device=dev)
+            wp.launch(KN.build_neighbor_list, model.count, inputs=[self.grid.id, state.x, state.alive, radius], outputs=[nbr, count, x_ref, self._overflow, self.periodic], device=dev)
             need = int(self._overflow.numpy()[0])
             if need == 0:
                 break
             self.max_neighbors = int(need * 1.25) + 8  # grow and redo: no neighbour is ever dropped
-            self.nbr = wp.zeros((model.count, self.max_neighbors), dtype=wp.int32, device=dev)
+            nbr = wp.zeros((model.count, self.max_neighbors), dtype=wp.int32, device=dev)
+            state.replace(self._f_nbr, nbr)
+        valid.fill_(1)
         self.rebuilds += 1
-        self._valid = True
 
     def update_density(self, model, state) -> None:
         """Densities and pressures (also refreshes the hash grid for :meth:`color_field`)."""
         self._neighbors(model, state)
-        wp.launch(K.density_pressure_list, model.count, inputs=[self.nbr, self.nbr_count, state.x, model.mass, state.alive, self.h, self.rho0, self.B], outputs=[self.rho, self.p, self.p_over_rho2, self.periodic], device=model.device)
+        nbr, count = getattr(state, self._f_nbr), getattr(state, self._f_count)
+        wp.launch(K.density_pressure_list, model.count, inputs=[nbr, count, state.x, model.mass, state.alive, self.h, self.rho0, self.B], outputs=[self.rho, self.p, self.p_over_rho2, self.periodic], device=model.device)
         if self.xb is not None:  # walls and obstacles add their share (Akinci 2012)
             wp.launch(K.boundary_density, model.count, inputs=[self.bgrid.id, self.xb, self.psi, state.x, state.alive, self.h, self.rho0, self.B], outputs=[self.rho, self.p, self.p_over_rho2], device=model.device)
 
@@ -237,13 +260,25 @@ class SPHFluid(Force):
         """Add the pressure (from ``p_over_rho2``), viscosity and cohesion forces over the
         Verlet list to ``state.f``; solvers that find their own pressures zero
         ``p_over_rho2`` first, which leaves viscosity and cohesion."""
-        wp.launch(K.pressure_viscosity_list, model.count, inputs=[self.nbr, self.nbr_count, state.x, state.v, model.mass, state.alive, self.rho, self.p_over_rho2, self.h, self.mu, self.alpha * self.c * self.h, state.f, self.periodic, self.cohesion, self.rho0], device=model.device)
+        nbr, count = getattr(state, self._f_nbr), getattr(state, self._f_count)
+        wp.launch(K.pressure_viscosity_list, model.count, inputs=[nbr, count, state.x, state.v, model.mass, state.alive, self.rho, self.p_over_rho2, self.h, self.mu, self.alpha * self.c * self.h, state.f, self.periodic, self.cohesion, self.rho0], device=model.device)
 
-    def apply(self, model, state) -> None:
+    def _count_live(self, model, state) -> None:
+        self._live.zero_()
+        wp.launch(K.count_live, model.count, inputs=[state.alive, self._live], device=model.device)
+
+    def pressure_forces(self, model, state) -> None:
+        """WCSPH: densities, Tait pressures, and the pair and boundary forces into ``state.f``."""
         self.update_density(model, state)
         self._pair_forces(model, state)
         if self.xb is not None:
             wp.launch(K.boundary_pressure, model.count, inputs=[self.bgrid.id, self.xb, self.psi, state.x, model.mass, state.alive, self.p_over_rho2, self.h, state.f], device=model.device)
+
+    def step(self, model, state, dt: float) -> None:
+        """One WCSPH step: the pressure and viscosity forces join the others in ``state.f``,
+        then symplectic Euler (with the fused planes, ageing and the NaN check)."""
+        self.pressure_forces(model, state)
+        self.integrate(model, state, dt)
 
     def color_field(self, model, state, origin, spacing: float, shape) -> wp.array:
         """The colour field on a grid (for :func:`warpanim.sim.surface.marching_cubes`, level 0.5)."""
@@ -253,7 +288,7 @@ class SPHFluid(Force):
         return field
 
 
-class XSPH:
+class XSPH(Constraint):
     """XSPH velocity smoothing (Monaghan 1989) after each step, over ``fluid``'s
     neighbour lists and last densities: ``v_i += eps sum_j 2 m_j / (rho_i + rho_j)
     (v_j - v_i) W_ij``. It damps the particle-scale noise of WCSPH without the
@@ -265,7 +300,7 @@ class XSPH:
 
     def __init__(self, fluid: SPHFluid, eps: float = 0.1):
         if not isinstance(fluid, SPHFluid):
-            raise ValidationError("XSPH: fluid must be an SPHFluid force")
+            raise ValidationError("XSPH: fluid must be an SPH solver (SPHFluid, PCISPHFluid, DFSPHFluid)")
         self.fluid = fluid
         self.eps = check_scalar("eps", eps, nonnegative=True)
         if self.eps > 1.0:
@@ -276,9 +311,8 @@ class XSPH:
 
     def apply(self, model, state, dt: float) -> None:
         fl = self.fluid
-        if not fl._valid:  # no list yet (the fluid has not run)
-            return
-        wp.launch(K.xsph_velocity, model.count, inputs=[fl.nbr, fl.nbr_count, state.x, state.v, model.mass, state.alive, model.inv_mass, fl.rho, fl.h, self.eps, fl.periodic], outputs=[self.v_out], device=model.device)
+        nbr, count = getattr(state, fl._f_nbr), getattr(state, fl._f_count)  # an empty list until the fluid has run
+        wp.launch(K.xsph_velocity, model.count, inputs=[nbr, count, state.x, state.v, model.mass, state.alive, model.inv_mass, fl.rho, fl.h, self.eps, fl.periodic], outputs=[self.v_out], device=model.device)
         wp.copy(state.v, self.v_out)
 
 
@@ -296,10 +330,13 @@ def make_fluid(positions, spacing: float, h: float | None = None, rho0: float = 
     x = as_float_array("positions", positions, (None, 3))
     if len(x) == 0:
         raise ValidationError("make_fluid: no particles")
-    system = ParticleSystem(x, mass=calibrated_mass(spacing, h, rho0), radius=0.5 * spacing, device=device)
-    fluid = system.add_force(SPHFluid(h, rho0, max_speed, viscosity, alpha, spacing=spacing, boundary=boundary, boundary_spacing=boundary_spacing, periodic=periodic, cohesion=cohesion))
+    fluid = SPHFluid(h, rho0, max_speed, viscosity, alpha, spacing=spacing, boundary=boundary, boundary_spacing=boundary_spacing, periodic=periodic, cohesion=cohesion)
+    system = ParticleSystem(x, mass=calibrated_mass(spacing, h, rho0), radius=0.5 * spacing, integrator=fluid, device=device)
     if periodic is not None:
         from .constraints import PeriodicBox
 
         system.add_constraint(PeriodicBox(*periodic))
     return system, fluid
+
+
+WCSPH = SPHFluid

@@ -1,0 +1,116 @@
+"""PCISPH kernels (Solenthaler & Pajarola 2009) on the Verlet lists and boundary particles."""
+
+import warp as wp
+
+from .sph_common import Periodic, boundary_density_sum, density_sum, min_image, spiky_grad
+
+wp.set_module_options({"enable_backward": False})
+
+
+@wp.kernel
+def pcisph_predict(
+    x: wp.array(dtype=wp.vec3),
+    v: wp.array(dtype=wp.vec3),
+    f_other: wp.array(dtype=wp.vec3),
+    fp: wp.array(dtype=wp.vec3),
+    inv_mass: wp.array(dtype=float),
+    alive: wp.array(dtype=wp.int32),
+    dt: float,
+    xp: wp.array(dtype=wp.vec3),
+    done: wp.array(dtype=wp.int32),
+):
+    """Predicted position ``x* = x + dt (v + dt (f_other + f_p) / m)`` (symplectic Euler)."""
+    i = wp.tid()
+    if done[0] != 0:
+        return
+    if alive[i] == 0:
+        xp[i] = x[i]
+        return
+    xp[i] = x[i] + dt * (v[i] + dt * inv_mass[i] * (f_other[i] + fp[i]))
+
+
+@wp.kernel
+def pcisph_correct(
+    nbr: wp.array2d(dtype=wp.int32),
+    count: wp.array(dtype=wp.int32),
+    xp: wp.array(dtype=wp.vec3),
+    mass: wp.array(dtype=float),
+    alive: wp.array(dtype=wp.int32),
+    bgrid: wp.uint64,
+    xb: wp.array(dtype=wp.vec3),
+    psi: wp.array(dtype=float),
+    use_boundary: int,
+    h: float,
+    rho0: float,
+    delta: float,
+    rho: wp.array(dtype=float),
+    p: wp.array(dtype=float),
+    err_sum: wp.array(dtype=float),
+    per: Periodic,
+    slot: int,
+    done: wp.array(dtype=wp.int32),
+):
+    """Predicted density (fluid and boundary), its compression ``max(rho* - rho0, 0)`` and the
+    pressure update ``p += delta * err`` (Solenthaler & Pajarola 2009, eq. 8)."""
+    i = wp.tid()
+    if alive[i] == 0 or done[0] != 0:
+        return
+    xi = xp[i]
+    s = density_sum(i, xi, nbr, count, xp, mass, h, per)
+    if use_boundary != 0:
+        s += boundary_density_sum(bgrid, xb, psi, xi, h)
+    rho[i] = s
+    e = wp.max(s - rho0, 0.0)
+    p[i] = p[i] + delta * e
+    wp.atomic_add(err_sum, slot, e)
+
+
+@wp.kernel
+def pcisph_pressure_force(
+    nbr: wp.array2d(dtype=wp.int32),
+    count: wp.array(dtype=wp.int32),
+    xp: wp.array(dtype=wp.vec3),
+    mass: wp.array(dtype=float),
+    alive: wp.array(dtype=wp.int32),
+    bgrid: wp.uint64,
+    xb: wp.array(dtype=wp.vec3),
+    psi: wp.array(dtype=float),
+    use_boundary: int,
+    p: wp.array(dtype=float),
+    h: float,
+    rho0: float,
+    fp: wp.array(dtype=wp.vec3),
+    per: Periodic,
+    done: wp.array(dtype=wp.int32),
+):
+    """``f_p,i = -m_i [sum_j m_j (p_i + p_j) / rho0^2 grad W + sum_b psi_b p_i / rho0^2 grad W]``
+    at the predicted positions (spiky gradient)."""
+    i = wp.tid()
+    if alive[i] == 0 or done[0] != 0:
+        return
+    xi = xp[i]
+    h2 = h * h
+    pi = p[i] / (rho0 * rho0)
+    acc = wp.vec3(0.0)
+    c = int(0)
+    c_end = count[i]
+    while c < c_end:
+        j = nbr[i, c]
+        d = min_image(xi - xp[j], per)
+        r2 = wp.length_sq(d)
+        if r2 < h2 and r2 > 1.0e-24:
+            acc = acc - (mass[j] * (pi + p[j] / (rho0 * rho0))) * spiky_grad(d, wp.sqrt(r2), h)
+        c += 1
+    if use_boundary != 0:
+        q = wp.hash_grid_query(bgrid, xi, h)
+        b = int(0)
+        while wp.hash_grid_query_next(q, b):
+            d = xi - xb[b]
+            acc = acc - (psi[b] * pi) * spiky_grad(d, wp.length(d), h)
+    fp[i] = mass[i] * acc
+
+
+@wp.kernel
+def add_vec3(a: wp.array(dtype=wp.vec3), b: wp.array(dtype=wp.vec3)):
+    i = wp.tid()
+    a[i] = a[i] + b[i]

@@ -1,0 +1,400 @@
+"""The simulation core every simulator shares: Model / State / Solver, forces and
+constraints with one signature each, and the :class:`System` that runs them.
+
+The shape is Newton's (``newton/_src/sim/state.py``, ``solver_*.py``) fitted to the
+course's general Newtonian loop (CSE169 review, "Particle systems")::
+
+    step(dt): solver.begin_step  (clear accumulators, fused force, step counter)
+              each Source.apply(model, state, dt)        emitters
+              each Force.apply(model, state)             accumulate into state.f
+              solver.step(model, state, dt)              integrate (+ fused constraints)
+              each Constraint.apply(model, state, dt)    contacts, projections
+
+- A **Model** holds what does not change during a run: masses, topology, rest
+  shapes, parameters. It is built once and checked once.
+- A **State** holds everything that changes: positions, velocities, forces,
+  the step counter and fault flags (``status``), the simulated time, and every
+  array a component registers (emitter cursors, collider poses, neighbour
+  lists, warm starts). :meth:`State.copy` and :meth:`State.assign` cover all of
+  it, so a state copied and assigned back replays bit-identically on the CPU.
+- A **Solver** advances a state in place: ``step(model, state, dt)``. In place
+  rather than Newton's ``state_in -> state_out`` because a captured graph
+  replays on fixed buffers, and on the CPU a second state doubles the memory
+  traffic of the cheapest steps; :meth:`State.copy` gives the two-state form
+  when a caller wants it.
+- **Forces**, **Constraints** and **Sources** (emitters) are small objects, one
+  kernel launch each. Fusing is declared, never type-tested: a force with
+  ``fuse_into_clear = True`` may be folded into the solver's clear pass when it
+  leads the force list, and constraints with ``fuse_into_integrator = True``
+  at the head of the list may run inside the solver's integration thread.
+
+Rigid bodies and grid fluids plug into the same slots: a body model (mass,
+inertia, shapes) with a state holding ``x, q, P, L`` and ``f, tau``, a solver
+whose ``begin_step`` clears ``f, tau`` and whose ``step`` integrates them;
+gravity and drag are :class:`Force` objects over the body arrays, contacts are
+:class:`Constraint` objects. A grid fluid is a model (grid shape, spacing,
+solid cells) with a state of velocity and scalar fields and a solver whose
+``step`` is advect, add forces, diffuse, project. Coupling between models goes
+through named fields of the states, never through another object's private
+attributes.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import warp as wp
+
+from ..errors import SimulationError, ValidationError
+from ..validate import check_scalar
+
+NO_FAULT = 2147483647  # status[1], status[2] while no step has gone non-finite
+
+
+class State:
+    """Everything of a system that changes, as named Warp arrays plus the host clock.
+
+    Every system's state has ``status`` (int32 ``[3]``: steps taken, first
+    non-finite step, its first bad element; :data:`NO_FAULT` while clean) and
+    ``time`` (s simulated, a host float). Components register more with
+    :meth:`add`; :meth:`copy` and :meth:`assign` cover every registered array.
+    """
+
+    def __init__(self, device):
+        self.device = device
+        self.time = 0.0
+        self._names: list[str] = []
+        self.layout = 0  # bumped when an array is replaced (captured graphs must be redone)
+        self.add("status", wp.array([0, NO_FAULT, NO_FAULT], dtype=wp.int32, device=device))
+
+    def add(self, name: str, array: wp.array) -> wp.array:
+        """Register ``array`` as changing data under ``name`` (an attribute); returns it."""
+        if name in self._names:
+            raise ValidationError(f"State: a field named {name!r} exists already")
+        if not name.isidentifier():
+            raise ValidationError(f"State: field name {name!r} is not an identifier")
+        self._names.append(name)
+        setattr(self, name, array)
+        return array
+
+    def unique_name(self, stem: str) -> str:
+        """``stem0``, ``stem1``, ...: the first not yet registered (for components' fields)."""
+        k = 0
+        while any(n.startswith(f"{stem}{k}_") for n in self._names):
+            k += 1
+        return f"{stem}{k}_"
+
+    def replace(self, name: str, array: wp.array) -> None:
+        """Swap a registered field for a new array (e.g. a neighbour list that grew)."""
+        if name not in self._names:
+            raise ValidationError(f"State: no field named {name!r}")
+        setattr(self, name, array)
+        self.layout += 1
+
+    @property
+    def fields(self) -> tuple[str, ...]:
+        return tuple(self._names)
+
+    def copy(self) -> "State":
+        """A deep copy on the same device (rewind, comparison, the two-state step form)."""
+        out = object.__new__(type(self))
+        out.__dict__.update({k: v for k, v in self.__dict__.items() if k not in self._names})
+        out._names = list(self._names)
+        for name in self._names:
+            setattr(out, name, wp.clone(getattr(self, name)))
+        return out
+
+    def assign(self, other: "State") -> None:
+        """Copy every field of ``other`` into this state in place (keeps captured graphs valid
+        while shapes match; a field whose shape changed is replaced)."""
+        if list(other._names) != list(self._names):
+            raise ValidationError(f"State.assign: fields differ ({self._names} vs {other._names})")
+        for name in self._names:
+            mine, theirs = getattr(self, name), getattr(other, name)
+            if mine.shape == theirs.shape and mine.dtype == theirs.dtype:
+                wp.copy(mine, theirs)
+            else:
+                self.replace(name, wp.clone(theirs))
+        self.time = other.time
+
+    @property
+    def step_count(self) -> int:
+        """Steps taken so far (a device read)."""
+        return int(self.status.numpy()[0])
+
+
+class Model:
+    """Static data of one simulated kind on one device (see the module docstring).
+
+    Subclasses add their arrays and implement :meth:`describe` for error messages.
+    """
+
+    device = None
+    count = 0
+
+    def describe(self, state: State, index: int) -> str:
+        """What element ``index`` of ``state`` holds, for a non-finite-step error."""
+        return f"element {index}"
+
+
+class Component:
+    """What forces, constraints, sources and solvers share.
+
+    ``bind(model, state)`` runs once when the component joins a system (check
+    arrays there, register changing data with ``state.add``); ``before_frame``
+    runs on the host before each ``advance`` (outside captured graphs: sample a
+    wind field, rebase a cursor). ``graph_safe = False`` makes the system step
+    without graph capture (a component that rebuilds a hash grid, or reads the
+    device to decide).
+    """
+
+    graph_safe = True
+    kernel = None
+
+    def bind(self, model: Model, state: State) -> None:
+        self.device = model.device
+
+    def before_frame(self, model: Model, state: State, dt: float) -> None:
+        """Host work before a frame of steps of ``dt`` s (default: none)."""
+
+    def kernels(self) -> list:
+        """Kernels this component launches (loaded before a graph capture)."""
+        return [self.kernel] if self.kernel is not None else []
+
+
+class Force(Component):
+    """A force: ``apply(model, state)`` accumulates into the state's force arrays.
+
+    ``fuse_into_clear = True`` declares that the solver may fold this force
+    into its clear pass when it comes first (its :meth:`fused_value` is then
+    handed to the solver and :meth:`apply` is not called).
+    """
+
+    fuse_into_clear = False
+
+    def apply(self, model: Model, state: State) -> None:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def fused_value(self):
+        """The parameter a solver's fused clear uses (e.g. gravity's ``g``)."""
+        raise NotImplementedError
+
+
+class Constraint(Component):
+    """A constraint: ``apply(model, state, dt)`` after integration (contacts, projections).
+
+    ``fuse_into_integrator = True`` declares that leading constraints of this
+    kind may run inside the solver's integration thread; :meth:`fused_row`
+    gives their packed parameters.
+    """
+
+    fuse_into_integrator = False
+
+    def apply(self, model: Model, state: State, dt: float) -> None:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def fused_row(self):
+        raise NotImplementedError
+
+
+class Source(Component):
+    """A source (an emitter): ``apply(model, state, dt)`` before the forces each step."""
+
+    def apply(self, model: Model, state: State, dt: float) -> None:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+
+class Solver(Component):
+    """Advances a state in place by one step.
+
+    ``begin_step(model, state)`` clears the accumulators (with the fused force,
+    if any) and advances ``state.status[0]``; ``step(model, state, dt)``
+    integrates (with the fused constraints), flags the first non-finite element
+    in ``state.status`` and leaves the state at ``t + dt``. ``configure`` is
+    called when the composition changes, outside any capture.
+    """
+
+    def configure(self, model: Model, fused_force, fused_constraints: list) -> None:
+        self.fused_force = fused_force
+        self.fused_constraints = list(fused_constraints)
+
+    def begin_step(self, model: Model, state: State) -> None:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def step(self, model: Model, state: State, dt: float) -> None:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def accepts_fused_clear(self, force: Force) -> bool:
+        return False
+
+    def accepts_fused_constraint(self, constraint: Constraint) -> bool:
+        return False
+
+
+class System:
+    """A model, its state, a solver, and the forces, constraints and sources that act.
+
+    The clock, graph capture and the non-finite check are written here once,
+    for every simulated kind. ``advance(dt, substeps)`` captures the fixed
+    sequence of ``substeps`` steps in one Warp graph per ``(dt, substeps)`` and
+    replays it (CPU and CUDA), unless a component is not graph-safe.
+    """
+
+    def __init__(self, model: Model, state: State, solver: Solver):
+        self.model = model
+        self.state = state
+        self.device = model.device
+        self.forces: list[Force] = []
+        self.constraints: list[Constraint] = []
+        self.sources: list[Source] = []
+        self._graphs: dict = {}
+        self._layout = None
+        self.solver = None
+        self.set_solver(solver)
+
+    # -- composition -----------------------------------------------------------
+    def _recompose(self) -> None:
+        s = self.solver
+        lead = self.forces[0] if self.forces and self.forces[0].fuse_into_clear and s.accepts_fused_clear(self.forces[0]) else None
+        planes = []
+        for c in self.constraints:
+            if not (c.fuse_into_integrator and s.accepts_fused_constraint(c)):
+                break
+            planes.append(c)
+        s.configure(self.model, lead, planes)
+        self._fused_force = lead
+        self._fused_count = len(planes)
+        self._graphs.clear()
+
+    def add_force(self, force: Force) -> Force:
+        """Append a force; returns it. Invalidates captured graphs."""
+        if not isinstance(force, Force):
+            raise ValidationError(f"add_force: {type(force).__name__} is not a Force")
+        force.bind(self.model, self.state)
+        self.forces.append(force)
+        self._recompose()
+        return force
+
+    def add_constraint(self, constraint: Constraint) -> Constraint:
+        """Append a constraint (applied after integration, in order); returns it."""
+        if not isinstance(constraint, Constraint):
+            raise ValidationError(f"add_constraint: {type(constraint).__name__} is not a Constraint")
+        constraint.bind(self.model, self.state)
+        self.constraints.append(constraint)
+        self._recompose()
+        return constraint
+
+    def add_source(self, source: Source) -> Source:
+        """Append a source (an emitter; run before the forces each step); returns it."""
+        if not isinstance(source, Source):
+            raise ValidationError(f"add_source: {type(source).__name__} is not a Source")
+        source.bind(self.model, self.state)
+        self.sources.append(source)
+        self._graphs.clear()
+        return source
+
+    add_emitter = add_source
+
+    def set_solver(self, solver: Solver) -> Solver:
+        """Replace the solver; returns it. Invalidates captured graphs."""
+        if not isinstance(solver, Solver):
+            raise ValidationError(f"set_solver: {type(solver).__name__} is not a Solver")
+        solver.bind(self.model, self.state)
+        self.solver = solver
+        self._recompose()
+        return solver
+
+    @property
+    def emitters(self) -> list:
+        return self.sources
+
+    @property
+    def time(self) -> float:
+        """Seconds simulated so far (the state's clock)."""
+        return self.state.time
+
+    @property
+    def step_count(self) -> int:
+        """Steps taken so far (reads the device counter)."""
+        return self.state.step_count
+
+    @property
+    def components(self) -> list[Component]:
+        return [*self.sources, *self.forces, *self.constraints, self.solver]
+
+    # -- stepping --------------------------------------------------------------
+    def _launch_step(self, dt: float) -> None:
+        m, s = self.model, self.state
+        self.solver.begin_step(m, s)
+        for src in self.sources:
+            src.apply(m, s, dt)
+        for f in self.forces[1 if self._fused_force is not None else 0 :]:
+            f.apply(m, s)
+        self.solver.step(m, s, dt)
+        for c in self.constraints[self._fused_count :]:
+            c.apply(m, s, dt)
+
+    def _before_frame(self, h: float) -> None:
+        for c in self.components:
+            c.before_frame(self.model, self.state, h)
+
+    def step(self, dt: float) -> None:
+        """Advance one step of ``dt`` seconds (no graph) and check for non-finite values."""
+        dt = check_scalar("dt", dt, positive=True)
+        self._before_frame(dt)
+        self._launch_step(dt)
+        self.state.time += dt
+        self.check()
+
+    def advance(self, dt: float, substeps: int = 1, graph: bool = True) -> None:
+        """Advance ``substeps`` steps of ``dt / substeps`` each, then check once.
+
+        With ``graph`` the step sequence is captured once per ``(dt, substeps)``
+        in a Warp graph and replayed, which removes the per-launch cost on the
+        CPU as on CUDA; a component with ``graph_safe = False`` turns it off.
+        """
+        dt = check_scalar("dt", dt, positive=True)
+        substeps = int(check_scalar("substeps", substeps, positive=True))
+        h = dt / substeps
+        self._before_frame(h)
+        comps = self.components
+        if not (graph and all(c.graph_safe for c in comps)):
+            for _ in range(substeps):
+                self._launch_step(h)
+        else:
+            if self._layout != self.state.layout:
+                self._graphs.clear()
+                self._layout = self.state.layout
+            key = (h, substeps)
+            g = self._graphs.get(key)
+            if g is None:
+                for c in comps:
+                    for k in c.kernels():
+                        wp.load_module(k.module.name, device=self.device)
+                with wp.ScopedCapture(device=self.device, force_module_load=False) as cap:
+                    for _ in range(substeps):
+                        self._launch_step(h)
+                g = self._graphs[key] = cap.graph
+            wp.capture_launch(g)
+        self.state.time += dt
+        self.check()
+
+    def check(self) -> None:
+        """Raise :class:`SimulationError` naming the step and element if any step went non-finite."""
+        st = self.state.status.numpy()
+        if st[1] != NO_FAULT:
+            step, idx = int(st[1]), int(st[2])
+            raise SimulationError(
+                f"simulation went non-finite at step {step}: {self.model.describe(self.state, idx)}",
+                step=step,
+                index=idx,
+            )
+
+
+def as_bool_array(name: str, value, n: int) -> np.ndarray:
+    """A bool ``[n]`` array from a scalar or a length-n sequence."""
+    a = np.asarray(value, dtype=bool)
+    if a.ndim == 0:
+        return np.full(n, bool(a))
+    if a.shape != (n,):
+        raise ValidationError(f"{name}: expected shape ({n},), got {a.shape}")
+    return a
