@@ -233,14 +233,3 @@ def self_repulsion(
                 vr = wp.dot(v[i] - v[j], n)
                 acc = acc + (stiffness * (thickness - dist) - damping * wp.min(vr, 0.0)) * n
     f[i] = f[i] + acc
-
-
-@wp.kernel
-def vertex_normals(x: wp.array(dtype=wp.vec3), tris: wp.array(dtype=wp.vec3i), n: wp.array(dtype=wp.vec3)):
-    """Area-weighted vertex normals (accumulated; normalise after)."""
-    t = wp.tid()
-    tri = tris[t]
-    c = wp.cross(x[tri[1]] - x[tri[0]], x[tri[2]] - x[tri[0]])
-    wp.atomic_add(n, tri[0], c)
-    wp.atomic_add(n, tri[1], c)
-    wp.atomic_add(n, tri[2], c)

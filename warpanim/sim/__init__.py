@@ -1,17 +1,51 @@
-"""Physics: particle systems, forces, integrators, constraints and emitters."""
+"""Physics on one simulation core (:mod:`warpanim.sim.core`): particles, forces,
+constraints, emitters, cloth, hair, SPH fluids and marching-cubes surfaces."""
 
 from .aero import AeroTriangles, ConstantWind, FieldWind, GustWind
 from .cloth import ClothMesh, check_step, make_cloth, stability_limit
 from .colliders import Capsule, MeshCollider, PinTargets, SelfCollision, Sphere
 from .constraints import Box, Ground, PeriodicBox, Plane
-from .hair import make_hair
+from .core import Component, Constraint, Force, Model, Solver, Source, State, System
+from .dfsph import DFSPH, DFSPHFluid
 from .emitter import Emitter
-from .forces import Drag, Force, Gravity, NBodyGravity, SpringDampers
+from .forces import Drag, Gravity, NBodyGravity, SpringDampers
+from .hair import make_hair
 from .implicit import ImplicitEuler
 from .integrators import ForwardEuler, SymplecticEuler
+from .neighbors import SpatialHash, neighbor_lists
+from .nozzle import Nozzle, remove_outside
 from .particles import ParticleModel, ParticleState, ParticleSystem
+from .pcisph import PCISPH, PCISPHFluid
+from .sph import WCSPH, XSPH, SPHFluid, box_boundary, calibrated_mass, lattice, make_fluid, mesh_boundary
+from .surface import MarchingCubes, marching_cubes
 
 __all__ = [
+    # core
+    "Component",
+    "Constraint",
+    "Force",
+    "Model",
+    "Solver",
+    "Source",
+    "State",
+    "System",
+    # particles, forces, constraints, solvers
+    "Box",
+    "Drag",
+    "Emitter",
+    "ForwardEuler",
+    "Gravity",
+    "Ground",
+    "ImplicitEuler",
+    "NBodyGravity",
+    "ParticleModel",
+    "ParticleState",
+    "ParticleSystem",
+    "PeriodicBox",
+    "Plane",
+    "SpringDampers",
+    "SymplecticEuler",
+    # cloth and hair
     "AeroTriangles",
     "Capsule",
     "ClothMesh",
@@ -26,20 +60,23 @@ __all__ = [
     "make_cloth",
     "make_hair",
     "stability_limit",
-    "Box",
-    "PeriodicBox",
-    "Drag",
-    "Emitter",
-    "Force",
-    "ForwardEuler",
-    "ImplicitEuler",
-    "Gravity",
-    "Ground",
-    "NBodyGravity",
-    "ParticleModel",
-    "ParticleState",
-    "ParticleSystem",
-    "Plane",
-    "SpringDampers",
-    "SymplecticEuler",
+    # fluids and surfaces
+    "DFSPH",
+    "DFSPHFluid",
+    "MarchingCubes",
+    "Nozzle",
+    "PCISPH",
+    "PCISPHFluid",
+    "SPHFluid",
+    "SpatialHash",
+    "WCSPH",
+    "XSPH",
+    "box_boundary",
+    "calibrated_mass",
+    "lattice",
+    "make_fluid",
+    "marching_cubes",
+    "mesh_boundary",
+    "neighbor_lists",
+    "remove_outside",
 ]
