@@ -25,6 +25,10 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
+# The course files beside the team's checkout (the package itself never looks outside itself).
+_SHARED_DATA = ROOT.parent / "shared" / "data" / "cse169"
+if not os.environ.get("WARPANIM_CSE169_DATA") and (_SHARED_DATA / "wasp.skel").is_file():
+    os.environ["WARPANIM_CSE169_DATA"] = str(_SHARED_DATA)
 CASES = {}
 
 

@@ -75,10 +75,8 @@ def test_wasp_pose_scene_writes_both_characters_and_mixes_expressions(cse169, tm
 
 def test_wasp_pose_without_course_data_says_where_to_point(tmp_path, monkeypatch):
     from warpanim.errors import ConfigError
-    from warpanim.io import course_data
 
     monkeypatch.delenv("WARPANIM_CSE169_DATA", raising=False)
-    monkeypatch.setattr(course_data, "DEFAULT", tmp_path / "nowhere")
     mod = load_scene_module("wasp_pose")
     with pytest.raises(ConfigError, match="--set data_dir=FOLDER or set WARPANIM_CSE169_DATA"):
         mod.build(mod.Config(data_dir=str(tmp_path)))
