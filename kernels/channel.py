@@ -5,6 +5,12 @@ Spans are cubic Hermite curves with precomputed coefficients ``(a, b, c, d)``
 :mod:`warpanim.anim.channel`: 0 constant, 1 linear, 2 cycle,
 3 cycle_offset, 4 bounce. Several clips can share one launch: instance n
 plays clip ``clip_of[n]``, whose channels start at ``channel_base[clip]``.
+
+Keyframe clips and baked clips share this kernel: a baked clip's channels
+are linear spans (``a = b = 0``) between uniformly spaced keys, flagged
+``uniform`` so the span index comes from ``(t - t0) / dt`` instead of a
+search (then checked against the key times like any guess, so the result is
+the search's).
 """
 
 import warp as wp
@@ -19,6 +25,7 @@ BOUNCE = 4
 
 
 vec6 = wp.types.vector(length=6, dtype=float)
+vec5i = wp.types.vector(length=5, dtype=wp.int32)
 
 
 @wp.func
@@ -49,7 +56,7 @@ def find_span(times: wp.array(dtype=float), start: int, count: int, t: float, gu
 def eval_channel(
     t: float,
     guess: int,
-    ii: wp.vec4i,
+    ii: vec5i,
     fi: vec6,
     key_time: wp.array(dtype=float),
     coef: wp.array(dtype=wp.vec4),
@@ -57,7 +64,7 @@ def eval_channel(
 ):
     """``(value, d/dt, span)`` of one channel at time ``t`` (span -1 outside the keys).
 
-    ``ii = (first key, key count, mode before, mode after)``,
+    ``ii = (first key, key count, mode before, mode after, uniform keys)``,
     ``fi = (t_first, t_last, p_first, p_last, slope before, slope after)``.
     """
     start = ii[0]
@@ -92,6 +99,8 @@ def eval_channel(
             if int(r) % 2 != 0:
                 t = t1 - u
                 sign = -1.0
+    if ii[4] != 0:
+        guess = wp.min(int((t - t0) * inv_dt[start]), count - 2)
     s = find_span(key_time, start, count, t, guess)
     k = start + s
     a = coef[k]
@@ -107,7 +116,7 @@ def evaluate_channels(
     instance_time: wp.array(dtype=float),
     clip_of: wp.array(dtype=wp.int32),
     channel_base: wp.array(dtype=wp.int32),
-    info_i: wp.array(dtype=wp.vec4i),
+    info_i: wp.array(dtype=vec5i),
     info_f: wp.array(dtype=vec6),
     key_time: wp.array(dtype=float),
     coef: wp.array(dtype=wp.vec4),

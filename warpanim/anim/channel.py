@@ -29,6 +29,25 @@ TANGENTS = ("flat", "linear", "smooth")
 EXTRAPOLATIONS = ("constant", "linear", "cycle", "cycle_offset", "bounce")
 
 
+def fold_time(t: np.ndarray, t0: float, t1: float, before: str, after: str):
+    """Map times into ``[t0, t1]`` by the extrapolation rules (host, float64; ``t1 > t0``).
+
+    Returns ``(tm, mode, repeats, sign)``: the time to evaluate inside the range,
+    the rule that applied (-1 inside the range, else its index in
+    :data:`EXTRAPOLATIONS`), how many whole ranges ``t`` lies past ``t0``
+    (``cycle_offset`` shifts by that many ``last - first``), and -1 where a
+    ``bounce`` runs backwards (the derivative's sign). ``constant`` and
+    ``linear`` clamp ``tm``; the caller replaces their values.
+    """
+    L = t1 - t0
+    mode = np.where(t < t0, EXTRAPOLATIONS.index(before), np.where(t > t1, EXTRAPOLATIONS.index(after), -1))
+    r = np.floor((t - t0) / L)
+    u = (t - t0) - r * L
+    back = (mode == EXTRAPOLATIONS.index("bounce")) & ((r % 2) == 1)
+    tm = np.where(mode >= EXTRAPOLATIONS.index("cycle"), np.where(back, t1 - u, t0 + u), np.clip(t, t0, t1))
+    return tm, mode, r, np.where(back, -1.0, 1.0)
+
+
 def _rule(rule, where: str):
     if isinstance(rule, str):
         if rule not in TANGENTS:
@@ -181,15 +200,8 @@ class Channel:
         if n == 1:
             return np.zeros_like(t) if derivative else np.full_like(t, self.values[0])
         t0, t1 = self.range
-        L = t1 - t0
-        before, after = t < t0, t > t1
-        mode = np.where(before, EXTRAPOLATIONS.index(self.extrapolate[0]), np.where(after, EXTRAPOLATIONS.index(self.extrapolate[1]), -1))
-        r = np.floor((t - t0) / L)
-        u = (t - t0) - r * L
-        odd = (r % 2) == 1
-        bounce = mode == EXTRAPOLATIONS.index("bounce")
-        tm = np.where(mode >= 2, np.where(bounce & odd, t1 - u, t0 + u), np.clip(t, t0, t1))
-        sign = np.where(bounce & odd, -1.0, 1.0)
+        tm, mode, r, sign = fold_time(t, t0, t1, *self.extrapolate)
+        before = t < t0
         shift = np.where(mode == EXTRAPOLATIONS.index("cycle_offset"), r * (self.values[-1] - self.values[0]), 0.0)
         s = np.clip(np.searchsorted(self.times, tm, side="right") - 1, 0, n - 2)
         a, b, c, d = (self.coef[s, i] for i in range(4))

@@ -4,7 +4,8 @@ play, stop (pause + rewind), pause, rewind, seek, speed (slow motion, fast,
 reverse) and looping, per instance or for all. :meth:`Player.update` steps
 every clock in one launch; :meth:`Player.pose` evaluates the clip at every
 instance's time into a ``[N, channels]`` device array, with a cached span
-index per channel so forward play skips the binary search.
+index per channel so forward play skips the binary search. The clip is any
+:class:`~warpanim.anim.clip.Animation` (a keyframe ``Clip`` or a ``BakedClip``).
 """
 
 from __future__ import annotations
@@ -14,18 +15,22 @@ import warp as wp
 
 from ..errors import ValidationError
 from ..kernels import anim as K
+from .clip import Animation
 
 
 class Player:
-    """Plays one :class:`~warpanim.anim.clip.Clip` for ``count`` instances.
+    """Plays one clip (a :class:`~warpanim.anim.clip.Clip` or ``BakedClip``) for ``count`` instances.
 
     Args:
         loop: ``True`` wraps at the ends (default), ``False`` stops there,
             ``"extrapolate"`` lets the clock run on so the channels'
-            extrapolation rules apply (a walk with ``cycle_offset`` walks on).
+            extrapolation rules apply (a walk with ``cycle_offset`` walks on;
+            a ``BakedClip`` holds its end frames unless given other rules).
     """
 
     def __init__(self, clip, count: int = 1, loop: bool = True, device=None):
+        if not isinstance(clip, Animation):
+            raise ValidationError(f"Player: clip is a {type(clip).__name__}, not a Clip or BakedClip")
         self.clip = clip
         self.count = int(count)
         if self.count < 1:
@@ -36,7 +41,6 @@ class Player:
         self.speed = wp.ones(n, dtype=float, device=dev)
         self.playing = wp.zeros(n, dtype=wp.int32, device=dev)
         self.loop = wp.full(n, self._mode(loop), dtype=wp.int32, device=dev)
-        self._clip_of = wp.zeros(n, dtype=wp.int32, device=dev)
         self._pose = wp.zeros((n, clip.num_channels), dtype=float, device=dev)
         self._cache = wp.zeros((n, clip.num_channels), dtype=wp.int32, device=dev)
 
@@ -96,7 +100,7 @@ class Player:
 
     def pose(self) -> wp.array:
         """The ``[N, channels]`` pose at every instance's time (device array, reused)."""
-        self.clip.packed.evaluate_device(self.time, self._clip_of, self._pose, span_cache=self._cache)
+        self.clip.evaluate_device(self.time, self._pose, span_cache=self._cache)
         return self._pose
 
     def times(self) -> np.ndarray:

@@ -16,7 +16,9 @@ transitions from sub-states that have none of their own).
 
 All characters' poses come from one batched evaluation: four clip samples
 per character (current and previous state, each possibly a blend of two
-clips) mixed in one kernel.
+clips) mixed in one kernel. A state's clip is any
+:class:`~warpanim.anim.clip.Animation`: keyframe ``Clip`` and
+``BakedClip`` clips (say, read back from USD) mix in one machine.
 """
 
 from __future__ import annotations
@@ -29,7 +31,7 @@ import warp as wp
 
 from ..errors import ValidationError
 from ..kernels import statemachine as K
-from .clip import ClipSet
+from .clip import Animation, ClipSet
 
 
 @dataclass
@@ -59,9 +61,13 @@ class StateMachine:
         self.start: str | None = None
 
     def add_state(self, name: str, motion, loop: bool = True, start: bool = False) -> "StateMachine":
-        """``motion``: a Clip, a :class:`BlendState` or a nested :class:`StateMachine`."""
+        """``motion``: a clip (``Clip`` or ``BakedClip``), a :class:`BlendState` or a nested :class:`StateMachine`."""
         if name in self.states or "/" in name:
             raise ValidationError(f"state {name!r}: duplicate or contains '/'")
+        clips = (motion.a, motion.b) if isinstance(motion, BlendState) else () if isinstance(motion, StateMachine) else (motion,)
+        for c in clips:
+            if not isinstance(c, Animation):
+                raise ValidationError(f"state {name!r}: motion is a {type(c).__name__}; use a Clip, BakedClip, BlendState or StateMachine")
         self.states[name] = _State(name, motion, loop)
         if start or self.start is None:
             self.start = name
