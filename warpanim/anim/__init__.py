@@ -2,15 +2,17 @@
 
 from .blend import CrossDissolve, MirrorMap, add, additive, clamp, combine, lerp, mirror, scale, subtract
 from .channel import Channel
-from .clip import BakedClip, Clip, ClipSet
-from .player import Player
-from .statemachine import BlendState, StateMachine, StateMachineInstances, run_script
+from .clip import Animation, BakedClip, Clip, ClipSet
+from .player import Player, PlayerState
+from .statemachine import BlendState, StateMachine, StateMachineInstances, StateMachineState, run_script
 
 __all__ = [
+    "Animation",
     "BakedClip",
     "BlendState",
     "StateMachine",
     "StateMachineInstances",
+    "StateMachineState",
     "run_script",
     "Channel",
     "Clip",
@@ -18,6 +20,7 @@ __all__ = [
     "CrossDissolve",
     "MirrorMap",
     "Player",
+    "PlayerState",
     "add",
     "additive",
     "clamp",

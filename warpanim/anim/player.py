@@ -6,6 +6,12 @@ every clock in one launch; :meth:`Player.pose` evaluates the clip at every
 instance's time into a ``[N, channels]`` device array, with a cached span
 index per channel so forward play skips the binary search. The clip is any
 :class:`~warpanim.anim.clip.Animation` (a keyframe ``Clip`` or a ``BakedClip``).
+
+Everything that changes lives in :attr:`Player.state` (a :class:`PlayerState`:
+time, speed, playing and loop flags per instance), which copies and assigns
+back for rewind: replaying the same calls from an assigned copy gives
+bit-identical poses. The span cache is left out: it only speeds the search,
+and the span it leads to is the one the search would find.
 """
 
 from __future__ import annotations
@@ -16,6 +22,26 @@ import warp as wp
 from ..errors import ValidationError
 from ..kernels import anim as K
 from .clip import Animation
+
+
+class PlayerState:
+    """Per-instance clocks of a :class:`Player`: ``time`` (s), ``speed``, ``playing``, ``loop`` mode."""
+
+    _fields = ("time", "speed", "playing", "loop")
+
+    def __init__(self, time: wp.array, speed: wp.array, playing: wp.array, loop: wp.array):
+        self.time, self.speed, self.playing, self.loop = time, speed, playing, loop
+
+    def copy(self) -> "PlayerState":
+        """A deep copy on the same device (for rewind and comparison)."""
+        return PlayerState(*(wp.clone(getattr(self, f)) for f in self._fields))
+
+    def assign(self, other: "PlayerState") -> None:
+        """Copy ``other``'s values into this state's arrays in place (keeps graphs valid)."""
+        if other.time.shape != self.time.shape:
+            raise ValidationError(f"PlayerState.assign: {other.time.shape[0]} instances into {self.time.shape[0]}")
+        for f in self._fields:
+            wp.copy(getattr(self, f), getattr(other, f))
 
 
 class Player:
@@ -37,12 +63,20 @@ class Player:
             raise ValidationError(f"count: must be >= 1, got {count}")
         self.device = clip.device if device is None else wp.get_device(device)
         n, dev = self.count, self.device
-        self.time = wp.full(n, clip.range[0], dtype=float, device=dev)
-        self.speed = wp.ones(n, dtype=float, device=dev)
-        self.playing = wp.zeros(n, dtype=wp.int32, device=dev)
-        self.loop = wp.full(n, self._mode(loop), dtype=wp.int32, device=dev)
+        self.state = PlayerState(
+            time=wp.full(n, clip.range[0], dtype=float, device=dev),
+            speed=wp.ones(n, dtype=float, device=dev),
+            playing=wp.zeros(n, dtype=wp.int32, device=dev),
+            loop=wp.full(n, self._mode(loop), dtype=wp.int32, device=dev),
+        )
         self._pose = wp.zeros((n, clip.num_channels), dtype=float, device=dev)
         self._cache = wp.zeros((n, clip.num_channels), dtype=wp.int32, device=dev)
+
+    # the clocks, as arrays of the state
+    time = property(lambda self: self.state.time)
+    speed = property(lambda self: self.state.speed)
+    playing = property(lambda self: self.state.playing)
+    loop = property(lambda self: self.state.loop)
 
     def _set(self, arr, value, which) -> None:
         host = arr.numpy()

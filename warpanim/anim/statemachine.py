@@ -19,6 +19,11 @@ per character (current and previous state, each possibly a blend of two
 clips) mixed in one kernel. A state's clip is any
 :class:`~warpanim.anim.clip.Animation`: keyframe ``Clip`` and
 ``BakedClip`` clips (say, read back from USD) mix in one machine.
+
+Everything that changes per character lives in
+:attr:`StateMachineInstances.state` (a :class:`StateMachineState`), which
+copies and assigns back: replaying the same events from an assigned copy
+gives bit-identical poses.
 """
 
 from __future__ import annotations
@@ -123,6 +128,53 @@ class StateMachine:
         return StateMachineInstances(self, count, device)
 
 
+class StateMachineState:
+    """Per-character state of a :class:`StateMachineInstances` (device arrays, one entry each).
+
+    ``current`` (state index), ``state_time`` (s in it), ``prev`` (the state
+    blending out, -1 when none), ``prev_time``, ``blend_elapsed`` and
+    ``blend_duration`` (s), ``fired`` (transitions taken so far), ``param``
+    (the blend parameter) and ``queues`` (events sent and not yet applied,
+    host deques, one per character).
+    """
+
+    _fields = ("current", "state_time", "prev", "prev_time", "blend_elapsed", "blend_duration", "fired", "param")
+
+    def __init__(self, count: int, entry: int, device):
+        n = count
+        self.current = wp.full(n, entry, dtype=wp.int32, device=device)
+        self.state_time = wp.zeros(n, dtype=float, device=device)
+        self.prev = wp.full(n, -1, dtype=wp.int32, device=device)
+        self.prev_time = wp.zeros(n, dtype=float, device=device)
+        self.blend_elapsed = wp.zeros(n, dtype=float, device=device)
+        self.blend_duration = wp.zeros(n, dtype=float, device=device)
+        self.fired = wp.zeros(n, dtype=wp.int32, device=device)
+        self.param = wp.zeros(n, dtype=float, device=device)
+        self.queues = [deque() for _ in range(n)]
+
+    def copy(self) -> "StateMachineState":
+        """A deep copy on the same device, queued events included (for rewind and comparison)."""
+        out = object.__new__(StateMachineState)
+        for f in self._fields:
+            setattr(out, f, wp.clone(getattr(self, f)))
+        out.queues = [deque(q) for q in self.queues]
+        return out
+
+    def assign(self, other: "StateMachineState") -> None:
+        """Copy ``other``'s values into this state in place (arrays and queues keep their identity)."""
+        if len(other.queues) != len(self.queues):
+            raise ValidationError(f"StateMachineState.assign: {len(other.queues)} characters into {len(self.queues)}")
+        for f in self._fields:
+            wp.copy(getattr(self, f), getattr(other, f))
+        for q, o in zip(self.queues, other.queues):
+            q.clear()
+            q.extend(o)
+
+
+def _state_field(name):
+    return property(lambda self: getattr(self.state, name), doc=f"``state.{name}``")
+
+
 class StateMachineInstances:
     """N characters running one :class:`StateMachine`, each in its own state."""
 
@@ -178,15 +230,7 @@ class StateMachineInstances:
             uses_param=arr(use_param, wp.int32), fixed_weight=arr(fixed),
         )
         self.entry = index[entry]
-        self.state = wp.full(n, self.entry, dtype=wp.int32, device=dev)
-        self.state_time = wp.zeros(n, dtype=float, device=dev)
-        self.prev = wp.full(n, -1, dtype=wp.int32, device=dev)
-        self.prev_time = wp.zeros(n, dtype=float, device=dev)
-        self.blend_elapsed = wp.zeros(n, dtype=float, device=dev)
-        self.blend_duration = wp.zeros(n, dtype=float, device=dev)
-        self.fired = wp.zeros(n, dtype=wp.int32, device=dev)
-        self.param = wp.zeros(n, dtype=float, device=dev)
-        self._queues = [deque() for _ in range(n)]
+        self.state = StateMachineState(n, self.entry, dev)
         self._slot_clip = wp.zeros(4 * n, dtype=wp.int32, device=dev)
         self._slot_time = wp.zeros(4 * n, dtype=float, device=dev)
         self._weights = wp.zeros((n, 3), dtype=float, device=dev)
@@ -194,13 +238,35 @@ class StateMachineInstances:
         self._sampled = wp.zeros((4 * n, C), dtype=float, device=dev)
         self._pose = wp.zeros((n, C), dtype=float, device=dev)
 
+    # the per-character arrays, as fields of the state
+    current_state = _state_field("current")
+    state_time = _state_field("state_time")
+    prev = _state_field("prev")
+    prev_time = _state_field("prev_time")
+    blend_elapsed = _state_field("blend_elapsed")
+    blend_duration = _state_field("blend_duration")
+    fired = _state_field("fired")
+    param = _state_field("param")
+
+    def copy_state(self) -> StateMachineState:
+        """``state.copy()``: a snapshot to :meth:`assign_state` back later."""
+        return self.state.copy()
+
+    def assign_state(self, snapshot: StateMachineState) -> None:
+        """``state.assign(snapshot)``: rewind every character to the snapshot."""
+        self.state.assign(snapshot)
+
     # -- events ------------------------------------------------------------------
     def send(self, event: str, which=None) -> None:
         """Queue ``event`` for the characters ``which`` (default all); applied at the next update."""
         if event not in self.events:
             raise ValidationError(f"unknown event {event!r}; the machine knows {', '.join(self.events)}")
-        for i in range(self.count) if which is None else np.atleast_1d(which):
-            self._queues[int(i)].append(event)
+        who = range(self.count) if which is None else [int(i) for i in np.atleast_1d(which)]
+        bad = [i for i in who if not 0 <= i < self.count]
+        if bad:
+            raise ValidationError(f"send {event!r}: character {bad[0]} but the machine has {self.count} characters")
+        for i in who:
+            self.state.queues[i].append(event)
 
     def set_param(self, values) -> None:
         """Per-character blend parameter for :class:`BlendState` ``weight="param"`` states."""
@@ -210,10 +276,10 @@ class StateMachineInstances:
         """Apply queued events in order, then advance clocks and fire exit transitions."""
         t, dev, n = self._t, self.device, self.count
         E = len(self.events)
-        while any(self._queues):
-            layer = np.array([self.events.index(q.popleft()) if q else -1 for q in self._queues], dtype=np.int32)
-            wp.launch(K.apply_events, n, inputs=[wp.array(layer, dtype=wp.int32, device=dev), E, t["event_target"], t["event_duration"], self.state, self.state_time, self.prev, self.prev_time, self.blend_elapsed, self.blend_duration], outputs=[self.fired], device=dev)
-        wp.launch(K.advance_states, n, inputs=[float(dt), t["clip_length"], t["exit_target"], t["exit_duration"], self.state, self.state_time, self.prev, self.prev_time, self.blend_elapsed, self.blend_duration], outputs=[self.fired], device=dev)
+        while any(self.state.queues):
+            layer = np.array([self.events.index(q.popleft()) if q else -1 for q in self.state.queues], dtype=np.int32)
+            wp.launch(K.apply_events, n, inputs=[wp.array(layer, dtype=wp.int32, device=dev), E, t["event_target"], t["event_duration"], self.current_state, self.state_time, self.prev, self.prev_time, self.blend_elapsed, self.blend_duration], outputs=[self.fired], device=dev)
+        wp.launch(K.advance_states, n, inputs=[float(dt), t["clip_length"], t["exit_target"], t["exit_duration"], self.current_state, self.state_time, self.prev, self.prev_time, self.blend_elapsed, self.blend_duration], outputs=[self.fired], device=dev)
 
     def pose(self) -> wp.array:
         """Every character's pose ``[N, channels]`` (device array, reused): 3 launches."""
@@ -221,7 +287,7 @@ class StateMachineInstances:
         wp.launch(
             K.state_clips,
             n,
-            inputs=[self.state, self.state_time, self.prev, self.prev_time, self.blend_elapsed, self.blend_duration, t["clip_a"], t["clip_b"], t["clip_start"], t["clip_length"], t["looping"], self.param, t["uses_param"], t["fixed_weight"]],
+            inputs=[self.current_state, self.state_time, self.prev, self.prev_time, self.blend_elapsed, self.blend_duration, t["clip_a"], t["clip_b"], t["clip_start"], t["clip_length"], t["looping"], self.param, t["uses_param"], t["fixed_weight"]],
             outputs=[self._slot_clip, self._slot_time, self._weights],
             device=dev,
         )
@@ -231,7 +297,7 @@ class StateMachineInstances:
 
     def current(self) -> list[str]:
         """Each character's current state name."""
-        return [self.state_names[s] for s in self.state.numpy()]
+        return [self.state_names[s] for s in self.current_state.numpy()]
 
 
 def run_script(instances: StateMachineInstances, script, fps: float, frames: int, which=None):
