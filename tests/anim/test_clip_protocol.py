@@ -230,7 +230,7 @@ def test_a_state_machine_of_baked_and_keyframe_clips_poses_like_direct_evaluatio
                 expect = before + w * (expect - before)
             worst = max(worst, float(np.abs(pose[n] - expect).max()))
     assert seen == {"idle", "walk", "wave", "stroll"} and blending > 20
-    assert worst < 2e-5
+    assert worst < 1e-6  # float32 rounding only (3e-8 seen)
 
 
 def test_things_that_are_not_clips_are_refused_where_a_clip_is_needed():
