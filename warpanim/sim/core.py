@@ -55,13 +55,15 @@ class State:
 
     Every system's state has ``status`` (int32 ``[3]``: steps taken, first
     non-finite step, its first bad element; :data:`NO_FAULT` while clean) and
-    ``time`` (s simulated, a host float). Components register more with
-    :meth:`add`; :meth:`copy` and :meth:`assign` cover every registered array.
+    ``time`` (s simulated, a host float) and ``host`` (a dict of small host-side
+    values). Components register more with :meth:`add`; :meth:`copy` and
+    :meth:`assign` cover every registered array, ``time`` and ``host``.
     """
 
     def __init__(self, device):
         self.device = device
         self.time = 0.0
+        self.host: dict = {}  # small host-side values that change (e.g. the step size an emitter last set)
         self._names: list[str] = []
         self.layout = 0  # bumped when an array is replaced (captured graphs must be redone)
         self.add("status", wp.array([0, NO_FAULT, NO_FAULT], dtype=wp.int32, device=device))
@@ -99,6 +101,7 @@ class State:
         out = object.__new__(type(self))
         out.__dict__.update({k: v for k, v in self.__dict__.items() if k not in self._names})
         out._names = list(self._names)
+        out.host = dict(self.host)
         for name in self._names:
             setattr(out, name, wp.clone(getattr(self, name)))
         return out
@@ -115,6 +118,7 @@ class State:
             else:
                 self.replace(name, wp.clone(theirs))
         self.time = other.time
+        self.host = dict(other.host)
 
     @property
     def step_count(self) -> int:

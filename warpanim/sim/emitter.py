@@ -96,11 +96,13 @@ class Emitter(Source):
         self._cursor_name = name + "cursor"
         self._dt_name = name + "dt"
         state.add(self._dt_name, wp.zeros(1, dtype=wp.float64, device=model.device))
-        self._dt = None
 
     def before_frame(self, model, state, dt: float) -> None:
-        """Rebase the emission count on the device when the step size changes (one launch)."""
-        self._dt = dt
+        """Rebase the emission count on the device when the step size changes (one launch,
+        only then: the step size last set is kept in ``state.host``)."""
+        if state.host.get(self._dt_name) == dt:
+            return
+        state.host[self._dt_name] = dt
         wp.launch(K.rebase_cursor, 1, inputs=[state.status, wp.float64(self.rate), wp.float64(dt), getattr(state, self._cursor_name), getattr(state, self._dt_name)], device=model.device)
 
     def apply(self, model, state, dt: float) -> None:
