@@ -470,6 +470,41 @@ def crowd_pipeline(device):
     return [Row("crowd_pipeline", "1,000 wasps per frame: player + channels + FK + skin (694 verts)", ours, note=note)]
 
 
+def _usd_write_rows(device, scene, label, what, frames=10):
+    """Time ``scene.write`` (device pose -> USD samples in the open stage), saves excluded."""
+    import warp as wp
+    from warpanim.io.usd_cache import UsdCache
+
+    with tempfile.TemporaryDirectory() as tmp:
+        cache = UsdCache(Path(tmp) / f"{label}.usdc", fps=24, chunk_frames=10**6)
+        scene.define(cache)
+        frame = [0]
+
+        def write():
+            frame[0] += 1
+            scene.write(cache, frame[0])
+
+        t = timeit(write, repeat=frames, warmup=2, sync=lambda: wp.synchronize_device(device))
+        cache.close()
+    return Row(label, what, t)
+
+
+@case
+def crowd_usd_write(device):
+    """Per frame, the device pose to the written USD samples: the 1,000-wasp crowd (skel, baked) and one walking wasp."""
+    from warpanim.scene import load_scene_module
+
+    crowd = load_scene_module("crowd")
+    walk = load_scene_module("wasp_walk")
+    rows = []
+    for mode, what in (("skel", "1,000 wasps: pose -> FK -> joint samples of 1,000 SkelAnimations"), ("baked", "1,000 wasps: pose -> rig -> one baked Mesh (694k points + normals)")):
+        scene = crowd.build(crowd.Config(count=1000, mode=mode, device=device))
+        rows.append(_usd_write_rows(device, scene, f"crowd_usd_{mode}", what))
+    scene = walk.build(walk.Config(fountain=False, cape=False, device=device))
+    rows.append(_usd_write_rows(device, scene, "wasp_walk_usd", "one wasp: pose -> UsdSkel joint samples + baked Mesh", frames=30))
+    return rows
+
+
 # -- cloth cases -------------------------------------------------------------------
 def _warp_cloth_module(name):
     """Import one of Warp's shipped cloth benchmark modules (they live beside each other)."""
