@@ -471,20 +471,18 @@ def crowd_pipeline(device):
 
 
 def _usd_write_rows(device, scene, label, what, frames=10):
-    """Time ``scene.write`` (device pose -> USD samples in the open stage), saves excluded."""
+    """Time ``scene.write`` (device pose -> USD samples in the open stage), saves excluded.
+
+    Every repeat rewrites the same time code, so that the in-memory layer does not
+    grow (a baked crowd frame is 16 MB; a real run saves and drops it every 16 frames).
+    """
     import warp as wp
     from warpanim.io.usd_cache import UsdCache
 
     with tempfile.TemporaryDirectory() as tmp:
         cache = UsdCache(Path(tmp) / f"{label}.usdc", fps=24, chunk_frames=10**6)
         scene.define(cache)
-        frame = [0]
-
-        def write():
-            frame[0] += 1
-            scene.write(cache, frame[0])
-
-        t = timeit(write, repeat=frames, warmup=2, sync=lambda: wp.synchronize_device(device))
+        t = timeit(lambda: scene.write(cache, 1), repeat=frames, warmup=2, sync=lambda: wp.synchronize_device(device))
         cache.close()
     return Row(label, what, t)
 
