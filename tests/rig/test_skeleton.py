@@ -104,3 +104,45 @@ def test_bad_skeleton_arrays_are_refused():
         s.fk(np.zeros((2, 5)))
     with pytest.raises(ValidationError, match=r"dofs\[1, 4\] \(a.ry\): not finite"):
         s.fk(np.array([[0.0] * 6, [0, 0, 0, 0, np.nan, 0]]))
+
+
+def test_the_fk_pass_writes_local_matrices_equal_to_the_course_equations(cse169):
+    skel = read_skel(cse169 / "wasp.skel")
+    rng = np.random.default_rng(5)
+    poses = _random_pose(skel, rng, 6)
+    poses[:, :3] = rng.uniform(-2, 2, (6, 3))
+    local = skel.fk_local(poses)
+    assert local.shape == (6, 23, 4, 4)
+    for n in range(6):
+        W = fk_ball_skeleton(skel.parents, skel.offsets, poses[n])
+        ref = np.array([W[j] if p < 0 else np.linalg.inv(W[p]) @ W[j] for j, p in enumerate(skel.parents)])
+        np.testing.assert_allclose(local[n], ref, atol=2e-6)
+
+
+import warp as wp  # noqa: E402
+
+from warpanim.kernels import skeleton as K  # noqa: E402
+
+
+@wp.kernel
+def _end_effector(dofs: wp.array2d(dtype=float), skel: K.SkeletonModel, j: int, out: wp.array(dtype=wp.mat44)):
+    n = wp.tid()
+    out[n] = K.rigid_matrix(K.joint_world(skel, dofs, n, j))
+
+
+def test_joint_world_func_evaluates_one_chain_inside_another_kernel_as_the_fk_pass_does(cse169):
+    skel = read_skel(cse169 / "wasp.skel")
+    poses = _random_pose(skel, np.random.default_rng(6), 8)
+    d = skel.as_dof_array(poses)
+    world = skel.fk(poses)
+    deepest = int(np.argmax([len(list(_chain(skel.parents, j))) for j in range(skel.num_joints)]))
+    out = wp.empty(8, dtype=wp.mat44, device=skel.device)
+    wp.launch(_end_effector, 8, inputs=[d, skel.model, deepest], outputs=[out], device=skel.device)
+    np.testing.assert_allclose(out.numpy(), world[:, deepest], atol=2e-6)
+    assert len(list(_chain(skel.parents, deepest))) >= 4  # a real chain, not a root
+
+
+def _chain(parents, j):
+    while j >= 0:
+        yield j
+        j = parents[j]

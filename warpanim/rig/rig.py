@@ -54,6 +54,7 @@ class Rig:
                 morphs=wp.zeros((n, M), dtype=float, device=dev),
                 params=wp.zeros((n, P), dtype=float, device=dev),
                 slots=wp.zeros((n, slots), dtype=float, device=dev),
+                local=wp.zeros((n, J), dtype=wp.mat44, device=dev),
                 world=wp.zeros((n, J), dtype=wp.mat44, device=dev),
                 mats=wp.zeros((n, J), dtype=skin_kernels.mat34, device=dev),
                 points=wp.zeros((n, V), dtype=wp.vec3, device=dev),
@@ -64,7 +65,13 @@ class Rig:
 
     def evaluate_device(self, inputs: wp.array) -> dict:
         """Evaluate ``inputs [N, num_inputs]`` (device); returns the device buffers
-        ``dofs, morphs, params, world, points, normals`` (reused across calls)."""
+        ``dofs, morphs, params, local, world, points, normals`` (reused across calls).
+
+        ``local`` and ``world`` (``[N, J]`` mat44, ``W = W_parent L``) come from
+        one FK pass; :class:`~warpanim.io.usd_skel_tracks.SkelTrack` and
+        :class:`~warpanim.io.usd_tracks.MeshTrack` write these buffers to USD
+        in one device-to-host copy per frame.
+        """
         n = inputs.shape[0]
         b = self._bufs(n)
         sk = self.skeleton
@@ -75,7 +82,7 @@ class Rig:
             D = sk.num_dofs
             wp.copy(b["dofs"], inputs) if self.num_inputs == D else _split(inputs, D, b["dofs"], b["morphs"])
             dofs, morphs = b["dofs"], b["morphs"]
-        sk.fk_device(dofs, b["world"])
+        sk.fk_device(dofs, b["world"], b["local"])
         if self.skin is not None:
             self.skin.skinning_matrices(b["world"], b["mats"])
             self.skin.deform_device(b["mats"], morphs, b["points"], b["normals"])

@@ -161,6 +161,10 @@ class Skeleton:
             dof_min=wp.array(np.maximum(self.dof_min, -3e38) if dofs else np.zeros(1), dtype=float, device=dev),
             dof_max=wp.array(np.minimum(self.dof_max, 3e38) if dofs else np.zeros(1), dtype=float, device=dev),
         )
+        self.model = K.SkeletonModel()
+        for k, v in self._d.items():
+            setattr(self.model, k, v)
+        self._scratch: wp.array | None = None
 
     @property
     def num_joints(self) -> int:
@@ -203,24 +207,35 @@ class Skeleton:
             raise ValidationError(f"dofs[{n}, {d}] ({self.dof_names[d]}): not finite")
         return wp.array(a, dtype=float, device=self.device)
 
-    def fk_device(self, dofs: wp.array, out: wp.array | None = None) -> wp.array:
-        """World matrices ``[N, J]`` (``wp.mat44``) for ``dofs`` ``[N, D]``; one launch."""
+    def fk_device(self, dofs: wp.array, out: wp.array | None = None, local: wp.array | None = None) -> wp.array:
+        """World matrices ``[N, J]`` (``wp.mat44``) for ``dofs`` ``[N, D]``; one launch.
+
+        The same pass writes the joint-local matrices ``L`` (``W = W_parent L``)
+        into ``local`` when given (else into a scratch buffer).
+        """
         n = dofs.shape[0]
+        shape = (n, self.num_joints)
         if out is None:
-            out = wp.empty((n, self.num_joints), dtype=wp.mat44, device=self.device)
-        d = self._d
-        wp.launch(
-            K.forward_kinematics,
-            n,
-            inputs=[dofs, d["parent"], d["offset"], d["dof_start"], d["dof_kind"], d["dof_axis"], d["dof_min"], d["dof_max"]],
-            outputs=[out],
-            device=self.device,
-        )
+            out = wp.empty(shape, dtype=wp.mat44, device=self.device)
+        if local is None:
+            if self._scratch is None or self._scratch.shape != shape:
+                self._scratch = wp.empty(shape, dtype=wp.mat44, device=self.device)
+            local = self._scratch
+        if out.shape != shape or local.shape != shape:
+            raise ValidationError(f"fk_device: out and local must be ({n}, {self.num_joints}) mat44 arrays, got {out.shape} and {local.shape}")
+        wp.launch(K.forward_kinematics, n, inputs=[dofs, self.model], outputs=[local, out], device=self.device)
         return out
 
     def fk(self, dofs) -> np.ndarray:
         """World matrices as numpy ``[N, J, 4, 4]`` (column vectors) for ``dofs`` ``[N, D]``."""
         return self.fk_device(self.as_dof_array(dofs)).numpy()
+
+    def fk_local(self, dofs) -> np.ndarray:
+        """Joint-local matrices ``L`` as numpy ``[N, J, 4, 4]`` (``W = W_parent L``) for ``dofs`` ``[N, D]``."""
+        d = self.as_dof_array(dofs)
+        local = wp.empty((d.shape[0], self.num_joints), dtype=wp.mat44, device=self.device)
+        self.fk_device(d, local=local)
+        return local.numpy()
 
     def joint_positions(self, dofs) -> np.ndarray:
         """World positions of the joints, ``[N, J, 3]`` (m)."""
