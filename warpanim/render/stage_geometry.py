@@ -8,6 +8,10 @@ import numpy as np
 from pxr import Usd, UsdGeom, UsdSkel
 
 from ..errors import ValidationError
+from ..io.usd_math import from_usd_matrix, transform_points, transform_vectors
+from ..io.usd_mesh import triangulate
+
+__all__ = ["CurvesGeom", "MeshGeom", "PointsGeom", "bounds", "frame_geometry", "open_stage", "skinned_points", "time_range", "triangulate"]
 
 
 @dataclass
@@ -33,19 +37,6 @@ class CurvesGeom:
     points: np.ndarray  # [K, 3]
     counts: np.ndarray  # vertices per curve
     color: tuple
-
-
-def triangulate(counts: np.ndarray, indices: np.ndarray) -> np.ndarray:
-    """Fan-triangulate USD faces (``faceVertexCounts``/``faceVertexIndices``)."""
-    counts = np.asarray(counts, dtype=np.int64)
-    indices = np.asarray(indices, dtype=np.int64)
-    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
-    tris = []
-    for k in range(3, int(counts.max(initial=3)) + 1):
-        sel = starts[counts == k]
-        for j in range(1, k - 1):
-            tris.append(np.stack([indices[sel], indices[sel + j], indices[sel + j + 1]], axis=1))
-    return np.concatenate(tris) if tris else np.zeros((0, 3), np.int64)
 
 
 def open_stage(path) -> Usd.Stage:
@@ -142,13 +133,10 @@ def _color(mesh, t):
 
 
 def _to_world(xf, prim, p, v):
-    m = np.array(xf.GetLocalToWorldTransform(prim), dtype=np.float64)  # USD row-vector convention
+    m = from_usd_matrix(xf.GetLocalToWorldTransform(prim))
     if np.allclose(m, np.eye(4)):
         return p, v
-    p = p @ m[:3, :3] + m[3, :3]
-    if v is not None:
-        v = v @ m[:3, :3]
-    return p, v
+    return transform_points(m, p), None if v is None else transform_vectors(m, v)
 
 
 def time_range(stage: Usd.Stage) -> tuple[float, float]:

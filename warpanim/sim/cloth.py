@@ -85,22 +85,9 @@ class ClothMesh:
     @classmethod
     def from_usd(cls, path, prim_path: str, time=None) -> "ClothMesh":
         """A USD ``Mesh`` (fan-triangulated), in world space at ``time``."""
-        from pxr import Usd, UsdGeom
+        from ..io.usd_mesh import read_usd_mesh  # usd-core only where a file is read
 
-        from ..render.stage_geometry import triangulate
-
-        stage = Usd.Stage.Open(str(path))
-        prim = stage.GetPrimAtPath(prim_path) if stage else None
-        if not prim or not prim.IsA(UsdGeom.Mesh):
-            raise ValidationError(f"{path}: no Mesh at {prim_path}")
-        t = Usd.TimeCode.Default() if time is None else Usd.TimeCode(time)
-        g = UsdGeom.Mesh(prim)
-        p = np.asarray(g.GetPointsAttr().Get(t), dtype=np.float64)
-        m = np.array(UsdGeom.XformCache(t).GetLocalToWorldTransform(prim), dtype=np.float64)
-        p = p @ m[:3, :3] + m[3, :3]
-        tris = triangulate(g.GetFaceVertexCountsAttr().Get(t), g.GetFaceVertexIndicesAttr().Get(t))
-        st = UsdGeom.PrimvarsAPI(g).GetPrimvar("st")
-        tc = np.asarray(st.Get(), dtype=np.float64) if st and st.HasValue() and len(st.Get()) == len(p) else None
+        p, tris, tc = read_usd_mesh(path, prim_path, time)
         return cls.from_mesh(p, tris, tc)
 
     @property
