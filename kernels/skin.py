@@ -96,3 +96,21 @@ def skin_kernel(width: int, with_normals: bool, with_morphs: bool = True):
 
     _CACHE[key] = skin_vertices
     return skin_vertices
+
+
+@wp.kernel
+def pack_vec3(src: wp.array2d(dtype=wp.vec3), first: int, out: wp.array(dtype=float), offset: int):
+    """``out[offset:]`` = rows ``first + n`` of ``src`` as flat floats ``[n, v, 3]`` (one block to copy out)."""
+    n, v = wp.tid()
+    p = src[first + n, v]
+    k = offset + 3 * (n * src.shape[1] + v)
+    out[k] = p[0]
+    out[k + 1] = p[1]
+    out[k + 2] = p[2]
+
+
+@wp.kernel
+def pack_floats(src: wp.array2d(dtype=float), first: int, cols: int, out: wp.array(dtype=float), offset: int):
+    """``out[offset:]`` = the first ``cols`` columns of rows ``first + n`` of ``src``, ``[n, cols]``."""
+    n, c = wp.tid()
+    out[offset + n * cols + c] = src[first + n, c]

@@ -21,6 +21,11 @@ Output ``mode``:
 - ``baked``: one Mesh holding every character's skinned points each frame
   (694 vertices x 12 bytes per character-frame), for tools without UsdSkel.
 
+Per frame the pose goes to the device once; FK (skel) or the whole rig
+(baked) runs there, and the writer brings what USD needs back in one
+device-to-host copy (:class:`~warpanim.io.usd_skel_tracks.CrowdTrack`,
+:class:`~warpanim.io.usd_tracks.MeshTrack`).
+
 Needs the CSE169 course files (``data_dir`` or ``WARPANIM_CSE169_DATA``).
 """
 
@@ -31,13 +36,11 @@ import math
 
 import numpy as np
 import warp as wp
-from pxr import Sdf, UsdGeom, UsdSkel, Vt
 
 import warpanim as wa
 from warpanim.anim import lerp
 from warpanim.errors import ConfigError
 from warpanim.io.course_data import course_data_dir
-from warpanim.io.usd_skel import SkelTrack, joint_paths, local_matrices, write_joint_samples
 from warpanim.scene import Scene, SceneConfig
 
 
@@ -83,6 +86,9 @@ class Crowd(Scene):
         self.stand = wp.array(np.tile(stand, (n, 1)), dtype=float, device=self.skel.device)
         self.rot_mask = wa.anim.blend.rotation_mask(self.skel)
         self.rig = wa.Rig(self.skel, self.skin)
+        J = self.skel.num_joints
+        self._local = wp.empty((n, J), dtype=wp.mat44, device=self.skel.device)
+        self._world = wp.empty((n, J), dtype=wp.mat44, device=self.skel.device)
         self.pose = self._pose(0.0)
 
     def weights(self, t: float) -> np.ndarray:
@@ -90,37 +96,22 @@ class Crowd(Scene):
         return np.clip(0.5 + 0.9 * np.sin(2 * math.pi * t / self.period + self.phase), 0.0, 1.0)
 
     def _pose(self, t: float) -> np.ndarray:
+        """Every character's DOFs ``[N, D]`` at ``t`` (host, float64); also uploaded as ``pose_device``."""
         w = self.weights(t)
         pose = lerp(self.stand, self.player.pose(), w, wrap=self.rot_mask).numpy().astype(np.float64)
         pose[:, 0] = self.base[:, 0]
         pose[:, 2] = self.base[:, 1] + self.travel
+        self.pose_device = wp.array(pose, dtype=float, device=self.skel.device)
         return pose
 
     def define(self, cache) -> None:
-        stage = cache.stage
         if self.cfg.mode == "baked":
             V, T = self.skin.num_vertices, self.skin.triangles
             faces = (T[None] + V * np.arange(self.n)[:, None, None]).reshape(-1)
             self.mesh = cache.mesh("/World/Crowd", [3] * (len(T) * self.n), faces)
             return
-        UsdGeom.Xform.Define(stage, "/World/Crowd")  # typed, so DCCs parent the characters under it
-        stage.CreateClassPrim("/_prototypes")
-        SkelTrack(stage, self.skel, self.skin, root_path="/_prototypes/Wasp")
-        paths = Vt.TokenArray(joint_paths(self.skel))
-        self.anims = []
-        for i in range(self.n):
-            root = stage.DefinePrim(f"/World/Crowd/wasp_{i:04d}", "SkelRoot")
-            root.GetReferences().AddInternalReference(Sdf.Path("/_prototypes/Wasp"))
-            if self.cfg.instanced:
-                root.SetInstanceable(True)
-                anim = UsdSkel.Animation.Define(stage, f"/World/CrowdAnims/wasp_{i:04d}")
-                anim.CreateJointsAttr(paths)
-                for create in (anim.CreateTranslationsAttr, anim.CreateRotationsAttr, anim.CreateScalesAttr):
-                    create()
-                UsdSkel.BindingAPI.Apply(root).CreateAnimationSourceRel().SetTargets([anim.GetPath()])
-            else:  # the prototype's own Anim prim, overridden per character
-                anim = UsdSkel.Animation(stage.GetPrimAtPath(f"/World/Crowd/wasp_{i:04d}/Anim"))
-            self.anims.append(anim)
+        self.track = cache.crowd(self.skel, self.skin, self.n, path="/World/Crowd", name="wasp", prototype="/_prototypes/Wasp", instanced=self.cfg.instanced)
+        self.anims = self.track.anims
 
     def advance(self, frame: int) -> None:
         dt = self.frame_dt
@@ -134,12 +125,11 @@ class Crowd(Scene):
 
     def write(self, cache, frame: int) -> None:
         if self.cfg.mode == "baked":
-            pts, nrm = self.rig.evaluate(self.pose)
-            self.mesh.write(frame, pts.reshape(-1, 3), nrm.reshape(-1, 3))
+            b = self.rig.evaluate_device(self.pose_device)
+            self.mesh.write(frame, b["points"], b["normals"])
             return
-        locals_ = local_matrices(self.skel, self.pose)
-        for i, anim in enumerate(self.anims):
-            write_joint_samples(anim, locals_[i], frame)
+        self.skel.fk_device(self.pose_device, self._world, self._local)
+        self.track.write(frame, self._local)
 
 
 def build(cfg: Config) -> Crowd:

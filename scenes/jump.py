@@ -11,9 +11,6 @@ from __future__ import annotations
 
 import dataclasses
 
-import numpy as np
-from pxr import Sdf
-
 import warpanim as wa
 from warpanim.anim.jump import jump_clips, jump_machine
 from warpanim.io.course_data import course_data_dir
@@ -60,7 +57,8 @@ class Jump(Scene):
         y, s = float(p[..., 1].min()), 4.0
         cache.static_mesh("/World/Ground", [(-s, y, -s), (s, y, -s), (s, y, s), (-s, y, s)], [4], [0, 3, 2, 1], color=(0.32, 0.34, 0.38))
         self.track = cache.skel(self.skel, self.skin, name="Wasp", baked=True)
-        self.state_attr = self.track.root.GetPrim().CreateAttribute("warpanim:state", Sdf.ValueTypeNames.String)
+        self.state_track = self.track.attribute("warpanim:state", "string")
+        self.rig = wa.Rig(self.skel, self.skin)
 
     def _events_until(self, t: float) -> None:
         while self._next < len(self.script) and self.script[self._next][0] <= t + 1e-9:
@@ -77,8 +75,8 @@ class Jump(Scene):
             self.sm.update(0.0)
         state = self.sm.current()[0]
         self.states.append(state)
-        self.state_attr.Set(state, frame)
-        self.track.write(frame, self.sm.pose().numpy()[0].astype(np.float64))
+        self.state_track.write(frame, state)
+        self.track.write_rig(frame, self.rig.evaluate_device(self.sm.pose()))  # the pose stays on the device
 
 
 def build(cfg: Config) -> Jump:

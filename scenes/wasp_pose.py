@@ -12,6 +12,7 @@ import dataclasses
 import math
 
 import numpy as np
+import warp as wp
 
 import warpanim as wa
 from warpanim.io.course_data import course_data_dir
@@ -44,6 +45,8 @@ class WaspPose(Scene):
         wings = [n for n in self.wasp.dof_names if n.startswith("wing") and n.endswith(".rz")]
         dm.drive(wings, "flap", gain=[1.0 if "_r" in w else -1.0 for w in wings], mode="add")
         self.wasp_map = dm
+        self.wasp_rig = wa.Rig(self.wasp, self.wasp_skin, dm)
+        self.head_rig = wa.Rig(self.head, self.head_skin)
 
     def define(self, cache) -> None:
         s = 4.0
@@ -62,12 +65,11 @@ class WaspPose(Scene):
         pose = ease * pose  # unfold from the rest pose into the file's pose over the first second
         pose[1] = 0.1 * math.sin(2 * math.pi * 0.5 * t)  # hover
         flap = c.flap_amplitude * math.sin(2 * math.pi * c.flap_hz * t)
-        dofs, _, _ = self.wasp_map.evaluate(np.concatenate([pose, [flap]])[None])
-        self.wasp_track.write(frame, dofs[0])
+        self.wasp_track.write_rig(frame, self.wasp_rig.evaluate_device(wp.array(np.concatenate([pose, [flap]])[None], dtype=float, device=self.wasp.device)))
         hd = self.head.pose_dofs()
         hd[4] = 0.4 * math.sin(2 * math.pi * 0.25 * t)  # turn the head
         w = np.array([0.5 - 0.5 * math.cos(2 * math.pi * t / 3.0), 0.5 - 0.5 * math.cos(2 * math.pi * t / 2.0 + 1.0)])
-        self.head_track.write(frame, hd, w)
+        self.head_track.write_rig(frame, self.head_rig.evaluate_device(wp.array(np.concatenate([hd, w])[None], dtype=float, device=self.head.device)))
 
 
 def _place(x, y, z, yaw, scale):

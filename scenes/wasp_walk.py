@@ -51,6 +51,7 @@ class WaspWalk(Scene):
         low = self._lowest_point()
         self.ground = low
         self.placement = _place(-2.0, 0.0, 0.6, yaw=-math.pi / 2)
+        self.rig = wa.Rig(self.skel, self.skin)
         self.cape = self._make_cape() if cfg.cape else None
 
     # -- the cape: cloth pinned to the root joint, colliding with the abdomen -------------
@@ -104,9 +105,7 @@ class WaspWalk(Scene):
         self.track = cache.skel(self.skel, self.skin, name="Wasp", baked=True, xform=self.placement)
         if self.cape is not None:
             m = self.cape_mesh
-            self.cape_track = cache.mesh("/World/Cape", [3] * len(m.triangles), m.triangles.reshape(-1), m.texcoords)
-            self.cape_track.prim.CreateDisplayColorAttr([(0.75, 0.1, 0.15)])
-            self.cape_track.prim.CreateDoubleSidedAttr(True)
+            self.cape_track = cache.mesh("/World/Cape", [3] * len(m.triangles), m.triangles.reshape(-1), m.texcoords, color=(0.75, 0.1, 0.15), double_sided=True)
         if self.fountain is not None:
             self.fountain_track = cache.points("/World/Fountain")
             self._fountain_offset = np.array([0.4, y, -1.4])
@@ -124,8 +123,8 @@ class WaspWalk(Scene):
             self.fountain.advance(frame)
 
     def write(self, cache, frame: int) -> None:
-        pose = self.player.pose().numpy()[0]
-        self.track.write(frame, pose)
+        # device pose -> FK, skin -> one copy of the joint samples and baked points
+        self.track.write_rig(frame, self.rig.evaluate_device(self.player.pose()))
         if self.cape is not None:
             from warpanim.sim.cloth import cloth_normals
 

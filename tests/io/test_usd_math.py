@@ -1,10 +1,12 @@
 """The USD boundary: matrices transpose there (Warp column vectors, USD row vectors), quaternions keep (i, j, k, real)."""
 
+import inspect
+
 import numpy as np
 from pxr import Gf, Sdf, Usd, UsdGeom
 
 import warpanim as wa
-from warpanim.io import usd_math
+from warpanim.io import usd_math, usd_skel
 from warpanim.io.usd_mesh import read_usd_mesh, triangulate
 
 
@@ -69,3 +71,12 @@ def test_read_usd_mesh_gives_world_points_fan_triangles_and_texcoords(tmp_path):
     np.testing.assert_allclose(tc, pts[:, :2])
     cloth = wa.ClothMesh.from_usd(path, "/W/M")
     np.testing.assert_allclose(cloth.points, p)
+
+
+def test_the_package_level_usd_skel_functions_have_the_implementations_signatures():
+    for name in ("write_usd_skel", "read_usd_skel"):
+        ours = inspect.signature(getattr(wa, name))
+        impl = inspect.signature(getattr(usd_skel, name))
+        assert [(p.name, p.kind, p.default) for p in ours.parameters.values()] == [(p.name, p.kind, p.default) for p in impl.parameters.values()], name
+        assert not any(p.kind in (p.VAR_POSITIONAL, p.VAR_KEYWORD) for p in ours.parameters.values())
+        assert getattr(wa, name).__doc__ and "Args:" in getattr(usd_skel, name).__doc__

@@ -1,8 +1,8 @@
 """Clips to and from ``UsdSkelAnimation``.
 
-Export samples a clip at the stage rate and writes it through
-:func:`warpanim.io.usd_skel.write_usd_skel` (translations, quaternion
-rotations, scales and blend-shape weights as time samples). Import reads a
+Export samples a clip at the stage rate (:func:`sample_clip`; the writer is
+:func:`warpanim.io.usd_skel.write_usd_skel`: translations, quaternion
+rotations and blend-shape weights as time samples). Import reads a
 SkelAnimation's local transforms back into DOF values for a warpanim
 skeleton, as a :class:`~warpanim.anim.clip.BakedClip`: ball joints by Euler
 decomposition ``R = Rz Ry Rx``, hinges by their angle, translations by
@@ -15,6 +15,7 @@ import numpy as np
 from pxr import Usd, UsdSkel
 
 from ..errors import ValidationError
+from .usd_math import from_usd_matrices, joint_paths
 
 
 def sample_clip(clip, fps: float) -> tuple[np.ndarray, np.ndarray]:
@@ -66,8 +67,7 @@ def read_usd_anim(path, skeleton, root: str | None = None):
     With ``root`` (a SkelRoot path, instanced or not): the animation that root binds
     (``skel:animationSource``), else the first one under it.
     """
-    from ..anim.clip import BakedClip
-    from .usd_skel import _from_m4, joint_paths
+    from ..anim.clip import BakedClip  # on use: warpanim.anim is not needed to write clips
 
     stage = Usd.Stage.Open(str(path))
     if stage is None:
@@ -92,7 +92,7 @@ def read_usd_anim(path, skeleton, root: str | None = None):
     if not times:
         raise ValidationError(f"{path}: {prim.GetPath()} has no time samples")
     aq = UsdSkel.Cache().GetAnimQuery(prim)
-    locals_ = np.array([[_from_m4(m) for m in aq.ComputeJointLocalTransforms(Usd.TimeCode(t))] for t in times])
+    locals_ = np.array([from_usd_matrices(aq.ComputeJointLocalTransforms(Usd.TimeCode(t))) for t in times])
     if len(times) > 1 and not np.allclose(np.diff(times), 1.0):
         raise ValidationError(f"{path}: time samples are not one per time code; resample before importing")
     fps = stage.GetTimeCodesPerSecond() or 24.0

@@ -21,126 +21,17 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from pxr import Gf, Sdf, Usd, UsdGeom, Vt
+from pxr import Gf, Usd, UsdGeom, Vt
 
-from ..errors import SimulationError, ValidationError
+from ..errors import ValidationError
 from .atomic import commit, partial_path, temp_sibling
+from .usd_math import extent_value
+from .usd_skel_tracks import CrowdTrack, SkelTrack
+from .usd_tracks import AttributeTrack, CurvesTrack, DynamicMeshTrack, MeshTrack, PointsTrack
+
+__all__ = ["AttributeTrack", "CrowdTrack", "CurvesTrack", "DynamicMeshTrack", "MeshTrack", "PointsTrack", "SkelTrack", "UsdCache"]
 
 FORMATS = (".usdc", ".usda", ".usd")
-
-
-def _finite(name: str, prim: str, frame: int, arr: np.ndarray) -> None:
-    bad = ~np.isfinite(arr)
-    if bad.any():
-        i = int(np.flatnonzero(bad.reshape(arr.shape[0], -1).any(axis=1))[0])
-        raise SimulationError(f"{prim}: frame {frame}: {name}[{i}] is not finite; refusing to write it", step=frame, index=i)
-
-
-class PointsTrack:
-    """A ``UsdGeomPoints`` prim with time-sampled points, velocities, widths and ids."""
-
-    def __init__(self, stage: Usd.Stage, path: str):
-        self.path = path
-        self.prim = UsdGeom.Points.Define(stage, path)
-
-    def write(self, frame: int, positions, velocities=None, widths=None, ids=None) -> None:
-        """Write one frame. positions/velocities ``[K, 3]`` (m, m/s), widths ``[K]`` (m, diameter)."""
-        p = np.ascontiguousarray(positions, dtype=np.float32).reshape(-1, 3)
-        _finite("points", self.path, frame, p)
-        t = Usd.TimeCode(frame)
-        self.prim.GetPointsAttr().Set(Vt.Vec3fArray.FromNumpy(p), t)
-        pad = 0.0
-        if widths is not None:
-            w = np.ascontiguousarray(np.broadcast_to(widths, (p.shape[0],)), dtype=np.float32)
-            self.prim.GetWidthsAttr().Set(Vt.FloatArray.FromNumpy(w), t)
-            pad = 0.5 * float(w.max()) if w.size else 0.0
-        if velocities is not None:
-            v = np.ascontiguousarray(velocities, dtype=np.float32).reshape(-1, 3)
-            _finite("velocities", self.path, frame, v)
-            self.prim.GetVelocitiesAttr().Set(Vt.Vec3fArray.FromNumpy(v), t)
-        if ids is not None:
-            self.prim.GetIdsAttr().Set(Vt.Int64Array.FromNumpy(np.asarray(ids, dtype=np.int64)), t)
-        if p.shape[0]:
-            lo, hi = p.min(axis=0) - pad, p.max(axis=0) + pad
-        else:
-            lo = hi = np.zeros(3)
-        self.prim.GetExtentAttr().Set(Vt.Vec3fArray([Gf.Vec3f(*map(float, lo)), Gf.Vec3f(*map(float, hi))]), t)
-
-
-class MeshTrack:
-    """A ``UsdGeomMesh`` with fixed topology and time-sampled points and normals (a baked cache)."""
-
-    def __init__(self, stage: Usd.Stage, path: str, face_counts, face_indices, texcoords=None):
-        self.path = path
-        self.prim = UsdGeom.Mesh.Define(stage, path)
-        self.prim.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(np.asarray(face_counts, dtype=np.int32)))
-        self.prim.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(np.asarray(face_indices, dtype=np.int32)))
-        self.prim.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
-        self.prim.SetNormalsInterpolation(UsdGeom.Tokens.vertex)
-        if texcoords is not None:
-            st = UsdGeom.PrimvarsAPI(self.prim).CreatePrimvar("st", Sdf.ValueTypeNames.TexCoord2fArray, UsdGeom.Tokens.vertex)
-            st.Set(Vt.Vec2fArray.FromNumpy(np.asarray(texcoords, dtype=np.float32)))
-
-    def write(self, frame: int, points, normals=None) -> None:
-        """Write one frame's points ``[V, 3]`` (m) and optional unit normals."""
-        p = np.ascontiguousarray(points, dtype=np.float32).reshape(-1, 3)
-        _finite("points", self.path, frame, p)
-        t = Usd.TimeCode(frame)
-        self.prim.GetPointsAttr().Set(Vt.Vec3fArray.FromNumpy(p), t)
-        if normals is not None:
-            n = np.ascontiguousarray(normals, dtype=np.float32).reshape(-1, 3)
-            _finite("normals", self.path, frame, n)
-            self.prim.GetNormalsAttr().Set(Vt.Vec3fArray.FromNumpy(n), t)
-        lo, hi = p.min(axis=0), p.max(axis=0)
-        self.prim.GetExtentAttr().Set(Vt.Vec3fArray([Gf.Vec3f(*map(float, lo)), Gf.Vec3f(*map(float, hi))]), t)
-
-
-class DynamicMeshTrack:
-    """A ``UsdGeomMesh`` whose topology changes every frame (marching-cubes surfaces):
-    face counts and indices are time-sampled with the points and normals."""
-
-    def __init__(self, stage: Usd.Stage, path: str):
-        self.path = path
-        self.prim = UsdGeom.Mesh.Define(stage, path)
-        self.prim.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
-        self.prim.SetNormalsInterpolation(UsdGeom.Tokens.vertex)
-
-    def write(self, frame: int, points, triangles, normals=None) -> None:
-        p = np.ascontiguousarray(points, dtype=np.float32).reshape(-1, 3)
-        tri = np.ascontiguousarray(triangles, dtype=np.int32).reshape(-1, 3)
-        _finite("points", self.path, frame, p)
-        if len(tri) and (tri.min() < 0 or tri.max() >= len(p)):
-            raise ValidationError(f"{self.path}: frame {frame}: triangle index out of range [0, {len(p)})")
-        t = Usd.TimeCode(frame)
-        self.prim.GetPointsAttr().Set(Vt.Vec3fArray.FromNumpy(p), t)
-        self.prim.GetFaceVertexCountsAttr().Set(Vt.IntArray.FromNumpy(np.full(len(tri), 3, np.int32)), t)
-        self.prim.GetFaceVertexIndicesAttr().Set(Vt.IntArray.FromNumpy(tri.reshape(-1)), t)
-        if normals is not None:
-            self.prim.GetNormalsAttr().Set(Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(normals, dtype=np.float32).reshape(-1, 3)), t)
-        lo, hi = (p.min(axis=0), p.max(axis=0)) if len(p) else (np.zeros(3), np.zeros(3))
-        self.prim.GetExtentAttr().Set(Vt.Vec3fArray([Gf.Vec3f(*map(float, lo)), Gf.Vec3f(*map(float, hi))]), t)
-
-
-class CurvesTrack:
-    """A ``UsdGeomBasisCurves`` (linear) with fixed vertex counts and time-sampled points and widths."""
-
-    def __init__(self, stage: Usd.Stage, path: str, counts):
-        self.path = path
-        self.prim = UsdGeom.BasisCurves.Define(stage, path)
-        self.prim.CreateTypeAttr(UsdGeom.Tokens.linear)
-        self.prim.CreateCurveVertexCountsAttr(Vt.IntArray.FromNumpy(np.asarray(counts, dtype=np.int32)))
-        self.prim.SetWidthsInterpolation(UsdGeom.Tokens.vertex)
-
-    def write(self, frame: int, points, widths=None) -> None:
-        p = np.ascontiguousarray(points, dtype=np.float32).reshape(-1, 3)
-        _finite("points", self.path, frame, p)
-        t = Usd.TimeCode(frame)
-        self.prim.GetPointsAttr().Set(Vt.Vec3fArray.FromNumpy(p), t)
-        if widths is not None:
-            w = np.ascontiguousarray(np.broadcast_to(widths, (len(p),)), dtype=np.float32)
-            self.prim.GetWidthsAttr().Set(Vt.FloatArray.FromNumpy(w), t)
-        lo, hi = p.min(axis=0), p.max(axis=0)
-        self.prim.GetExtentAttr().Set(Vt.Vec3fArray([Gf.Vec3f(*map(float, lo)), Gf.Vec3f(*map(float, hi))]), t)
 
 
 class UsdCache:
@@ -185,9 +76,9 @@ class UsdCache:
         """Define a ``UsdGeomPoints`` prim at ``path`` and return its writer."""
         return PointsTrack(self.stage, path)
 
-    def mesh(self, path: str, face_counts, face_indices, texcoords=None) -> MeshTrack:
+    def mesh(self, path: str, face_counts, face_indices, texcoords=None, color=None, double_sided: bool = False) -> MeshTrack:
         """Define a deforming ``UsdGeomMesh`` at ``path`` and return its writer."""
-        return MeshTrack(self.stage, path, face_counts, face_indices, texcoords)
+        return MeshTrack(self.stage, path, face_counts, face_indices, texcoords, color=color, double_sided=double_sided)
 
     def dynamic_mesh(self, path: str) -> DynamicMeshTrack:
         """Define a ``UsdGeomMesh`` whose topology is time-sampled (changes every frame)."""
@@ -197,11 +88,18 @@ class UsdCache:
         """Define a ``UsdGeomBasisCurves`` (hair) with ``counts`` vertices per curve."""
         return CurvesTrack(self.stage, path, counts)
 
-    def skel(self, skeleton, skin=None, name: str = "Character", baked: bool = False, xform=None):
-        """Define a UsdSkel character (see :class:`warpanim.io.usd_skel.SkelTrack`)."""
-        from .usd_skel import SkelTrack
-
+    def skel(self, skeleton, skin=None, name: str = "Character", baked: bool = False, xform=None) -> SkelTrack:
+        """Define a UsdSkel character ``/World/<name>`` (see :class:`~warpanim.io.usd_skel_tracks.SkelTrack`)."""
         return SkelTrack(self.stage, skeleton, skin, name=name, baked=baked, out_path=self.path, xform=xform)
+
+    def crowd(self, skeleton, skin=None, count: int = 1, path: str = "/World/Crowd", name: str = "character", prototype: str = "/_prototypes/Character", instanced: bool = False) -> CrowdTrack:
+        """Define ``count`` UsdSkel characters sharing one prototype (see :class:`~warpanim.io.usd_skel_tracks.CrowdTrack`)."""
+        return CrowdTrack(self.stage, skeleton, skin, count, path=path, name=name, prototype=prototype, instanced=instanced, out_path=self.path)
+
+    def attribute(self, prim_path: str, name: str, type_name: str = "string") -> AttributeTrack:
+        """A time-sampled custom attribute on the prim at ``prim_path`` (defined if absent)."""
+        prim = self.stage.GetPrimAtPath(prim_path) or self.stage.DefinePrim(prim_path)
+        return AttributeTrack(prim, name, type_name)
 
     def static_mesh(self, path: str, points, face_counts, face_indices, color=None) -> UsdGeom.Mesh:
         """Define an unanimated ``UsdGeomMesh`` (ground planes, colliders)."""
@@ -210,7 +108,7 @@ class UsdCache:
         mesh.GetPointsAttr().Set(Vt.Vec3fArray.FromNumpy(p))
         mesh.GetFaceVertexCountsAttr().Set(Vt.IntArray.FromNumpy(np.asarray(face_counts, dtype=np.int32)))
         mesh.GetFaceVertexIndicesAttr().Set(Vt.IntArray.FromNumpy(np.asarray(face_indices, dtype=np.int32)))
-        mesh.GetExtentAttr().Set(Vt.Vec3fArray([Gf.Vec3f(*map(float, p.min(0))), Gf.Vec3f(*map(float, p.max(0)))]))
+        mesh.GetExtentAttr().Set(extent_value(p.min(0), p.max(0)))
         mesh.GetSubdivisionSchemeAttr().Set(UsdGeom.Tokens.none)
         if color is not None:
             mesh.GetDisplayColorAttr().Set(Vt.Vec3fArray([Gf.Vec3f(*map(float, color))]))
