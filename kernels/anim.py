@@ -43,7 +43,13 @@ def shortest(d: float):
 
 
 @wp.kernel
-def lerp_poses(a: wp.array2d(dtype=float), b: wp.array2d(dtype=float), t: wp.array(dtype=float), wrap: wp.array(dtype=wp.int32), out: wp.array2d(dtype=float)):
+def lerp_poses(
+    a: wp.array2d(dtype=float),
+    b: wp.array2d(dtype=float),
+    t: wp.array(dtype=float),
+    wrap: wp.array(dtype=wp.int32),
+    out: wp.array2d(dtype=float),
+):
     """``out = a + t[n] (b - a)``; DOFs with ``wrap`` take the shortest arc."""
     n, d = wp.tid()
     diff = b[n, d] - a[n, d]
@@ -53,27 +59,39 @@ def lerp_poses(a: wp.array2d(dtype=float), b: wp.array2d(dtype=float), t: wp.arr
 
 
 @wp.kernel
-def axpby_poses(a: wp.array2d(dtype=float), b: wp.array2d(dtype=float), alpha: float, beta: float, out: wp.array2d(dtype=float)):
+def axpby_poses(
+    a: wp.array2d(dtype=float), b: wp.array2d(dtype=float), alpha: float, beta: float, out: wp.array2d(dtype=float)
+):
     """``out = alpha a + beta b`` (add: 1, 1; subtract: 1, -1; scale: s, 0)."""
     n, d = wp.tid()
     out[n, d] = alpha * a[n, d] + beta * b[n, d]
 
 
 @wp.kernel
-def additive_pose(base: wp.array2d(dtype=float), layer: wp.array2d(dtype=float), ref: wp.array2d(dtype=float), weight: wp.array(dtype=float), out: wp.array2d(dtype=float)):
+def additive_pose(
+    base: wp.array2d(dtype=float),
+    layer: wp.array2d(dtype=float),
+    ref: wp.array2d(dtype=float),
+    weight: wp.array(dtype=float),
+    out: wp.array2d(dtype=float),
+):
     """``out = base + w[n] (layer - ref)`` (the course's body turn / an additive layer)."""
     n, d = wp.tid()
     out[n, d] = base[n, d] + weight[n] * (layer[n, d] - ref[n, d])
 
 
 @wp.kernel
-def clamp_poses(a: wp.array2d(dtype=float), lo: wp.array(dtype=float), hi: wp.array(dtype=float), out: wp.array2d(dtype=float)):
+def clamp_poses(
+    a: wp.array2d(dtype=float), lo: wp.array(dtype=float), hi: wp.array(dtype=float), out: wp.array2d(dtype=float)
+):
     n, d = wp.tid()
     out[n, d] = wp.clamp(a[n, d], lo[d], hi[d])
 
 
 @wp.kernel
-def combine_poses(a: wp.array2d(dtype=float), b: wp.array2d(dtype=float), mask: wp.array(dtype=float), out: wp.array2d(dtype=float)):
+def combine_poses(
+    a: wp.array2d(dtype=float), b: wp.array2d(dtype=float), mask: wp.array(dtype=float), out: wp.array2d(dtype=float)
+):
     """``out = mask a + (1 - mask) b`` per DOF (1 takes ``a``)."""
     n, d = wp.tid()
     m = mask[d]
@@ -81,7 +99,12 @@ def combine_poses(a: wp.array2d(dtype=float), b: wp.array2d(dtype=float), mask: 
 
 
 @wp.kernel
-def mirror_poses(a: wp.array2d(dtype=float), source: wp.array(dtype=wp.int32), sign: wp.array(dtype=float), out: wp.array2d(dtype=float)):
+def mirror_poses(
+    a: wp.array2d(dtype=float),
+    source: wp.array(dtype=wp.int32),
+    sign: wp.array(dtype=float),
+    out: wp.array2d(dtype=float),
+):
     """``out[n, d] = sign[d] * a[n, source[d]]`` (left/right swap with axis flips)."""
     n, d = wp.tid()
     out[n, d] = sign[d] * a[n, source[d]]

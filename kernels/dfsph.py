@@ -174,14 +174,27 @@ def dfsph_correct(
 
 
 @wp.kernel
-def predict_velocity(v: wp.array(dtype=wp.vec3), f: wp.array(dtype=wp.vec3), inv_mass: wp.array(dtype=float), dt: float, vs: wp.array(dtype=wp.vec3)):
+def predict_velocity(
+    v: wp.array(dtype=wp.vec3),
+    f: wp.array(dtype=wp.vec3),
+    inv_mass: wp.array(dtype=float),
+    dt: float,
+    vs: wp.array(dtype=wp.vec3),
+):
     """``v* = v + dt f / m`` (the non-pressure forces)."""
     i = wp.tid()
     vs[i] = v[i] + (dt * inv_mass[i]) * f[i]
 
 
 @wp.kernel
-def force_from_velocity(v: wp.array(dtype=wp.vec3), vs: wp.array(dtype=wp.vec3), mass: wp.array(dtype=float), inv_mass: wp.array(dtype=float), dt: float, f: wp.array(dtype=wp.vec3)):
+def force_from_velocity(
+    v: wp.array(dtype=wp.vec3),
+    vs: wp.array(dtype=wp.vec3),
+    mass: wp.array(dtype=float),
+    inv_mass: wp.array(dtype=float),
+    dt: float,
+    f: wp.array(dtype=wp.vec3),
+):
     """The total force whose symplectic step gives ``v*``: ``f = m (v* - v) / dt``."""
     i = wp.tid()
     if inv_mass[i] != 0.0:

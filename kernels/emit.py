@@ -16,7 +16,13 @@ wp.set_module_options({"enable_backward": False})
 
 
 @wp.kernel
-def rebase_cursor(status: wp.array(dtype=wp.int32), rate: wp.float64, dt: wp.float64, cursor: wp.array(dtype=wp.int64), cursor_dt: wp.array(dtype=wp.float64)):
+def rebase_cursor(
+    status: wp.array(dtype=wp.int32),
+    rate: wp.float64,
+    dt: wp.float64,
+    cursor: wp.array(dtype=wp.int64),
+    cursor_dt: wp.array(dtype=wp.float64),
+):
     """When the step size changes, fold the particles emitted so far into the serial offset
     and restart the count at the current step (one thread)."""
     old = cursor_dt[0]

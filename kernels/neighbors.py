@@ -9,9 +9,9 @@ storage). Verlet lists: one grid query within ``h + skin`` reused across steps.
 
 import warp as wp
 
-wp.set_module_options({"enable_backward": False})
-
 from .sph_common import Periodic, image_shift, min_image
+
+wp.set_module_options({"enable_backward": False})
 
 
 @wp.func
@@ -29,14 +29,22 @@ def hash_cell(c: wp.vec3i, table_size: int):
 
 
 @wp.kernel
-def hash_particles(x: wp.array(dtype=wp.vec3), inv_cell: float, table_size: int, keys: wp.array(dtype=wp.int32), values: wp.array(dtype=wp.int32)):
+def hash_particles(
+    x: wp.array(dtype=wp.vec3),
+    inv_cell: float,
+    table_size: int,
+    keys: wp.array(dtype=wp.int32),
+    values: wp.array(dtype=wp.int32),
+):
     i = wp.tid()
     keys[i] = hash_cell(cell_of(x[i], inv_cell), table_size)
     values[i] = i
 
 
 @wp.kernel
-def bucket_ranges(keys: wp.array(dtype=wp.int32), n: int, start: wp.array(dtype=wp.int32), end: wp.array(dtype=wp.int32)):
+def bucket_ranges(
+    keys: wp.array(dtype=wp.int32), n: int, start: wp.array(dtype=wp.int32), end: wp.array(dtype=wp.int32)
+):
     """After sorting by key: ``start[k]``/``end[k]`` bracket bucket k's run (empty buckets stay -1)."""
     i = wp.tid()
     k = keys[i]
@@ -112,7 +120,14 @@ def build_neighbor_list(
 
 
 @wp.kernel
-def max_displacement(x: wp.array(dtype=wp.vec3), x_ref: wp.array(dtype=wp.vec3), alive: wp.array(dtype=wp.int32), per: Periodic, valid: wp.array(dtype=wp.int32), out: wp.array(dtype=float)):
+def max_displacement(
+    x: wp.array(dtype=wp.vec3),
+    x_ref: wp.array(dtype=wp.vec3),
+    alive: wp.array(dtype=wp.int32),
+    per: Periodic,
+    valid: wp.array(dtype=wp.int32),
+    out: wp.array(dtype=float),
+):
     """The largest distance a live particle moved since the list was built (1e30 when no
     list was built yet: ``valid[0] == 0``)."""
     i = wp.tid()
@@ -125,7 +140,15 @@ def max_displacement(x: wp.array(dtype=wp.vec3), x_ref: wp.array(dtype=wp.vec3),
 
 
 @wp.kernel
-def grid_lists(grid: wp.uint64, x: wp.array(dtype=wp.vec3), h: float, start: wp.array(dtype=wp.int32), out: wp.array(dtype=wp.int32), count_only: int, counts: wp.array(dtype=wp.int32)):
+def grid_lists(
+    grid: wp.uint64,
+    x: wp.array(dtype=wp.vec3),
+    h: float,
+    start: wp.array(dtype=wp.int32),
+    out: wp.array(dtype=wp.int32),
+    count_only: int,
+    counts: wp.array(dtype=wp.int32),
+):
     """All j within h of x_i from a ``wp.HashGrid`` (i included), as CSR rows from ``start``."""
     i = wp.tid()
     q = wp.hash_grid_query(grid, x[i], h)
@@ -141,8 +164,17 @@ def grid_lists(grid: wp.uint64, x: wp.array(dtype=wp.vec3), h: float, start: wp.
 
 @wp.kernel
 def hash_lists(
-    x: wp.array(dtype=wp.vec3), h: float, inv_cell: float, table_size: int, order: wp.array(dtype=wp.int32),
-    bstart: wp.array(dtype=wp.int32), bend: wp.array(dtype=wp.int32), start: wp.array(dtype=wp.int32), out: wp.array(dtype=wp.int32), count_only: int, counts: wp.array(dtype=wp.int32),
+    x: wp.array(dtype=wp.vec3),
+    h: float,
+    inv_cell: float,
+    table_size: int,
+    order: wp.array(dtype=wp.int32),
+    bstart: wp.array(dtype=wp.int32),
+    bend: wp.array(dtype=wp.int32),
+    start: wp.array(dtype=wp.int32),
+    out: wp.array(dtype=wp.int32),
+    count_only: int,
+    counts: wp.array(dtype=wp.int32),
 ):
     """All j within h of x_i from the course's spatial hash (i included), as CSR rows."""
     i = wp.tid()

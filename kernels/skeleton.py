@@ -70,10 +70,22 @@ def rigid_matrix(x: wp.transform):
     r = wp.quat_to_matrix(wp.transform_get_rotation(x))
     t = wp.transform_get_translation(x)
     return wp.mat44(
-        r[0, 0], r[0, 1], r[0, 2], t[0],
-        r[1, 0], r[1, 1], r[1, 2], t[1],
-        r[2, 0], r[2, 1], r[2, 2], t[2],
-        0.0, 0.0, 0.0, 1.0,
+        r[0, 0],
+        r[0, 1],
+        r[0, 2],
+        t[0],
+        r[1, 0],
+        r[1, 1],
+        r[1, 2],
+        t[1],
+        r[2, 0],
+        r[2, 1],
+        r[2, 2],
+        t[2],
+        0.0,
+        0.0,
+        0.0,
+        1.0,
     )
 
 
@@ -81,15 +93,47 @@ def rigid_matrix(x: wp.transform):
 def compose_affine(parent: wp.mat44, local: wp.mat44):
     """``W = W_parent L`` for affine matrices (last rows ``0 0 0 1``):
     ``R_w = R_p R_l``, ``t_w = R_p t_l + t_p``, about half the work of a 4x4 product."""
-    rp = wp.mat33(parent[0, 0], parent[0, 1], parent[0, 2], parent[1, 0], parent[1, 1], parent[1, 2], parent[2, 0], parent[2, 1], parent[2, 2])
-    rl = wp.mat33(local[0, 0], local[0, 1], local[0, 2], local[1, 0], local[1, 1], local[1, 2], local[2, 0], local[2, 1], local[2, 2])
+    rp = wp.mat33(
+        parent[0, 0],
+        parent[0, 1],
+        parent[0, 2],
+        parent[1, 0],
+        parent[1, 1],
+        parent[1, 2],
+        parent[2, 0],
+        parent[2, 1],
+        parent[2, 2],
+    )
+    rl = wp.mat33(
+        local[0, 0],
+        local[0, 1],
+        local[0, 2],
+        local[1, 0],
+        local[1, 1],
+        local[1, 2],
+        local[2, 0],
+        local[2, 1],
+        local[2, 2],
+    )
     r = rp * rl
     t = rp * wp.vec3(local[0, 3], local[1, 3], local[2, 3]) + wp.vec3(parent[0, 3], parent[1, 3], parent[2, 3])
     return wp.mat44(
-        r[0, 0], r[0, 1], r[0, 2], t[0],
-        r[1, 0], r[1, 1], r[1, 2], t[1],
-        r[2, 0], r[2, 1], r[2, 2], t[2],
-        0.0, 0.0, 0.0, 1.0,
+        r[0, 0],
+        r[0, 1],
+        r[0, 2],
+        t[0],
+        r[1, 0],
+        r[1, 1],
+        r[1, 2],
+        t[1],
+        r[2, 0],
+        r[2, 1],
+        r[2, 2],
+        t[2],
+        0.0,
+        0.0,
+        0.0,
+        1.0,
     )
 
 

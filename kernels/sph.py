@@ -137,7 +137,19 @@ def boundary_volume(grid: wp.uint64, xb: wp.array(dtype=wp.vec3), h: float, scal
 
 
 @wp.kernel
-def boundary_density(grid: wp.uint64, xb: wp.array(dtype=wp.vec3), psi: wp.array(dtype=float), x: wp.array(dtype=wp.vec3), alive: wp.array(dtype=wp.int32), h: float, rho0: float, stiffness: float, rho: wp.array(dtype=float), p: wp.array(dtype=float), p_over_rho2: wp.array(dtype=float)):
+def boundary_density(
+    grid: wp.uint64,
+    xb: wp.array(dtype=wp.vec3),
+    psi: wp.array(dtype=float),
+    x: wp.array(dtype=wp.vec3),
+    alive: wp.array(dtype=wp.int32),
+    h: float,
+    rho0: float,
+    stiffness: float,
+    rho: wp.array(dtype=float),
+    p: wp.array(dtype=float),
+    p_over_rho2: wp.array(dtype=float),
+):
     """``rho_i += sum_b psi_b W(x_i - x_b)`` (Akinci 2012 eq. 6), then the Tait pressure again."""
     i = wp.tid()
     if alive[i] == 0:
@@ -152,7 +164,17 @@ def boundary_density(grid: wp.uint64, xb: wp.array(dtype=wp.vec3), psi: wp.array
 
 
 @wp.kernel
-def boundary_pressure(grid: wp.uint64, xb: wp.array(dtype=wp.vec3), psi: wp.array(dtype=float), x: wp.array(dtype=wp.vec3), mass: wp.array(dtype=float), alive: wp.array(dtype=wp.int32), p_over_rho2: wp.array(dtype=float), h: float, f: wp.array(dtype=wp.vec3)):
+def boundary_pressure(
+    grid: wp.uint64,
+    xb: wp.array(dtype=wp.vec3),
+    psi: wp.array(dtype=float),
+    x: wp.array(dtype=wp.vec3),
+    mass: wp.array(dtype=float),
+    alive: wp.array(dtype=wp.int32),
+    p_over_rho2: wp.array(dtype=float),
+    h: float,
+    f: wp.array(dtype=wp.vec3),
+):
     """``f_i -= m_i sum_b psi_b (p_i / rho_i^2) grad W_spiky(x_i - x_b)`` (Akinci 2012 eq. 10)."""
     i = wp.tid()
     if alive[i] == 0:
@@ -216,7 +238,17 @@ def count_live(alive: wp.array(dtype=wp.int32), live: wp.array(dtype=wp.int32)):
 
 
 @wp.kernel
-def converge(err_sum: wp.array(dtype=float), it: int, live: wp.array(dtype=wp.int32), scale: float, tolerance: float, min_iterations: int, count_last: int, done: wp.array(dtype=wp.int32), report: wp.array(dtype=float)):
+def converge(
+    err_sum: wp.array(dtype=float),
+    it: int,
+    live: wp.array(dtype=wp.int32),
+    scale: float,
+    tolerance: float,
+    min_iterations: int,
+    count_last: int,
+    done: wp.array(dtype=wp.int32),
+    report: wp.array(dtype=float),
+):
     """After pass ``it`` of an iterative pressure solve (one thread): the average error
     ``err_sum[it] * scale / live`` goes to ``report[1]`` and the passes made to
     ``report[0]`` (without the converging pass when ``count_last`` is 0: DFSPH's

@@ -72,7 +72,9 @@ def min_image(d: wp.vec3, per: Periodic):
     """The shortest periodic image of the separation ``d`` (``d - L round(d / L)`` per axis)."""
     if per.on == 0:
         return d
-    return d - wp.cw_mul(per.size, wp.vec3(wp.round(d[0] * per.inv[0]), wp.round(d[1] * per.inv[1]), wp.round(d[2] * per.inv[2])))
+    return d - wp.cw_mul(
+        per.size, wp.vec3(wp.round(d[0] * per.inv[0]), wp.round(d[1] * per.inv[1]), wp.round(d[2] * per.inv[2]))
+    )
 
 
 @wp.func
@@ -92,7 +94,9 @@ def image_shift(xi: wp.vec3, per: Periodic, radius: float, a: int, axis: int):
 
 
 @wp.kernel
-def kernel_samples(r: wp.array(dtype=float), h: float, w: wp.array(dtype=float), g: wp.array(dtype=float), lap: wp.array(dtype=float)):
+def kernel_samples(
+    r: wp.array(dtype=float), h: float, w: wp.array(dtype=float), g: wp.array(dtype=float), lap: wp.array(dtype=float)
+):
     """poly6, the radial component of the spiky gradient, and the viscosity Laplacian at distances r."""
     i = wp.tid()
     w[i] = poly6(r[i] * r[i], h)
@@ -102,7 +106,16 @@ def kernel_samples(r: wp.array(dtype=float), h: float, w: wp.array(dtype=float),
 
 
 @wp.func
-def density_sum(i: int, xi: wp.vec3, nbr: wp.array2d(dtype=wp.int32), count: wp.array(dtype=wp.int32), x: wp.array(dtype=wp.vec3), mass: wp.array(dtype=float), h: float, per: Periodic):
+def density_sum(
+    i: int,
+    xi: wp.vec3,
+    nbr: wp.array2d(dtype=wp.int32),
+    count: wp.array(dtype=wp.int32),
+    x: wp.array(dtype=wp.vec3),
+    mass: wp.array(dtype=float),
+    h: float,
+    per: Periodic,
+):
     """``sum_j m_j W_poly6(x_i - x_j)`` over i's Verlet list with the self term (Müller 2003
     eq. 3): the one density sum every solver uses, at the positions ``x``."""
     h2 = h * h
@@ -119,7 +132,9 @@ def density_sum(i: int, xi: wp.vec3, nbr: wp.array2d(dtype=wp.int32), count: wp.
 
 
 @wp.func
-def boundary_density_sum(bgrid: wp.uint64, xb: wp.array(dtype=wp.vec3), psi: wp.array(dtype=float), xi: wp.vec3, h: float):
+def boundary_density_sum(
+    bgrid: wp.uint64, xb: wp.array(dtype=wp.vec3), psi: wp.array(dtype=float), xi: wp.vec3, h: float
+):
     """``sum_b psi_b W_poly6(x_i - x_b)`` over boundary particles (Akinci 2012 eq. 6)."""
     s = float(0.0)
     q = wp.hash_grid_query(bgrid, xi, h)

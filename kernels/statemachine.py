@@ -13,10 +13,18 @@ wp.set_module_options({"enable_backward": False})
 
 
 @wp.func
-def begin(n: int, dst: int, duration: float, overflow: float,
-          state: wp.array(dtype=wp.int32), state_time: wp.array(dtype=float),
-          prev: wp.array(dtype=wp.int32), prev_time: wp.array(dtype=float),
-          blend_elapsed: wp.array(dtype=float), blend_duration: wp.array(dtype=float)):
+def begin(
+    n: int,
+    dst: int,
+    duration: float,
+    overflow: float,
+    state: wp.array(dtype=wp.int32),
+    state_time: wp.array(dtype=float),
+    prev: wp.array(dtype=wp.int32),
+    prev_time: wp.array(dtype=float),
+    blend_elapsed: wp.array(dtype=float),
+    blend_duration: wp.array(dtype=float),
+):
     # an interrupted blend restarts from the state it was heading to
     prev[n] = state[n]
     prev_time[n] = state_time[n]

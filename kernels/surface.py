@@ -17,12 +17,23 @@ Corner i is inside when its value is below the level (an SDF's convention).
 
 import warp as wp
 
-from .mc_tables import CASE_TRI_RANGE, TRI_EDGES
-
 wp.set_module_options({"enable_backward": False})
 
 # edge -> (dx, dy, dz, axis) of the node that owns it
-EDGE_OWNER = ((0, 0, 0, 0), (1, 0, 0, 1), (0, 1, 0, 0), (0, 0, 0, 1), (0, 0, 1, 0), (1, 0, 1, 1), (0, 1, 1, 0), (0, 0, 1, 1), (0, 0, 0, 2), (1, 0, 0, 2), (1, 1, 0, 2), (0, 1, 0, 2))
+EDGE_OWNER = (
+    (0, 0, 0, 0),
+    (1, 0, 0, 1),
+    (0, 1, 0, 0),
+    (0, 0, 0, 1),
+    (0, 0, 1, 0),
+    (1, 0, 1, 1),
+    (0, 1, 1, 0),
+    (0, 0, 1, 1),
+    (0, 0, 0, 2),
+    (1, 0, 0, 2),
+    (1, 1, 0, 2),
+    (0, 1, 0, 2),
+)
 
 
 @wp.func
@@ -126,7 +137,17 @@ def gradient(f: wp.array3d(dtype=float), i: int, j: int, k: int, inv2h: wp.vec3)
 
 @wp.func
 def edge_vertex(
-    f: wp.array3d(dtype=float), i: int, j: int, k: int, di: int, dj: int, dk: int, level: float, origin: wp.vec3, h: wp.vec3, inv2h: wp.vec3,
+    f: wp.array3d(dtype=float),
+    i: int,
+    j: int,
+    k: int,
+    di: int,
+    dj: int,
+    dk: int,
+    level: float,
+    origin: wp.vec3,
+    h: wp.vec3,
+    inv2h: wp.vec3,
 ):
     a = f[i, j, k]
     b = f[i + di, j + dj, k + dk]

@@ -50,7 +50,9 @@ class Config(SceneConfig):
     count: int = 1000
     spacing: float = 2.4
     mode: str = "skel"
-    instanced: bool = False  # skel mode: instanceable roots (Hydra tools; Blender 5.0.1 poses them all alike) or plain references
+    instanced: bool = (
+        False  # skel mode: instanceable roots (Hydra tools; Blender 5.0.1 poses them all alike) or plain references
+    )
     data_dir: str | None = None
 
 
@@ -110,7 +112,15 @@ class Crowd(Scene):
             faces = (T[None] + V * np.arange(self.n)[:, None, None]).reshape(-1)
             self.mesh = cache.mesh("/World/Crowd", [3] * (len(T) * self.n), faces)
             return
-        self.track = cache.crowd(self.skel, self.skin, self.n, path="/World/Crowd", name="wasp", prototype="/_prototypes/Wasp", instanced=self.cfg.instanced)
+        self.track = cache.crowd(
+            self.skel,
+            self.skin,
+            self.n,
+            path="/World/Crowd",
+            name="wasp",
+            prototype="/_prototypes/Wasp",
+            instanced=self.cfg.instanced,
+        )
         self.anims = self.track.anims
 
     def advance(self, frame: int) -> None:

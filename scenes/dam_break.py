@@ -37,10 +37,16 @@ class DamBreak(Scene):
         super().__init__(cfg)
         d = cfg.spacing
         x = lattice(BOX[0], (0.5, 0.8, 0.6), d)
-        self.system, self.fluid = make_fluid(x, d, max_speed=math.sqrt(2 * 9.81 * 0.8), viscosity=cfg.viscosity, cohesion=cfg.cohesion, device=cfg.device)
+        self.system, self.fluid = make_fluid(
+            x, d, max_speed=math.sqrt(2 * 9.81 * 0.8), viscosity=cfg.viscosity, cohesion=cfg.cohesion, device=cfg.device
+        )
         self.system.add_force(wa.Gravity())
         self.system.add_constraint(wa.Box(BOX[0], BOX[1], restitution=0.0, friction=0.05))
-        self.substeps = cfg.substeps if cfg.substeps != SceneConfig.substeps else max(1, math.ceil(self.frame_dt / self.fluid.max_step()))
+        self.substeps = (
+            cfg.substeps
+            if cfg.substeps != SceneConfig.substeps
+            else max(1, math.ceil(self.frame_dt / self.fluid.max_step()))
+        )
         g = 0.45 * d  # finer than the particle radius (d / 2)
         self.grid_spacing = g
         self.grid_origin = BOX[0] - 2 * g

@@ -15,9 +15,8 @@ import trimesh
 
 import warpanim as wa
 from warpanim.errors import ConfigError
-from warpanim.sim.cloth import cloth_normals
 from warpanim.scene import Scene, SceneConfig
-from warpanim.sim.cloth import stable_substeps
+from warpanim.sim.cloth import cloth_normals, stable_substeps
 
 
 @dataclasses.dataclass
@@ -43,7 +42,15 @@ class Drape(Scene):
         if cfg.integrator not in ("symplectic", "implicit"):
             raise ConfigError(f"--set integrator={cfg.integrator}: expected symplectic or implicit")
         k = cfg.stiffness
-        self.system, self.springs = wa.make_cloth(self.mesh, density=0.2, ks=(k, k / 4, k / 160), kd=(0.02, 0.01, 0.001), radius=0.01, integrator=cfg.integrator, device=cfg.device)
+        self.system, self.springs = wa.make_cloth(
+            self.mesh,
+            density=0.2,
+            ks=(k, k / 4, k / 160),
+            kd=(0.02, 0.01, 0.001),
+            radius=0.01,
+            integrator=cfg.integrator,
+            device=cfg.device,
+        )
         self.system.add_force(wa.Gravity())
         self.system.add_force(wa.AeroTriangles(self.mesh.triangles, cd=1.0))  # still air: drag slows the fall
         self.ball = trimesh.creation.icosphere(subdivisions=3, radius=RADIUS)
@@ -51,7 +58,9 @@ class Drape(Scene):
         if cfg.collider == "sphere":
             self.system.add_constraint(wa.Sphere(CENTER, RADIUS, friction=0.4))
         elif cfg.collider == "mesh":
-            self.system.add_constraint(wa.MeshCollider(self.ball.vertices, self.ball.faces, thickness=0.005, friction=0.4))
+            self.system.add_constraint(
+                wa.MeshCollider(self.ball.vertices, self.ball.faces, thickness=0.005, friction=0.4)
+            )
         else:
             raise ConfigError(f"--set collider={cfg.collider}: expected sphere or mesh")
         if cfg.self_collision:
@@ -64,12 +73,22 @@ class Drape(Scene):
             wa.check_step(self.system, self.springs, self.frame_dt / self.substeps)
 
     def define(self, cache) -> None:
-        self.track = cache.mesh("/World/Cloth", [3] * len(self.mesh.triangles), self.mesh.triangles.reshape(-1), self.mesh.texcoords)
+        self.track = cache.mesh(
+            "/World/Cloth", [3] * len(self.mesh.triangles), self.mesh.triangles.reshape(-1), self.mesh.texcoords
+        )
         self.track.prim.CreateDisplayColorAttr([(0.2, 0.45, 0.8)])
         self.track.prim.CreateDoubleSidedAttr(True)
-        cache.static_mesh("/World/Ball", self.ball.vertices * 0.985 + np.array(CENTER) * 0.015, [3] * len(self.ball.faces), self.ball.faces.reshape(-1), color=(0.85, 0.75, 0.55))
+        cache.static_mesh(
+            "/World/Ball",
+            self.ball.vertices * 0.985 + np.array(CENTER) * 0.015,
+            [3] * len(self.ball.faces),
+            self.ball.faces.reshape(-1),
+            color=(0.85, 0.75, 0.55),
+        )
         s = 2.5
-        cache.static_mesh("/World/Ground", [(-s, 0, -s), (s, 0, -s), (s, 0, s), (-s, 0, s)], [4], [0, 3, 2, 1], color=(0.3, 0.3, 0.33))
+        cache.static_mesh(
+            "/World/Ground", [(-s, 0, -s), (s, 0, -s), (s, 0, s), (-s, 0, s)], [4], [0, 3, 2, 1], color=(0.3, 0.3, 0.33)
+        )
 
     def advance(self, frame: int) -> None:
         self.system.advance(self.frame_dt, self.substeps)

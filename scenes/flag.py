@@ -14,9 +14,8 @@ import math
 import numpy as np
 
 import warpanim as wa
-from warpanim.sim.cloth import cloth_normals
 from warpanim.scene import Scene, SceneConfig
-from warpanim.sim.cloth import stable_substeps
+from warpanim.sim.cloth import cloth_normals, stable_substeps
 
 
 @dataclasses.dataclass
@@ -38,12 +37,22 @@ class Flag(Scene):
 
     def __init__(self, cfg: Config):
         super().__init__(cfg)
-        mesh = wa.ClothMesh.grid_mesh(cfg.nx, cfg.ny, size=(1.5, 1.0), center=(POLE_X + 0.75, POLE_TOP - 0.5, 0.0), axes="xy")
+        mesh = wa.ClothMesh.grid_mesh(
+            cfg.nx, cfg.ny, size=(1.5, 1.0), center=(POLE_X + 0.75, POLE_TOP - 0.5, 0.0), axes="xy"
+        )
         self.mesh = mesh
         self.pole_side = np.flatnonzero(np.isclose(mesh.points[:, 0], POLE_X))
-        self.system, self.springs = wa.make_cloth(mesh, density=0.15, ks=(600.0, 150.0, 8.0), kd=(0.02, 0.01, 0.002), pinned=self.pole_side, device=cfg.device)
+        self.system, self.springs = wa.make_cloth(
+            mesh, density=0.15, ks=(600.0, 150.0, 8.0), kd=(0.02, 0.01, 0.002), pinned=self.pole_side, device=cfg.device
+        )
         self.system.add_force(wa.Gravity())
-        self.system.add_force(wa.AeroTriangles(mesh.triangles, cd=1.2, wind=wa.GustWind(base=(cfg.wind, 0, 0.5), amplitude=(cfg.gust, 0.5, 1.5), frequency=0.6, seed=cfg.seed)))
+        self.system.add_force(
+            wa.AeroTriangles(
+                mesh.triangles,
+                cd=1.2,
+                wind=wa.GustWind(base=(cfg.wind, 0, 0.5), amplitude=(cfg.gust, 0.5, 1.5), frequency=0.6, seed=cfg.seed),
+            )
+        )
         self.system.add_constraint(wa.Ground(restitution=0.0, friction=0.5))
         self.substeps = cfg.substeps or stable_substeps(self.system, self.springs, self.frame_dt)
         wa.check_step(self.system, self.springs, self.frame_dt / self.substeps)
@@ -60,16 +69,28 @@ class Flag(Scene):
         return self.rest + h * self.pole_offset(t)[None]
 
     def define(self, cache) -> None:
-        self.track = cache.mesh("/World/Flag", [3] * len(self.mesh.triangles), self.mesh.triangles.reshape(-1), self.mesh.texcoords)
+        self.track = cache.mesh(
+            "/World/Flag", [3] * len(self.mesh.triangles), self.mesh.triangles.reshape(-1), self.mesh.texcoords
+        )
         self.track.prim.CreateDisplayColorAttr([(0.8, 0.15, 0.12)])
         self.track.prim.CreateDoubleSidedAttr(True)
         r = 0.025
-        box = np.array([[x, y, z] for y in (0, POLE_TOP + 0.05) for x in (POLE_X - r, POLE_X + r) for z in (-r, r)]) - [0.0, 0.0, 0.0]
+        box = np.array([[x, y, z] for y in (0, POLE_TOP + 0.05) for x in (POLE_X - r, POLE_X + r) for z in (-r, r)]) - [
+            0.0,
+            0.0,
+            0.0,
+        ]
         faces = [[0, 1, 3, 2], [4, 6, 7, 5], [0, 4, 5, 1], [2, 3, 7, 6], [0, 2, 6, 4], [1, 5, 7, 3]]
         self.pole = cache.mesh("/World/Pole", [4] * 6, np.array(faces).reshape(-1))
         self.pole_box = box
         s = 3.0
-        cache.static_mesh("/World/Ground", [(-s, 0, -s), (s, 0, -s), (s, 0, s), (-s, 0, s)], [4], [0, 3, 2, 1], color=(0.28, 0.32, 0.27))
+        cache.static_mesh(
+            "/World/Ground",
+            [(-s, 0, -s), (s, 0, -s), (s, 0, s), (-s, 0, s)],
+            [4],
+            [0, 3, 2, 1],
+            color=(0.28, 0.32, 0.27),
+        )
 
     def advance(self, frame: int) -> None:
         t0 = (frame - 1) * self.frame_dt

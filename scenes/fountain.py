@@ -11,8 +11,6 @@ from __future__ import annotations
 import dataclasses
 import math
 
-import numpy as np
-
 import warpanim as wa
 from warpanim.scene import Scene, SceneConfig
 

@@ -42,7 +42,17 @@ class Hair(Scene):
         d = d[(d[:, 1] > 0.1) & (d[:, 2] < 0.6)][: cfg.strands]  # the scalp: top and back
         self.dirs = d
         c = self.head_center(0.0)
-        self.system, self.springs, self.roots = wa.make_hair(c + R * d, d, cfg.length, cfg.segments, mass=2e-4, ks=(60.0, 0.6), kd=(0.002, 0.0002), radius=0.004, device=cfg.device)
+        self.system, self.springs, self.roots = wa.make_hair(
+            c + R * d,
+            d,
+            cfg.length,
+            cfg.segments,
+            mass=2e-4,
+            ks=(60.0, 0.6),
+            kd=(0.002, 0.0002),
+            radius=0.004,
+            device=cfg.device,
+        )
         self.system.add_force(wa.Gravity())
         self.system.add_force(wa.Drag(density=1.225, cd=1.0, area=0.0004))
         self.head = self.system.add_constraint(wa.Sphere(c, R, friction=0.3))

@@ -17,9 +17,15 @@ from warpanim.io.course_data import course_data_dir
 from warpanim.scene import Scene, SceneConfig
 
 SCRIPT = [
-    (0.5, "JUMP_PRESS"), (1.2, "JUMP_RELEASE"), (2.3, "NEAR_GROUND"),  # a full jump
-    (3.4, "JUMP_PRESS"), (3.5, "JUMP_RELEASE"),  # a tap: hop
-    (4.6, "JUMP_PRESS"), (5.2, "JUMP_RELEASE"), (5.3, "JUMP_RELEASE"), (6.4, "NEAR_GROUND"),  # a second release during takeoff is ignored
+    (0.5, "JUMP_PRESS"),
+    (1.2, "JUMP_RELEASE"),
+    (2.3, "NEAR_GROUND"),  # a full jump
+    (3.4, "JUMP_PRESS"),
+    (3.5, "JUMP_RELEASE"),  # a tap: hop
+    (4.6, "JUMP_PRESS"),
+    (5.2, "JUMP_RELEASE"),
+    (5.3, "JUMP_RELEASE"),
+    (6.4, "NEAR_GROUND"),  # a second release during takeoff is ignored
 ]
 
 
@@ -55,7 +61,13 @@ class Jump(Scene):
     def define(self, cache) -> None:
         p, _ = self.skin.deform(self.skel.fk(self.clips["crouch"].evaluate([0.0])))
         y, s = float(p[..., 1].min()), 4.0
-        cache.static_mesh("/World/Ground", [(-s, y, -s), (s, y, -s), (s, y, s), (-s, y, s)], [4], [0, 3, 2, 1], color=(0.32, 0.34, 0.38))
+        cache.static_mesh(
+            "/World/Ground",
+            [(-s, y, -s), (s, y, -s), (s, y, s), (-s, y, s)],
+            [4],
+            [0, 3, 2, 1],
+            color=(0.32, 0.34, 0.38),
+        )
         self.track = cache.skel(self.skel, self.skin, name="Wasp", baked=True)
         self.state_track = self.track.attribute("warpanim:state", "string")
         self.rig = wa.Rig(self.skel, self.skin)

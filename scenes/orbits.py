@@ -62,7 +62,9 @@ class Orbits(Scene):
         self.system.advance(self.frame_dt * self.cfg.time_scale, self.cfg.substeps)
 
     def write(self, cache, frame: int) -> None:
-        self.track.write(frame, self.system.positions(), self.system.velocities(), widths=self.widths, ids=self.system.ids())
+        self.track.write(
+            frame, self.system.positions(), self.system.velocities(), widths=self.widths, ids=self.system.ids()
+        )
 
 
 def build(cfg: Config) -> Orbits:

@@ -45,9 +45,20 @@ class Pour(Scene):
         self.ball = trimesh.creation.icosphere(subdivisions=3, radius=0.12)
         self.ball.apply_translation((0.3, 0.12, 0.3))
         boundary = np.vstack([box_boundary(LO, HI, d / 2), mesh_boundary(self.ball.vertices, self.ball.faces, d / 2)])
-        self.system = wa.ParticleSystem.empty(cfg.capacity, mass=calibrated_mass(d, h, 1000.0), radius=0.5 * d, device=cfg.device)
+        self.system = wa.ParticleSystem.empty(
+            cfg.capacity, mass=calibrated_mass(d, h, 1000.0), radius=0.5 * d, device=cfg.device
+        )
         self.system.add_force(wa.Gravity())
-        self.fluid = self.system.set_solver(SPHFluid(h, 1000.0, max_speed=math.sqrt(2 * 9.81 * 0.8) + cfg.jet_speed, spacing=d, boundary=boundary, boundary_spacing=d / 2))
+        self.fluid = self.system.set_solver(
+            SPHFluid(
+                h,
+                1000.0,
+                max_speed=math.sqrt(2 * 9.81 * 0.8) + cfg.jet_speed,
+                spacing=d,
+                boundary=boundary,
+                boundary_spacing=d / 2,
+            )
+        )
         # contacts guard the boundary particles (splashes are too sparse to build pressure)
         self.system.add_constraint(wa.Box(LO, (HI[0], 3.0, HI[2]), friction=0.05))
         self.system.add_constraint(wa.MeshCollider(self.ball.vertices, self.ball.faces, thickness=0.0))
@@ -59,7 +70,13 @@ class Pour(Scene):
 
     def define(self, cache) -> None:
         b = self.ball
-        cache.static_mesh("/World/Ball", b.vertices * 0.99 + np.array([0.3, 0.12, 0.3]) * 0.01, [3] * len(b.faces), b.faces.reshape(-1), color=(0.85, 0.7, 0.4))
+        cache.static_mesh(
+            "/World/Ball",
+            b.vertices * 0.99 + np.array([0.3, 0.12, 0.3]) * 0.01,
+            [3] * len(b.faces),
+            b.faces.reshape(-1),
+            color=(0.85, 0.7, 0.4),
+        )
         lo, hi = LO, HI
         v = [(lo[0], 0, lo[2]), (hi[0], 0, lo[2]), (hi[0], 0, hi[2]), (lo[0], 0, hi[2])]
         cache.static_mesh("/World/Floor", v, [4], [0, 3, 2, 1], color=(0.3, 0.3, 0.33))

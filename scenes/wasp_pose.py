@@ -50,9 +50,23 @@ class WaspPose(Scene):
 
     def define(self, cache) -> None:
         s = 4.0
-        cache.static_mesh("/World/Ground", [(-s, -1.9, -s), (s, -1.9, -s), (s, -1.9, s), (-s, -1.9, s)], [4], [0, 3, 2, 1], color=(0.3, 0.32, 0.36))
-        self.wasp_track = cache.skel(self.wasp, self.wasp_skin, name="Wasp", baked=True, xform=_place(0.0, -0.8, 0.0, math.radians(200), 1.0))
-        self.head_track = cache.skel(self.head, self.head_skin, name="Head", baked=True, xform=_place(self.cfg.head_offset, 0.0, -0.5, math.radians(-70), 0.28))
+        cache.static_mesh(
+            "/World/Ground",
+            [(-s, -1.9, -s), (s, -1.9, -s), (s, -1.9, s), (-s, -1.9, s)],
+            [4],
+            [0, 3, 2, 1],
+            color=(0.3, 0.32, 0.36),
+        )
+        self.wasp_track = cache.skel(
+            self.wasp, self.wasp_skin, name="Wasp", baked=True, xform=_place(0.0, -0.8, 0.0, math.radians(200), 1.0)
+        )
+        self.head_track = cache.skel(
+            self.head,
+            self.head_skin,
+            name="Head",
+            baked=True,
+            xform=_place(self.cfg.head_offset, 0.0, -0.5, math.radians(-70), 0.28),
+        )
 
     def advance(self, frame: int) -> None:
         """Stateless: every frame is a function of its time."""
@@ -65,11 +79,21 @@ class WaspPose(Scene):
         pose = ease * pose  # unfold from the rest pose into the file's pose over the first second
         pose[1] = 0.1 * math.sin(2 * math.pi * 0.5 * t)  # hover
         flap = c.flap_amplitude * math.sin(2 * math.pi * c.flap_hz * t)
-        self.wasp_track.write_rig(frame, self.wasp_rig.evaluate_device(wp.array(np.concatenate([pose, [flap]])[None], dtype=float, device=self.wasp.device)))
+        self.wasp_track.write_rig(
+            frame,
+            self.wasp_rig.evaluate_device(
+                wp.array(np.concatenate([pose, [flap]])[None], dtype=float, device=self.wasp.device)
+            ),
+        )
         hd = self.head.pose_dofs()
         hd[4] = 0.4 * math.sin(2 * math.pi * 0.25 * t)  # turn the head
         w = np.array([0.5 - 0.5 * math.cos(2 * math.pi * t / 3.0), 0.5 - 0.5 * math.cos(2 * math.pi * t / 2.0 + 1.0)])
-        self.head_track.write_rig(frame, self.head_rig.evaluate_device(wp.array(np.concatenate([hd, w])[None], dtype=float, device=self.head.device)))
+        self.head_track.write_rig(
+            frame,
+            self.head_rig.evaluate_device(
+                wp.array(np.concatenate([hd, w])[None], dtype=float, device=self.head.device)
+            ),
+        )
 
 
 def _place(x, y, z, yaw, scale):

@@ -46,7 +46,9 @@ class WaspWalk(Scene):
         self.player.play()
         self.fountain = None
         if cfg.fountain:
-            fc = fountain_scene.Config(device=cfg.device, fps=cfg.fps, substeps=cfg.substeps, rate=1500.0, speed=6.0, gust=0.0)
+            fc = fountain_scene.Config(
+                device=cfg.device, fps=cfg.fps, substeps=cfg.substeps, rate=1500.0, speed=6.0, gust=0.0
+            )
             self.fountain = fountain_scene.Fountain(fc)
         low = self._lowest_point()
         self.ground = low
@@ -57,7 +59,11 @@ class WaspWalk(Scene):
     # -- the cape: cloth pinned to the root joint, colliding with the abdomen -------------
     CAPE_TOP = np.array([[x, 0.32, -0.05] for x in np.linspace(-0.32, 0.32, 14)])  # on the thorax, root joint frame
     # the abdomen as a capsule in the root joint's frame (fitted to its skinned vertices at the walk's start)
-    ABDOMEN = (np.array([-0.054, -0.261, 1.018]) - 0.62 * np.array([-0.078, -0.457, 0.886]), np.array([-0.054, -0.261, 1.018]) + 0.62 * np.array([-0.078, -0.457, 0.886]), 0.42)
+    ABDOMEN = (
+        np.array([-0.054, -0.261, 1.018]) - 0.62 * np.array([-0.078, -0.457, 0.886]),
+        np.array([-0.054, -0.261, 1.018]) + 0.62 * np.array([-0.078, -0.457, 0.886]),
+        0.42,
+    )
 
     def _joint_world(self, t: float, joint: str) -> np.ndarray:
         w = self.skel.fk(self.clip.evaluate([t * self.cfg.speed]))[0][self.skel.joint_names.index(joint)]
@@ -82,7 +88,15 @@ class WaspWalk(Scene):
         points = np.concatenate(rows)
         mesh = wa.ClothMesh.grid_mesh(nx, ny)
         mesh = wa.ClothMesh(points, mesh.triangles, mesh.texcoords, grid=(nx, ny))
-        system, springs = wa.make_cloth(mesh, density=0.25, ks=(300.0, 80.0, 2.0), kd=(0.01, 0.005, 0.0005), pinned=np.arange(nx), radius=0.01, device=self.cfg.device)
+        system, springs = wa.make_cloth(
+            mesh,
+            density=0.25,
+            ks=(300.0, 80.0, 2.0),
+            kd=(0.01, 0.005, 0.0005),
+            pinned=np.arange(nx),
+            radius=0.01,
+            device=self.cfg.device,
+        )
         system.add_force(wa.Gravity())
         system.add_force(wa.AeroTriangles(mesh.triangles, cd=1.2))
         a, b = self._abdomen(0.0)
@@ -100,12 +114,25 @@ class WaspWalk(Scene):
 
     def define(self, cache) -> None:
         s, y = 6.0, self.ground
-        cache.static_mesh("/World/Ground", [(-s, y, -s), (s, y, -s), (s, y, s), (-s, y, s)], [4], [0, 3, 2, 1], color=(0.2, 0.21, 0.24))
+        cache.static_mesh(
+            "/World/Ground",
+            [(-s, y, -s), (s, y, -s), (s, y, s), (-s, y, s)],
+            [4],
+            [0, 3, 2, 1],
+            color=(0.2, 0.21, 0.24),
+        )
         # turned to walk along +x, across the default camera's view
         self.track = cache.skel(self.skel, self.skin, name="Wasp", baked=True, xform=self.placement)
         if self.cape is not None:
             m = self.cape_mesh
-            self.cape_track = cache.mesh("/World/Cape", [3] * len(m.triangles), m.triangles.reshape(-1), m.texcoords, color=(0.75, 0.1, 0.15), double_sided=True)
+            self.cape_track = cache.mesh(
+                "/World/Cape",
+                [3] * len(m.triangles),
+                m.triangles.reshape(-1),
+                m.texcoords,
+                color=(0.75, 0.1, 0.15),
+                double_sided=True,
+            )
         if self.fountain is not None:
             self.fountain_track = cache.points("/World/Fountain")
             self._fountain_offset = np.array([0.4, y, -1.4])
@@ -133,7 +160,13 @@ class WaspWalk(Scene):
         if self.fountain is not None:
             sysm = self.fountain.system
             alive = sysm.alive_mask()
-            self.fountain_track.write(frame, sysm.positions()[alive] + self._fountain_offset, sysm.velocities()[alive], widths=2 * self.fountain.cfg.radius, ids=np.flatnonzero(alive))
+            self.fountain_track.write(
+                frame,
+                sysm.positions()[alive] + self._fountain_offset,
+                sysm.velocities()[alive],
+                widths=2 * self.fountain.cfg.radius,
+                ids=sysm.ids()[alive],
+            )
 
 
 def _place(x, y, z, yaw=0.0):

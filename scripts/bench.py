@@ -54,7 +54,15 @@ def timeit(fn, repeat=7, warmup=1, sync=None):
 
 class Row:
     def __init__(self, name, what, ours, peer=None, peer_name="", unit="s", note=""):
-        self.name, self.what, self.ours, self.peer, self.peer_name, self.unit, self.note = name, what, ours, peer, peer_name, unit, note
+        self.name, self.what, self.ours, self.peer, self.peer_name, self.unit, self.note = (
+            name,
+            what,
+            ours,
+            peer,
+            peer_name,
+            unit,
+            note,
+        )
 
     @property
     def ratio(self):
@@ -100,6 +108,7 @@ def _numpy_fountain_step(x, v, m, area, r, g, half_rho_cd, wind, dt, e, mu):
 def particles_1m(device):
     """1M particles, gravity + drag + ground, one step (dt = 1/240 s)."""
     import warp as wp
+
     import warpanim as wa
 
     n, dt, steps, r = 1_000_000, 1 / 240, 10, 0.01
@@ -136,13 +145,23 @@ def particles_1m(device):
     ours = timeit(lambda: s.advance(dt * steps, substeps=steps), sync=lambda: wp.synchronize_device(s.device))
     ours = (ours[0] / steps, ours[1] / steps)
     peer = timeit(lambda: _numpy_fountain_step(x, v, *args), repeat=5)
-    return [Row("particles_1m", "1M particles: gravity + drag + ground, per step", ours, peer, "numpy (float32, vectorised)", note=f"same inputs: max deviation from numpy after 20 steps {err:.1e} m")]
+    return [
+        Row(
+            "particles_1m",
+            "1M particles: gravity + drag + ground, per step",
+            ours,
+            peer,
+            "numpy (float32, vectorised)",
+            note=f"same inputs: max deviation from numpy after 20 steps {err:.1e} m",
+        )
+    ]
 
 
 @case
 def nbody_4k(device):
     """N-body gravity (all pairs, softened) at 4,096 bodies, one step."""
     import warp as wp
+
     import warpanim as wa
 
     n, eps2 = 4096, 0.01**2
@@ -174,6 +193,7 @@ def nbody_4k(device):
 def graph_capture(device):
     """Launch overhead: a 1k-particle fountain frame (8 substeps, 7 launches each) with and without a graph."""
     import warp as wp
+
     import warpanim as wa
 
     def make():
@@ -189,7 +209,15 @@ def graph_capture(device):
     plain = timeit(lambda: [b.advance(1 / 24, 8, graph=False) for _ in range(24)], sync=sync)
     graph = timeit(lambda: [a.advance(1 / 24, 8, graph=True) for _ in range(24)], sync=sync)
     per = lambda t: (t[0] / 24, t[1] / 24)  # noqa: E731
-    return [Row("graph_capture", "fountain frame, 1k particles x 8 substeps: graph replay vs launches", per(graph), per(plain), "same system, one launch at a time")]
+    return [
+        Row(
+            "graph_capture",
+            "fountain frame, 1k particles x 8 substeps: graph replay vs launches",
+            per(graph),
+            per(plain),
+            "same system, one launch at a time",
+        )
+    ]
 
 
 @case
@@ -198,7 +226,20 @@ def cold_start(device):
     out = []
     with tempfile.TemporaryDirectory() as tmp:
         env = dict(os.environ, WARP_CACHE_PATH=os.path.join(tmp, "warpcache"))
-        exe = [sys.executable, "-m", "warpanim.cli", "run", "fountain", "--frames", "2", "--no-progress", "--device", device, "--out", os.path.join(tmp, "f.usdc")]
+        exe = [
+            sys.executable,
+            "-m",
+            "warpanim.cli",
+            "run",
+            "fountain",
+            "--frames",
+            "2",
+            "--no-progress",
+            "--device",
+            device,
+            "--out",
+            os.path.join(tmp, "f.usdc"),
+        ]
 
         def once():
             t = time.perf_counter()
@@ -210,8 +251,22 @@ def cold_start(device):
         cold = once()
         warm = [once() for _ in range(3)]
     wmed = statistics.median(w[1] for w in warm)
-    out.append(Row("cold_start_empty_cache", "`warpanim run fountain`: start to first simulated frame, empty kernel cache", (cold[1], cold[1]), note=f"process wall {cold[0]:.2f} s"))
-    out.append(Row("cold_start_full_cache", "same, kernel cache full (warm start)", (min(w[1] for w in warm), wmed), note=f"process wall {statistics.median(w[0] for w in warm):.2f} s"))
+    out.append(
+        Row(
+            "cold_start_empty_cache",
+            "`warpanim run fountain`: start to first simulated frame, empty kernel cache",
+            (cold[1], cold[1]),
+            note=f"process wall {cold[0]:.2f} s",
+        )
+    )
+    out.append(
+        Row(
+            "cold_start_full_cache",
+            "same, kernel cache full (warm start)",
+            (min(w[1] for w in warm), wmed),
+            note=f"process wall {statistics.median(w[0] for w in warm):.2f} s",
+        )
+    )
     return out
 
 
@@ -220,7 +275,10 @@ def _synthetic_skin(device, V=100_000, K=4, J=64, seed=0, width=None):
     from warpanim.rig import Joint, Skeleton, Skin, ball_dofs
 
     rng = np.random.default_rng(seed)
-    joints = [Joint(f"j{i}", -1 if i == 0 else int(rng.integers(0, i)), tuple(rng.uniform(-0.3, 0.3, 3)), ball_dofs()) for i in range(J)]
+    joints = [
+        Joint(f"j{i}", -1 if i == 0 else int(rng.integers(0, i)), tuple(rng.uniform(-0.3, 0.3, 3)), ball_dofs())
+        for i in range(J)
+    ]
     skel = Skeleton(joints, device=device)
     pts = rng.uniform(-1, 1, (V, 3))
     idx = np.argsort(rng.random((V, J)), axis=1)[:, :K]
@@ -236,10 +294,11 @@ def skin_100k(device):
     """Skinning 100k vertices x 4 influences x 64 joints, one frame (W B^-1 included)."""
     import warp as wp
     from pxr import Gf, Usd, UsdGeom, UsdSkel, Vt
+
     from warpanim.io.usd_skel import write_usd_skel
 
     skel, skin, pose = _synthetic_skin(device)
-    V, J = skin.num_vertices, skel.num_joints
+    V, _J = skin.num_vertices, skel.num_joints
     world = skel.fk_device(skel.as_dof_array(pose))
     mats = skin.skinning_matrices(world)
     mw = skin.morph_weight_array(None, 1)
@@ -275,7 +334,9 @@ def skin_100k(device):
         wts = Vt.FloatArray.FromNumpy(skin.joint_weights.reshape(-1).astype(np.float32))
         x3 = Vt.Matrix3dArray([m.ExtractRotationMatrix().GetInverse().GetTranspose() for m in xf])
         nbuf = Vt.Vec3fArray.FromNumpy(skin.rest_normals.astype(np.float32))
-        usd_n = timeit(lambda: UsdSkel.SkinNormalsLBS(Gf.Matrix3d(1.0), x3, idx, wts, skin.influence_width, nbuf, False), repeat=20)
+        usd_n = timeit(
+            lambda: UsdSkel.SkinNormalsLBS(Gf.Matrix3d(1.0), x3, idx, wts, skin.influence_width, nbuf, False), repeat=20
+        )
         out = Vt.Vec3fArray(rest)
         skin_q.ComputeSkinnedPoints(xf, out, 0)
         ours_points()
@@ -296,8 +357,21 @@ def skin_100k(device):
     _, skin8, _ = _synthetic_skin(device, width=8)
     t8 = timeit(lambda: skin8.deform_device(mats, mw, P), repeat=20, sync=sync)
     return [
-        Row("skin_100k_usdskel", "skin 100k verts x 4 infl x 64 joints, points", t_pts, usd_p, "UsdSkel ComputeSkinnedPoints (C++, 2 threads)", note=f"max deviation {err:.1e}"),
-        Row("skin_100k_usdskel_normals", "same, points + normals", t_both, usd_both, "UsdSkel ComputeSkinnedPoints + SkinNormalsLBS"),
+        Row(
+            "skin_100k_usdskel",
+            "skin 100k verts x 4 infl x 64 joints, points",
+            t_pts,
+            usd_p,
+            "UsdSkel ComputeSkinnedPoints (C++, 2 threads)",
+            note=f"max deviation {err:.1e}",
+        ),
+        Row(
+            "skin_100k_usdskel_normals",
+            "same, points + normals",
+            t_both,
+            usd_both,
+            "UsdSkel ComputeSkinnedPoints + SkinNormalsLBS",
+        ),
         Row("skin_100k_numpy", "same, points", t_pts, np_p, "numpy float32 (einsum)"),
         Row("skin_100k_width8", "same data padded to 8 influences vs packed to 4", t_pts, t8, "warpanim width 8"),
     ]
@@ -327,8 +401,8 @@ def _numpy_fk(parents, offsets, dofs):
 
 
 def _wasp(device):
-    from warpanim.io.course_data import course_data_dir
     import warpanim as wa
+    from warpanim.io.course_data import course_data_dir
 
     d = course_data_dir()
     skel = wa.read_skel(d / "wasp.skel", device=device)
@@ -348,13 +422,23 @@ def fk_10k_wasps(device):
     ours = timeit(lambda: skel.fk_device(d, out), repeat=10, sync=lambda: wp.synchronize_device(skel.device))
     peer = timeit(lambda: _numpy_fk(skel.parents, skel.offsets, dofs), repeat=5)
     err = float(np.abs(out.numpy() - _numpy_fk(skel.parents, skel.offsets, dofs)).max())
-    return [Row("fk_10k_wasps", "FK, 10,000 wasps x 23 joints", ours, peer, "numpy float32, batched over instances", note=f"max deviation {err:.1e}")]
+    return [
+        Row(
+            "fk_10k_wasps",
+            "FK, 10,000 wasps x 23 joints",
+            ours,
+            peer,
+            "numpy float32, batched over instances",
+            note=f"max deviation {err:.1e}",
+        )
+    ]
 
 
 @case
 def rig_1000_wasps(device):
     """Whole rig (DOF map + FK + blend shape + skin, points and normals) for 1,000 wasps."""
     import warp as wp
+
     import warpanim as wa
 
     skel, skin = _wasp(device)
@@ -383,7 +467,16 @@ def rig_1000_wasps(device):
 
     peer = timeit(numpy_rig, repeat=3)
     err = float(np.abs(rig.evaluate_device(xin)["points"].numpy() - numpy_rig()).max())
-    return [Row("rig_1000_wasps", "rig eval, 1,000 wasps (694 verts, 1 morph)", ours, peer, "numpy float32 (FK + morph + LBS, points only)", note=f"warpanim also does normals; max deviation {err:.1e}")]
+    return [
+        Row(
+            "rig_1000_wasps",
+            "rig eval, 1,000 wasps (694 verts, 1 morph)",
+            ours,
+            peer,
+            "numpy float32 (FK + morph + LBS, points only)",
+            note=f"warpanim also does normals; max deviation {err:.1e}",
+        )
+    ]
 
 
 # -- animation cases ---------------------------------------------------------------
@@ -404,7 +497,9 @@ def _numpy_channels(clip, t):
         r = np.floor((t - t0) / L)
         u = (t - t0) - r * L
         before, after = t < t0, t > t1
-        mode = np.where(before, EXTRAPOLATIONS.index(ch.extrapolate[0]), np.where(after, EXTRAPOLATIONS.index(ch.extrapolate[1]), 2))
+        mode = np.where(
+            before, EXTRAPOLATIONS.index(ch.extrapolate[0]), np.where(after, EXTRAPOLATIONS.index(ch.extrapolate[1]), 2)
+        )
         tm = np.where(mode >= 2, t0 + u, np.clip(t, t0, t1))
         s = np.clip(np.searchsorted(kt, tm, side="right") - 1, 0, len(kt) - 2)
         co = ch.coef.astype(np.float32)[s]
@@ -419,8 +514,9 @@ def _numpy_channels(clip, t):
 def channels_10k(device):
     """Channel evaluation: 10,000 characters x 72 channels (wasp_walk) at per-character times."""
     import warp as wp
-    from warpanim.io.course_data import course_data_dir
+
     import warpanim as wa
+    from warpanim.io.course_data import course_data_dir
 
     clip = wa.read_anim(course_data_dir() / "wasp_walk.anim", device=device)
     n = 10_000
@@ -437,8 +533,21 @@ def channels_10k(device):
     clip.packed.evaluate_device(tw, zero, out)
     err = float(np.abs(out.numpy() - _numpy_channels(clip, t)).max())
     return [
-        Row("channels_10k", "10,000 characters x 72 channels, binary search", ours, peer, "numpy float32 (searchsorted + Horner)", note=f"max deviation {err:.1e}"),
-        Row("channels_10k_cached", "same, cached span index (time moving forward)", cached, peer, "numpy float32 (searchsorted + Horner)"),
+        Row(
+            "channels_10k",
+            "10,000 characters x 72 channels, binary search",
+            ours,
+            peer,
+            "numpy float32 (searchsorted + Horner)",
+            note=f"max deviation {err:.1e}",
+        ),
+        Row(
+            "channels_10k_cached",
+            "same, cached span index (time moving forward)",
+            cached,
+            peer,
+            "numpy float32 (searchsorted + Horner)",
+        ),
     ]
 
 
@@ -446,8 +555,9 @@ def channels_10k(device):
 def crowd_pipeline(device):
     """The 1,000-wasp crowd per frame: player -> channels -> FK -> skin (points + normals)."""
     import warp as wp
-    from warpanim.io.course_data import course_data_dir
+
     import warpanim as wa
+    from warpanim.io.course_data import course_data_dir
 
     d = course_data_dir()
     skel = wa.read_skel(d / "wasp.skel", device=device)
@@ -469,7 +579,14 @@ def crowd_pipeline(device):
     chan = timeit(lambda: player.pose(), repeat=20, sync=sync)
     b = rig.evaluate_device(player.pose())
     fk = timeit(lambda: skel.fk_device(b["dofs"], b["world"]), repeat=20, sync=sync)
-    sk = timeit(lambda: (skin.skinning_matrices(b["world"], b["mats"]), skin.deform_device(b["mats"], b["morphs"], b["points"], b["normals"])), repeat=20, sync=sync)
+    sk = timeit(
+        lambda: (
+            skin.skinning_matrices(b["world"], b["mats"]),
+            skin.deform_device(b["mats"], b["morphs"], b["points"], b["normals"]),
+        ),
+        repeat=20,
+        sync=sync,
+    )
     note = f"channels {_fmt(chan[1])}, FK {_fmt(fk[1])}, skin {_fmt(sk[1])}"
     return [Row("crowd_pipeline", "1,000 wasps per frame: player + channels + FK + skin (694 verts)", ours, note=note)]
 
@@ -481,6 +598,7 @@ def _usd_write_rows(device, scene, label, what, frames=10):
     grow (a baked crowd frame is 16 MB; a real run saves and drops it every 16 frames).
     """
     import warp as wp
+
     from warpanim.io.usd_cache import UsdCache
 
     with tempfile.TemporaryDirectory() as tmp:
@@ -499,11 +617,18 @@ def crowd_usd_write(device):
     crowd = load_scene_module("crowd")
     walk = load_scene_module("wasp_walk")
     rows = []
-    for mode, what in (("skel", "1,000 wasps: pose -> FK -> joint samples of 1,000 SkelAnimations"), ("baked", "1,000 wasps: pose -> rig -> one baked Mesh (694k points + normals)")):
+    for mode, what in (
+        ("skel", "1,000 wasps: pose -> FK -> joint samples of 1,000 SkelAnimations"),
+        ("baked", "1,000 wasps: pose -> rig -> one baked Mesh (694k points + normals)"),
+    ):
         scene = crowd.build(crowd.Config(count=1000, mode=mode, device=device))
         rows.append(_usd_write_rows(device, scene, f"crowd_usd_{mode}", what))
     scene = walk.build(walk.Config(fountain=False, cape=False, device=device))
-    rows.append(_usd_write_rows(device, scene, "wasp_walk_usd", "one wasp: pose -> UsdSkel joint samples + baked Mesh", frames=30))
+    rows.append(
+        _usd_write_rows(
+            device, scene, "wasp_walk_usd", "one wasp: pose -> UsdSkel joint samples + baked Mesh", frames=30
+        )
+    )
     return rows
 
 
@@ -544,6 +669,7 @@ def _warp_cloth_grid():
 def cloth_vs_warp(device):
     """Cloth substep vs Warp's shipped cloth benchmark (WpIntegrator) and its numpy backend."""
     import warp as wp
+
     import warpanim as wa
 
     bench_cloth = _warp_cloth_grid()
@@ -552,7 +678,17 @@ def cloth_vs_warp(device):
     rows = []
     dt, substeps = 1.0 / 60.0, 16
     for dim in (32, 64, 128):
-        cloth = bench_cloth.Cloth(lower=(0.0, 0.0, 0.0), dx=dim, dy=dim, radius=0.1, stretch_stiffness=1000.0, bend_stiffness=1000.0, shear_stiffness=1000.0, mass=0.1, fix_corners=True)
+        cloth = bench_cloth.Cloth(
+            lower=(0.0, 0.0, 0.0),
+            dx=dim,
+            dy=dim,
+            radius=0.1,
+            stretch_stiffness=1000.0,
+            bend_stiffness=1000.0,
+            shear_stiffness=1000.0,
+            mass=0.1,
+            fix_corners=True,
+        )
         theirs = wp_cloth.WpIntegrator(cloth, device)
         sync = lambda: wp.synchronize_device(device)  # noqa: E731
         t_theirs = timeit(lambda: theirs.simulate(dt, substeps), repeat=5, sync=sync)
@@ -560,24 +696,92 @@ def cloth_vs_warp(device):
         pinned = cloth.inv_masses == 0
         sysm = wa.ParticleSystem(cloth.positions, mass=0.1, radius=0.0, pinned=pinned, device=device)
         sysm.add_force(wa.Gravity())
-        sysm.add_force(wa.SpringDampers(cloth.spring_indices.reshape(-1, 2), ks=cloth.spring_stiffness, kd=cloth.spring_damping, rest_length=cloth.spring_lengths))
-        sysm.add_force(wa.AeroTriangles(np.asarray(cloth.triangles).reshape(-1, 3), wind=wa.ConstantWind((2.0, 0.0, 1.0))))
+        sysm.add_force(
+            wa.SpringDampers(
+                cloth.spring_indices.reshape(-1, 2),
+                ks=cloth.spring_stiffness,
+                kd=cloth.spring_damping,
+                rest_length=cloth.spring_lengths,
+            )
+        )
+        sysm.add_force(
+            wa.AeroTriangles(np.asarray(cloth.triangles).reshape(-1, 3), wind=wa.ConstantWind((2.0, 0.0, 1.0)))
+        )
         sysm.add_constraint(wa.Ground(height=-10.0, friction=0.5))
         t_graph = timeit(lambda: sysm.advance(dt, substeps, graph=True), repeat=5, sync=sync)
         t_plain = timeit(lambda: sysm.advance(dt, substeps, graph=False), repeat=5, sync=sync)
         same = wa.ParticleSystem(cloth.positions, mass=0.1, radius=0.0, pinned=pinned, device=device)
         same.add_force(wa.Gravity())
-        same.add_force(wa.SpringDampers(cloth.spring_indices.reshape(-1, 2), ks=cloth.spring_stiffness, kd=cloth.spring_damping, rest_length=cloth.spring_lengths))
+        same.add_force(
+            wa.SpringDampers(
+                cloth.spring_indices.reshape(-1, 2),
+                ks=cloth.spring_stiffness,
+                kd=cloth.spring_damping,
+                rest_length=cloth.spring_lengths,
+            )
+        )
         t_same = timeit(lambda: same.advance(dt, substeps, graph=True), repeat=5, sync=sync)
         per = lambda t: (t[0] / substeps, t[1] / substeps)  # noqa: E731
         what = f"cloth {dim}x{dim} ({cloth.num_particles} particles, {cloth.num_springs} springs), per substep"
-        rows.append(Row(f"cloth_{dim}_warp_same_work", what + ", springs + gravity only (Warp's work), graph", per(t_same), per(t_theirs), "Warp's benchmark_cloth_warp WpIntegrator"))
-        rows.append(Row(f"cloth_{dim}_warp", what + ", graph; ours adds aero + ground", per(t_graph), per(t_theirs), "Warp's benchmark_cloth_warp WpIntegrator"))
-        rows.append(Row(f"cloth_{dim}_warp_nograph", what + ", no graph", per(t_plain), per(t_theirs), "Warp's benchmark_cloth_warp WpIntegrator"))
-        np_int = np_cloth.NpIntegrator(bench_cloth.Cloth(lower=(0.0, 0.0, 0.0), dx=dim, dy=dim, radius=0.1, stretch_stiffness=1000.0, bend_stiffness=1000.0, shear_stiffness=1000.0, mass=0.1, fix_corners=True))
+        rows.append(
+            Row(
+                f"cloth_{dim}_warp_same_work",
+                what + ", springs + gravity only (Warp's work), graph",
+                per(t_same),
+                per(t_theirs),
+                "Warp's benchmark_cloth_warp WpIntegrator",
+            )
+        )
+        rows.append(
+            Row(
+                f"cloth_{dim}_warp",
+                what + ", graph; ours adds aero + ground",
+                per(t_graph),
+                per(t_theirs),
+                "Warp's benchmark_cloth_warp WpIntegrator",
+            )
+        )
+        rows.append(
+            Row(
+                f"cloth_{dim}_warp_nograph",
+                what + ", no graph",
+                per(t_plain),
+                per(t_theirs),
+                "Warp's benchmark_cloth_warp WpIntegrator",
+            )
+        )
+        np_int = np_cloth.NpIntegrator(
+            bench_cloth.Cloth(
+                lower=(0.0, 0.0, 0.0),
+                dx=dim,
+                dy=dim,
+                radius=0.1,
+                stretch_stiffness=1000.0,
+                bend_stiffness=1000.0,
+                shear_stiffness=1000.0,
+                mass=0.1,
+                fix_corners=True,
+            )
+        )
         t_np = timeit(lambda: np_int.simulate(dt, 4), repeat=3)
-        rows.append(Row(f"cloth_{dim}_numpy", what + ", graph; ours adds aero + ground", per(t_graph), (t_np[0] / 4, t_np[1] / 4), "Warp's benchmark_cloth_numpy NpIntegrator"))
-        rows.append(Row(f"cloth_{dim}_numpy_same_work", what + ", springs + gravity only, graph", per(t_same), (t_np[0] / 4, t_np[1] / 4), "Warp's benchmark_cloth_numpy NpIntegrator"))
+        rows.append(
+            Row(
+                f"cloth_{dim}_numpy",
+                what + ", graph; ours adds aero + ground",
+                per(t_graph),
+                (t_np[0] / 4, t_np[1] / 4),
+                "Warp's benchmark_cloth_numpy NpIntegrator",
+            )
+        )
+        rows.append(
+            Row(
+                f"cloth_{dim}_numpy_same_work",
+                what + ", springs + gravity only, graph",
+                per(t_same),
+                (t_np[0] / 4, t_np[1] / 4),
+                "Warp's benchmark_cloth_numpy NpIntegrator",
+            )
+        )
     return rows
 
 
@@ -585,6 +789,7 @@ def cloth_vs_warp(device):
 def cloth_self_collision(device):
     """Cost of opt-in self-collision (HashGrid repulsion) on a 64x64 cloth substep."""
     import warp as wp
+
     import warpanim as wa
 
     mesh = wa.ClothMesh.grid_mesh(64, 64, size=(2.0, 2.0), center=(0, 1.0, 0))
@@ -604,20 +809,38 @@ def cloth_self_collision(device):
     ta = timeit(lambda: a.advance(1 / 240, a.sub), repeat=5, sync=sync)
     tb = timeit(lambda: b.advance(1 / 240, b.sub), repeat=5, sync=sync)
     per = lambda t: (t[0] / a.sub, t[1] / a.sub)  # noqa: E731
-    return [Row("cloth_self_collision", "64x64 cloth substep with self-collision (HashGrid rebuild + repulsion; no graph)", per(tb), per(ta), "the same cloth without self-collision (graph)", note="ratio < 1: the cost of self-collision")]
+    return [
+        Row(
+            "cloth_self_collision",
+            "64x64 cloth substep with self-collision (HashGrid rebuild + repulsion; no graph)",
+            per(tb),
+            per(ta),
+            "the same cloth without self-collision (graph)",
+            note="ratio < 1: the cost of self-collision",
+        )
+    ]
 
 
 @case
 def cloth_implicit(device):
     """Stiff cloth per frame: semi-implicit backward Euler at large steps vs symplectic Euler at its stability limit."""
     import warp as wp
+
     import warpanim as wa
 
     mesh = wa.ClothMesh.grid_mesh(48, 48, size=(1.0, 1.0), center=(0, 1.0, 0), axes="xy")
     frame = 1 / 60
 
     def make(integrator):
-        s, springs = wa.make_cloth(mesh, ks=(2.0e4, 5.0e3, 500.0), kd=(0.5, 0.2, 0.05), pinned=[48 * 47, 48 * 48 - 1], integrator=integrator, cg_iterations=20, device=device)
+        s, springs = wa.make_cloth(
+            mesh,
+            ks=(2.0e4, 5.0e3, 500.0),
+            kd=(0.5, 0.2, 0.05),
+            pinned=[48 * 47, 48 * 48 - 1],
+            integrator=integrator,
+            cg_iterations=20,
+            device=device,
+        )
         s.add_force(wa.Gravity())
         s.add_force(wa.AeroTriangles(mesh.triangles, wind=wa.ConstantWind((3.0, 0.0, 1.0))))
         s.add_constraint(wa.Ground(height=0.0))
@@ -643,9 +866,9 @@ def cloth_implicit(device):
 def sph_vs_warp(device):
     """WCSPH substep vs Warp's shipped example_sph.py (Example, stage_path=None), same particles and h."""
     import importlib.util
-    import math
 
     import warp as wp
+
     import warpanim as wa
     from warpanim.sim.sph import SPHFluid
 
@@ -662,9 +885,36 @@ def sph_vs_warp(device):
     def theirs():
         for _ in range(steps):
             ex.grid.build(ex.x, ex.smoothing_length)
-            wp.launch(mod.compute_density, dim=ex.n, inputs=[ex.grid.id, ex.x, ex.rho, ex.density_normalization, ex.smoothing_length], device=device)
-            wp.launch(mod.get_acceleration, dim=ex.n, inputs=[ex.grid.id, ex.x, ex.v, ex.rho, ex.a, ex.isotropic_exp, ex.base_density, ex.gravity, ex.pressure_normalization, ex.viscous_normalization, ex.smoothing_length], device=device)
-            wp.launch(mod.apply_bounds, dim=ex.n, inputs=[ex.x, ex.v, ex.damping_coef, ex.width, ex.height, ex.length], device=device)
+            wp.launch(
+                mod.compute_density,
+                dim=ex.n,
+                inputs=[ex.grid.id, ex.x, ex.rho, ex.density_normalization, ex.smoothing_length],
+                device=device,
+            )
+            wp.launch(
+                mod.get_acceleration,
+                dim=ex.n,
+                inputs=[
+                    ex.grid.id,
+                    ex.x,
+                    ex.v,
+                    ex.rho,
+                    ex.a,
+                    ex.isotropic_exp,
+                    ex.base_density,
+                    ex.gravity,
+                    ex.pressure_normalization,
+                    ex.viscous_normalization,
+                    ex.smoothing_length,
+                ],
+                device=device,
+            )
+            wp.launch(
+                mod.apply_bounds,
+                dim=ex.n,
+                inputs=[ex.x, ex.v, ex.damping_coef, ex.width, ex.height, ex.length],
+                device=device,
+            )
             wp.launch(mod.kick, dim=ex.n, inputs=[ex.v, ex.a, ex.dt], device=device)
             wp.launch(mod.drift, dim=ex.n, inputs=[ex.x, ex.v, ex.dt], device=device)
 
@@ -673,7 +923,7 @@ def sph_vs_warp(device):
     # the same particles, the same support radius (so the same neighbours), warpanim's WCSPH + walls
     with warnings_off():
         sysm = wa.ParticleSystem(x0, mass=ex.particle_mass, radius=0.0, device=device)
-        fluid = sysm.set_solver(SPHFluid(h=h, rho0=1.0, max_speed=10.0))
+        sysm.set_solver(SPHFluid(h=h, rho0=1.0, max_speed=10.0))
     sysm.add_force(wa.Gravity())
     sysm.add_constraint(wa.Box((0, 0, 0), (ex.width, ex.height, ex.length), friction=0.0))
     dt = ex.dt
@@ -682,15 +932,24 @@ def sph_vs_warp(device):
 
     st, nb = neighbor_lists(sysm.positions(), h, "hashgrid", device=device)
     per = lambda t: (t[0] / steps, t[1] / steps)  # noqa: E731
-    return [Row("sph_62k_warp", f"WCSPH substep, {n} particles, h = {h} ({len(nb) / n:.1f} neighbours each)", per(t_ours), per(t_theirs), "Warp's example_sph.py Example", note="ours: Tait EOS + artificial and Laplacian viscosity + NaN check")]
+    return [
+        Row(
+            "sph_62k_warp",
+            f"WCSPH substep, {n} particles, h = {h} ({len(nb) / n:.1f} neighbours each)",
+            per(t_ours),
+            per(t_theirs),
+            "Warp's example_sph.py Example",
+            note="ours: Tait EOS + artificial and Laplacian viscosity + NaN check",
+        )
+    ]
 
 
 @case
 def pcisph_cost(device):
     """PCISPH and DFSPH (incompressible, 0.1% tolerance) substep cost and iterations vs WCSPH, on a dam break."""
-    import math
 
     import warp as wp
+
     import warpanim as wa
     from warpanim.sim.dfsph import DFSPHFluid
     from warpanim.sim.pcisph import PCISPHFluid
@@ -709,7 +968,9 @@ def pcisph_cost(device):
         elif solver == "dfsph":
             f = s.set_solver(DFSPHFluid(h, d, dt_df, max_speed=4.0, boundary=wall, boundary_spacing=d / 2))
         else:
-            f = s.set_solver(wa.sim.sph.SPHFluid(h, 1000.0, max_speed=4.0, spacing=d, boundary=wall, boundary_spacing=d / 2))
+            f = s.set_solver(
+                wa.sim.sph.SPHFluid(h, 1000.0, max_speed=4.0, spacing=d, boundary=wall, boundary_spacing=d / 2)
+            )
         s.add_constraint(wa.Box((0, 0, 0), (1.6, 2.0, 0.6), friction=0.0))
         return s, f
 
@@ -744,9 +1005,21 @@ def pcisph_cost(device):
     per_sim_second = (t_p[1] / dt, t_w[1] / hw, t_d[1] / dt_df)
     return [
         Row("pcisph_substep", "PCISPH substep (dam break) vs a WCSPH substep", t_p, t_w, "warpanim WCSPH", note=note),
-        Row("pcisph_per_sim_second", "cost per simulated second: PCISPH vs WCSPH (ratio > 1: PCISPH cheaper)", (per_sim_second[0], per_sim_second[0]), (per_sim_second[1], per_sim_second[1]), "warpanim WCSPH"),
+        Row(
+            "pcisph_per_sim_second",
+            "cost per simulated second: PCISPH vs WCSPH (ratio > 1: PCISPH cheaper)",
+            (per_sim_second[0], per_sim_second[0]),
+            (per_sim_second[1], per_sim_second[1]),
+            "warpanim WCSPH",
+        ),
         Row("dfsph_substep", "DFSPH substep (dam break) vs a WCSPH substep", t_d, t_w, "warpanim WCSPH", note=note_d),
-        Row("dfsph_per_sim_second", "cost per simulated second: DFSPH vs WCSPH (ratio > 1: DFSPH cheaper)", (per_sim_second[2], per_sim_second[2]), (per_sim_second[1], per_sim_second[1]), "warpanim WCSPH"),
+        Row(
+            "dfsph_per_sim_second",
+            "cost per simulated second: DFSPH vs WCSPH (ratio > 1: DFSPH cheaper)",
+            (per_sim_second[2], per_sim_second[2]),
+            (per_sim_second[1], per_sim_second[1]),
+            "warpanim WCSPH",
+        ),
     ]
 
 
@@ -791,14 +1064,32 @@ def neighbor_search(device):
 
     def spatial():
         sh.build(xw)
-        wp.launch(K.hash_lists, n, inputs=[xw, h, 1.0 / h, sh.table_size, sh.order, sh.start, sh.end, start, dummy, 1], outputs=[counts], device=device)
+        wp.launch(
+            K.hash_lists,
+            n,
+            inputs=[xw, h, 1.0 / h, sh.table_size, sh.order, sh.start, sh.end, start, dummy, 1],
+            outputs=[counts],
+            device=device,
+        )
 
     t_grid = timeit(hashgrid, repeat=5, sync=sync)
     t_hash = timeit(spatial, repeat=5, sync=sync)
     t_kd = timeit(lambda: cKDTree(x).query_ball_point(x, h, return_length=True), repeat=3)
     rows = [
-        Row("neighbors_hashgrid", "100k uniform points, ~30 neighbours: build + count all pairs, wp.HashGrid", t_grid, t_kd, "scipy cKDTree (build + query_ball_point)"),
-        Row("neighbors_spatialhash", "same, the course's spatial hash (primes, radix-sorted compact buckets)", t_hash, t_kd, "scipy cKDTree (build + query_ball_point)"),
+        Row(
+            "neighbors_hashgrid",
+            "100k uniform points, ~30 neighbours: build + count all pairs, wp.HashGrid",
+            t_grid,
+            t_kd,
+            "scipy cKDTree (build + query_ball_point)",
+        ),
+        Row(
+            "neighbors_spatialhash",
+            "same, the course's spatial hash (primes, radix-sorted compact buckets)",
+            t_hash,
+            t_kd,
+            "scipy cKDTree (build + query_ball_point)",
+        ),
         Row("neighbors_hash_vs_grid", "uniform: course's spatial hash vs wp.HashGrid", t_hash, t_grid, "wp.HashGrid"),
     ]
     # a thin splash sheet in a large domain: HashGrid's fixed table collides, the course's hash does not
@@ -813,9 +1104,23 @@ def neighbor_search(device):
 
     def hash_sheet():
         sh2.build(xsw)
-        wp.launch(K.hash_lists, n, inputs=[xsw, hs, 1.0 / hs, sh2.table_size, sh2.order, sh2.start, sh2.end, start, dummy, 1], outputs=[counts], device=device)
+        wp.launch(
+            K.hash_lists,
+            n,
+            inputs=[xsw, hs, 1.0 / hs, sh2.table_size, sh2.order, sh2.start, sh2.end, start, dummy, 1],
+            outputs=[counts],
+            device=device,
+        )
 
-    rows.append(Row("neighbors_sheet_hash_vs_grid", "100k points in a thin sheet of a 10 m domain: course's spatial hash vs wp.HashGrid", timeit(hash_sheet, repeat=5, sync=sync), timeit(grid_sheet, repeat=5, sync=sync), "wp.HashGrid"))
+    rows.append(
+        Row(
+            "neighbors_sheet_hash_vs_grid",
+            "100k points in a thin sheet of a 10 m domain: course's spatial hash vs wp.HashGrid",
+            timeit(hash_sheet, repeat=5, sync=sync),
+            timeit(grid_sheet, repeat=5, sync=sync),
+            "wp.HashGrid",
+        )
+    )
     return rows
 
 
@@ -832,7 +1137,9 @@ def marching_cubes(device):
     for n in (64, 128):
         x = np.linspace(-1.2, 1.2, n)
         X, Y, Z = np.meshgrid(x, x, x, indexing="ij")
-        f = (np.sqrt(X**2 + Y**2 + Z**2) - 1.0 + 0.05 * np.sin(7 * X) * np.sin(5 * Y) * np.sin(6 * Z)).astype(np.float32)
+        f = (np.sqrt(X**2 + Y**2 + Z**2) - 1.0 + 0.05 * np.sin(7 * X) * np.sin(5 * Y) * np.sin(6 * Z)).astype(
+            np.float32
+        )
         mc = MarchingCubes(f.shape, x[1] - x[0], (x[0],) * 3, device=device)
         fw = wp.array(f, dtype=float, device=device)
         sync = lambda: wp.synchronize_device(device)  # noqa: E731
@@ -845,9 +1152,20 @@ def marching_cubes(device):
         p, _, t = mc.extract(f, 0.0)
         v, fs, _, _ = measure.marching_cubes(f, 0.0)
         note = f"ours {len(p)} verts {len(t)} tris, scikit-image {len(v)} / {len(fs)}"
-        rows.append(Row(f"mc_{n}_skimage", f"marching cubes {n}^3, welded mesh + normals", ours, sk, "scikit-image measure.marching_cubes (Lewiner)", note=note))
+        rows.append(
+            Row(
+                f"mc_{n}_skimage",
+                f"marching cubes {n}^3, welded mesh + normals",
+                ours,
+                sk,
+                "scikit-image measure.marching_cubes (Lewiner)",
+                note=note,
+            )
+        )
         tw = timeit(lambda: warp_mc.surface(fw, 0.0), repeat=5, sync=sync)
-        rows.append(Row(f"mc_{n}_warp", f"marching cubes {n}^3", ours, tw, "Warp's warp.geometry.IsoSurfaceMarchingCubes"))
+        rows.append(
+            Row(f"mc_{n}_warp", f"marching cubes {n}^3", ours, tw, "Warp's warp.geometry.IsoSurfaceMarchingCubes")
+        )
     return rows
 
 
@@ -866,7 +1184,9 @@ def write_results(rows, path, device_name):
         peer = "-" if r.peer is None else f"{_fmt(r.peer[0])} / {_fmt(r.peer[1])}"
         ratio = "-" if r.ratio is None else f"{r.ratio:.1f}x"
         what = r.what + (f" ({r.note})" if r.note else "")
-        lines.append(f"| {r.name} | {what} | {_fmt(r.ours[0])} / {_fmt(r.ours[1])} | {r.peer_name or '-'} | {peer} | {ratio} |")
+        lines.append(
+            f"| {r.name} | {what} | {_fmt(r.ours[0])} / {_fmt(r.ours[1])} | {r.peer_name or '-'} | {peer} | {ratio} |"
+        )
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(".tmp")
     tmp.write_text("\n".join(lines) + "\n")

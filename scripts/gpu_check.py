@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 import time
 
@@ -49,7 +48,10 @@ def skinning(dev):
     from warpanim.rig import Joint, Skeleton, Skin, ball_dofs
 
     rng = np.random.default_rng(1)
-    joints = [Joint(f"j{i}", -1 if i == 0 else int(rng.integers(0, i)), tuple(rng.uniform(-0.3, 0.3, 3)), ball_dofs()) for i in range(32)]
+    joints = [
+        Joint(f"j{i}", -1 if i == 0 else int(rng.integers(0, i)), tuple(rng.uniform(-0.3, 0.3, 3)), ball_dofs())
+        for i in range(32)
+    ]
     sk = Skeleton(joints, device=dev)
     V = 20000
     idx = np.argsort(rng.random((V, 32)), 1)[:, :4]
@@ -63,7 +65,11 @@ def channels(dev):
     from warpanim.anim import Channel, Clip
 
     keys = [(0.0, 1.0), (0.3, 2.5), (1.5, -1.0), (1.9, 0.5), (4.0, 3.0)]
-    chans = [Channel([(t, v, r, r) for t, v in keys], e) for r in ("flat", "linear", "smooth", 1.3) for e in (("constant", "linear"), ("cycle", "cycle_offset"), ("bounce", "bounce"))]
+    chans = [
+        Channel([(t, v, r, r) for t, v in keys], e)
+        for r in ("flat", "linear", "smooth", 1.3)
+        for e in (("constant", "linear"), ("cycle", "cycle_offset"), ("bounce", "bounce"))
+    ]
     return Clip(chans, device=dev).evaluate(np.linspace(-20, 25, 5000)).reshape(-1)
 
 
@@ -107,14 +113,22 @@ def jump(dev):
     from warpanim.anim.jump import jump_clips, jump_machine
     from warpanim.anim.statemachine import run_script
 
-    sm = jump_machine(jump_clips([0, 1, 0], [0, 0.6, 0.5], [0, 1, -0.3], height_dof=1, device=dev)).instantiate(4, device=dev)
+    sm = jump_machine(jump_clips([0, 1, 0], [0, 0.6, 0.5], [0, 1, -0.3], height_dof=1, device=dev)).instantiate(
+        4, device=dev
+    )
     hist = run_script(sm, [(0.1, "JUMP_PRESS"), (1.0, "JUMP_RELEASE"), (2.0, "NEAR_GROUND")], fps=60, frames=200)
     return np.array([sm.state_names.index(s) for frame in hist for s in frame], dtype=np.float64)
 
 
 def nbody(dev):
     rng = np.random.default_rng(2)
-    s = wa.ParticleSystem(rng.normal(0, 1, (512, 3)), rng.normal(0, 0.1, (512, 3)), mass=rng.uniform(0.5, 1.5, 512), radius=0.0, device=dev)
+    s = wa.ParticleSystem(
+        rng.normal(0, 1, (512, 3)),
+        rng.normal(0, 0.1, (512, 3)),
+        mass=rng.uniform(0.5, 1.5, 512),
+        radius=0.0,
+        device=dev,
+    )
     s.add_force(wa.NBodyGravity(G=0.01, softening=0.05))
     for _ in range(10):
         s.advance(0.01, 5)
@@ -125,7 +139,10 @@ def fk(dev):
     from warpanim.rig import Joint, Skeleton, ball_dofs
 
     rng = np.random.default_rng(3)
-    joints = [Joint(f"j{i}", -1 if i == 0 else int(rng.integers(0, i)), tuple(rng.uniform(-0.3, 0.3, 3)), ball_dofs()) for i in range(40)]
+    joints = [
+        Joint(f"j{i}", -1 if i == 0 else int(rng.integers(0, i)), tuple(rng.uniform(-0.3, 0.3, 3)), ball_dofs())
+        for i in range(40)
+    ]
     sk = Skeleton(joints, device=dev)
     return sk.fk(rng.uniform(-2, 2, (64, sk.num_dofs))).reshape(-1)
 
@@ -153,7 +170,9 @@ def _column(dev, solver):
     x = lattice((0, 0, 0), (0.3, 0.4, 0.3), d)
     s = wa.ParticleSystem(x, mass=calibrated_mass(d, 2 * d, 1000.0), radius=0.5 * d, device=dev)
     s.add_force(wa.Gravity())
-    fl = s.set_solver(solver(2 * d, d, dt, boundary=box_boundary((0, 0, 0), (0.3, 0.8, 0.3), d / 2), boundary_spacing=d / 2))
+    fl = s.set_solver(
+        solver(2 * d, d, dt, boundary=box_boundary((0, 0, 0), (0.3, 0.8, 0.3), d / 2), boundary_spacing=d / 2)
+    )
     for _ in range(20):
         s.step(dt)
     return fl
@@ -199,7 +218,23 @@ def hair(dev):
     return s.positions()
 
 
-CHECKS = {"springs": (springs, 1e-4), "fountain": (fountain, 1e-3), "skinning": (skinning, 1e-5), "channels": (channels, 1e-5), "cloth": (cloth, 1e-3), "sph": (sph, 2e-2), "marching_cubes": (surface, 1e-5), "jump_state_machine": (jump, 0.0), "nbody": (nbody, 1e-4), "fk": (fk, 1e-5), "sph_periodic_cohesion_xsph": (sph_periodic, 2e-2), "pcisph_boundary": (pcisph, 2e-2), "dfsph_boundary": (dfsph, 2e-2), "neighbour_lists": (neighbours, 0.0), "hair": (hair, 1e-3)}
+CHECKS = {
+    "springs": (springs, 1e-4),
+    "fountain": (fountain, 1e-3),
+    "skinning": (skinning, 1e-5),
+    "channels": (channels, 1e-5),
+    "cloth": (cloth, 1e-3),
+    "sph": (sph, 2e-2),
+    "marching_cubes": (surface, 1e-5),
+    "jump_state_machine": (jump, 0.0),
+    "nbody": (nbody, 1e-4),
+    "fk": (fk, 1e-5),
+    "sph_periodic_cohesion_xsph": (sph_periodic, 2e-2),
+    "pcisph_boundary": (pcisph, 2e-2),
+    "dfsph_boundary": (dfsph, 2e-2),
+    "neighbour_lists": (neighbours, 0.0),
+    "hair": (hair, 1e-3),
+}
 
 
 def main():
@@ -222,7 +257,12 @@ def main():
             err = float(np.abs(a - b).max() / scale)
             ok = err <= tol
         ok_all &= ok
-        report["checks"][name] = {"max_relative_difference": err, "tolerance": tol, "pass": bool(ok), "seconds": round(time.perf_counter() - t, 2)}
+        report["checks"][name] = {
+            "max_relative_difference": err,
+            "tolerance": tol,
+            "pass": bool(ok),
+            "seconds": round(time.perf_counter() - t, 2),
+        }
         print(f"{'PASS' if ok else 'FAIL'} {name:20s} cpu vs {args.device}: {err:.2e} (tol {tol:g})", flush=True)
     report["pass"] = bool(ok_all)
     if args.out:

@@ -32,7 +32,10 @@ def _find_course_data() -> tuple[Path | None, str]:
     if (SHARED_DATA / "wasp.skel").is_file():
         os.environ[COURSE_ENV] = str(SHARED_DATA)
         return SHARED_DATA, ""
-    return None, f"course data not found at {SHARED_DATA} (only present beside the team's checkout) and {COURSE_ENV} is not set"
+    return (
+        None,
+        f"course data not found at {SHARED_DATA} (only present beside the team's checkout) and {COURSE_ENV} is not set",
+    )
 
 
 COURSE_DATA, COURSE_DATA_MISSING = _find_course_data()

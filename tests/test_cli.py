@@ -21,7 +21,24 @@ def _run(capsys, *argv):
 
 def test_run_writes_a_cache_that_info_and_usd_read_back(tmp_path, capsys):
     out = tmp_path / "f.usdc"
-    rc, text, _ = _run(capsys, "run", "fountain", "--frames", "4", "--fps", "30", "--substeps", "2", "--device", "cpu", "--out", str(out), "--set", "rate=500", "--no-progress")
+    rc, text, _ = _run(
+        capsys,
+        "run",
+        "fountain",
+        "--frames",
+        "4",
+        "--fps",
+        "30",
+        "--substeps",
+        "2",
+        "--device",
+        "cpu",
+        "--out",
+        str(out),
+        "--set",
+        "rate=500",
+        "--no-progress",
+    )
     assert rc == 0 and out.exists()
     stage = Usd.Stage.Open(str(out))
     assert stage.GetTimeCodesPerSecond() == 30 and stage.GetEndTimeCode() == 3
@@ -41,7 +58,7 @@ def test_scenes_lists_fountain_and_orbits(capsys):
 
 
 DROP_SCENE = textwrap.dedent(
-    '''
+    """
     import dataclasses
     import warpanim as wa
     from warpanim.scene import Scene, SceneConfig
@@ -65,7 +82,7 @@ DROP_SCENE = textwrap.dedent(
 
     def build(cfg):
         return Drop(cfg)
-    '''
+    """
 )
 
 
@@ -85,7 +102,20 @@ def test_blow_up_exits_1_names_frame_and_step_and_leaves_only_a_partial(tmp_path
     scene.write_text(DROP_SCENE)
     out = tmp_path / "o.usdc"
     # 3e38 m/s at 1/48 s a step: x = k 6.25e36 passes float32's 3.4028e38 at k = 55 (step 54, frame 28)
-    rc, _, err = _run(capsys, "run", str(scene), "--frames", "40", "--substeps", "2", "--out", str(out), "--set", "speed=3e38", "--no-progress")
+    rc, _, err = _run(
+        capsys,
+        "run",
+        str(scene),
+        "--frames",
+        "40",
+        "--substeps",
+        "2",
+        "--out",
+        str(out),
+        "--set",
+        "speed=3e38",
+        "--no-progress",
+    )
     assert rc == 1
     assert "frame 28: simulation went non-finite at step 54: particle 0" in err
     assert not out.exists()

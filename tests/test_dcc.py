@@ -50,7 +50,10 @@ def test_expected_points_for_a_particle_cache_are_its_time_samples(tmp_path):
     np.testing.assert_array_equal(exp["/World/Fountain"][5], np.asarray(pts, dtype=np.float64))
 
 
-@pytest.mark.skipif(os.environ.get("WARPANIM_DCC") != "1", reason="Blender check is opt-in: WARPANIM_DCC=1 or scripts/test --dcc (installs bpy 5.0.1, 374 MB)")
+@pytest.mark.skipif(
+    os.environ.get("WARPANIM_DCC") != "1",
+    reason="Blender check is opt-in: WARPANIM_DCC=1 or scripts/test --dcc (installs bpy 5.0.1, 374 MB)",
+)
 def test_blender_imports_every_export_kind_within_1e5_of_warpanim():
     r = subprocess.run([str(ROOT / "scripts" / "dcc-check")], capture_output=True, text=True, timeout=1200)
     report = json.loads((ROOT / "out" / "dcc" / "report.json").read_text())

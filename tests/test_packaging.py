@@ -32,10 +32,17 @@ def _copy_source(dst: Path) -> Path:
     """The checkout as a clean clone would have it (tracked and unignored files), so that a
     stale build/ or egg-info in the checkout can neither leak into the wheel nor be written to."""
     try:
-        listed = subprocess.run(
-            ["git", "ls-files", "-z", "--cached", "--others", "--exclude-standard"],
-            cwd=ROOT, capture_output=True, check=True, timeout=60,
-        ).stdout.decode().split("\0")
+        listed = (
+            subprocess.run(
+                ["git", "ls-files", "-z", "--cached", "--others", "--exclude-standard"],
+                cwd=ROOT,
+                capture_output=True,
+                check=True,
+                timeout=60,
+            )
+            .stdout.decode()
+            .split("\0")
+        )
     except (OSError, subprocess.CalledProcessError):  # not a git checkout
         listed = None
     if listed is None:
@@ -66,8 +73,22 @@ def source(tmp_path_factory):
 def wheel(source, tmp_path_factory):
     out = tmp_path_factory.mktemp("wheel")
     # --check-build-dependencies: a too-old setuptools in the venv fails with a clear message.
-    _run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "--check-build-dependencies",
-          "--no-index", "--quiet", "--wheel-dir", str(out), str(source)])
+    _run(
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "wheel",
+            "--no-deps",
+            "--no-build-isolation",
+            "--check-build-dependencies",
+            "--no-index",
+            "--quiet",
+            "--wheel-dir",
+            str(out),
+            str(source),
+        ]
+    )
     (whl,) = out.glob("warpanim-*.whl")
     return whl
 
@@ -78,7 +99,9 @@ def fresh_venv(wheel, tmp_path_factory):
     venv = tmp_path_factory.mktemp("venv") / "venv"
     _run([sys.executable, "-m", "venv", "--without-pip", str(venv)])
     vpy = venv / "bin" / "python"
-    _run([sys.executable, "-m", "pip", "--python", str(vpy), "install", "--no-deps", "--no-index", "--quiet", str(wheel)])
+    _run(
+        [sys.executable, "-m", "pip", "--python", str(vpy), "install", "--no-deps", "--no-index", "--quiet", str(wheel)]
+    )
     site = Path(_run([str(vpy), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"]).stdout.strip())
     deps = dict.fromkeys(sysconfig.get_paths()[k] for k in ("purelib", "platlib"))
     (site / "zz_warpanim_test_deps.pth").write_text("".join(f"{d}\n" for d in deps))
@@ -87,7 +110,11 @@ def fresh_venv(wheel, tmp_path_factory):
 
 def _clean_env():
     """The environment of a user's shell: nothing pointing into the checkout or at course files."""
-    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME", "PYTHONSTARTUP", "WARPANIM_CSE169_DATA")}
+    env = {
+        k: v
+        for k, v in os.environ.items()
+        if k not in ("PYTHONPATH", "PYTHONHOME", "PYTHONSTARTUP", "WARPANIM_CSE169_DATA")
+    }
     env.pop("VIRTUAL_ENV", None)
     return env
 
@@ -138,7 +165,10 @@ def test_installed_wheel_imports_every_module_from_the_fresh_venv_not_the_checko
     venv = fresh_venv.resolve()
     for name, file in files.items():
         assert Path(file).resolve().is_relative_to(venv), f"{name} imported from {file}, not from the fresh venv"
-    assert Path(files["warpanim"]).resolve().parent == venv / "lib" / f"python{sys.version_info[0]}.{sys.version_info[1]}" / "site-packages" / "warpanim"
+    assert (
+        Path(files["warpanim"]).resolve().parent
+        == venv / "lib" / f"python{sys.version_info[0]}.{sys.version_info[1]}" / "site-packages" / "warpanim"
+    )
 
 
 def test_installed_console_script_lists_and_runs_the_shipped_scenes(fresh_venv, tmp_path):
@@ -148,5 +178,9 @@ def test_installed_console_script_lists_and_runs_the_shipped_scenes(fresh_venv, 
     shipped = {p.stem for p in (ROOT / "scenes").glob("*.py") if not p.stem.startswith("_")}
     assert listed == shipped
     out = tmp_path / "f.usda"
-    _run([str(exe), "run", "fountain", "--frames", "2", "--device", "cpu", "--out", str(out), "--no-progress"], cwd=tmp_path, env=_clean_env())
+    _run(
+        [str(exe), "run", "fountain", "--frames", "2", "--device", "cpu", "--out", str(out), "--no-progress"],
+        cwd=tmp_path,
+        env=_clean_env(),
+    )
     assert out.is_file()

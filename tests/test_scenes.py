@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from warpanim.scene import apply_overrides, load_scene_module, run_scene, scene_names
 from warpanim.errors import ConfigError
+from warpanim.scene import apply_overrides, load_scene_module, run_scene, scene_names
 
 
 @pytest.mark.parametrize("name", ["fountain", "orbits"])

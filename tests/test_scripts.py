@@ -7,7 +7,13 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_setup_refuses_unknown_extras_before_installing_anything():
-    r = subprocess.run(["bash", "-c", f"source {ROOT / 'scripts' / '_setup.sh'} --frames"], capture_output=True, text=True, cwd=ROOT, timeout=60)
+    r = subprocess.run(
+        ["bash", "-c", f"source {ROOT / 'scripts' / '_setup.sh'} --frames"],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=60,
+    )
     assert r.returncode == 1 and "unknown extras '--frames'" in r.stderr
 
 
@@ -22,7 +28,7 @@ def _course_env(root, preset=None):
     env = {"PATH": "/usr/bin:/bin", "ROOT": str(root)}
     if preset is not None:
         env["WARPANIM_CSE169_DATA"] = preset
-    cmd = f"set -euo pipefail; source {ROOT / 'scripts' / '_course_data.sh'}; printf %s \"${{WARPANIM_CSE169_DATA:-}}\""
+    cmd = f'set -euo pipefail; source {ROOT / "scripts" / "_course_data.sh"}; printf %s "${{WARPANIM_CSE169_DATA:-}}"'
     r = subprocess.run(["bash", "-c", cmd], capture_output=True, text=True, env=env, timeout=60)
     assert r.returncode == 0, r.stderr
     return r.stdout

@@ -143,7 +143,9 @@ def cmd_convert(args) -> int:
         raise WarpanimError("convert: expected SKEL [SKIN] [MORPH ...] [ANIM]")
     kinds = [f.suffix.lower() for f in files]
     if kinds[0] != ".skel" or any(k not in (".skin", ".morph") for k in kinds[1:]) or kinds.count(".skin") > 1:
-        raise WarpanimError("convert: expected SKEL [SKIN] [MORPH ...] (.skel first, at most one .skin, morphs need the skin)")
+        raise WarpanimError(
+            "convert: expected SKEL [SKIN] [MORPH ...] (.skel first, at most one .skin, morphs need the skin)"
+        )
     if ".morph" in kinds and ".skin" not in kinds[1:2]:
         raise WarpanimError("convert: a .morph needs the .skin right after the .skel")
     skel = read_skel(files[0])
@@ -157,7 +159,9 @@ def cmd_convert(args) -> int:
 
         clip = read_anim(anims[0])
         if clip.num_channels != skel.num_dofs:
-            raise WarpanimError(f"convert: {anims[0]} has {clip.num_channels} channels but {files[0]} has {skel.num_dofs} DOFs")
+            raise WarpanimError(
+                f"convert: {anims[0]} has {clip.num_channels} channels but {files[0]} has {skel.num_dofs} DOFs"
+            )
     path = write_usd_skel(args.out, skel, skin, animation=clip, fps=args.fps, name=name, baked=args.baked)
     what = f"{skel.num_joints} joints, {skel.num_dofs} DOFs"
     if clip is not None:

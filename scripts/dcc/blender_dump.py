@@ -19,7 +19,16 @@ def main():
     bpy.ops.wm.read_factory_settings(use_empty=True)
     bpy.ops.wm.usd_import(filepath=path)  # Blender's default options: what an artist gets
     scene = bpy.context.scene
-    data, meta = {}, {"blender": bpy.app.version_string, "fps": scene.render.fps, "frame_start": scene.frame_start, "frame_end": scene.frame_end, "objects": {}}
+    data, meta = (
+        {},
+        {
+            "blender": bpy.app.version_string,
+            "fps": scene.render.fps,
+            "frame_start": scene.frame_start,
+            "frame_end": scene.frame_end,
+            "objects": {},
+        },
+    )
     for f in frames:
         scene.frame_set(int(f))
         dg = bpy.context.evaluated_depsgraph_get()

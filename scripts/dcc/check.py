@@ -51,7 +51,11 @@ def export(out_dir: Path) -> list[Path]:
     if d is not None:
         skel = wa.read_skel(d / "wasp.skel")
         skin = wa.read_skin(d / "wasp.skin", skel)
-        files.append(wa.write_usd_skel(out_dir / "wasp_walk.usdc", skel, skin, animation=wa.read_anim(d / "wasp_walk.anim"), name="Wasp"))
+        files.append(
+            wa.write_usd_skel(
+                out_dir / "wasp_walk.usdc", skel, skin, animation=wa.read_anim(d / "wasp_walk.anim"), name="Wasp"
+            )
+        )
         head = wa.read_skel(d / "head.skel")
         face = wa.read_skin(d / "head_tex.skin", head)
         for m in ("head1", "head2"):
@@ -60,18 +64,32 @@ def export(out_dir: Path) -> list[Path]:
         w = np.stack([0.5 - 0.5 * np.cos(np.linspace(0, 2 * np.pi, T)), np.linspace(0, 1, T)], 1)
         poses = np.tile(head.pose_dofs(), (T, 1))
         poses[:, 4] = np.linspace(-0.5, 0.5, T)
-        files.append(wa.write_usd_skel(out_dir / "head_blendshapes.usdc", head, face, animation=poses, morph_animation=w, name="Head"))
+        files.append(
+            wa.write_usd_skel(
+                out_dir / "head_blendshapes.usdc", head, face, animation=poses, morph_animation=w, name="Head"
+            )
+        )
         mod = load_scene_module("crowd")  # several characters in one file: referenced prototype, and baked
-        files.append(run_scene(mod.build(mod.Config(frames=12, count=4, mode="skel", device="cpu")), out_dir / "crowd_skel.usdc"))
-        files.append(run_scene(mod.build(mod.Config(frames=12, count=4, mode="baked", device="cpu")), out_dir / "crowd_baked.usdc"))
+        files.append(
+            run_scene(mod.build(mod.Config(frames=12, count=4, mode="skel", device="cpu")), out_dir / "crowd_skel.usdc")
+        )
+        files.append(
+            run_scene(
+                mod.build(mod.Config(frames=12, count=4, mode="baked", device="cpu")), out_dir / "crowd_baked.usdc"
+            )
+        )
     mod = load_scene_module("fountain")
     files.append(run_scene(mod.build(mod.Config(frames=24, device="cpu")), out_dir / "particles.usdc"))
     mod = load_scene_module("flag")
     files.append(run_scene(mod.build(mod.Config(frames=24, nx=20, ny=14, device="cpu")), out_dir / "cloth.usdc"))
     mod = load_scene_module("hair")
-    files.append(run_scene(mod.build(mod.Config(frames=24, strands=100, segments=8, device="cpu")), out_dir / "hair_curves.usdc"))
+    files.append(
+        run_scene(mod.build(mod.Config(frames=24, strands=100, segments=8, device="cpu")), out_dir / "hair_curves.usdc")
+    )
     mod = load_scene_module("dam_break")
-    files.append(run_scene(mod.build(mod.Config(frames=12, spacing=0.08, device="cpu")), out_dir / "marching_cubes.usdc"))
+    files.append(
+        run_scene(mod.build(mod.Config(frames=12, spacing=0.08, device="cpu")), out_dir / "marching_cubes.usdc")
+    )
     return files
 
 
@@ -100,7 +118,9 @@ def expected(path, frames) -> dict:
             root = UsdSkel.Root.Find(prim)
             skel, skin = read_usd_skel(path, device="cpu", root=str(root.GetPath()))
             clip = read_usd_anim(path, skel, root=str(root.GetPath()))
-            anim = UsdSkel.Animation(stage.GetPrimAtPath(str(UsdSkel.BindingAPI(root.GetPrim()).GetAnimationSourceRel().GetTargets()[0])))
+            anim = UsdSkel.Animation(
+                stage.GetPrimAtPath(str(UsdSkel.BindingAPI(root.GetPrim()).GetAnimationSourceRel().GetTargets()[0]))
+            )
         for f in frames:
             t = Usd.TimeCode(f)
             world = np.array(UsdGeom.XformCache(t).GetLocalToWorldTransform(prim), dtype=np.float64)
@@ -197,8 +217,12 @@ def main(argv):
         ok = compare(Path(argv[1]), [Path(f) for f in argv[2:]])
         rep = json.loads(Path(argv[1]).read_text())
         for e in rep["files"]:
-            worst = max((fr.get("max_error_relative", np.inf) for p in e["prims"] for fr in p["frames"].values()), default=None)
-            print(f"{'PASS' if e['pass'] else 'FAIL'} {e['file']}: {len(e['validation_errors'])} validation errors, worst relative error {worst}")
+            worst = max(
+                (fr.get("max_error_relative", np.inf) for p in e["prims"] for fr in p["frames"].values()), default=None
+            )
+            print(
+                f"{'PASS' if e['pass'] else 'FAIL'} {e['file']}: {len(e['validation_errors'])} validation errors, worst relative error {worst}"
+            )
         return 0 if ok else 1
     raise SystemExit(f"unknown command {argv[0]}")
 

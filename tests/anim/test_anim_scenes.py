@@ -69,7 +69,9 @@ def test_the_cape_follows_the_walking_wasps_root_joint_and_stays_off_its_abdomen
     cape = UsdGeom.Mesh(stage.GetPrimAtPath("/World/Cape"))
     for f in (0, 12, 24):
         p = np.asarray(cape.GetPointsAttr().Get(f))
-        np.testing.assert_allclose(p[: len(sc.CAPE_TOP)], sc._cape_targets(f * sc.frame_dt), atol=2e-5)  # pinned to the joint
+        np.testing.assert_allclose(
+            p[: len(sc.CAPE_TOP)], sc._cape_targets(f * sc.frame_dt), atol=2e-5
+        )  # pinned to the joint
         a, b = sc._abdomen(f * sc.frame_dt)
         ab = b - a
         s_ = np.clip((p - a) @ ab / (ab @ ab), 0, 1)

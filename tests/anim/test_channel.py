@@ -79,7 +79,9 @@ def test_extrapolation_modes_far_outside_the_range(periods):
     bounce = Channel(keys, ("bounce", "bounce"))
     for k in (periods, -periods):
         np.testing.assert_allclose(cyc.evaluate(probe + k * L), base, atol=1e-9)
-        np.testing.assert_allclose(off.evaluate(probe + k * L), base + k * delta, atol=1e-9)  # the value span once per repeat
+        np.testing.assert_allclose(
+            off.evaluate(probe + k * L), base + k * delta, atol=1e-9
+        )  # the value span once per repeat
         # bounce: odd repeats run backwards, even repeats forwards
         mirrored = Channel(keys).evaluate(t0 + t1 - probe)
         np.testing.assert_allclose(bounce.evaluate(probe + k * L), mirrored if k % 2 else base, atol=1e-9)
@@ -92,7 +94,11 @@ def test_extrapolation_modes_far_outside_the_range(periods):
 
 
 def test_kernel_matches_the_float64_channel_for_every_mode_and_derivative():
-    chans = [Channel(_keys(r, r), (a, b)) for r in ("flat", "linear", "smooth", 1.3) for a, b in (("constant", "linear"), ("cycle", "cycle_offset"), ("bounce", "bounce"))]
+    chans = [
+        Channel(_keys(r, r), (a, b))
+        for r in ("flat", "linear", "smooth", 1.3)
+        for a, b in (("constant", "linear"), ("cycle", "cycle_offset"), ("bounce", "bounce"))
+    ]
     chans.append(Channel([(2.0, 7.0)], ("cycle", "linear")))
     clip = Clip(chans, device="cpu")
     t = np.linspace(-45, 50, 2001)

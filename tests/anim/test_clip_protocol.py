@@ -38,7 +38,9 @@ def _walk(num_dofs, phase=0.0, name="walk"):
     chans = []
     for d in range(num_dofs):
         keys = [(t, 0.5 * math.sin(2.1 * t + 0.7 * d + phase) + (0.8 * t if d == 2 else 0.0)) for t in times]
-        chans.append(Channel(keys, ("cycle_offset", "cycle_offset") if d == 2 else ("cycle", "cycle"), name=f"{name}[{d}]"))
+        chans.append(
+            Channel(keys, ("cycle_offset", "cycle_offset") if d == 2 else ("cycle", "cycle"), name=f"{name}[{d}]")
+        )
     return Clip(chans, name=name, device=DEVICE)
 
 
@@ -110,14 +112,20 @@ def test_a_baked_clip_is_linear_channels_and_matches_them_with_derivatives():
     fps, start = 12.0, 0.5
     baked = BakedClip(frames, fps, start, device=DEVICE)
     t_keys = start + np.arange(25) / fps
-    linear = Clip([Channel([(t, v, "linear", "linear") for t, v in zip(t_keys, frames[:, c])]) for c in range(4)], device=DEVICE)
+    linear = Clip(
+        [Channel([(t, v, "linear", "linear") for t, v in zip(t_keys, frames[:, c])]) for c in range(4)], device=DEVICE
+    )
     t = rng.uniform(*baked.range, 400)
     np.testing.assert_allclose(baked.evaluate(t), linear.evaluate(t), atol=1e-5)
     np.testing.assert_allclose(baked.evaluate(t, derivative=True), linear.evaluate(t, derivative=True), atol=1e-4)
     span = np.clip(np.floor((t - start) * fps).astype(int), 0, 23)
-    np.testing.assert_allclose(baked.evaluate(t, derivative=True), (frames[span + 1] - frames[span]) * fps, rtol=1e-4, atol=1e-4)
+    np.testing.assert_allclose(
+        baked.evaluate(t, derivative=True), (frames[span + 1] - frames[span]) * fps, rtol=1e-4, atol=1e-4
+    )
     at_keys = baked.evaluate(t_keys)
-    np.testing.assert_array_equal(at_keys[:-1], frames[:-1].astype(np.float32))  # each frame exactly (u = 0 in its span)
+    np.testing.assert_array_equal(
+        at_keys[:-1], frames[:-1].astype(np.float32)
+    )  # each frame exactly (u = 0 in its span)
     np.testing.assert_allclose(at_keys[-1], frames[-1], atol=2e-6)  # the last one is the end of the last span
 
 
@@ -127,7 +135,9 @@ def test_baked_extrapolation_holds_the_ends_by_default_and_follows_every_rule():
     hold = BakedClip(frames, 6.0, 1.0, device=DEVICE)
     t0, t1 = hold.range
     assert (t0, t1) == (1.0, 3.0)
-    np.testing.assert_allclose(hold.evaluate([t0 - 5.0, t0 - 0.1, t1 + 0.1, t1 + 7.0]), frames[[0, 0, -1, -1]], atol=1e-6)
+    np.testing.assert_allclose(
+        hold.evaluate([t0 - 5.0, t0 - 0.1, t1 + 0.1, t1 + 7.0]), frames[[0, 0, -1, -1]], atol=1e-6
+    )
     np.testing.assert_array_equal(hold.evaluate([t1 + 1.0], derivative=True), 0.0)
     t = rng.uniform(t0, t1, 50)
     L = t1 - t0
@@ -139,11 +149,15 @@ def test_baked_extrapolation_holds_the_ends_by_default_and_follows_every_rule():
     cyc = BakedClip(frames, 6.0, 1.0, extrapolate=("cycle", "cycle"), device=DEVICE)
     np.testing.assert_allclose(cyc.evaluate(t + 2 * L), cyc.evaluate(t), atol=1e-5)
     off = BakedClip(frames, 6.0, 1.0, extrapolate=("cycle_offset", "cycle_offset"), device=DEVICE)
-    np.testing.assert_allclose(off.evaluate(t + L) - off.evaluate(t), np.broadcast_to(frames[-1] - frames[0], (50, 3)), atol=1e-5)
+    np.testing.assert_allclose(
+        off.evaluate(t + L) - off.evaluate(t), np.broadcast_to(frames[-1] - frames[0], (50, 3)), atol=1e-5
+    )
     bounce = BakedClip(frames, 6.0, 1.0, extrapolate=("bounce", "bounce"), device=DEVICE)
     np.testing.assert_allclose(bounce.evaluate(t1 + (t1 - t)), bounce.evaluate(t), atol=1e-5)
     lin = BakedClip(frames, 6.0, 1.0, extrapolate=("linear", "linear"), device=DEVICE)
-    np.testing.assert_allclose(lin.evaluate([t1 + 0.5])[0], frames[-1] + 0.5 * 6.0 * (frames[-1] - frames[-2]), atol=1e-5)
+    np.testing.assert_allclose(
+        lin.evaluate([t1 + 0.5])[0], frames[-1] + 0.5 * 6.0 * (frames[-1] - frames[-2]), atol=1e-5
+    )
 
 
 def test_a_looping_player_cycles_a_baked_clip_and_a_free_clock_holds_its_end():
@@ -165,7 +179,13 @@ def test_a_looping_player_cycles_a_baked_clip_and_a_free_clock_holds_its_end():
 
 def test_a_clip_set_mixing_a_clip_and_a_baked_clip_evaluates_each_instance_like_its_own_clip(small):
     _, clip, baked = small
-    other = BakedClip(np.random.default_rng(5).normal(size=(7, clip.num_channels)), 4.0, 0.25, extrapolate=("cycle", "bounce"), device=DEVICE)
+    other = BakedClip(
+        np.random.default_rng(5).normal(size=(7, clip.num_channels)),
+        4.0,
+        0.25,
+        extrapolate=("cycle", "bounce"),
+        device=DEVICE,
+    )
     cs = ClipSet([clip, baked, other], device=DEVICE)
     rng = np.random.default_rng(6)
     n = 60
@@ -173,7 +193,9 @@ def test_a_clip_set_mixing_a_clip_and_a_baked_clip_evaluates_each_instance_like_
     t = rng.uniform(-1.0, 4.0, n).astype(np.float32)  # inside and outside the ranges
     out = wp.zeros((n, clip.num_channels), dtype=float, device=DEVICE)
     der = wp.zeros((n, clip.num_channels), dtype=float, device=DEVICE)
-    cs.evaluate_device(wp.array(t, dtype=float, device=DEVICE), wp.array(which, dtype=wp.int32, device=DEVICE), out, der)
+    cs.evaluate_device(
+        wp.array(t, dtype=float, device=DEVICE), wp.array(which, dtype=wp.int32, device=DEVICE), out, der
+    )
     for k, c in enumerate(cs.clips):
         rows = which == k
         assert rows.any()
@@ -205,7 +227,9 @@ def test_a_state_machine_of_baked_and_keyframe_clips_poses_like_direct_evaluatio
     wave = BakedClip(walk.frames[:20] * 0.5, FPS, device=DEVICE)  # a one-shot baked clip (19 frames, 0.633 s)
     stroll = BlendState(walk, idle, "param")
     m = StateMachine(["GO", "WAVE", "STROLL"])
-    m.add_state("idle", idle, start=True).add_state("walk", walk).add_state("wave", wave, loop=False).add_state("stroll", stroll)
+    m.add_state("idle", idle, start=True).add_state("walk", walk).add_state("wave", wave, loop=False).add_state(
+        "stroll", stroll
+    )
     m.add_transition("idle", "walk", "GO", 0.2).add_transition("walk", "wave", "WAVE", 0.1)
     m.add_transition("wave", "stroll", None, 0.15).add_transition("stroll", "idle", "GO", 0.25)
     motions = {n: (st.motion, st.loop) for n, st in m.states.items()}

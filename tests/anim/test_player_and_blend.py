@@ -6,7 +6,21 @@ import numpy as np
 import pytest
 import warp as wp
 
-from warpanim.anim import Channel, Clip, CrossDissolve, MirrorMap, Player, add, additive, clamp, combine, lerp, mirror, scale, subtract
+from warpanim.anim import (
+    Channel,
+    Clip,
+    CrossDissolve,
+    MirrorMap,
+    Player,
+    add,
+    additive,
+    clamp,
+    combine,
+    lerp,
+    mirror,
+    scale,
+    subtract,
+)
 from warpanim.anim.blend import rotation_mask
 from warpanim.io.cse169 import read_skel
 
@@ -54,7 +68,9 @@ def test_a_loop_wraps_and_a_one_shot_stops_at_the_end():
 
 
 def test_extrapolating_player_runs_past_the_range_into_the_channels_extrapolation():
-    clip = Clip([Channel([(0.0, 0.0, "linear", "linear"), (2.0, 2.0, "linear", "linear")], ("linear", "linear"))], device="cpu")
+    clip = Clip(
+        [Channel([(0.0, 0.0, "linear", "linear"), (2.0, 2.0, "linear", "linear")], ("linear", "linear"))], device="cpu"
+    )
     p = Player(clip, loop="extrapolate")
     p.play()
     for _ in range(30):

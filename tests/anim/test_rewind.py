@@ -78,7 +78,13 @@ def _machine(n=3):
     return jump_machine(clips).instantiate(n, device=DEVICE)
 
 
-SCRIPT = {1: ("JUMP_PRESS", [0, 1]), 3: ("JUMP_RELEASE", [1]), 5: ("JUMP_PRESS", [2]), 7: ("JUMP_RELEASE", [0, 2]), 9: ("NEAR_GROUND", [0])}
+SCRIPT = {
+    1: ("JUMP_PRESS", [0, 1]),
+    3: ("JUMP_RELEASE", [1]),
+    5: ("JUMP_PRESS", [2]),
+    7: ("JUMP_RELEASE", [0, 2]),
+    9: ("NEAR_GROUND", [0]),
+}
 
 
 def _machine_frames(sm, frames=10, dt=0.06):
@@ -87,7 +93,9 @@ def _machine_frames(sm, frames=10, dt=0.06):
         if f in SCRIPT:
             sm.send(*SCRIPT[f])
         sm.update(dt)
-        out.append((sm.current(), sm.fired.numpy().copy(), sm.state.blend_elapsed.numpy().copy(), sm.pose().numpy().copy()))
+        out.append(
+            (sm.current(), sm.fired.numpy().copy(), sm.state.blend_elapsed.numpy().copy(), sm.pose().numpy().copy())
+        )
     return out
 
 

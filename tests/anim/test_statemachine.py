@@ -36,7 +36,13 @@ def test_a_quick_tap_hops_instead_of_jumping():
 def test_a_release_during_takeoff_is_ignored_and_the_jump_goes_on():
     sm = _jump()
     # crouch is reached 0.3 s after the press; takeoff lasts 0.25 s from the first release
-    script = [(0.1, "JUMP_PRESS"), (0.6, "JUMP_RELEASE"), (0.7, "JUMP_RELEASE"), (0.75, "JUMP_PRESS"), (1.5, "NEAR_GROUND")]
+    script = [
+        (0.1, "JUMP_PRESS"),
+        (0.6, "JUMP_RELEASE"),
+        (0.7, "JUMP_RELEASE"),
+        (0.75, "JUMP_PRESS"),
+        (1.5, "NEAR_GROUND"),
+    ]
     hist = run_script(sm, script, fps=60, frames=150)
     assert _visits(hist) == ["stand", "stand2crouch", "crouch", "takeoff", "float", "land", "stand"]
 
@@ -94,7 +100,12 @@ def test_blend_states_use_each_characters_parameter():
 
 def test_nested_machines_flatten_and_outer_transitions_apply_from_every_substate():
     c = lambda v, d=1.0: Clip([Channel([(0, v), (d, v)])], device="cpu")  # noqa: E731
-    air = StateMachine(["FLIP"]).add_state("rise", c(1.0, 0.5), loop=False).add_state("fall", c(2.0)).add_state("flip", c(3.0))
+    air = (
+        StateMachine(["FLIP"])
+        .add_state("rise", c(1.0, 0.5), loop=False)
+        .add_state("fall", c(2.0))
+        .add_state("flip", c(3.0))
+    )
     air.add_transition("rise", "fall", None, 0.0).add_transition("fall", "flip", "FLIP", 0.0)
     top = StateMachine(["JUMP", "LAND"]).add_state("ground", c(0.0)).add_state("air", air)
     top.add_transition("ground", "air", "JUMP", 0.0).add_transition("air", "ground", "LAND", 0.0)

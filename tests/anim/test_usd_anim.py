@@ -1,7 +1,6 @@
 """Clips through UsdSkelAnimation and `warpanim convert ... .anim`."""
 
 import numpy as np
-import pytest
 from pxr import Usd, UsdSkel
 
 from warpanim.cli import main
@@ -43,7 +42,16 @@ def test_dof_recovery_inverts_fk_for_ball_hinge_and_translation_joints():
 
 def test_convert_with_an_anim_clip_writes_the_walking_character(cse169, tmp_path, capsys):
     out = tmp_path / "wasp_walk.usdc"
-    rc = main(["convert", str(cse169 / "wasp.skel"), str(cse169 / "wasp.skin"), str(cse169 / "wasp_walk.anim"), "--out", str(out)])
+    rc = main(
+        [
+            "convert",
+            str(cse169 / "wasp.skel"),
+            str(cse169 / "wasp.skin"),
+            str(cse169 / "wasp_walk.anim"),
+            "--out",
+            str(out),
+        ]
+    )
     assert rc == 0 and "wasp_walk 0..4 s at 24 fps" in capsys.readouterr().out
     stage = Usd.Stage.Open(str(out))
     assert stage.GetEndTimeCode() == 96

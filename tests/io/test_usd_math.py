@@ -34,7 +34,10 @@ def test_a_column_vector_matrix_becomes_the_usd_matrix_that_moves_points_the_sam
 
 def test_quaternions_are_ijk_real_and_invert_to_the_same_rotations():
     rng = np.random.default_rng(1)
-    R = np.stack([_rigid(rng)[:3, :3] for _ in range(50)] + [np.diag([1.0, -1, -1]), np.diag([-1.0, 1, -1]), np.diag([-1.0, -1, 1])])
+    R = np.stack(
+        [_rigid(rng)[:3, :3] for _ in range(50)]
+        + [np.diag([1.0, -1, -1]), np.diag([-1.0, 1, -1]), np.diag([-1.0, -1, 1])]
+    )
     q = usd_math.quaternions(R)
     np.testing.assert_allclose(usd_math.rotation_matrices(q), R, atol=1e-12)
     g = Gf.Rotation(Gf.Quatd(float(q[0, 3]), Gf.Vec3d(*q[0, :3])))  # GfQuat(real, imaginary)
@@ -66,7 +69,11 @@ def test_read_usd_mesh_gives_world_points_fan_triangles_and_texcoords(tmp_path):
     stage.Save()
     p, tris, tc = read_usd_mesh(path, "/W/M")
     np.testing.assert_allclose(p, pts @ m[:3, :3].T + m[:3, 3], atol=1e-6)
-    assert sorted(map(tuple, tris.tolist())) == [(0, 1, 2), (0, 2, 3), (1, 4, 2)]  # the quad fanned from its first vertex
+    assert sorted(map(tuple, tris.tolist())) == [
+        (0, 1, 2),
+        (0, 2, 3),
+        (1, 4, 2),
+    ]  # the quad fanned from its first vertex
     np.testing.assert_array_equal(tris, triangulate([4, 3], [0, 1, 2, 3, 1, 4, 2]))
     np.testing.assert_allclose(tc, pts[:, :2])
     cloth = wa.ClothMesh.from_usd(path, "/W/M")
@@ -77,6 +84,8 @@ def test_the_package_level_usd_skel_functions_have_the_implementations_signature
     for name in ("write_usd_skel", "read_usd_skel"):
         ours = inspect.signature(getattr(wa, name))
         impl = inspect.signature(getattr(usd_skel, name))
-        assert [(p.name, p.kind, p.default) for p in ours.parameters.values()] == [(p.name, p.kind, p.default) for p in impl.parameters.values()], name
+        assert [(p.name, p.kind, p.default) for p in ours.parameters.values()] == [
+            (p.name, p.kind, p.default) for p in impl.parameters.values()
+        ], name
         assert not any(p.kind in (p.VAR_POSITIONAL, p.VAR_KEYWORD) for p in ours.parameters.values())
         assert getattr(wa, name).__doc__ and "Args:" in getattr(usd_skel, name).__doc__

@@ -26,7 +26,9 @@ def _usd_skinned(path, times, with_blend_shapes=False):
             bq = UsdSkel.BlendShapeQuery(UsdSkel.BindingAPI(mesh_prim))
             weights = skel_q.GetAnimQuery().ComputeBlendShapeWeights(t)
             sub_w, shape_i, sub_i = bq.ComputeSubShapeWeights(weights)
-            assert bq.ComputeDeformedPoints(sub_w, shape_i, sub_i, bq.ComputeBlendShapePointIndices(), bq.ComputeSubShapePointOffsets(), pts)
+            assert bq.ComputeDeformedPoints(
+                sub_w, shape_i, sub_i, bq.ComputeBlendShapePointIndices(), bq.ComputeSubShapePointOffsets(), pts
+            )
         assert skin_q.ComputeSkinnedPoints(skel_q.ComputeSkinningTransforms(t), pts, t)
         out.append(np.asarray(pts, dtype=np.float64))
     return np.array(out)

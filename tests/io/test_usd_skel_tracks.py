@@ -59,7 +59,9 @@ def _usdskel_points(stage, mesh_path, time):
         bq = UsdSkel.BlendShapeQuery(b)
         w = skel_q.GetAnimQuery().ComputeBlendShapeWeights(time)
         sub_w, shape_i, sub_i = bq.ComputeSubShapeWeights(w)
-        assert bq.ComputeDeformedPoints(sub_w, shape_i, sub_i, bq.ComputeBlendShapePointIndices(), bq.ComputeSubShapePointOffsets(), pts)
+        assert bq.ComputeDeformedPoints(
+            sub_w, shape_i, sub_i, bq.ComputeBlendShapePointIndices(), bq.ComputeSubShapePointOffsets(), pts
+        )
     assert skin_q.ComputeSkinnedPoints(skel_q.ComputeSkinningTransforms(time), pts, time)
     return np.asarray(pts, dtype=np.float64)
 
@@ -165,12 +167,20 @@ def test_joint_samples_are_the_local_matrices_translations_and_rotations(tmp_pat
     np.testing.assert_allclose(t, local[:, :3, 3], atol=1e-6)
     np.testing.assert_allclose(np.linalg.norm(q, axis=1), 1.0, atol=1e-6)
     x, y, z, w = q.T
-    R = np.stack([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]]).transpose(2, 0, 1)
+    R = np.stack(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    ).transpose(2, 0, 1)
     np.testing.assert_allclose(R, local[:, :3, :3], atol=2e-6)
 
 
 @pytest.mark.parametrize("instanced", [False, True])
-def test_a_crowd_written_from_device_local_matrices_matches_the_rig_in_one_copy_per_frame(tmp_path, monkeypatch, instanced):
+def test_a_crowd_written_from_device_local_matrices_matches_the_rig_in_one_copy_per_frame(
+    tmp_path, monkeypatch, instanced
+):
     skel, skin = _small_rig()
     n = 5
     rig = Rig(skel, skin)
@@ -210,7 +220,9 @@ def test_a_mesh_track_writes_device_points_and_normals_of_every_instance_in_one_
     np.testing.assert_array_equal(np.asarray(m.GetPointsAttr().Get(0)), b["points"].numpy().reshape(-1, 3))
     np.testing.assert_array_equal(np.asarray(m.GetNormalsAttr().Get(0)), b["normals"].numpy().reshape(-1, 3))
     lo, hi = np.asarray(m.GetExtentAttr().Get(0))
-    np.testing.assert_allclose([lo, hi], [b["points"].numpy().reshape(-1, 3).min(0), b["points"].numpy().reshape(-1, 3).max(0)])
+    np.testing.assert_allclose(
+        [lo, hi], [b["points"].numpy().reshape(-1, 3).min(0), b["points"].numpy().reshape(-1, 3).max(0)]
+    )
 
 
 def test_a_non_finite_device_pose_is_refused_naming_the_character(tmp_path):

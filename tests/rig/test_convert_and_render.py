@@ -13,7 +13,17 @@ from warpanim.scene import load_scene_module, run_scene
 
 def test_convert_writes_usdskel_from_course_files(cse169, tmp_path, capsys):
     out = tmp_path / "head.usda"
-    rc = main(["convert", str(cse169 / "head.skel"), str(cse169 / "head_tex.skin"), str(cse169 / "head1.morph"), str(cse169 / "head2.morph"), "--out", str(out)])
+    rc = main(
+        [
+            "convert",
+            str(cse169 / "head.skel"),
+            str(cse169 / "head_tex.skin"),
+            str(cse169 / "head1.morph"),
+            str(cse169 / "head2.morph"),
+            "--out",
+            str(out),
+        ]
+    )
     assert rc == 0
     assert "1 joints, 6 DOFs, 3078 vertices, 1458 triangles, 2 blend shapes" in capsys.readouterr().out
     stage = Usd.Stage.Open(str(out))

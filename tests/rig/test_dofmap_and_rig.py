@@ -7,7 +7,7 @@ import pytest
 
 from warpanim.errors import ValidationError
 from warpanim.io.cse169 import read_skel, read_skin
-from warpanim.rig import DofMap, Joint, Morph, Rig, Skeleton, ball_dofs, free_dofs, hinge_dof
+from warpanim.rig import DofMap, Joint, Morph, Rig, Skeleton, free_dofs, hinge_dof
 
 
 def _hand():
@@ -15,7 +15,14 @@ def _hand():
     for f, x in enumerate((-0.02, 0.0, 0.02)):
         parent = 0
         for k in range(3):
-            joints.append(Joint(f"f{f}_{k}", parent, (x, 0.04, 0) if k == 0 else (0, 0.03, 0), hinge_dof((1, 0, 0), lo=0.0, hi=1.6, name="bend")))
+            joints.append(
+                Joint(
+                    f"f{f}_{k}",
+                    parent,
+                    (x, 0.04, 0) if k == 0 else (0, 0.03, 0),
+                    hinge_dof((1, 0, 0), lo=0.0, hi=1.6, name="bend"),
+                )
+            )
             parent = len(joints) - 1
     return Skeleton(joints, device="cpu")
 
@@ -52,7 +59,9 @@ def test_bend_dof_drives_the_elbow_and_a_corrective_shape(cse169):
     for bend, weight in ((0.0, 0.0), (0.75, 0.5), (1.5, 1.0), (2.5, 1.0), (-1.0, 0.0)):
         dofs, mw, _ = dm.evaluate([[bend]])
         assert dofs[0, skel.dof_index("elbow.rz")] == pytest.approx(bend)
-        assert dofs[0, skel.dof_index("shoulder.rz")] == skel.pose_dofs()[skel.dof_index("shoulder.rz")]  # undriven: pose
+        assert (
+            dofs[0, skel.dof_index("shoulder.rz")] == skel.pose_dofs()[skel.dof_index("shoulder.rz")]
+        )  # undriven: pose
         assert mw[0, 0] == pytest.approx(weight)
         p, n = rig.evaluate([[bend]])
         q, m = skin.deform(skel.fk(dofs), mw)

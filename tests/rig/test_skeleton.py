@@ -88,7 +88,9 @@ def test_bounds_enclose_every_joint(cse169):
 
 def test_unnamed_and_repeated_joints_get_unique_names_and_keep_the_originals(tmp_path):
     f = tmp_path / "dup.skel"
-    f.write_text("balljoint {\r\n\toffset 0 0 0\r\n  balljoint arm { offset 1 0 0 }\n  balljoint arm {offset -1 0 0}\tballjoint 9x{}\r\n}")
+    f.write_text(
+        "balljoint {\r\n\toffset 0 0 0\r\n  balljoint arm { offset 1 0 0 }\n  balljoint arm {offset -1 0 0}\tballjoint 9x{}\r\n}"
+    )
     s = read_skel(f)
     assert s.joint_names == ["joint0", "arm", "arm_2", "_9x"]
     assert s.original_names == [None, "arm", "arm", "9x"]

@@ -44,7 +44,14 @@ def test_wasp_skinning_matches_float64_lbs_at_random_poses(wasp):
     p, n = skin.deform(world)
     size = np.linalg.norm(skin.rest_points.max(0) - skin.rest_points.min(0))
     for k in range(8):
-        rp, rn = lbs(skin.rest_points, skin.rest_normals, skin.joint_indices, skin.joint_weights, world[k].astype(np.float64), skin.bind_matrices)
+        rp, rn = lbs(
+            skin.rest_points,
+            skin.rest_normals,
+            skin.joint_indices,
+            skin.joint_weights,
+            world[k].astype(np.float64),
+            skin.bind_matrices,
+        )
         assert np.abs(p[k] - rp).max() / size < 1e-5
         assert np.abs(n[k] - rn).max() < 1e-5
         np.testing.assert_allclose(np.linalg.norm(n[k], axis=1), 1.0, atol=1e-6)
@@ -83,7 +90,7 @@ def test_more_than_four_influences_pack_to_eight_and_still_match():
     V = 300
     pts = rng.uniform(-1, 1, (V, 3))
     rows = []
-    for v in range(V):
+    for _v in range(V):
         k = int(rng.integers(1, 7))
         js = rng.choice(10, k, replace=False)
         ws = rng.uniform(0.1, 1, k)

@@ -51,7 +51,9 @@ def test_aero_force_on_one_triangle_scales_with_cos_theta(theta_deg):
     expect = -0.5 * rho * np.dot(v, v) * cd * a * n
     np.testing.assert_allclose(f, expect, atol=1e-5)
     mag = 0.5 * rho * 64 * cd * a0
-    assert np.linalg.norm(f) == pytest.approx(mag * abs(math.cos(math.radians(theta_deg))), abs=1e-4)  # a = a0 cos(theta)
+    assert np.linalg.norm(f) == pytest.approx(
+        mag * abs(math.cos(math.radians(theta_deg))), abs=1e-4
+    )  # a = a0 cos(theta)
     if theta_deg == 0:
         np.testing.assert_allclose(f, [0, 0, -mag], atol=1e-5)  # face-on: 1/2 rho |v|^2 c_d a0 along the normal
     each = s.state.f.numpy()
@@ -78,7 +80,9 @@ def test_grid_springs_by_class_and_bending_across_opposite_vertices():
     s, springs = wa.make_cloth(mesh, ks=(100.0, 20.0, 3.0), kd=(0.1, 0.05, 0.01), device="cpu")
     np.testing.assert_allclose(springs.ks.numpy(), np.array([100.0, 20.0, 3.0])[kind])
     rest = springs.rest_length.numpy()
-    np.testing.assert_allclose(rest, np.linalg.norm(mesh.points[pairs[:, 1]] - mesh.points[pairs[:, 0]], axis=1), rtol=1e-6)
+    np.testing.assert_allclose(
+        rest, np.linalg.norm(mesh.points[pairs[:, 1]] - mesh.points[pairs[:, 0]], axis=1), rtol=1e-6
+    )
 
 
 def test_non_manifold_edge_gets_a_bending_spring_per_pair_of_opposite_vertices():
@@ -203,6 +207,7 @@ def test_bad_cloth_input_gives_clear_errors():
 
 def test_cloth_from_an_obj_file_and_from_usd_have_the_grid_topology(tmp_path):
     import trimesh
+
     from warpanim.io.usd_cache import UsdCache
 
     grid = ClothMesh.grid_mesh(6, 5)

@@ -31,7 +31,6 @@ def test_flag_writes_a_mesh_with_topology_once_and_time_sampled_points_normals(t
     assert p[:, 0].max() > -0.8 + 1.0
 
 
-
 @pytest.mark.parametrize("integrator, stiffness", [("symplectic", 800.0), ("implicit", 20000.0)])
 def test_drape_rests_on_the_sphere_and_ground(tmp_path, integrator, stiffness):
     # implicit: 25x stiffer cloth at 4 steps a frame (explicitly it would need ~160)

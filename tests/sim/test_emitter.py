@@ -46,7 +46,19 @@ def test_cone_and_disk_emission_stay_within_spread_and_radius():
     c = np.array([0.5, -1.0, 2.0])
     spread, radius, speed, jit = math.radians(15), 0.3, 4.0, 0.1
     s = wa.ParticleSystem.empty(5000, device="cpu")
-    s.add_emitter(wa.Emitter(center=c, normal=n, rate=4000.0, speed=speed, speed_jitter=jit, spread=spread, disk_radius=radius, lifetime=10.0, seed=7))
+    s.add_emitter(
+        wa.Emitter(
+            center=c,
+            normal=n,
+            rate=4000.0,
+            speed=speed,
+            speed_jitter=jit,
+            spread=spread,
+            disk_radius=radius,
+            lifetime=10.0,
+            seed=7,
+        )
+    )
     s.step(1.0)  # one step: positions still on the disk (integration moves them by v dt: undo it)
     alive = s.alive_mask()
     v = s.velocities()[alive].astype(np.float64)

@@ -1,7 +1,5 @@
 """Semi-implicit backward Euler (Baraff & Witkin 1998) for stiff springs."""
 
-import math
-
 import numpy as np
 import pytest
 
@@ -39,7 +37,14 @@ def test_implicit_chain_rests_at_m_g_n_n_minus_1_over_2k_at_steps_far_past_the_e
 
 def _stiff_cloth(integrator):
     mesh = wa.ClothMesh.grid_mesh(16, 16, size=(1.0, 1.0), center=(0.0, 1.0, 0.0), axes="xy")
-    s, springs = wa.make_cloth(mesh, ks=(2.0e4, 5.0e3, 500.0), kd=(0.5, 0.2, 0.05), pinned=[16 * 16 - 16, 16 * 16 - 1], integrator=integrator, device="cpu")
+    s, springs = wa.make_cloth(
+        mesh,
+        ks=(2.0e4, 5.0e3, 500.0),
+        kd=(0.5, 0.2, 0.05),
+        pinned=[16 * 16 - 16, 16 * 16 - 1],
+        integrator=integrator,
+        device="cpu",
+    )
     s.add_force(wa.Gravity())
     s.add_force(wa.AeroTriangles(mesh.triangles, wind=wa.ConstantWind((3.0, 0.0, 1.0))))
     return s, springs
@@ -109,7 +114,9 @@ def test_a_non_finite_implicit_step_stops_naming_the_step_and_particle():
 def test_an_implicit_frame_replayed_from_a_captured_graph_equals_step_by_step_launches():
     def make():
         mesh = wa.ClothMesh.grid_mesh(12, 12, size=(1.0, 1.0), center=(0.0, 1.0, 0.0), axes="xy")
-        s, _ = wa.make_cloth(mesh, ks=(2.0e4, 5.0e3, 500.0), kd=(0.5, 0.2, 0.05), pinned=[132, 143], integrator="implicit", device="cpu")
+        s, _ = wa.make_cloth(
+            mesh, ks=(2.0e4, 5.0e3, 500.0), kd=(0.5, 0.2, 0.05), pinned=[132, 143], integrator="implicit", device="cpu"
+        )
         s.add_force(wa.Gravity())
         return s
 

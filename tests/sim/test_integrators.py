@@ -127,7 +127,11 @@ def test_spring_only_system_conserves_momentum():
     pairs = rng.integers(0, n, (m, 2))
     pairs = pairs[pairs[:, 0] != pairs[:, 1]]
     s = wa.ParticleSystem(x, v, mass=mass, radius=0.0, device="cpu")
-    s.add_force(wa.SpringDampers(pairs, ks=rng.uniform(10, 100, len(pairs)), kd=0.5, rest_length=rng.uniform(0.2, 1.0, len(pairs))))
+    s.add_force(
+        wa.SpringDampers(
+            pairs, ks=rng.uniform(10, 100, len(pairs)), kd=0.5, rest_length=rng.uniform(0.2, 1.0, len(pairs))
+        )
+    )
     p0 = (mass[:, None] * v).sum(0)
     scale = (mass[:, None] * np.abs(v)).sum()
     for _ in range(20):

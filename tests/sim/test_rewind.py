@@ -13,7 +13,18 @@ from warpanim.sim.sph import lattice, make_fluid
 
 def _fountain(capacity=400):
     s = wa.ParticleSystem.empty(capacity, mass=0.002, radius=0.02, device="cpu")
-    s.add_emitter(wa.Emitter(center=(0, 0.1, 0), rate=600, speed=4, spread=0.3, disk_radius=0.05, lifetime=0.5, lifetime_jitter=0.2, seed=3))
+    s.add_emitter(
+        wa.Emitter(
+            center=(0, 0.1, 0),
+            rate=600,
+            speed=4,
+            spread=0.3,
+            disk_radius=0.05,
+            lifetime=0.5,
+            lifetime_jitter=0.2,
+            seed=3,
+        )
+    )
     s.add_force(wa.Gravity())
     drag = s.add_force(wa.Drag(density=1.225, cd=0.47))
     s.add_constraint(wa.Ground(restitution=0.4, friction=0.3))
@@ -65,7 +76,9 @@ def test_changing_the_step_size_keeps_the_emission_rate_and_rewinds():
 
 def test_cloth_with_gusting_aero_and_a_moving_sphere_replays_bit_identically():
     mesh = wa.ClothMesh.grid_mesh(14, 10, size=(1.0, 0.7), axes="xy", center=(0, 1.0, 0))
-    cloth, springs = wa.make_cloth(mesh, density=0.15, ks=(400, 100, 5), kd=(0.02, 0.01, 0.002), pinned=[0, 13], device="cpu")
+    cloth, springs = wa.make_cloth(
+        mesh, density=0.15, ks=(400, 100, 5), kd=(0.02, 0.01, 0.002), pinned=[0, 13], device="cpu"
+    )
     cloth.add_force(wa.Gravity())
     cloth.add_force(wa.AeroTriangles(mesh.triangles, cd=1.2, wind=wa.GustWind(base=(0, 0, 5), seed=2)))
     ball = cloth.add_constraint(wa.Sphere((0, 0.8, -0.4), 0.2, friction=0.3))
@@ -119,7 +132,9 @@ def test_dfsph_warm_start_is_part_of_the_state():
     x = lattice((0, 0, 0), (W, 0.24, W), d)
     s = wa.ParticleSystem(x, mass=calibrated_mass(d, 2 * d, 1000.0), radius=0.5 * d, device="cpu")
     s.add_force(wa.Gravity())
-    fluid = s.set_solver(DFSPHFluid(2 * d, d, 2e-3, boundary=box_boundary((0, 0, 0), (W, 1.0, W), d / 2), boundary_spacing=d / 2))
+    fluid = s.set_solver(
+        DFSPHFluid(2 * d, d, 2e-3, boundary=box_boundary((0, 0, 0), (W, 1.0, W), d / 2), boundary_spacing=d / 2)
+    )
     s.add_constraint(wa.Box((0, 0, 0), (W, 2.0, W), friction=0.0))
 
     def run(n):
@@ -143,7 +158,7 @@ def test_emitted_particles_keep_one_id_for_life_and_ids_are_never_reused():
     seen: dict[int, int] = {}  # id -> slot
     ended: set[int] = set()
     prev_alive = {}
-    for frame in range(48):
+    for _frame in range(48):
         drag.set_wind((0.0, 0.0, 0.0))
         s.advance(1 / 24, 6)
         ids, alive = s.ids(), s.alive_mask()
@@ -271,7 +286,13 @@ def _clear_kernel(f: wp.array(dtype=float), status: wp.array(dtype=wp.int32)):
 
 
 @wp.kernel
-def _osc_step(x: wp.array(dtype=float), v: wp.array(dtype=float), f: wp.array(dtype=float), dt: float, status: wp.array(dtype=wp.int32)):
+def _osc_step(
+    x: wp.array(dtype=float),
+    v: wp.array(dtype=float),
+    f: wp.array(dtype=float),
+    dt: float,
+    status: wp.array(dtype=wp.int32),
+):
     i = wp.tid()
     v[i] = v[i] + f[i] * dt
     x[i] = x[i] + v[i] * dt

@@ -242,7 +242,9 @@ def test_calibrated_boundary_particles_give_rest_density_next_to_walls():
 
     d, W = 0.04, 0.32
     x = lattice((0, 0, 0), (W, 0.4, W), d)
-    s, fluid = make_fluid(x, d, boundary=box_boundary((0, 0, 0), (W, 1.0, W), d / 2), boundary_spacing=d / 2, device="cpu")
+    s, fluid = make_fluid(
+        x, d, boundary=box_boundary((0, 0, 0), (W, 1.0, W), d / 2), boundary_spacing=d / 2, device="cpu"
+    )
     fluid.update_density(s.model, s.state)
     r = fluid.rho.numpy()
     y = x[:, 1]
@@ -263,7 +265,9 @@ def test_boundary_particles_and_the_contact_guard_keep_the_fluid_out_of_an_obsta
     wall = box_boundary((0, 0, 0), (0.6, 1.0, 0.32), d / 2)
     obstacle = mesh_boundary(ball.vertices + c, ball.faces, d / 2)
     x = lattice((0, 0.3, 0), (0.6, 0.5, 0.32), d)  # a slab falling onto the ball
-    s, fluid = make_fluid(x, d, max_speed=3.0, boundary=np.vstack([wall, obstacle]), boundary_spacing=d / 2, device="cpu")
+    s, fluid = make_fluid(
+        x, d, max_speed=3.0, boundary=np.vstack([wall, obstacle]), boundary_spacing=d / 2, device="cpu"
+    )
     s.add_force(wa.Gravity())
     s.add_constraint(wa.Box((0, 0, 0), (0.6, 2.0, 0.32), friction=0.0))
     # splash particles are too sparse to build pressure: the mesh contact guards them
@@ -291,7 +295,16 @@ def _resting_column(solver):
     x = lattice((0, 0, 0), (W, COLUMN_H, W), d)
     s = wa.ParticleSystem(x, mass=calibrated_mass(d, 2 * d, 1000.0), radius=0.5 * d, device="cpu")
     s.add_force(wa.Gravity())
-    fluid = s.set_solver(solver(2 * d, d, COLUMN_DT, viscosity=1.0, boundary=box_boundary((0, 0, 0), (W, 1.0, W), d / 2), boundary_spacing=d / 2))
+    fluid = s.set_solver(
+        solver(
+            2 * d,
+            d,
+            COLUMN_DT,
+            viscosity=1.0,
+            boundary=box_boundary((0, 0, 0), (W, 1.0, W), d / 2),
+            boundary_spacing=d / 2,
+        )
+    )
     s.add_constraint(wa.Box((0, 0, 0), (W, 2.0, W), friction=0.0))
     return s, fluid
 
@@ -301,7 +314,9 @@ def _pressure_fit(s, fluid):
     W = COLUMN_W
     y, xz = s.positions()[:, 1], s.positions()[:, [0, 2]]
     core = (np.abs(xz[:, 0] - W / 2) < 0.09) & (np.abs(xz[:, 1] - W / 2) < 0.09) & (y > 0.1) & (y < 0.45)
-    return np.linalg.lstsq(np.stack([y[core], np.ones(core.sum())], 1), fluid.p.numpy()[core].astype(np.float64), rcond=None)[0]
+    return np.linalg.lstsq(
+        np.stack([y[core], np.ones(core.sum())], 1), fluid.p.numpy()[core].astype(np.float64), rcond=None
+    )[0]
 
 
 def test_pcisph_resting_column_reaches_hydrostatic_pressure_with_density_error_below_tolerance():

@@ -47,7 +47,9 @@ def lerp(a: wp.array, b: wp.array, t, wrap=None, out=None) -> wp.array:
     _check(a, b)
     n, d = a.shape
     out = _like(a) if out is None else out
-    w = wp.array(np.zeros(d, np.int32) if wrap is None else np.asarray(wrap, dtype=np.int32), dtype=wp.int32, device=a.device)
+    w = wp.array(
+        np.zeros(d, np.int32) if wrap is None else np.asarray(wrap, dtype=np.int32), dtype=wp.int32, device=a.device
+    )
     wp.launch(K.lerp_poses, (n, d), inputs=[a, b, _weights(t, n, a.device), w], outputs=[out], device=a.device)
     return out
 
@@ -87,7 +89,13 @@ def combine(a, b, mask, out=None):
     if m.shape != (a.shape[1],):
         raise ValidationError(f"mask: expected shape ({a.shape[1]},), got {m.shape}")
     out = _like(a) if out is None else out
-    wp.launch(K.combine_poses, a.shape, inputs=[a, b, wp.array(m, dtype=float, device=a.device)], outputs=[out], device=a.device)
+    wp.launch(
+        K.combine_poses,
+        a.shape,
+        inputs=[a, b, wp.array(m, dtype=float, device=a.device)],
+        outputs=[out],
+        device=a.device,
+    )
     return out
 
 
@@ -96,11 +104,26 @@ def additive(base, layer, ref, weight, out=None):
     _check(base, layer)
     _check(base, ref)
     out = _like(base) if out is None else out
-    wp.launch(K.additive_pose, base.shape, inputs=[base, layer, ref, _weights(weight, base.shape[0], base.device)], outputs=[out], device=base.device)
+    wp.launch(
+        K.additive_pose,
+        base.shape,
+        inputs=[base, layer, ref, _weights(weight, base.shape[0], base.device)],
+        outputs=[out],
+        device=base.device,
+    )
     return out
 
 
-_SIDES = [(r"_l$", "_r"), (r"_r$", "_l"), (r"^l_", "r_"), (r"^r_", "l_"), (r"left", "right"), (r"right", "left"), (r"Left", "Right"), (r"Right", "Left")]
+_SIDES = [
+    (r"_l$", "_r"),
+    (r"_r$", "_l"),
+    (r"^l_", "r_"),
+    (r"^r_", "l_"),
+    (r"left", "right"),
+    (r"right", "left"),
+    (r"Left", "Right"),
+    (r"Right", "Left"),
+]
 
 
 def _other_side(name: str) -> str | None:
@@ -139,7 +162,11 @@ class MirrorMap:
         for k, dof in enumerate(skeleton.dofs):
             j = skeleton.dof_joint[k]
             pj = partner[j]
-            same = [m for m in range(skeleton.dof_start[pj], skeleton.dof_start[pj + 1]) if skeleton.dofs[m].name == dof.name]
+            same = [
+                m
+                for m in range(skeleton.dof_start[pj], skeleton.dof_start[pj + 1])
+                if skeleton.dofs[m].name == dof.name
+            ]
             if not same:
                 raise ValidationError(f"mirror: joint {names[pj]} has no DOF {dof.name} to match {names[j]}.{dof.name}")
             src[k] = same[0]
@@ -153,7 +180,17 @@ class MirrorMap:
     def apply(self, pose: wp.array, out=None) -> wp.array:
         out = _like(pose) if out is None else out
         dev = pose.device
-        wp.launch(K.mirror_poses, pose.shape, inputs=[pose, wp.array(self.source, dtype=wp.int32, device=dev), wp.array(self.sign, dtype=float, device=dev)], outputs=[out], device=dev)
+        wp.launch(
+            K.mirror_poses,
+            pose.shape,
+            inputs=[
+                pose,
+                wp.array(self.source, dtype=wp.int32, device=dev),
+                wp.array(self.sign, dtype=float, device=dev),
+            ],
+            outputs=[out],
+            device=dev,
+        )
         return out
 
 

@@ -92,7 +92,9 @@ class Channel:
         bad = np.flatnonzero(np.diff(self.times) <= 0)
         if bad.size:
             k = int(bad[0]) + 1
-            raise ValidationError(f"{self.name} key {k}: time {self.times[k]:g} is not after key {k - 1}'s time {self.times[k - 1]:g} (times must increase strictly)")
+            raise ValidationError(
+                f"{self.name} key {k}: time {self.times[k]:g} is not after key {k - 1}'s time {self.times[k - 1]:g} (times must increase strictly)"
+            )
 
     def _slope(self, k: int, side: str) -> float:
         rule = self.tin[k] if side == "in" else self.tout[k]
@@ -130,7 +132,9 @@ class Channel:
     def set_extrapolation(self, before: str, after: str, _update: bool = True) -> None:
         for r in (before, after):
             if r not in EXTRAPOLATIONS:
-                raise ValidationError(f"{self.name}: unknown extrapolation {r!r}; use one of {', '.join(EXTRAPOLATIONS)}")
+                raise ValidationError(
+                    f"{self.name}: unknown extrapolation {r!r}; use one of {', '.join(EXTRAPOLATIONS)}"
+                )
         self.extrapolate = (before, after)
 
     def insert_key(self, time: float, value: float, tin="smooth", tout="smooth") -> int:
@@ -144,7 +148,9 @@ class Channel:
         self.tout.insert(k, _rule(tout, f"{self.name} key {k} tangent_out"))
         self.v_in = np.insert(self.v_in, k, 0.0)
         self.v_out = np.insert(self.v_out, k, 0.0)
-        self.coef = np.insert(self.coef, min(k, len(self.coef)), 0.0, axis=0) if len(self.times) > 1 else np.zeros((0, 4))
+        self.coef = (
+            np.insert(self.coef, min(k, len(self.coef)), 0.0, axis=0) if len(self.times) > 1 else np.zeros((0, 4))
+        )
         self._recompute(k - 1, k + 2)
         return k
 

@@ -110,7 +110,9 @@ class Animation(ABC):
         return self.pack()
 
     # -- evaluation ----------------------------------------------------------------
-    def evaluate_device(self, times: wp.array, out: wp.array, derivatives: wp.array | None = None, span_cache: wp.array | None = None) -> wp.array:
+    def evaluate_device(
+        self, times: wp.array, out: wp.array, derivatives: wp.array | None = None, span_cache: wp.array | None = None
+    ) -> wp.array:
         """``out[n, c]`` = channel c at ``times[n]`` (device arrays on the clip's device; one launch).
 
         ``derivatives`` (same shape) receives d/dt; ``span_cache`` (``[N, C]`` int32)
@@ -174,7 +176,14 @@ class ClipSet:
         tabs = [c.channel_tables() for c in self.clips]
         key_base = np.cumsum([0] + [len(t.key_time) for t in tabs[:-1]])
         first = np.concatenate([t.first + b for t, b in zip(tabs, key_base)])
-        info_i = np.column_stack([first, np.concatenate([t.count for t in tabs]), np.concatenate([t.modes for t in tabs]), np.concatenate([t.uniform for t in tabs])])
+        info_i = np.column_stack(
+            [
+                first,
+                np.concatenate([t.count for t in tabs]),
+                np.concatenate([t.modes for t in tabs]),
+                np.concatenate([t.uniform for t in tabs]),
+            ]
+        )
         dev = self.device
         self._d = dict(
             channel_base=wp.array(np.arange(len(self.clips)) * self.num_channels, dtype=wp.int32, device=dev),
@@ -186,7 +195,14 @@ class ClipSet:
         )
         self._no_cache = wp.zeros((1, 1), dtype=wp.int32, device=dev)
 
-    def evaluate_device(self, times: wp.array, clip_of: wp.array, out: wp.array, derivatives: wp.array | None = None, span_cache: wp.array | None = None) -> wp.array:
+    def evaluate_device(
+        self,
+        times: wp.array,
+        clip_of: wp.array,
+        out: wp.array,
+        derivatives: wp.array | None = None,
+        span_cache: wp.array | None = None,
+    ) -> wp.array:
         """Values ``out[n, c]`` of clip ``clip_of[n]`` at ``times[n]`` (device arrays; one launch)."""
         d = self._d
         n = times.shape[0]
@@ -197,8 +213,16 @@ class ClipSet:
             K.evaluate_channels,
             n * blocks,
             inputs=[
-                times, clip_of, d["channel_base"], d["info_i"], d["info_f"], d["key_time"], d["coef"], d["inv_dt"],
-                int(span_cache is not None), span_cache if span_cache is not None else self._no_cache,
+                times,
+                clip_of,
+                d["channel_base"],
+                d["info_i"],
+                d["info_f"],
+                d["key_time"],
+                d["coef"],
+                d["inv_dt"],
+                int(span_cache is not None),
+                span_cache if span_cache is not None else self._no_cache,
                 int(derivatives is not None),
                 block,
                 blocks,
@@ -256,7 +280,9 @@ class Clip(Animation):
             count=count,
             modes=np.array([[EXTRAPOLATIONS.index(r) for r in ch.extrapolate] for ch in chans]),
             uniform=np.zeros(len(chans), dtype=np.int64),
-            ends=np.array([[ch.times[0], ch.times[-1], ch.values[0], ch.values[-1], ch.v_in[0], ch.v_out[-1]] for ch in chans]),
+            ends=np.array(
+                [[ch.times[0], ch.times[-1], ch.values[0], ch.values[-1], ch.v_in[0], ch.v_out[-1]] for ch in chans]
+            ),
         )
 
 
@@ -269,7 +295,15 @@ class BakedClip(Animation):
             frames hold). ``linear`` continues the end spans' slopes.
     """
 
-    def __init__(self, frames, fps: float, start: float = 0.0, name: str = "baked", extrapolate=("constant", "constant"), device=None):
+    def __init__(
+        self,
+        frames,
+        fps: float,
+        start: float = 0.0,
+        name: str = "baked",
+        extrapolate=("constant", "constant"),
+        device=None,
+    ):
         f = np.asarray(frames, dtype=np.float64)
         if f.ndim != 2 or len(f) == 0 or f.shape[1] == 0:
             raise ValidationError(f"{name}: frames must be [F, C] with F, C >= 1, got {f.shape}")
@@ -288,7 +322,9 @@ class BakedClip(Animation):
     def set_extrapolation(self, before: str, after: str) -> None:
         for r in (before, after):
             if r not in EXTRAPOLATIONS:
-                raise ValidationError(f"{self.name}: unknown extrapolation {r!r}; use one of {', '.join(EXTRAPOLATIONS)}")
+                raise ValidationError(
+                    f"{self.name}: unknown extrapolation {r!r}; use one of {', '.join(EXTRAPOLATIONS)}"
+                )
         self.extrapolate = (before, after)
         self.edited()
 

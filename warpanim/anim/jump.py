@@ -57,7 +57,14 @@ def jump_machine(clips: dict, blend: float = 0.1) -> StateMachine:
     """The state graph above, cross-dissolving ``blend`` seconds on every transition."""
     m = StateMachine(["JUMP_PRESS", "JUMP_RELEASE", "NEAR_GROUND"])
     m.add_state("stand", clips["stand"], loop=True, start=True)
-    for name, loop in (("stand2crouch", False), ("crouch", True), ("takeoff", False), ("float", True), ("land", False), ("hop", False)):
+    for name, loop in (
+        ("stand2crouch", False),
+        ("crouch", True),
+        ("takeoff", False),
+        ("float", True),
+        ("land", False),
+        ("hop", False),
+    ):
         m.add_state(name, clips[name], loop=loop)
     m.add_transition("stand", "stand2crouch", "JUMP_PRESS", blend)
     m.add_transition("stand2crouch", "crouch", None, blend)

@@ -130,7 +130,12 @@ class Player:
         if not dt >= 0:
             raise ValidationError(f"dt: must be >= 0, got {dt}")
         t0, t1 = self.clip.range
-        wp.launch(K.advance_time, self.count, inputs=[self.time, self.speed, self.playing, self.loop, t0, t1, float(dt)], device=self.device)
+        wp.launch(
+            K.advance_time,
+            self.count,
+            inputs=[self.time, self.speed, self.playing, self.loop, t0, t1, float(dt)],
+            device=self.device,
+        )
 
     def pose(self) -> wp.array:
         """The ``[N, channels]`` pose at every instance's time (device array, reused)."""

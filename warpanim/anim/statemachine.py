@@ -69,10 +69,18 @@ class StateMachine:
         """``motion``: a clip (``Clip`` or ``BakedClip``), a :class:`BlendState` or a nested :class:`StateMachine`."""
         if name in self.states or "/" in name:
             raise ValidationError(f"state {name!r}: duplicate or contains '/'")
-        clips = (motion.a, motion.b) if isinstance(motion, BlendState) else () if isinstance(motion, StateMachine) else (motion,)
+        clips = (
+            (motion.a, motion.b)
+            if isinstance(motion, BlendState)
+            else ()
+            if isinstance(motion, StateMachine)
+            else (motion,)
+        )
         for c in clips:
             if not isinstance(c, Animation):
-                raise ValidationError(f"state {name!r}: motion is a {type(c).__name__}; use a Clip, BakedClip, BlendState or StateMachine")
+                raise ValidationError(
+                    f"state {name!r}: motion is a {type(c).__name__}; use a Clip, BakedClip, BlendState or StateMachine"
+                )
         self.states[name] = _State(name, motion, loop)
         if start or self.start is None:
             self.start = name
@@ -192,8 +200,16 @@ class StateMachineInstances:
                 clips.append(c)
             return clip_id[id(c)]
 
-        a, b, fixed, use_param, length, start, loop = (np.zeros(S, np.int32), np.zeros(S, np.int32), np.zeros(S), np.zeros(S, np.int32), np.zeros(S), np.zeros(S), np.zeros(S, np.int32))
-        for i, (name, (motion, lp)) in enumerate(leaves.items()):
+        a, b, fixed, use_param, length, start, loop = (
+            np.zeros(S, np.int32),
+            np.zeros(S, np.int32),
+            np.zeros(S),
+            np.zeros(S, np.int32),
+            np.zeros(S),
+            np.zeros(S),
+            np.zeros(S, np.int32),
+        )
+        for i, (_name, (motion, lp)) in enumerate(leaves.items()):
             if isinstance(motion, BlendState):
                 a[i], b[i] = cid(motion.a), cid(motion.b)
                 if motion.weight == "param":
@@ -225,9 +241,17 @@ class StateMachineInstances:
         dev = self.device
         arr = lambda x, t=float: wp.array(np.asarray(x), dtype=t, device=dev)  # noqa: E731
         self._t = dict(
-            event_target=arr(ev_target, wp.int32), event_duration=arr(ev_dur), exit_target=arr(ex_target, wp.int32), exit_duration=arr(ex_dur),
-            clip_a=arr(a, wp.int32), clip_b=arr(b, wp.int32), clip_start=arr(start), clip_length=arr(length), looping=arr(loop, wp.int32),
-            uses_param=arr(use_param, wp.int32), fixed_weight=arr(fixed),
+            event_target=arr(ev_target, wp.int32),
+            event_duration=arr(ev_dur),
+            exit_target=arr(ex_target, wp.int32),
+            exit_duration=arr(ex_dur),
+            clip_a=arr(a, wp.int32),
+            clip_b=arr(b, wp.int32),
+            clip_start=arr(start),
+            clip_length=arr(length),
+            looping=arr(loop, wp.int32),
+            uses_param=arr(use_param, wp.int32),
+            fixed_weight=arr(fixed),
         )
         self.entry = index[entry]
         self.state = StateMachineState(n, self.entry, dev)
@@ -278,8 +302,42 @@ class StateMachineInstances:
         E = len(self.events)
         while any(self.state.queues):
             layer = np.array([self.events.index(q.popleft()) if q else -1 for q in self.state.queues], dtype=np.int32)
-            wp.launch(K.apply_events, n, inputs=[wp.array(layer, dtype=wp.int32, device=dev), E, t["event_target"], t["event_duration"], self.current_state, self.state_time, self.prev, self.prev_time, self.blend_elapsed, self.blend_duration], outputs=[self.fired], device=dev)
-        wp.launch(K.advance_states, n, inputs=[float(dt), t["clip_length"], t["exit_target"], t["exit_duration"], self.current_state, self.state_time, self.prev, self.prev_time, self.blend_elapsed, self.blend_duration], outputs=[self.fired], device=dev)
+            wp.launch(
+                K.apply_events,
+                n,
+                inputs=[
+                    wp.array(layer, dtype=wp.int32, device=dev),
+                    E,
+                    t["event_target"],
+                    t["event_duration"],
+                    self.current_state,
+                    self.state_time,
+                    self.prev,
+                    self.prev_time,
+                    self.blend_elapsed,
+                    self.blend_duration,
+                ],
+                outputs=[self.fired],
+                device=dev,
+            )
+        wp.launch(
+            K.advance_states,
+            n,
+            inputs=[
+                float(dt),
+                t["clip_length"],
+                t["exit_target"],
+                t["exit_duration"],
+                self.current_state,
+                self.state_time,
+                self.prev,
+                self.prev_time,
+                self.blend_elapsed,
+                self.blend_duration,
+            ],
+            outputs=[self.fired],
+            device=dev,
+        )
 
     def pose(self) -> wp.array:
         """Every character's pose ``[N, channels]`` (device array, reused): 3 launches."""
@@ -287,12 +345,33 @@ class StateMachineInstances:
         wp.launch(
             K.state_clips,
             n,
-            inputs=[self.current_state, self.state_time, self.prev, self.prev_time, self.blend_elapsed, self.blend_duration, t["clip_a"], t["clip_b"], t["clip_start"], t["clip_length"], t["looping"], self.param, t["uses_param"], t["fixed_weight"]],
+            inputs=[
+                self.current_state,
+                self.state_time,
+                self.prev,
+                self.prev_time,
+                self.blend_elapsed,
+                self.blend_duration,
+                t["clip_a"],
+                t["clip_b"],
+                t["clip_start"],
+                t["clip_length"],
+                t["looping"],
+                self.param,
+                t["uses_param"],
+                t["fixed_weight"],
+            ],
             outputs=[self._slot_clip, self._slot_time, self._weights],
             device=dev,
         )
         self.clips.evaluate_device(self._slot_time, self._slot_clip, self._sampled)
-        wp.launch(K.mix_slots, (n, self.clips.num_channels), inputs=[self._sampled, self._weights, n], outputs=[self._pose], device=dev)
+        wp.launch(
+            K.mix_slots,
+            (n, self.clips.num_channels),
+            inputs=[self._sampled, self._weights, n],
+            outputs=[self._pose],
+            device=dev,
+        )
         return self._pose
 
     def current(self) -> list[str]:

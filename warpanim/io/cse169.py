@@ -41,7 +41,9 @@ def _read_joint(tok: Tokens, kind: str, parent: int, out: list) -> None:
     out.append(j)
     while True:
         if tok.at_end():
-            raise tok.error(f"unexpected end of file: {kind} {name or '(unnamed)'} opened at line {line} is missing its '}}'")
+            raise tok.error(
+                f"unexpected end of file: {kind} {name or '(unnamed)'} opened at line {line} is missing its '}}'"
+            )
         kline = tok.line
         key = tok.next()
         if key == "}":
@@ -214,11 +216,15 @@ def read_skin(path, skeleton, normalize: bool = True):
     if off.size:
         if not normalize:
             v = int(off[0])
-            raise ParseError(path, wlines[v], f"vertex {v}: weights sum to {sums[v]:.6g}, not 1 ({off.size} vertices in all)")
+            raise ParseError(
+                path, wlines[v], f"vertex {v}: weights sum to {sums[v]:.6g}, not 1 ({off.size} vertices in all)"
+            )
         warnings.warn(f"{path}: normalised the skin weights of {off.size} vertices that did not sum to 1", stacklevel=2)
     normals = sec["normals"][0] if "normals" in sec else None
     texcoords = sec["texcoords"][0] if "texcoords" in sec else None
-    return Skin(skeleton, pos, rows, tris, binds, normals=normals, texcoords=texcoords, materials=materials, source=str(path))
+    return Skin(
+        skeleton, pos, rows, tris, binds, normals=normals, texcoords=texcoords, materials=materials, source=str(path)
+    )
 
 
 # -- .morph ------------------------------------------------------------------------
@@ -302,7 +308,9 @@ def read_anim(path, device=None):
             extrap, keys, key_lines = ("constant", "constant"), None, []
             while True:
                 if tok.at_end():
-                    raise tok.error(f"unexpected end of file: channel {len(channels)} opened at line {kline} is missing its '}}'")
+                    raise tok.error(
+                        f"unexpected end of file: channel {len(channels)} opened at line {kline} is missing its '}}'"
+                    )
                 cl = tok.line
                 k = tok.next()
                 if k == "}":
@@ -330,7 +338,9 @@ def read_anim(path, device=None):
                                 try:
                                     r = float(r)
                                 except ValueError:
-                                    raise tok.error(f"unknown tangent rule {r!r}; use flat, linear, smooth or a number", rl) from None
+                                    raise tok.error(
+                                        f"unknown tangent rule {r!r}; use flat, linear, smooth or a number", rl
+                                    ) from None
                             rules.append(r)
                         keys.append((t, v, *rules))
                     if tok.peek() != "}":

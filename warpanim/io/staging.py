@@ -20,7 +20,9 @@ from ..kernels import skin as skin_kernels
 
 def _rows(name: str, arr, dtype, first: int, count: int, device) -> None:
     if not isinstance(arr, wp.array) or arr.dtype != dtype or arr.ndim != 2:
-        raise ValidationError(f"{name}: expected a 2-d Warp array of {dtype.__name__}, got {getattr(arr, 'dtype', type(arr))!r} {getattr(arr, 'shape', '')}")
+        raise ValidationError(
+            f"{name}: expected a 2-d Warp array of {dtype.__name__}, got {getattr(arr, 'dtype', type(arr))!r} {getattr(arr, 'shape', '')}"
+        )
     if arr.device != device:
         raise ValidationError(f"{name}: on {arr.device}, the writer's device is {device}")
     if not (0 <= first and first + count <= arr.shape[0]):
@@ -42,7 +44,13 @@ class JointSamples:
 
     def pack(self, out: wp.array, offset: int) -> None:
         n = self.count * self.joints
-        wp.launch(skel_kernels.joint_samples, (self.count, self.joints), inputs=[self.local, self.first], outputs=[out, offset, offset + 3 * n], device=out.device)
+        wp.launch(
+            skel_kernels.joint_samples,
+            (self.count, self.joints),
+            inputs=[self.local, self.first],
+            outputs=[out, offset, offset + 3 * n],
+            device=out.device,
+        )
 
     def view(self, host: np.ndarray, offset: int):
         n = self.count * self.joints
@@ -66,7 +74,13 @@ class Vec3Rows:
         _rows(self.name, self.src, wp.vec3, self.first, self.count, device)
 
     def pack(self, out: wp.array, offset: int) -> None:
-        wp.launch(skin_kernels.pack_vec3, (self.count, self.width), inputs=[self.src, self.first], outputs=[out, offset], device=out.device)
+        wp.launch(
+            skin_kernels.pack_vec3,
+            (self.count, self.width),
+            inputs=[self.src, self.first],
+            outputs=[out, offset],
+            device=out.device,
+        )
 
     def view(self, host: np.ndarray, offset: int):
         return host[offset : offset + self.size].reshape(self.count, self.width, 3)
@@ -87,7 +101,13 @@ class FloatRows:
             raise ValidationError(f"{self.name}: {self.src.shape[1]} columns, {self.cols} needed")
 
     def pack(self, out: wp.array, offset: int) -> None:
-        wp.launch(skin_kernels.pack_floats, (self.count, self.cols), inputs=[self.src, self.first, self.cols], outputs=[out, offset], device=out.device)
+        wp.launch(
+            skin_kernels.pack_floats,
+            (self.count, self.cols),
+            inputs=[self.src, self.first, self.cols],
+            outputs=[out, offset],
+            device=out.device,
+        )
 
     def view(self, host: np.ndarray, offset: int):
         return host[offset : offset + self.size].reshape(self.count, self.cols)

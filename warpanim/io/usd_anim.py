@@ -75,19 +75,30 @@ def read_usd_anim(path, skeleton, root: str | None = None):
     prim = None
     if root is not None:
         rp = stage.GetPrimAtPath(root)
-        targets = UsdSkel.BindingAPI(rp).GetAnimationSourceRel().GetTargets() if rp and rp.HasAPI(UsdSkel.BindingAPI) else []
+        targets = (
+            UsdSkel.BindingAPI(rp).GetAnimationSourceRel().GetTargets() if rp and rp.HasAPI(UsdSkel.BindingAPI) else []
+        )
         if targets and stage.GetPrimAtPath(targets[0]).IsA(UsdSkel.Animation):
             prim = stage.GetPrimAtPath(targets[0])
     if prim is None:
         prims = stage.Traverse(Usd.TraverseInstanceProxies())
-        prim = next((p for p in prims if p.IsA(UsdSkel.Animation) and (root is None or str(p.GetPath()).startswith(root.rstrip("/") + "/"))), None)
+        prim = next(
+            (
+                p
+                for p in prims
+                if p.IsA(UsdSkel.Animation) and (root is None or str(p.GetPath()).startswith(root.rstrip("/") + "/"))
+            ),
+            None,
+        )
     if prim is None:
         raise ValidationError(f"{path}: no UsdSkelAnimation prim")
     anim = UsdSkel.Animation(prim)
     joints = list(anim.GetJointsAttr().Get())
     want = joint_paths(skeleton)
     if joints != want:
-        raise ValidationError(f"{path}: the animation's joints do not match the skeleton ({len(joints)} vs {len(want)})")
+        raise ValidationError(
+            f"{path}: the animation's joints do not match the skeleton ({len(joints)} vs {len(want)})"
+        )
     times = sorted(set(anim.GetTranslationsAttr().GetTimeSamples()) | set(anim.GetRotationsAttr().GetTimeSamples()))
     if not times:
         raise ValidationError(f"{path}: {prim.GetPath()} has no time samples")

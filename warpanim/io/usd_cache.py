@@ -29,7 +29,16 @@ from .usd_math import extent_value
 from .usd_skel_tracks import CrowdTrack, SkelTrack
 from .usd_tracks import AttributeTrack, CurvesTrack, DynamicMeshTrack, MeshTrack, PointsTrack
 
-__all__ = ["AttributeTrack", "CrowdTrack", "CurvesTrack", "DynamicMeshTrack", "MeshTrack", "PointsTrack", "SkelTrack", "UsdCache"]
+__all__ = [
+    "AttributeTrack",
+    "CrowdTrack",
+    "CurvesTrack",
+    "DynamicMeshTrack",
+    "MeshTrack",
+    "PointsTrack",
+    "SkelTrack",
+    "UsdCache",
+]
 
 FORMATS = (".usdc", ".usda", ".usd")
 
@@ -76,7 +85,9 @@ class UsdCache:
         """Define a ``UsdGeomPoints`` prim at ``path`` and return its writer."""
         return PointsTrack(self.stage, path)
 
-    def mesh(self, path: str, face_counts, face_indices, texcoords=None, color=None, double_sided: bool = False) -> MeshTrack:
+    def mesh(
+        self, path: str, face_counts, face_indices, texcoords=None, color=None, double_sided: bool = False
+    ) -> MeshTrack:
         """Define a deforming ``UsdGeomMesh`` at ``path`` and return its writer."""
         return MeshTrack(self.stage, path, face_counts, face_indices, texcoords, color=color, double_sided=double_sided)
 
@@ -92,9 +103,28 @@ class UsdCache:
         """Define a UsdSkel character ``/World/<name>`` (see :class:`~warpanim.io.usd_skel_tracks.SkelTrack`)."""
         return SkelTrack(self.stage, skeleton, skin, name=name, baked=baked, out_path=self.path, xform=xform)
 
-    def crowd(self, skeleton, skin=None, count: int = 1, path: str = "/World/Crowd", name: str = "character", prototype: str = "/_prototypes/Character", instanced: bool = False) -> CrowdTrack:
+    def crowd(
+        self,
+        skeleton,
+        skin=None,
+        count: int = 1,
+        path: str = "/World/Crowd",
+        name: str = "character",
+        prototype: str = "/_prototypes/Character",
+        instanced: bool = False,
+    ) -> CrowdTrack:
         """Define ``count`` UsdSkel characters sharing one prototype (see :class:`~warpanim.io.usd_skel_tracks.CrowdTrack`)."""
-        return CrowdTrack(self.stage, skeleton, skin, count, path=path, name=name, prototype=prototype, instanced=instanced, out_path=self.path)
+        return CrowdTrack(
+            self.stage,
+            skeleton,
+            skin,
+            count,
+            path=path,
+            name=name,
+            prototype=prototype,
+            instanced=instanced,
+            out_path=self.path,
+        )
 
     def attribute(self, prim_path: str, name: str, type_name: str = "string") -> AttributeTrack:
         """A time-sampled custom attribute on the prim at ``prim_path`` (defined if absent)."""

@@ -62,7 +62,9 @@ def quaternions(R: np.ndarray) -> np.ndarray:
     case = np.argmax(np.concatenate([tr[:, None], d], 1), 1)
     m = case == 0
     s = np.sqrt(1.0 + tr[m]) * 2
-    q[m] = np.stack([(R[m, 2, 1] - R[m, 1, 2]) / s, (R[m, 0, 2] - R[m, 2, 0]) / s, (R[m, 1, 0] - R[m, 0, 1]) / s, 0.25 * s], 1)
+    q[m] = np.stack(
+        [(R[m, 2, 1] - R[m, 1, 2]) / s, (R[m, 0, 2] - R[m, 2, 0]) / s, (R[m, 1, 0] - R[m, 0, 1]) / s, 0.25 * s], 1
+    )
     for axis in range(3):
         m = case == axis + 1
         i, j, k = axis, (axis + 1) % 3, (axis + 2) % 3
@@ -116,7 +118,9 @@ def extent(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     p = points.reshape(-1, 3)
     if not len(p):
         return np.zeros(3), np.zeros(3)
-    return np.array([p[:, k].min() for k in range(3)], dtype=np.float64), np.array([p[:, k].max() for k in range(3)], dtype=np.float64)
+    return np.array([p[:, k].min() for k in range(3)], dtype=np.float64), np.array(
+        [p[:, k].max() for k in range(3)], dtype=np.float64
+    )
 
 
 def extent_value(lo, hi, pad: float = 0.0) -> Vt.Vec3fArray:

@@ -109,7 +109,11 @@ def read_usd_skel(path, *, device=None, root: str | None = None) -> tuple[Skelet
     stage = Usd.Stage.Open(str(path))
     if stage is None:
         raise ValidationError(f"{path}: USD could not open it")
-    scope = [p for p in stage.Traverse(Usd.TraverseInstanceProxies()) if root is None or str(p.GetPath()).startswith(root.rstrip("/") + "/")]
+    scope = [
+        p
+        for p in stage.Traverse(Usd.TraverseInstanceProxies())
+        if root is None or str(p.GetPath()).startswith(root.rstrip("/") + "/")
+    ]
     skel_prim = next((p for p in scope if p.IsA(UsdSkel.Skeleton)), None)
     if skel_prim is None:
         raise ValidationError(f"{path}: no UsdSkel Skeleton prim")
@@ -121,7 +125,10 @@ def read_usd_skel(path, *, device=None, root: str | None = None) -> tuple[Skelet
                 j["name"],
                 j["parent"],
                 tuple(j["offset"]),
-                [DOF(d["name"], d["value"], float(d["min"]), float(d["max"]), tuple(d["axis"]), d["kind"]) for d in j["dofs"]],
+                [
+                    DOF(d["name"], d["value"], float(d["min"]), float(d["max"]), tuple(d["axis"]), d["kind"])
+                    for d in j["dofs"]
+                ],
                 box=tuple(map(tuple, j["box"])),
             )
             for j in json.loads(meta)
@@ -130,7 +137,10 @@ def read_usd_skel(path, *, device=None, root: str | None = None) -> tuple[Skelet
         tokens = list(skel.GetJointsAttr().Get())
         rest = from_usd_matrices(skel.GetRestTransformsAttr().Get())
         index = {t: i for i, t in enumerate(tokens)}
-        joints = [Joint(t.rsplit("/", 1)[-1], parent_of_path(t, index), tuple(rest[i, :3, 3]), ball_dofs()) for i, t in enumerate(tokens)]
+        joints = [
+            Joint(t.rsplit("/", 1)[-1], parent_of_path(t, index), tuple(rest[i, :3, 3]), ball_dofs())
+            for i, t in enumerate(tokens)
+        ]
     skeleton = Skeleton(joints, device=device, source=str(path))
     mesh_prim = next((p for p in scope if p.IsA(UsdGeom.Mesh) and p.HasAPI(UsdSkel.BindingAPI)), None)
     if mesh_prim is None:
@@ -141,7 +151,9 @@ def read_usd_skel(path, *, device=None, root: str | None = None) -> tuple[Skelet
     nrm = mesh.GetNormalsAttr().Get()
     counts = np.asarray(mesh.GetFaceVertexCountsAttr().Get())
     if np.any(counts != 3):
-        raise ValidationError(f"{path}: {mesh_prim.GetPath()} has non-triangle faces; warpanim skins are triangle meshes")
+        raise ValidationError(
+            f"{path}: {mesh_prim.GetPath()} has non-triangle faces; warpanim skins are triangle meshes"
+        )
     tris = np.asarray(mesh.GetFaceVertexIndicesAttr().Get(), dtype=np.int64).reshape(-1, 3)
     ji = b.GetJointIndicesPrimvar()
     K = ji.GetElementSize()
@@ -150,12 +162,29 @@ def read_usd_skel(path, *, device=None, root: str | None = None) -> tuple[Skelet
     bind = from_usd_matrices(skel.GetBindTransformsAttr().Get())
     st = UsdGeom.PrimvarsAPI(mesh).GetPrimvar("st")
     tex = np.asarray(st.Get(), dtype=np.float64) if st and st.HasValue() else None
-    skin = Skin(skeleton, pts, (idx, wts), tris, bind, normals=None if nrm is None else np.asarray(nrm, dtype=np.float64), texcoords=tex, source=str(path))
+    skin = Skin(
+        skeleton,
+        pts,
+        (idx, wts),
+        tris,
+        bind,
+        normals=None if nrm is None else np.asarray(nrm, dtype=np.float64),
+        texcoords=tex,
+        source=str(path),
+    )
     for target in b.GetBlendShapeTargetsRel().GetTargets():
         shape = UsdSkel.BlendShape(stage.GetPrimAtPath(target))
         off = np.asarray(shape.GetOffsetsAttr().Get(), dtype=np.float64)
         noff = shape.GetNormalOffsetsAttr().Get()
         pi = shape.GetPointIndicesAttr().Get()
         pi = np.arange(len(pts)) if pi is None or len(pi) == 0 else np.asarray(pi)
-        skin.add_morph(Morph(shape.GetPrim().GetName(), len(pts), pi, off, None if noff is None else np.asarray(noff, dtype=np.float64)))
+        skin.add_morph(
+            Morph(
+                shape.GetPrim().GetName(),
+                len(pts),
+                pi,
+                off,
+                None if noff is None else np.asarray(noff, dtype=np.float64),
+            )
+        )
     return skeleton, skin

@@ -57,7 +57,10 @@ def dof_meta(skeleton) -> str:
                 parent=int(jt.parent),
                 offset=[float(c) for c in jt.offset],
                 box=np.asarray(jt.box, dtype=float).tolist(),
-                dofs=[dict(name=d.name, value=d.value, min=_num(d.min), max=_num(d.max), axis=list(d.axis), kind=d.kind) for d in jt.dofs],
+                dofs=[
+                    dict(name=d.name, value=d.value, min=_num(d.min), max=_num(d.max), axis=list(d.axis), kind=d.kind)
+                    for d in jt.dofs
+                ],
             )
         )
     return json.dumps(joints)
@@ -90,7 +93,18 @@ class SkelTrack:
     evaluates them on the device, and then does the same.
     """
 
-    def __init__(self, stage, skeleton, skin=None, *, name: str = "Character", baked: bool = False, out_path=None, xform=None, root_path: str | None = None):
+    def __init__(
+        self,
+        stage,
+        skeleton,
+        skin=None,
+        *,
+        name: str = "Character",
+        baked: bool = False,
+        out_path=None,
+        xform=None,
+        root_path: str | None = None,
+    ):
         if skin is not None and skin.skeleton is not skeleton:
             raise ValidationError("SkelTrack: the skin is bound to a different skeleton")
         self.stage, self.skeleton, self.skin = stage, skeleton, skin
@@ -106,11 +120,16 @@ class SkelTrack:
         rest_local = skeleton.fk_local(skeleton.pose_dofs())[0].astype(np.float64)
         bind = skin.bind_matrices if skin is not None else skeleton.fk(skeleton.pose_dofs())[0].astype(np.float64)
         for j in np.flatnonzero(np.linalg.det(bind[:, :3, :3]) < 0):
-            warnings.warn(f"joint {skeleton.joint_names[j]}: bind matrix has a negative determinant; Blender's USD importer skips such animation", stacklevel=3)
+            warnings.warn(
+                f"joint {skeleton.joint_names[j]}: bind matrix has a negative determinant; Blender's USD importer skips such animation",
+                stacklevel=3,
+            )
         skel.CreateBindTransformsAttr(to_usd_matrices(bind))
         skel.CreateRestTransformsAttr(to_usd_matrices(rest_local))
         skel.GetPrim().SetCustomDataByKey("warpanim:joints", dof_meta(skeleton))
-        skel.GetPrim().SetCustomDataByKey("warpanim:jointNames", Vt.StringArray([n or "" for n in skeleton.original_names]))
+        skel.GetPrim().SetCustomDataByKey(
+            "warpanim:jointNames", Vt.StringArray([n or "" for n in skeleton.original_names])
+        )
         self.anim = define_animation(stage, f"{root_path}/Anim", skeleton)
         binding = UsdSkel.BindingAPI.Apply(self.root.GetPrim())
         binding.CreateSkeletonRel().SetTargets([skel.GetPath()])
@@ -119,7 +138,9 @@ class SkelTrack:
         if skin is not None:
             _write_mesh(stage, f"{root_path}/Mesh", skin, self.anim, out_path)
             if baked:
-                self.baked = MeshTrack(stage, f"/World/{name}Baked", [3] * len(skin.triangles), skin.triangles.reshape(-1), skin.texcoords)
+                self.baked = MeshTrack(
+                    stage, f"/World/{name}Baked", [3] * len(skin.triangles), skin.triangles.reshape(-1), skin.texcoords
+                )
                 self.baked.prim.GetPrim().SetCustomDataByKey("warpanim:bakedFrom", f"{root_path}/Mesh")
                 if xform is not None:
                     self.baked.prim.AddTransformOp().Set(to_usd_matrix(xform))
@@ -150,7 +171,10 @@ class SkelTrack:
         mw = self._host_weights(morph_weights)
         if self.baked is None:
             if self._fk is None:
-                self._fk = tuple(wp.empty((1, self.skeleton.num_joints), dtype=wp.mat44, device=self.skeleton.device) for _ in range(2))
+                self._fk = tuple(
+                    wp.empty((1, self.skeleton.num_joints), dtype=wp.mat44, device=self.skeleton.device)
+                    for _ in range(2)
+                )
             local, world = self._fk
             self.skeleton.fk_device(self.skeleton.as_dof_array(d), world, local)
             self.write_pose(frame, local, mw)
@@ -163,7 +187,9 @@ class SkelTrack:
     def write_rig(self, frame: int, buffers: dict, instance: int = 0) -> None:
         """Write instance ``instance`` of what :meth:`Rig.evaluate_device` returned
         (``local``, ``morphs``, ``points``, ``normals``; device arrays)."""
-        self.write_pose(frame, buffers["local"], buffers.get("morphs"), buffers.get("points"), buffers.get("normals"), instance)
+        self.write_pose(
+            frame, buffers["local"], buffers.get("morphs"), buffers.get("points"), buffers.get("normals"), instance
+        )
 
     def write_pose(self, frame: int, local, morph_weights=None, points=None, normals=None, instance: int = 0) -> None:
         """Write one frame from device arrays, in one device-to-host copy.
@@ -184,7 +210,9 @@ class SkelTrack:
             parts.append(FloatRows(morph_weights, M, instance, 1, name=f"{self.root_path}: morph_weights"))
         if self.baked is not None:
             if points is None:
-                raise ValidationError(f"{self.root_path}: the baked copy needs the skinned points (Rig.evaluate_device's 'points')")
+                raise ValidationError(
+                    f"{self.root_path}: the baked copy needs the skinned points (Rig.evaluate_device's 'points')"
+                )
             parts.append(Vec3Rows(points, instance, 1, name=f"{self.root_path}: points"))
             if normals is not None:
                 parts.append(Vec3Rows(normals, instance, 1, name=f"{self.root_path}: normals"))
@@ -240,7 +268,19 @@ class CrowdTrack:
     makes one device-to-host copy per frame.
     """
 
-    def __init__(self, stage, skeleton, skin=None, count: int = 1, *, path: str = "/World/Crowd", name: str = "character", prototype: str = "/_prototypes/Character", instanced: bool = False, out_path=None):
+    def __init__(
+        self,
+        stage,
+        skeleton,
+        skin=None,
+        count: int = 1,
+        *,
+        path: str = "/World/Crowd",
+        name: str = "character",
+        prototype: str = "/_prototypes/Character",
+        instanced: bool = False,
+        out_path=None,
+    ):
         count = int(count)
         if count < 1:
             raise ValidationError(f"CrowdTrack: count must be >= 1, got {count}")
@@ -296,7 +336,9 @@ def _write_mesh(stage, mesh_path, skin, anim, out_path):
     b = UsdSkel.BindingAPI.Apply(mesh.GetPrim())
     K = skin.influence_width
     b.CreateJointIndicesPrimvar(False, K).Set(Vt.IntArray.FromNumpy(skin.joint_indices.reshape(-1).astype(np.int32)))
-    b.CreateJointWeightsPrimvar(False, K).Set(Vt.FloatArray.FromNumpy(skin.joint_weights.reshape(-1).astype(np.float32)))
+    b.CreateJointWeightsPrimvar(False, K).Set(
+        Vt.FloatArray.FromNumpy(skin.joint_weights.reshape(-1).astype(np.float32))
+    )
     b.CreateGeomBindTransformAttr(Gf.Matrix4d(1.0))
     if skin.morphs:
         names = [UsdSkel.BlendShape.Define(stage, f"{mesh_path}/{_safe(m.name, k)}") for k, m in enumerate(skin.morphs)]

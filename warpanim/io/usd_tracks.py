@@ -24,7 +24,9 @@ def check_finite(name: str, prim: str, frame: int, arr: np.ndarray) -> None:
     bad = ~np.isfinite(arr)
     if bad.any():
         i = int(np.flatnonzero(bad.reshape(arr.shape[0], -1).any(axis=1))[0])
-        raise SimulationError(f"{prim}: frame {frame}: {name}[{i}] is not finite; refusing to write it", step=frame, index=i)
+        raise SimulationError(
+            f"{prim}: frame {frame}: {name}[{i}] is not finite; refusing to write it", step=frame, index=i
+        )
 
 
 def finite_extent(name: str, prim: str, frame: int, p: np.ndarray):
@@ -73,7 +75,16 @@ class MeshTrack:
     sheets (cloth) to be drawn from both sides.
     """
 
-    def __init__(self, stage: Usd.Stage, path: str, face_counts, face_indices, texcoords=None, color=None, double_sided: bool = False):
+    def __init__(
+        self,
+        stage: Usd.Stage,
+        path: str,
+        face_counts,
+        face_indices,
+        texcoords=None,
+        color=None,
+        double_sided: bool = False,
+    ):
         self.path = path
         self.prim = UsdGeom.Mesh.Define(stage, path)
         self.prim.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(np.asarray(face_counts, dtype=np.int32)))
@@ -81,7 +92,9 @@ class MeshTrack:
         self.prim.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
         self.prim.SetNormalsInterpolation(UsdGeom.Tokens.vertex)
         if texcoords is not None:
-            st = UsdGeom.PrimvarsAPI(self.prim).CreatePrimvar("st", Sdf.ValueTypeNames.TexCoord2fArray, UsdGeom.Tokens.vertex)
+            st = UsdGeom.PrimvarsAPI(self.prim).CreatePrimvar(
+                "st", Sdf.ValueTypeNames.TexCoord2fArray, UsdGeom.Tokens.vertex
+            )
             st.Set(Vt.Vec2fArray.FromNumpy(np.asarray(texcoords, dtype=np.float32)))
         if color is not None:
             self.prim.CreateDisplayColorAttr(Vt.Vec3fArray([Gf.Vec3f(*map(float, color))]))
@@ -164,7 +177,14 @@ class CurvesTrack:
         self.prim.GetExtentAttr().Set(extent_value(lo, hi), t)
 
 
-_TYPES = {"string": Sdf.ValueTypeNames.String, "token": Sdf.ValueTypeNames.Token, "float": Sdf.ValueTypeNames.Float, "double": Sdf.ValueTypeNames.Double, "int": Sdf.ValueTypeNames.Int, "bool": Sdf.ValueTypeNames.Bool}
+_TYPES = {
+    "string": Sdf.ValueTypeNames.String,
+    "token": Sdf.ValueTypeNames.Token,
+    "float": Sdf.ValueTypeNames.Float,
+    "double": Sdf.ValueTypeNames.Double,
+    "int": Sdf.ValueTypeNames.Int,
+    "bool": Sdf.ValueTypeNames.Bool,
+}
 
 
 class AttributeTrack:

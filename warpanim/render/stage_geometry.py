@@ -11,7 +11,17 @@ from ..errors import ValidationError
 from ..io.usd_math import from_usd_matrix, transform_points, transform_vectors
 from ..io.usd_mesh import triangulate
 
-__all__ = ["CurvesGeom", "MeshGeom", "PointsGeom", "bounds", "frame_geometry", "open_stage", "skinned_points", "time_range", "triangulate"]
+__all__ = [
+    "CurvesGeom",
+    "MeshGeom",
+    "PointsGeom",
+    "bounds",
+    "frame_geometry",
+    "open_stage",
+    "skinned_points",
+    "time_range",
+    "triangulate",
+]
 
 
 @dataclass
@@ -71,7 +81,9 @@ def skinned_points(stage: Usd.Stage, prim: Usd.Prim, time: Usd.TimeCode, cache: 
         if mapper:
             weights = mapper.Remap(weights)
         sub_w, shape_i, sub_i = bq.ComputeSubShapeWeights(weights)
-        bq.ComputeDeformedPoints(sub_w, shape_i, sub_i, bq.ComputeBlendShapePointIndices(), bq.ComputeSubShapePointOffsets(), pts)
+        bq.ComputeDeformedPoints(
+            sub_w, shape_i, sub_i, bq.ComputeBlendShapePointIndices(), bq.ComputeSubShapePointOffsets(), pts
+        )
     if not skin_q.ComputeSkinnedPoints(skel_q.ComputeSkinningTransforms(time), pts, time):
         return None
     return np.asarray(pts, dtype=np.float64)
@@ -88,7 +100,9 @@ def frame_geometry(stage: Usd.Stage, time: float):
     xf = UsdGeom.XformCache(t)
     out = []
     prims = list(stage.Traverse(Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate)))
-    baked = {str(p.GetCustomDataByKey("warpanim:bakedFrom")) for p in prims if p.GetCustomDataByKey("warpanim:bakedFrom")}
+    baked = {
+        str(p.GetCustomDataByKey("warpanim:bakedFrom")) for p in prims if p.GetCustomDataByKey("warpanim:bakedFrom")
+    }
     skel_cache = UsdSkel.Cache()
     for prim in prims:
         if not prim.IsActive() or UsdGeom.Imageable(prim).ComputeVisibility(t) == UsdGeom.Tokens.invisible:
@@ -107,7 +121,14 @@ def frame_geometry(stage: Usd.Stage, time: float):
             p = np.asarray(g.GetPointsAttr().Get(t) or [], dtype=np.float64).reshape(-1, 3)
             p, _ = _to_world(xf, prim, p, None)
             col = g.GetDisplayColorAttr().Get(t)
-            out.append(CurvesGeom(str(prim.GetPath()), p, np.asarray(g.GetCurveVertexCountsAttr().Get(t) or [], dtype=np.int64), tuple(col[0]) if col else (0.35, 0.22, 0.12)))
+            out.append(
+                CurvesGeom(
+                    str(prim.GetPath()),
+                    p,
+                    np.asarray(g.GetCurveVertexCountsAttr().Get(t) or [], dtype=np.int64),
+                    tuple(col[0]) if col else (0.35, 0.22, 0.12),
+                )
+            )
         elif prim.IsA(UsdGeom.Mesh):
             if str(prim.GetPath()) in baked:
                 continue
@@ -117,13 +138,17 @@ def frame_geometry(stage: Usd.Stage, time: float):
                 p = skinned_points(stage, prim, t, skel_cache)
                 if p is not None:  # skel-space points; the mesh sits at its SkelRoot's transform
                     p, _ = _to_world(xf, prim, p, None)
-                    tris = triangulate(g.GetFaceVertexCountsAttr().Get(t) or [], g.GetFaceVertexIndicesAttr().Get(t) or [])
+                    tris = triangulate(
+                        g.GetFaceVertexCountsAttr().Get(t) or [], g.GetFaceVertexIndicesAttr().Get(t) or []
+                    )
                     out.append(MeshGeom(str(prim.GetPath()), p, tris, _color(g, t), animated=True))
                     continue
             p = np.asarray(g.GetPointsAttr().Get(t) or [], dtype=np.float64).reshape(-1, 3)
             tris = triangulate(g.GetFaceVertexCountsAttr().Get(t) or [], g.GetFaceVertexIndicesAttr().Get(t) or [])
             p, _ = _to_world(xf, prim, p, None)
-            out.append(MeshGeom(str(prim.GetPath()), p, tris, _color(g, t), animated=g.GetPointsAttr().GetNumTimeSamples() > 1))
+            out.append(
+                MeshGeom(str(prim.GetPath()), p, tris, _color(g, t), animated=g.GetPointsAttr().GetNumTimeSamples() > 1)
+            )
     return out
 
 

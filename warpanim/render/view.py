@@ -90,7 +90,9 @@ class StageRenderer:
         if not len(g.points):
             return []
         if g.velocities is not None:
-            bin_of = np.minimum((np.linalg.norm(g.velocities, axis=1) / max(self.vmax, 1e-9) * _BINS).astype(int), _BINS - 1)
+            bin_of = np.minimum(
+                (np.linalg.norm(g.velocities, axis=1) / max(self.vmax, 1e-9) * _BINS).astype(int), _BINS - 1
+            )
         else:
             bin_of = np.zeros(len(g.points), dtype=int)
         nodes = []
@@ -112,7 +114,9 @@ class StageRenderer:
         if not len(g.triangles):
             return None
         tm = trimesh.Trimesh(g.points, g.triangles, process=False)
-        mat = pr.MetallicRoughnessMaterial(baseColorFactor=(*g.color, 1.0), metallicFactor=0.0, roughnessFactor=0.8, doubleSided=True)
+        mat = pr.MetallicRoughnessMaterial(
+            baseColorFactor=(*g.color, 1.0), metallicFactor=0.0, roughnessFactor=0.8, doubleSided=True
+        )
         return pr.Mesh.from_trimesh(tm, material=mat, smooth=len(g.triangles) > 2)
 
     def _curves_node(self, g: CurvesGeom):
@@ -121,7 +125,9 @@ class StageRenderer:
         if not len(g.points) or not len(g.counts):
             return None
         starts = np.concatenate([[0], np.cumsum(g.counts)[:-1]])
-        seg = np.concatenate([np.stack([s + np.arange(c - 1), s + np.arange(1, c)], 1) for s, c in zip(starts, g.counts) if c > 1])
+        seg = np.concatenate(
+            [np.stack([s + np.arange(c - 1), s + np.arange(1, c)], 1) for s, c in zip(starts, g.counts) if c > 1]
+        )
         pos = g.points[seg.reshape(-1)].astype(np.float32)
         col = np.tile(np.array([*g.color, 1.0], np.float32), (len(pos), 1))
         prim = pr.Primitive(positions=pos, color_0=col, mode=1)
@@ -187,7 +193,9 @@ def render_video(usd, out, size=(960, 540), fps: float | None = None, progress: 
         times = tqdm(times, desc="render", unit="frame")
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = temp_sibling(out)
-    writer = imageio.get_writer(tmp, format="FFMPEG", fps=fps, codec="libx264", quality=8, macro_block_size=2, pixelformat="yuv420p")
+    writer = imageio.get_writer(
+        tmp, format="FFMPEG", fps=fps, codec="libx264", quality=8, macro_block_size=2, pixelformat="yuv420p"
+    )
     try:
         for t in times:
             writer.append_data(r.render(float(t)))

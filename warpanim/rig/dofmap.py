@@ -37,8 +37,12 @@ class DofMap:
         self.morphs = list(morphs)
         params = dict(params or {})
         self.params = list(params)
-        self.outputs = list(skeleton.dof_names) + [f"morph:{m}" for m in self.morphs] + [f"param:{p}" for p in self.params]
-        self.defaults = np.concatenate([skeleton.pose_dofs(), np.zeros(len(self.morphs)), np.array([float(params[p]) for p in self.params])])
+        self.outputs = (
+            list(skeleton.dof_names) + [f"morph:{m}" for m in self.morphs] + [f"param:{p}" for p in self.params]
+        )
+        self.defaults = np.concatenate(
+            [skeleton.pose_dofs(), np.zeros(len(self.morphs)), np.array([float(params[p]) for p in self.params])]
+        )
         # inputs and outputs may share names (an identity map): sources look up inputs first
         self._in = {n: i for i, n in enumerate(self.inputs)}
         self._out = {n: len(self.inputs) + i for i, n in enumerate(self.outputs)}
@@ -82,7 +86,9 @@ class DofMap:
         """
         return self._add(dst, src, K.OP_LINEAR, gain, offset, lo, hi, mode, None)
 
-    def drive_curve(self, dst, src: str, keys, gain=1.0, offset=0.0, lo=-math.inf, hi=math.inf, mode: str = "set") -> "DofMap":
+    def drive_curve(
+        self, dst, src: str, keys, gain=1.0, offset=0.0, lo=-math.inf, hi=math.inf, mode: str = "set"
+    ) -> "DofMap":
         """``dst = clamp(gain * curve(src) + offset)``; ``keys`` are ``(x, y)`` with x increasing.
 
         The curve is piecewise linear between keys and constant beyond them
@@ -109,7 +115,20 @@ class DofMap:
             self.keys_x += keys[:, 0].tolist()
             self.keys_y += keys[:, 1].tolist()
         for d, g, o in zip(dsts, gains, offs):
-            self.drivers.append(dict(src=s, dst=self._dst(d), op=op, mode=_MODES[mode], gain=float(g), offset=float(o), lo=lo, hi=hi, key_start=start, key_count=0 if keys is None else len(keys)))
+            self.drivers.append(
+                dict(
+                    src=s,
+                    dst=self._dst(d),
+                    op=op,
+                    mode=_MODES[mode],
+                    gain=float(g),
+                    offset=float(o),
+                    lo=lo,
+                    hi=hi,
+                    key_start=start,
+                    key_count=0 if keys is None else len(keys),
+                )
+            )
         self._dev = None
         return self
 
@@ -117,7 +136,9 @@ class DofMap:
     def _arrays(self):
         if self._dev is None:
             dev = self.device
-            dr = self.drivers or [dict(src=0, dst=0, op=0, mode=0, gain=0.0, offset=0.0, lo=0.0, hi=0.0, key_start=0, key_count=0)]
+            dr = self.drivers or [
+                dict(src=0, dst=0, op=0, mode=0, gain=0.0, offset=0.0, lo=0.0, hi=0.0, key_start=0, key_count=0)
+            ]
             col = lambda k, t: wp.array(np.array([d[k] for d in dr]), dtype=t, device=dev)  # noqa: E731
             cl = lambda k, big: wp.array(np.clip([d[k] for d in dr], -3e38, 3e38), dtype=float, device=dev)  # noqa: E731
             self._dev = dict(
@@ -137,14 +158,32 @@ class DofMap:
             )
         return self._dev
 
-    def evaluate_device(self, inputs: wp.array, dofs: wp.array, morphs: wp.array, params: wp.array, slots: wp.array) -> None:
+    def evaluate_device(
+        self, inputs: wp.array, dofs: wp.array, morphs: wp.array, params: wp.array, slots: wp.array
+    ) -> None:
         """Run the drivers for ``inputs [N, I]`` into the three output groups (device arrays)."""
         d = self._arrays()
         n = inputs.shape[0]
         wp.launch(
             K.evaluate_drivers,
             n,
-            inputs=[inputs, d["defaults"], d["src"], d["dst"], d["op"], d["mode"], d["gain"], d["offset"], d["lo"], d["hi"], d["key_start"], d["key_count"], d["keys_x"], d["keys_y"], len(self.drivers)],
+            inputs=[
+                inputs,
+                d["defaults"],
+                d["src"],
+                d["dst"],
+                d["op"],
+                d["mode"],
+                d["gain"],
+                d["offset"],
+                d["lo"],
+                d["hi"],
+                d["key_start"],
+                d["key_count"],
+                d["keys_x"],
+                d["keys_y"],
+                len(self.drivers),
+            ],
             outputs=[slots],
             device=self.device,
         )

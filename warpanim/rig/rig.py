@@ -29,7 +29,9 @@ class Rig:
             if dofmap.skeleton is not skeleton:
                 raise ValidationError("Rig: the DOF map drives a different skeleton")
             if skin is not None and dofmap.morphs and len(dofmap.morphs) != skin.num_morphs:
-                raise ValidationError(f"Rig: the DOF map drives {len(dofmap.morphs)} morphs, the skin has {skin.num_morphs}")
+                raise ValidationError(
+                    f"Rig: the DOF map drives {len(dofmap.morphs)} morphs, the skin has {skin.num_morphs}"
+                )
         self.skeleton, self.skin, self.dofmap = skeleton, skin, dofmap
         self.device = skeleton.device
         self._buffers: dict = {}

@@ -131,7 +131,9 @@ class Skeleton:
         parents = np.array([j.parent for j in joints], dtype=np.int32)
         for i, p in enumerate(parents):
             if not -1 <= p < i:
-                raise ValidationError(f"joints[{i}]: parent {p} must be -1 or an earlier joint (parents before children)")
+                raise ValidationError(
+                    f"joints[{i}]: parent {p} must be -1 or an earlier joint (parents before children)"
+                )
         offsets = np.array([j.offset for j in joints], dtype=np.float64).reshape(J, 3)
         if not np.all(np.isfinite(offsets)):
             i = int(np.flatnonzero(~np.isfinite(offsets).all(1))[0])
@@ -146,7 +148,9 @@ class Skeleton:
         self.dof_start = np.concatenate([[0], np.cumsum([len(j.dofs) for j in joints])]).astype(np.int32)
         self.dof_joint = np.repeat(np.arange(J), np.diff(self.dof_start)).astype(np.int32)
         self.dof_names = [f"{self.joint_names[self.dof_joint[k]]}.{d.name}" for k, d in enumerate(dofs)]
-        self.dof_kind = np.array([K.DOF_ROTATE if d.kind == "rotate" else K.DOF_TRANSLATE for d in dofs], dtype=np.int32)
+        self.dof_kind = np.array(
+            [K.DOF_ROTATE if d.kind == "rotate" else K.DOF_TRANSLATE for d in dofs], dtype=np.int32
+        )
         self.dof_axis = np.array([d.axis for d in dofs], dtype=np.float64).reshape(-1, 3)
         self.dof_min = np.array([d.min for d in dofs], dtype=np.float64)
         self.dof_max = np.array([d.max for d in dofs], dtype=np.float64)
@@ -222,7 +226,9 @@ class Skeleton:
                 self._scratch = wp.empty(shape, dtype=wp.mat44, device=self.device)
             local = self._scratch
         if out.shape != shape or local.shape != shape:
-            raise ValidationError(f"fk_device: out and local must be ({n}, {self.num_joints}) mat44 arrays, got {out.shape} and {local.shape}")
+            raise ValidationError(
+                f"fk_device: out and local must be ({n}, {self.num_joints}) mat44 arrays, got {out.shape} and {local.shape}"
+            )
         wp.launch(K.forward_kinematics, n, inputs=[dofs, self.model], outputs=[local, out], device=self.device)
         return out
 

@@ -16,8 +16,8 @@ import numpy as np
 import warp as wp
 
 from ..errors import ValidationError
-from ..validate import as_float_array, as_index_array
 from ..kernels import skin as K
+from ..validate import as_float_array, as_index_array
 from .morph import Morph, pack_morphs
 
 
@@ -95,7 +95,19 @@ class Skin:
         texcoords: ``[V, 2]``; materials: ``[{name, texture, first_triangle}]``.
     """
 
-    def __init__(self, skeleton, points, influences, triangles, bind_matrices, normals=None, texcoords=None, materials=None, source=None, width=None):
+    def __init__(
+        self,
+        skeleton,
+        points,
+        influences,
+        triangles,
+        bind_matrices,
+        normals=None,
+        texcoords=None,
+        materials=None,
+        source=None,
+        width=None,
+    ):
         self.skeleton = skeleton
         self.device = skeleton.device
         self.source = source
@@ -103,7 +115,11 @@ class Skin:
         self.rest_points = as_float_array("points", points, (None, 3))
         V = self.rest_points.shape[0]
         self.triangles = as_index_array("triangles", triangles, (None, 3), V)
-        self.rest_normals = vertex_normals(self.rest_points, self.triangles) if normals is None else as_float_array("normals", normals, (V, 3))
+        self.rest_normals = (
+            vertex_normals(self.rest_points, self.triangles)
+            if normals is None
+            else as_float_array("normals", normals, (V, 3))
+        )
         self.texcoords = None if texcoords is None else as_float_array("texcoords", texcoords, (V, 2))
         self.materials = list(materials or [])
         if isinstance(influences, tuple):
@@ -148,7 +164,9 @@ class Skin:
     def add_morph(self, morph: Morph) -> int:
         """Attach a blend shape; returns its index in ``morph_weights`` columns."""
         if morph.num_vertices != self.num_vertices:
-            raise ValidationError(f"morph {morph.name}: made for {morph.num_vertices} vertices, skin has {self.num_vertices}")
+            raise ValidationError(
+                f"morph {morph.name}: made for {morph.num_vertices} vertices, skin has {self.num_vertices}"
+            )
         self.morphs.append(morph)
         self._pack_morphs()
         return len(self.morphs) - 1
@@ -169,10 +187,14 @@ class Skin:
         n, J = world.shape
         if out is None:
             out = wp.empty((n, J), dtype=K.mat34, device=self.device)
-        wp.launch(K.skinning_matrices, (n, J), inputs=[world, self._d["bind_inverse"]], outputs=[out], device=self.device)
+        wp.launch(
+            K.skinning_matrices, (n, J), inputs=[world, self._d["bind_inverse"]], outputs=[out], device=self.device
+        )
         return out
 
-    def deform_device(self, mats: wp.array, morph_weights: wp.array, points: wp.array, normals: wp.array | None = None) -> None:
+    def deform_device(
+        self, mats: wp.array, morph_weights: wp.array, points: wp.array, normals: wp.array | None = None
+    ) -> None:
         """Blend shapes + skinning into ``points`` (and ``normals``) ``[N, V]`` vec3; one launch.
 
         With ``normals=None`` only the points are computed (about 40% less work).
@@ -185,7 +207,20 @@ class Skin:
         wp.launch(
             kernel,
             n * blocks,
-            inputs=[mats, d["points"], d["normals"], d["joint_index"], d["joint_weight"], d["morph_start"], d["morph_target"], d["morph_dpos"], d["morph_dnrm"], morph_weights, block, blocks],
+            inputs=[
+                mats,
+                d["points"],
+                d["normals"],
+                d["joint_index"],
+                d["joint_weight"],
+                d["morph_start"],
+                d["morph_target"],
+                d["morph_dpos"],
+                d["morph_dnrm"],
+                morph_weights,
+                block,
+                blocks,
+            ],
             outputs=[points, points if normals is None else normals],
             device=self.device,
         )

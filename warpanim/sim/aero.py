@@ -16,8 +16,8 @@ import numpy as np
 import warp as wp
 
 from ..errors import ValidationError
-from ..validate import as_index_array, check_scalar, check_vec3
 from ..kernels import cloth as K
+from ..validate import as_index_array, check_scalar, check_vec3
 from .core import Force
 from .forces import group_by_owner
 
@@ -123,6 +123,16 @@ class AeroTriangles(Force):
         wp.launch(
             self.kernel,
             self._owners,
-            inputs=[state.x, state.v, self._owner, self._start, self._others, self.wind, int(not self.field.uniform), 0.5 * self.density * self.cd, state.f],
+            inputs=[
+                state.x,
+                state.v,
+                self._owner,
+                self._start,
+                self._others,
+                self.wind,
+                int(not self.field.uniform),
+                0.5 * self.density * self.cd,
+                state.f,
+            ],
             device=model.device,
         )

@@ -47,7 +47,12 @@ class ClothMesh:
         p = as_float_array("points", points, (None, 3))
         t = as_index_array("triangles", triangles, (None, 3), len(p))
         area2 = np.linalg.norm(np.cross(p[t[:, 1]] - p[t[:, 0]], p[t[:, 2]] - p[t[:, 0]]), axis=1)
-        bad = (area2 <= 1e-12 * max(1.0, float(np.abs(p).max()) ** 2)) | (t[:, 0] == t[:, 1]) | (t[:, 1] == t[:, 2]) | (t[:, 0] == t[:, 2])
+        bad = (
+            (area2 <= 1e-12 * max(1.0, float(np.abs(p).max()) ** 2))
+            | (t[:, 0] == t[:, 1])
+            | (t[:, 1] == t[:, 2])
+            | (t[:, 0] == t[:, 2])
+        )
         if bad.any():
             warnings.warn(f"cloth: skipped {int(bad.sum())} degenerate (zero-area) triangles", stacklevel=2)
         if bad.all():
@@ -81,7 +86,9 @@ class ClothMesh:
 
         m = trimesh.load(str(path), force="mesh", process=False)
         tc = getattr(m.visual, "uv", None)
-        return cls.from_mesh(np.asarray(m.vertices), np.asarray(m.faces), None if tc is None or len(tc) != len(m.vertices) else tc)
+        return cls.from_mesh(
+            np.asarray(m.vertices), np.asarray(m.faces), None if tc is None or len(tc) != len(m.vertices) else tc
+        )
 
     @classmethod
     def from_usd(cls, path, prim_path: str, time=None) -> "ClothMesh":
@@ -96,7 +103,9 @@ class ClothMesh:
         return len(self.points)
 
     def edges(self) -> np.ndarray:
-        e = np.sort(np.concatenate([self.triangles[:, [0, 1]], self.triangles[:, [1, 2]], self.triangles[:, [2, 0]]]), axis=1)
+        e = np.sort(
+            np.concatenate([self.triangles[:, [0, 1]], self.triangles[:, [1, 2]], self.triangles[:, [2, 0]]]), axis=1
+        )
         return np.unique(e, axis=0)
 
     def springs(self) -> tuple[np.ndarray, np.ndarray]:
@@ -105,8 +114,18 @@ class ClothMesh:
         if self.grid is not None:
             nx, ny = self.grid
             idx = np.arange(nx * ny).reshape(ny, nx)
-            structural = np.concatenate([np.stack([idx[:, :-1].ravel(), idx[:, 1:].ravel()], 1), np.stack([idx[:-1, :].ravel(), idx[1:, :].ravel()], 1)])
-            shear = np.concatenate([np.stack([idx[:-1, :-1].ravel(), idx[1:, 1:].ravel()], 1), np.stack([idx[:-1, 1:].ravel(), idx[1:, :-1].ravel()], 1)])
+            structural = np.concatenate(
+                [
+                    np.stack([idx[:, :-1].ravel(), idx[:, 1:].ravel()], 1),
+                    np.stack([idx[:-1, :].ravel(), idx[1:, :].ravel()], 1),
+                ]
+            )
+            shear = np.concatenate(
+                [
+                    np.stack([idx[:-1, :-1].ravel(), idx[1:, 1:].ravel()], 1),
+                    np.stack([idx[:-1, 1:].ravel(), idx[1:, :-1].ravel()], 1),
+                ]
+            )
             pairs += [structural, shear]
             kinds += [np.full(len(structural), STRUCTURAL), np.full(len(shear), SHEAR)]
         else:
@@ -144,7 +163,18 @@ class ClothMesh:
         return np.array(out, dtype=np.int64).reshape(-1, 2)
 
 
-def make_cloth(mesh: ClothMesh, mass: float | None = None, density: float = 0.2, ks=(2000.0, 500.0, 50.0), kd=(0.05, 0.02, 0.005), pinned=None, radius: float = 0.005, integrator: str = "symplectic", cg_iterations: int = 20, device=None):
+def make_cloth(
+    mesh: ClothMesh,
+    mass: float | None = None,
+    density: float = 0.2,
+    ks=(2000.0, 500.0, 50.0),
+    kd=(0.05, 0.02, 0.005),
+    pinned=None,
+    radius: float = 0.005,
+    integrator: str = "symplectic",
+    cg_iterations: int = 20,
+    device=None,
+):
     """A particle system for ``mesh`` plus its springs.
 
     Args:
@@ -212,7 +242,11 @@ def stability_limit(system, springs) -> tuple[float, int]:
     kk, cc = 2 * ksum, 2 * csum
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         m = np.where(inv > 0, 1.0 / np.where(inv > 0, inv, 1.0), np.inf)
-        h = np.where(kk > 0, (np.sqrt(cc * cc + 4 * kk * m) - cc) / np.where(kk > 0, kk, 1.0), np.where(cc > 0, 2 * m / np.where(cc > 0, cc, 1.0), np.inf))
+        h = np.where(
+            kk > 0,
+            (np.sqrt(cc * cc + 4 * kk * m) - cc) / np.where(kk > 0, kk, 1.0),
+            np.where(cc > 0, 2 * m / np.where(cc > 0, cc, 1.0), np.inf),
+        )
     h = np.where(np.isfinite(m), h, np.inf)
     i = int(np.argmin(h))
     at = np.flatnonzero((pairs[:, 0] == i) | (pairs[:, 1] == i))
@@ -231,7 +265,10 @@ def check_step(system, springs, dt: float) -> bool:
     limit, s = stability_limit(system, springs)
     if dt > limit:
         a, b = springs.pairs.numpy()[s]
-        warnings.warn(f"cloth: step {dt:.3g} s exceeds the explicit stability limit {limit:.3g} s set by spring {s} ({a}-{b}, k_s {springs.ks.numpy()[s]:g} N/m, k_d {springs.kd.numpy()[s]:g} N s/m); use more substeps", stacklevel=2)
+        warnings.warn(
+            f"cloth: step {dt:.3g} s exceeds the explicit stability limit {limit:.3g} s set by spring {s} ({a}-{b}, k_s {springs.ks.numpy()[s]:g} N/m, k_d {springs.kd.numpy()[s]:g} N s/m); use more substeps",
+            stacklevel=2,
+        )
         return False
     return True
 

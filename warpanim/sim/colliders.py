@@ -16,8 +16,8 @@ import numpy as np
 import warp as wp
 
 from ..errors import ValidationError
-from ..validate import as_float_array, as_index_array, check_scalar, check_vec3
 from ..kernels import cloth as K
+from ..validate import as_float_array, as_index_array, check_scalar, check_vec3
 from .constraints import _Contact
 from .core import Force
 
@@ -65,7 +65,25 @@ class Sphere(_Contact):
 
     def apply(self, model, state, dt: float) -> None:
         c, vel, clock = (getattr(state, n) for n in self._fields)
-        wp.launch(self.kernel, model.count, inputs=[state.x, state.v, model.radius, state.alive, model.inv_mass, c, vel, self.radius, *self._params()[:3], dt, state.status, clock], device=model.device)
+        wp.launch(
+            self.kernel,
+            model.count,
+            inputs=[
+                state.x,
+                state.v,
+                model.radius,
+                state.alive,
+                model.inv_mass,
+                c,
+                vel,
+                self.radius,
+                *self._params()[:3],
+                dt,
+                state.status,
+                clock,
+            ],
+            device=model.device,
+        )
 
 
 class Capsule(_Contact):
@@ -97,7 +115,25 @@ class Capsule(_Contact):
 
     def apply(self, model, state, dt: float) -> None:
         ends, vel, clock = (getattr(state, n) for n in self._fields)
-        wp.launch(self.kernel, model.count, inputs=[state.x, state.v, model.radius, state.alive, model.inv_mass, ends, vel, self.radius, *self._params()[:3], dt, state.status, clock], device=model.device)
+        wp.launch(
+            self.kernel,
+            model.count,
+            inputs=[
+                state.x,
+                state.v,
+                model.radius,
+                state.alive,
+                model.inv_mass,
+                ends,
+                vel,
+                self.radius,
+                *self._params()[:3],
+                dt,
+                state.status,
+                clock,
+            ],
+            device=model.device,
+        )
 
 
 class MeshCollider(_Contact):
@@ -116,10 +152,28 @@ class MeshCollider(_Contact):
     def bind(self, model, state) -> None:
         super().bind(model, state)
         dev = model.device
-        self.mesh = wp.Mesh(points=wp.array(self._points, dtype=wp.vec3, device=dev), indices=wp.array(self._tris.reshape(-1), dtype=wp.int32, device=dev))
+        self.mesh = wp.Mesh(
+            points=wp.array(self._points, dtype=wp.vec3, device=dev),
+            indices=wp.array(self._tris.reshape(-1), dtype=wp.int32, device=dev),
+        )
 
     def apply(self, model, state, dt: float) -> None:
-        wp.launch(self.kernel, model.count, inputs=[state.x, state.v, model.radius, state.alive, model.inv_mass, self.mesh.id, self.thickness, *self._params()[:3], dt], device=model.device)
+        wp.launch(
+            self.kernel,
+            model.count,
+            inputs=[
+                state.x,
+                state.v,
+                model.radius,
+                state.alive,
+                model.inv_mass,
+                self.mesh.id,
+                self.thickness,
+                *self._params()[:3],
+                dt,
+            ],
+            device=model.device,
+        )
 
 
 class SelfCollision(Force):
@@ -146,7 +200,12 @@ class SelfCollision(Force):
 
     def apply(self, model, state) -> None:
         self.grid.build(state.x, self.thickness)
-        wp.launch(self.kernel, model.count, inputs=[self.grid.id, state.x, state.v, self.thickness, self.stiffness, self.damping, state.f], device=model.device)
+        wp.launch(
+            self.kernel,
+            model.count,
+            inputs=[self.grid.id, state.x, state.v, self.thickness, self.stiffness, self.damping, state.f],
+            device=model.device,
+        )
 
 
 class PinTargets:
@@ -162,7 +221,9 @@ class PinTargets:
         idx = as_index_array("pin indices", indices, (None,), system.count)
         inv = system.model.inv_mass.numpy()[idx]
         if np.any(inv != 0):
-            raise ValidationError(f"pin indices: particle {int(idx[np.flatnonzero(inv != 0)[0]])} is not pinned in the system")
+            raise ValidationError(
+                f"pin indices: particle {int(idx[np.flatnonzero(inv != 0)[0]])} is not pinned in the system"
+            )
         self.system = system
         self.indices = idx
         dev = system.device
@@ -177,4 +238,10 @@ class PinTargets:
         self._now.assign(now.astype(np.float32))
         self._next.assign(nxt.astype(np.float32))
         s = self.system
-        wp.launch(K.set_pins, len(self.indices), inputs=[self._idx, self._now, self._next, 1.0 / frame_dt], outputs=[s.state.x, s.state.v], device=s.device)
+        wp.launch(
+            K.set_pins,
+            len(self.indices),
+            inputs=[self._idx, self._now, self._next, 1.0 / frame_dt],
+            outputs=[s.state.x, s.state.v],
+            device=s.device,
+        )

@@ -12,8 +12,8 @@ import numpy as np
 import warp as wp
 
 from ..errors import ValidationError
-from ..validate import check_scalar, check_vec3, unit_vec3
 from ..kernels import contact as K
+from ..validate import check_scalar, check_vec3, unit_vec3
 from .core import Constraint
 
 
@@ -64,7 +64,17 @@ class Plane(_Contact):
         wp.launch(
             self.kernel,
             model.count,
-            inputs=[state.x, state.v, model.radius, state.alive, model.inv_mass, self.normal, self.offset, *self._params(), dt],
+            inputs=[
+                state.x,
+                state.v,
+                model.radius,
+                state.alive,
+                model.inv_mass,
+                self.normal,
+                self.offset,
+                *self._params(),
+                dt,
+            ],
             device=model.device,
         )
 

@@ -258,7 +258,11 @@ class System:
     # -- composition -----------------------------------------------------------
     def _recompose(self) -> None:
         s = self.solver
-        lead = self.forces[0] if self.forces and self.forces[0].fuse_into_clear and s.accepts_fused_clear(self.forces[0]) else None
+        lead = (
+            self.forces[0]
+            if self.forces and self.forces[0].fuse_into_clear and s.accepts_fused_clear(self.forces[0])
+            else None
+        )
         planes = []
         for c in self.constraints:
             if not (c.fuse_into_integrator and s.accepts_fused_constraint(c)):

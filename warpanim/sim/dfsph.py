@@ -37,9 +37,9 @@ import math
 import numpy as np
 import warp as wp
 
-from ..validate import check_scalar
 from ..kernels import dfsph as K
 from ..kernels import sph as SK
+from ..validate import check_scalar
 from .sph import SPHFluid, calibrated_mass
 
 
@@ -73,8 +73,35 @@ class DFSPHFluid(SPHFluid):
         boundary, boundary_spacing, periodic: as for :class:`SPHFluid`.
     """
 
-    def __init__(self, h: float, spacing: float, dt: float, rho0: float = 1000.0, max_speed: float = 1.0, viscosity: float = 0.01, alpha: float = 0.2, tolerance: float = 1e-3, divergence_tolerance: float = 1e-3, max_iterations: int = 100, min_iterations: int = 2, warm_start: bool = True, boundary=None, boundary_spacing: float | None = None, periodic=None):
-        super().__init__(h, rho0, max_speed=max_speed, viscosity=viscosity, alpha=alpha, spacing=spacing, boundary=boundary, boundary_spacing=boundary_spacing, periodic=periodic)
+    def __init__(
+        self,
+        h: float,
+        spacing: float,
+        dt: float,
+        rho0: float = 1000.0,
+        max_speed: float = 1.0,
+        viscosity: float = 0.01,
+        alpha: float = 0.2,
+        tolerance: float = 1e-3,
+        divergence_tolerance: float = 1e-3,
+        max_iterations: int = 100,
+        min_iterations: int = 2,
+        warm_start: bool = True,
+        boundary=None,
+        boundary_spacing: float | None = None,
+        periodic=None,
+    ):
+        super().__init__(
+            h,
+            rho0,
+            max_speed=max_speed,
+            viscosity=viscosity,
+            alpha=alpha,
+            spacing=spacing,
+            boundary=boundary,
+            boundary_spacing=boundary_spacing,
+            periodic=periodic,
+        )
         self.dt = check_scalar("dt", dt, positive=True)
         self.tolerance = check_scalar("tolerance", tolerance, positive=True)
         self.divergence_tolerance = check_scalar("divergence_tolerance", divergence_tolerance, positive=True)
@@ -112,8 +139,12 @@ class DFSPHFluid(SPHFluid):
 
     iterations = property(lambda self: int(self._report.numpy()[0]), doc="density-solve passes of the last step")
     density_error = property(lambda self: float(self._report.numpy()[1]), doc="the last step's average density error")
-    divergence_iterations = property(lambda self: int(self._report.numpy()[2]), doc="divergence-solve passes of the last step")
-    divergence_error = property(lambda self: float(self._report.numpy()[3]), doc="the last step's average divergence error")
+    divergence_iterations = property(
+        lambda self: int(self._report.numpy()[2]), doc="divergence-solve passes of the last step"
+    )
+    divergence_error = property(
+        lambda self: float(self._report.numpy()[3]), doc="the last step's average divergence error"
+    )
 
     def _solve(self, model, state, v, density_mode: bool, tolerance: float, k_total, warm: bool, report) -> None:
         """Correct ``v`` until the average error is below ``tolerance``; ``k_total`` sums the
@@ -124,10 +155,50 @@ class DFSPHFluid(SPHFluid):
         nbr, count = getattr(state, self._f_nbr), getattr(state, self._f_count)
 
         def source(slot: int, done) -> None:  # k and the error sum for slot
-            wp.launch(K.dfsph_source, n, inputs=[nbr, count, state.x, v, model.mass, state.alive, self.gb, self.rho, self.denom, self.h, self.rho0, dt, int(density_mode), 20, self.periodic], outputs=[self.k, self._err, slot, done], device=dev)
+            wp.launch(
+                K.dfsph_source,
+                n,
+                inputs=[
+                    nbr,
+                    count,
+                    state.x,
+                    v,
+                    model.mass,
+                    state.alive,
+                    self.gb,
+                    self.rho,
+                    self.denom,
+                    self.h,
+                    self.rho0,
+                    dt,
+                    int(density_mode),
+                    20,
+                    self.periodic,
+                ],
+                outputs=[self.k, self._err, slot, done],
+                device=dev,
+            )
 
         def correct(done) -> None:  # v -= dt (...) with k; k_total += k
-            wp.launch(K.dfsph_correct, n, inputs=[nbr, count, state.x, model.mass, state.alive, model.inv_mass, self.gb, self.k, self.h, dt, self.periodic], outputs=[v, k_total, done], device=dev)
+            wp.launch(
+                K.dfsph_correct,
+                n,
+                inputs=[
+                    nbr,
+                    count,
+                    state.x,
+                    model.mass,
+                    state.alive,
+                    model.inv_mass,
+                    self.gb,
+                    self.k,
+                    self.h,
+                    dt,
+                    self.periodic,
+                ],
+                outputs=[v, k_total, done],
+                device=dev,
+            )
 
         self._err.zero_()
         self._done.zero_()
@@ -144,7 +215,13 @@ class DFSPHFluid(SPHFluid):
         capturing = wp.get_device(dev).is_capturing
         for it in range(self.max_iterations):
             source(it, self._done)
-            wp.launch(SK.converge, 1, inputs=[self._err, it, self._live, scale, tolerance, self.min_iterations, 0], outputs=[self._done, report], device=dev)
+            wp.launch(
+                SK.converge,
+                1,
+                inputs=[self._err, it, self._live, scale, tolerance, self.min_iterations, 0],
+                outputs=[self._done, report],
+                device=dev,
+            )
             correct(self._done)
             if not capturing and (it + 1) % self.check_every == 0 and self._done.numpy()[0]:
                 break
@@ -154,7 +231,23 @@ class DFSPHFluid(SPHFluid):
         dev, n, dt = model.device, model.count, self.dt
         self.update_density(model, state)
         nbr, count = getattr(state, self._f_nbr), getattr(state, self._f_count)
-        wp.launch(K.dfsph_factor, n, inputs=[nbr, count, state.x, model.mass, state.alive, *self._boundary_args(), self.h, self.floor, self.periodic], outputs=[self.denom, self.gb], device=dev)
+        wp.launch(
+            K.dfsph_factor,
+            n,
+            inputs=[
+                nbr,
+                count,
+                state.x,
+                model.mass,
+                state.alive,
+                *self._boundary_args(),
+                self.h,
+                self.floor,
+                self.periodic,
+            ],
+            outputs=[self.denom, self.gb],
+            device=dev,
+        )
         self._count_live(model, state)
         # 2. divergence-free velocities at the current positions
         self._solve(model, state, state.v, False, self.divergence_tolerance, self.k_div, False, self._report_div)
@@ -163,12 +256,29 @@ class DFSPHFluid(SPHFluid):
         self._pair_forces(model, state)
         wp.launch(K.predict_velocity, n, inputs=[state.v, state.f, model.inv_mass, dt], outputs=[self.vs], device=dev)
         # 4. constant density
-        self._solve(model, state, self.vs, True, self.tolerance, getattr(state, self._f_k_total), self.warm_start, self._report_density)
+        self._solve(
+            model,
+            state,
+            self.vs,
+            True,
+            self.tolerance,
+            getattr(state, self._f_k_total),
+            self.warm_start,
+            self._report_density,
+        )
         wp.copy(self._report, self._report_density, dest_offset=0, count=2)
         wp.copy(self._report, self._report_div, dest_offset=2, count=2)
         # 5. the force that lands the symplectic step on v*
-        wp.launch(K.force_from_velocity, n, inputs=[state.v, self.vs, model.mass, model.inv_mass, dt], outputs=[state.f], device=dev)
-        wp.launch(K.pressure_from_k, n, inputs=[self.rho, getattr(state, self._f_k_total)], outputs=[self.p], device=dev)
+        wp.launch(
+            K.force_from_velocity,
+            n,
+            inputs=[state.v, self.vs, model.mass, model.inv_mass, dt],
+            outputs=[state.f],
+            device=dev,
+        )
+        wp.launch(
+            K.pressure_from_k, n, inputs=[self.rho, getattr(state, self._f_k_total)], outputs=[self.p], device=dev
+        )
         self.integrate(model, state, self.dt)
 
 

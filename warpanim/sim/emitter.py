@@ -14,8 +14,8 @@ import numpy as np
 import warp as wp
 
 from ..errors import ValidationError
-from ..validate import check_scalar, check_vec3, unit_vec3
 from ..kernels import emit as K
+from ..validate import check_scalar, check_vec3, unit_vec3
 from .core import Source
 
 ID_STRIDE = 1 << 40  # emitter k's particles have ids (k + 1) * ID_STRIDE + serial
@@ -103,7 +103,18 @@ class Emitter(Source):
         if state.host.get(self._dt_name) == dt:
             return
         state.host[self._dt_name] = dt
-        wp.launch(K.rebase_cursor, 1, inputs=[state.status, wp.float64(self.rate), wp.float64(dt), getattr(state, self._cursor_name), getattr(state, self._dt_name)], device=model.device)
+        wp.launch(
+            K.rebase_cursor,
+            1,
+            inputs=[
+                state.status,
+                wp.float64(self.rate),
+                wp.float64(dt),
+                getattr(state, self._cursor_name),
+                getattr(state, self._dt_name),
+            ],
+            device=model.device,
+        )
 
     def apply(self, model, state, dt: float) -> None:
         """Spawn this step's particles (one launch); ``before_frame`` set the step size."""

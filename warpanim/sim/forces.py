@@ -15,8 +15,8 @@ import numpy as np
 import warp as wp
 
 from ..errors import ValidationError
-from ..validate import as_float_array, as_index_array, check_positive, check_scalar, check_vec3
 from ..kernels import forces as K
+from ..validate import as_float_array, as_index_array, check_positive, check_scalar, check_vec3
 from .core import Force
 
 __all__ = ["Drag", "Force", "Gravity", "NBodyGravity", "SpringCSR", "SpringDampers", "group_by_owner"]
@@ -57,7 +57,12 @@ class NBodyGravity(Force):
         self.eps2 = check_scalar("softening", softening, nonnegative=True) ** 2
 
     def apply(self, model, state) -> None:
-        wp.launch(self.kernel, model.count, inputs=[state.x, model.mass, state.alive, self.G, self.eps2, state.f], device=model.device)
+        wp.launch(
+            self.kernel,
+            model.count,
+            inputs=[state.x, model.mass, state.alive, self.G, self.eps2, state.f],
+            device=model.device,
+        )
 
 
 class Drag(Force):
@@ -109,7 +114,11 @@ def group_by_owner(owner: np.ndarray, device):
     order = np.argsort(owner, kind="stable")
     owners, counts = np.unique(owner[order], return_counts=True)
     start = np.concatenate([[0], np.cumsum(counts)]).astype(np.int32)
-    return order, wp.array(owners.astype(np.int32), dtype=wp.int32, device=device), wp.array(start, dtype=wp.int32, device=device)
+    return (
+        order,
+        wp.array(owners.astype(np.int32), dtype=wp.int32, device=device),
+        wp.array(start, dtype=wp.int32, device=device),
+    )
 
 
 class SpringCSR(NamedTuple):
@@ -183,10 +192,17 @@ class SpringDampers(Force):
         order, owner, start = group_by_owner(lo, device)
         other = wp.array(hi[order].astype(np.int32), dtype=wp.int32, device=device)
         params = np.stack([rest, ks, kd], axis=1)[order]
-        self.csr = SpringCSR(owner, start, other, wp.array(params.astype(np.float32), dtype=wp.vec3, device=device), int(owner.shape[0]))
+        self.csr = SpringCSR(
+            owner, start, other, wp.array(params.astype(np.float32), dtype=wp.vec3, device=device), int(owner.shape[0])
+        )
 
     def apply(self, model, state) -> None:
         c = self.csr
         if c.owners == 0:
             return
-        wp.launch(self.kernel, c.owners, inputs=[state.x, state.v, c.owner, c.start, c.other, c.params, state.f], device=model.device)
+        wp.launch(
+            self.kernel,
+            c.owners,
+            inputs=[state.x, state.v, c.owner, c.start, c.other, c.params, state.f],
+            device=model.device,
+        )

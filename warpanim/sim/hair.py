@@ -16,7 +16,17 @@ from .forces import SpringDampers
 from .particles import ParticleSystem
 
 
-def make_hair(roots, directions, length: float, segments: int = 12, mass: float = 1e-4, ks=(200.0, 2.0), kd=(0.05, 0.005), radius: float = 0.002, device=None):
+def make_hair(
+    roots,
+    directions,
+    length: float,
+    segments: int = 12,
+    mass: float = 1e-4,
+    ks=(200.0, 2.0),
+    kd=(0.05, 0.005),
+    radius: float = 0.002,
+    device=None,
+):
     """Strands from ``roots [S, 3]`` along ``directions [S, 3]``.
 
     Args:
@@ -45,8 +55,17 @@ def make_hair(roots, directions, length: float, segments: int = 12, mass: float 
     bend = np.stack([(base + np.arange(segments - 1)).ravel(), (base + np.arange(2, P)).ravel()], 1)
     pinned = np.zeros(S * P, dtype=bool)
     pinned[np.arange(S) * P] = True
-    system = ParticleSystem(x, mass=check_scalar("mass", mass, positive=True) / P, radius=radius, pinned=pinned, device=device, strands=(S, P))
+    system = ParticleSystem(
+        x,
+        mass=check_scalar("mass", mass, positive=True) / P,
+        radius=radius,
+        pinned=pinned,
+        device=device,
+        strands=(S, P),
+    )
     pairs = np.concatenate([stretch, bend])
     kind = np.concatenate([np.zeros(len(stretch), int), np.ones(len(bend), int)])
-    springs = system.add_force(SpringDampers(pairs, ks=np.asarray(ks, float)[kind], kd=np.asarray(kd, float)[kind], kind=kind))
+    springs = system.add_force(
+        SpringDampers(pairs, ks=np.asarray(ks, float)[kind], kd=np.asarray(kd, float)[kind], kind=kind)
+    )
     return system, springs, np.arange(S) * P

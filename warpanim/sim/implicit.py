@@ -70,17 +70,56 @@ class ImplicitEuler(ParticleSolver):
         for a in (self.diag, self.b, self.scal):
             a.zero_()
         if sp.owners:
-            wp.launch(K.spring_jacobians, sp.owners, inputs=[state.x, state.v, sp.owner, sp.start, sp.other, sp.params, dt], outputs=[self.k_blocks, self.diag, self.b], device=dev)
-        wp.launch(K.cg_start, n, inputs=[state.f, model.mass, model.inv_mass, state.alive, dt, self.b, self.diag], outputs=[self.dv, self.r, self.pinv, self.p, self.ap, self.scal], device=dev)
+            wp.launch(
+                K.spring_jacobians,
+                sp.owners,
+                inputs=[state.x, state.v, sp.owner, sp.start, sp.other, sp.params, dt],
+                outputs=[self.k_blocks, self.diag, self.b],
+                device=dev,
+            )
+        wp.launch(
+            K.cg_start,
+            n,
+            inputs=[state.f, model.mass, model.inv_mass, state.alive, dt, self.b, self.diag],
+            outputs=[self.dv, self.r, self.pinv, self.p, self.ap, self.scal],
+            device=dev,
+        )
         for k in range(self.iterations):
             if sp.owners:
-                wp.launch(K.cg_matvec, sp.owners, inputs=[self.p, sp.owner, sp.start, sp.other, self.k_blocks, k], outputs=[self.ap, self.scal], device=dev)
-            wp.launch(K.cg_update, n, inputs=[model.inv_mass, state.alive, self.p, self.ap, self.pinv, k], outputs=[self.dv, self.r, self.z, self.scal], device=dev)
+                wp.launch(
+                    K.cg_matvec,
+                    sp.owners,
+                    inputs=[self.p, sp.owner, sp.start, sp.other, self.k_blocks, k],
+                    outputs=[self.ap, self.scal],
+                    device=dev,
+                )
+            wp.launch(
+                K.cg_update,
+                n,
+                inputs=[model.inv_mass, state.alive, self.p, self.ap, self.pinv, k],
+                outputs=[self.dv, self.r, self.z, self.scal],
+                device=dev,
+            )
             if k + 1 < self.iterations:
-                wp.launch(K.cg_direction, n, inputs=[model.mass, self.z, k], outputs=[self.p, self.ap, self.scal], device=dev)
+                wp.launch(
+                    K.cg_direction, n, inputs=[model.mass, self.z, k], outputs=[self.p, self.ap, self.scal], device=dev
+                )
         wp.launch(
             K.implicit_finish,
             n,
-            inputs=[state.x, state.v, self.dv, model.inv_mass, state.alive, dt, state.age, state.lifetime, state.status, model.radius, planes.planes, planes.params],
+            inputs=[
+                state.x,
+                state.v,
+                self.dv,
+                model.inv_mass,
+                state.alive,
+                dt,
+                state.age,
+                state.lifetime,
+                state.status,
+                model.radius,
+                planes.planes,
+                planes.params,
+            ],
             device=dev,
         )

@@ -27,8 +27,12 @@ class FusedPlanes:
     def __init__(self, constraints, device):
         rows = [c.fused_row() for c in constraints]
         self.count = len(rows)
-        self.planes = wp.array(np.asarray([r[0] for r in rows], dtype=np.float32).reshape(-1, 4), dtype=wp.vec4, device=device)
-        self.params = wp.array(np.asarray([r[1] for r in rows], dtype=np.float32).reshape(-1, 4), dtype=wp.vec4, device=device)
+        self.planes = wp.array(
+            np.asarray([r[0] for r in rows], dtype=np.float32).reshape(-1, 4), dtype=wp.vec4, device=device
+        )
+        self.params = wp.array(
+            np.asarray([r[1] for r in rows], dtype=np.float32).reshape(-1, 4), dtype=wp.vec4, device=device
+        )
 
 
 class ParticleSolver(Solver):
@@ -55,7 +59,12 @@ class ParticleSolver(Solver):
     def begin_step(self, model, state) -> None:
         """``f = m g`` for live particles with a fused gravity (else 0); ``status[0] += 1``."""
         if self.g is not None:
-            wp.launch(K.clear_forces_gravity, model.count, inputs=[state.f, state.status, model.mass, state.alive, self.g], device=model.device)
+            wp.launch(
+                K.clear_forces_gravity,
+                model.count,
+                inputs=[state.f, state.status, model.mass, state.alive, self.g],
+                device=model.device,
+            )
         else:
             wp.launch(K.clear_forces, model.count, inputs=[state.f, state.status], device=model.device)
 
@@ -65,7 +74,20 @@ class ParticleSolver(Solver):
         wp.launch(
             self.kernel,
             model.count,
-            inputs=[state.x, state.v, state.f, model.inv_mass, state.alive, dt, state.age, state.lifetime, state.status, model.radius, p.planes, p.params],
+            inputs=[
+                state.x,
+                state.v,
+                state.f,
+                model.inv_mass,
+                state.alive,
+                dt,
+                state.age,
+                state.lifetime,
+                state.status,
+                model.radius,
+                p.planes,
+                p.params,
+            ],
             device=model.device,
         )
 

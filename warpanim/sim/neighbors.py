@@ -39,7 +39,13 @@ class SpatialHash:
             raise ValidationError(f"SpatialHash: {n} particles but capacity {self.capacity}")
         dev = self.device
         wp.launch(K.clear_buckets, self.table_size, inputs=[self.start, self.end], device=dev)
-        wp.launch(K.hash_particles, n, inputs=[x, 1.0 / self.cell, self.table_size], outputs=[self.keys, self.order], device=dev)
+        wp.launch(
+            K.hash_particles,
+            n,
+            inputs=[x, 1.0 / self.cell, self.table_size],
+            outputs=[self.keys, self.order],
+            device=dev,
+        )
         wp.utils.radix_sort_pairs(self.keys, self.order, n)
         wp.launch(K.bucket_ranges, n, inputs=[self.keys, n], outputs=[self.start, self.end], device=dev)
 
@@ -55,11 +61,19 @@ def neighbor_lists(x, h: float, method: str = "hashgrid", device=None):
         dim = max(8, int(round(n ** (1 / 3))))
         grid = wp.HashGrid(dim, dim, dim, device=dev)
         grid.build(xw, h)
-        run = lambda out, co: wp.launch(K.grid_lists, n, inputs=[grid.id, xw, h, start, out, co], outputs=[counts], device=dev)  # noqa: E731
+        run = lambda out, co: wp.launch(
+            K.grid_lists, n, inputs=[grid.id, xw, h, start, out, co], outputs=[counts], device=dev
+        )  # noqa: E731
     elif method == "spatialhash":
         sh = SpatialHash(n, h, device=dev)
         sh.build(xw)
-        run = lambda out, co: wp.launch(K.hash_lists, n, inputs=[xw, h, 1.0 / h, sh.table_size, sh.order, sh.start, sh.end, start, out, co], outputs=[counts], device=dev)  # noqa: E731
+        run = lambda out, co: wp.launch(
+            K.hash_lists,
+            n,
+            inputs=[xw, h, 1.0 / h, sh.table_size, sh.order, sh.start, sh.end, start, out, co],
+            outputs=[counts],
+            device=dev,
+        )  # noqa: E731
     elif method == "brute":
         xs = xw.numpy().astype(np.float64)
         d2 = ((xs[:, None, :] - xs[None, :, :]) ** 2).sum(-1)

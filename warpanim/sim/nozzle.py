@@ -26,7 +26,15 @@ class Nozzle:
     Call :meth:`emit` (host side, between frames) with the current time.
     """
 
-    def __init__(self, system, center, direction=(0.0, -1.0, 0.0), radius: float = 0.05, speed: float = 1.0, spacing: float = 0.04):
+    def __init__(
+        self,
+        system,
+        center,
+        direction=(0.0, -1.0, 0.0),
+        radius: float = 0.05,
+        speed: float = 1.0,
+        spacing: float = 0.04,
+    ):
         self.system = system
         self.center = np.asarray(check_vec3("center", center))
         self.direction = np.asarray(unit_vec3("direction", direction))

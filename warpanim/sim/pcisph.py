@@ -28,9 +28,9 @@ import math
 import numpy as np
 import warp as wp
 
-from ..validate import check_scalar
 from ..kernels import pcisph as KP
 from ..kernels import sph as K
+from ..validate import check_scalar
 from .sph import SPHFluid, calibrated_mass
 
 
@@ -60,8 +60,35 @@ class PCISPHFluid(SPHFluid):
         boundary: boundary particle positions (walls, obstacles), as for SPHFluid.
     """
 
-    def __init__(self, h: float, spacing: float, dt: float, rho0: float = 1000.0, max_speed: float = 1.0, viscosity: float = 0.01, alpha: float = 0.2, tolerance: float = 1e-3, max_iterations: int = 50, min_iterations: int = 3, boundary=None, boundary_spacing: float | None = None, periodic=None, cohesion: float = 0.0):
-        super().__init__(h, rho0, max_speed=max_speed, viscosity=viscosity, alpha=alpha, spacing=spacing, boundary=boundary, boundary_spacing=boundary_spacing, periodic=periodic, cohesion=cohesion)
+    def __init__(
+        self,
+        h: float,
+        spacing: float,
+        dt: float,
+        rho0: float = 1000.0,
+        max_speed: float = 1.0,
+        viscosity: float = 0.01,
+        alpha: float = 0.2,
+        tolerance: float = 1e-3,
+        max_iterations: int = 50,
+        min_iterations: int = 3,
+        boundary=None,
+        boundary_spacing: float | None = None,
+        periodic=None,
+        cohesion: float = 0.0,
+    ):
+        super().__init__(
+            h,
+            rho0,
+            max_speed=max_speed,
+            viscosity=viscosity,
+            alpha=alpha,
+            spacing=spacing,
+            boundary=boundary,
+            boundary_spacing=boundary_spacing,
+            periodic=periodic,
+            cohesion=cohesion,
+        )
         self.dt = check_scalar("dt", dt, positive=True)
         self.tolerance = check_scalar("tolerance", tolerance, positive=True)
         self.max_iterations, self.min_iterations = int(max_iterations), int(min_iterations)
@@ -109,10 +136,47 @@ class PCISPHFluid(SPHFluid):
         nbr, count = getattr(state, self._f_nbr), getattr(state, self._f_count)
         capturing = wp.get_device(dev).is_capturing
         for it in range(self.max_iterations):
-            wp.launch(KP.pcisph_predict, n, inputs=[state.x, state.v, self.f_other, self.fp, model.inv_mass, state.alive, self.dt], outputs=[self.xp, self._done], device=dev)
-            wp.launch(KP.pcisph_correct, n, inputs=[nbr, count, self.xp, model.mass, state.alive, bgrid, xb, psi, ub, self.h, self.rho0, self.delta], outputs=[self.rho, self.p, self._err, self.periodic, it, self._done], device=dev)
-            wp.launch(KP.pcisph_pressure_force, n, inputs=[nbr, count, self.xp, model.mass, state.alive, bgrid, xb, psi, ub, self.p, self.h, self.rho0], outputs=[self.fp, self.periodic, self._done], device=dev)
-            wp.launch(K.converge, 1, inputs=[self._err, it, self._live, 1.0 / self.rho0, self.tolerance, self.min_iterations, 1], outputs=[self._done, self._report], device=dev)
+            wp.launch(
+                KP.pcisph_predict,
+                n,
+                inputs=[state.x, state.v, self.f_other, self.fp, model.inv_mass, state.alive, self.dt],
+                outputs=[self.xp, self._done],
+                device=dev,
+            )
+            wp.launch(
+                KP.pcisph_correct,
+                n,
+                inputs=[
+                    nbr,
+                    count,
+                    self.xp,
+                    model.mass,
+                    state.alive,
+                    bgrid,
+                    xb,
+                    psi,
+                    ub,
+                    self.h,
+                    self.rho0,
+                    self.delta,
+                ],
+                outputs=[self.rho, self.p, self._err, self.periodic, it, self._done],
+                device=dev,
+            )
+            wp.launch(
+                KP.pcisph_pressure_force,
+                n,
+                inputs=[nbr, count, self.xp, model.mass, state.alive, bgrid, xb, psi, ub, self.p, self.h, self.rho0],
+                outputs=[self.fp, self.periodic, self._done],
+                device=dev,
+            )
+            wp.launch(
+                K.converge,
+                1,
+                inputs=[self._err, it, self._live, 1.0 / self.rho0, self.tolerance, self.min_iterations, 1],
+                outputs=[self._done, self._report],
+                device=dev,
+            )
             if not capturing and (it + 1) % self.check_every == 0 and self._done.numpy()[0]:
                 break
         wp.launch(KP.add_vec3, n, inputs=[state.f, self.fp], device=dev)

@@ -26,10 +26,10 @@ import numpy as np
 import warp as wp
 
 from ..errors import ValidationError
-from ..validate import as_float_array, check_scalar, check_vec3
 from ..kernels import neighbors as KN
 from ..kernels import sph as K
 from ..kernels import sph_common as KC
+from ..validate import as_float_array, check_scalar, check_vec3
 from .core import Constraint
 from .integrators import SymplecticEuler
 
@@ -50,7 +50,11 @@ def box_boundary(lo, hi, spacing: float, open_top: bool = True) -> np.ndarray:
     for axis in range(3):
         sides = [lo[axis]] if (axis == 1 and open_top) else [lo[axis], hi[axis]]
         u, v = [k for k in range(3) if k != axis]
-        U, V = np.meshgrid(np.arange(lo[u], hi[u] + 0.5 * spacing, spacing), np.arange(lo[v], hi[v] + 0.5 * spacing, spacing), indexing="ij")
+        U, V = np.meshgrid(
+            np.arange(lo[u], hi[u] + 0.5 * spacing, spacing),
+            np.arange(lo[v], hi[v] + 0.5 * spacing, spacing),
+            indexing="ij",
+        )
         for c in sides:
             q = np.zeros((U.size, 3))
             q[:, u], q[:, v], q[:, axis] = U.ravel(), V.ravel(), c
@@ -64,7 +68,9 @@ def mesh_boundary(points, triangles, spacing: float, seed: int = 0) -> np.ndarra
 
     m = trimesh.Trimesh(np.asarray(points, float), np.asarray(triangles), process=False)
     # even sampling rejects points closer than the radius, so ask for more than will come back
-    pts, _ = trimesh.sample.sample_surface_even(m, max(16, int(3.0 * m.area / (spacing * spacing))), radius=0.6 * spacing, seed=seed)
+    pts, _ = trimesh.sample.sample_surface_even(
+        m, max(16, int(3.0 * m.area / (spacing * spacing))), radius=0.6 * spacing, seed=seed
+    )
     return np.asarray(pts)
 
 
@@ -138,7 +144,21 @@ class SPHFluid(SymplecticEuler):
 
     graph_safe = False  # the HashGrid rebuild is not captured
 
-    def __init__(self, h: float, rho0: float = 1000.0, max_speed: float = 3.0, viscosity: float = 0.01, alpha: float = 0.2, spacing: float | None = None, skin: float = 0.1, max_neighbors: int = 96, boundary=None, boundary_spacing: float | None = None, periodic=None, cohesion: float = 0.0):
+    def __init__(
+        self,
+        h: float,
+        rho0: float = 1000.0,
+        max_speed: float = 3.0,
+        viscosity: float = 0.01,
+        alpha: float = 0.2,
+        spacing: float | None = None,
+        skin: float = 0.1,
+        max_neighbors: int = 96,
+        boundary=None,
+        boundary_spacing: float | None = None,
+        periodic=None,
+        cohesion: float = 0.0,
+    ):
         self.h = check_scalar("h", h, positive=True)
         self.cohesion = check_scalar("cohesion", cohesion, nonnegative=True)
         self.rho0 = check_scalar("rho0", rho0, positive=True)
@@ -153,14 +173,22 @@ class SPHFluid(SymplecticEuler):
         self.periodic.on = 0
         self.periodic.size = self.periodic.inv = self.periodic.lo = wp.vec3(0.0)
         if periodic is not None:
-            lo, hi = (np.asarray(check_vec3(name, c), float) for name, c in zip(("periodic lo", "periodic hi"), periodic))
+            lo, hi = (
+                np.asarray(check_vec3(name, c), float) for name, c in zip(("periodic lo", "periodic hi"), periodic)
+            )
             size = hi - lo
             if np.any(size <= 2.0 * (self.h + self.skin)):
-                raise ValidationError(f"SPHFluid: periodic box size {size.tolist()} m must exceed 2 (h + skin) = {2 * (self.h + self.skin):g} m on every axis")
+                raise ValidationError(
+                    f"SPHFluid: periodic box size {size.tolist()} m must exceed 2 (h + skin) = {2 * (self.h + self.skin):g} m on every axis"
+                )
             if self._boundary is not None:
                 raise ValidationError("SPHFluid: a periodic box cannot also have boundary particles")
             self.periodic.on = 1
-            self.periodic.size, self.periodic.inv, self.periodic.lo = wp.vec3(*size), wp.vec3(*(1.0 / size)), wp.vec3(*lo)
+            self.periodic.size, self.periodic.inv, self.periodic.lo = (
+                wp.vec3(*size),
+                wp.vec3(*(1.0 / size)),
+                wp.vec3(*lo),
+            )
         self.gamma = 1.0
         if self._boundary is not None:
             if spacing is None:
@@ -172,7 +200,10 @@ class SPHFluid(SymplecticEuler):
             spacing = check_scalar("spacing", spacing, positive=True)
             nn = neighbor_count(spacing, self.h)
             if nn < 20:
-                warnings.warn(f"SPH: spacing {spacing:g} m with h {self.h:g} m gives {nn} neighbours per particle (want about 20 or more); use h ~ 2 x spacing", stacklevel=2)
+                warnings.warn(
+                    f"SPH: spacing {spacing:g} m with h {self.h:g} m gives {nn} neighbours per particle (want about 20 or more); use h ~ 2 x spacing",
+                    stacklevel=2,
+                )
 
     def kernels(self) -> list:
         return [*super().kernels(), K.density_pressure_list, K.pressure_viscosity_list, KN.build_neighbor_list]
@@ -193,7 +224,9 @@ class SPHFluid(SymplecticEuler):
         # the Verlet list is changing data: it lives in the state, so a rewound state
         # carries the list it was built with and replays bit-identically
         name = state.unique_name("sph")
-        self._f_nbr, self._f_count, self._f_ref, self._f_valid = (name + k for k in ("nbr", "nbr_count", "x_ref", "list_valid"))
+        self._f_nbr, self._f_count, self._f_ref, self._f_valid = (
+            name + k for k in ("nbr", "nbr_count", "x_ref", "list_valid")
+        )
         state.add(self._f_nbr, wp.zeros((n, self.max_neighbors), dtype=wp.int32, device=dev))
         state.add(self._f_count, wp.zeros(n, dtype=wp.int32, device=dev))
         state.add(self._f_ref, wp.zeros(n, dtype=wp.vec3, device=dev))
@@ -212,7 +245,13 @@ class SPHFluid(SymplecticEuler):
             self.bgrid = wp.HashGrid(bd, bd, bd, device=dev)
             self.bgrid.build(self.xb, self.h)  # static: built once
             self.psi = wp.zeros(nb, dtype=float, device=dev)
-            wp.launch(K.boundary_volume, nb, inputs=[self.bgrid.id, self.xb, self.h, self.gamma * self.rho0], outputs=[self.psi], device=dev)
+            wp.launch(
+                K.boundary_volume,
+                nb,
+                inputs=[self.bgrid.id, self.xb, self.h, self.gamma * self.rho0],
+                outputs=[self.psi],
+                device=dev,
+            )
 
     # the neighbour list of the state this solver was bound to (for queries and XSPH)
     nbr = property(lambda self: getattr(self._state, self._f_nbr))
@@ -224,14 +263,26 @@ class SPHFluid(SymplecticEuler):
         dev = model.device
         nbr, count, x_ref, valid = (getattr(state, f) for f in (self._f_nbr, self._f_count, self._f_ref, self._f_valid))
         self._disp.zero_()
-        wp.launch(KN.max_displacement, model.count, inputs=[state.x, x_ref, state.alive, self.periodic, valid], outputs=[self._disp], device=dev)
+        wp.launch(
+            KN.max_displacement,
+            model.count,
+            inputs=[state.x, x_ref, state.alive, self.periodic, valid],
+            outputs=[self._disp],
+            device=dev,
+        )
         if float(self._disp.numpy()[0]) < 0.5 * self.skin:
             return
         radius = self.h + self.skin
         while True:
             self.grid.build(state.x, radius)
             self._overflow.zero_()
-            wp.launch(KN.build_neighbor_list, model.count, inputs=[self.grid.id, state.x, state.alive, radius], outputs=[nbr, count, x_ref, self._overflow, self.periodic], device=dev)
+            wp.launch(
+                KN.build_neighbor_list,
+                model.count,
+                inputs=[self.grid.id, state.x, state.alive, radius],
+                outputs=[nbr, count, x_ref, self._overflow, self.periodic],
+                device=dev,
+            )
             need = int(self._overflow.numpy()[0])
             if need == 0:
                 break
@@ -245,9 +296,21 @@ class SPHFluid(SymplecticEuler):
         """Densities and pressures (also refreshes the hash grid for :meth:`color_field`)."""
         self._neighbors(model, state)
         nbr, count = getattr(state, self._f_nbr), getattr(state, self._f_count)
-        wp.launch(K.density_pressure_list, model.count, inputs=[nbr, count, state.x, model.mass, state.alive, self.h, self.rho0, self.B], outputs=[self.rho, self.p, self.p_over_rho2, self.periodic], device=model.device)
+        wp.launch(
+            K.density_pressure_list,
+            model.count,
+            inputs=[nbr, count, state.x, model.mass, state.alive, self.h, self.rho0, self.B],
+            outputs=[self.rho, self.p, self.p_over_rho2, self.periodic],
+            device=model.device,
+        )
         if self.xb is not None:  # walls and obstacles add their share (Akinci 2012)
-            wp.launch(K.boundary_density, model.count, inputs=[self.bgrid.id, self.xb, self.psi, state.x, state.alive, self.h, self.rho0, self.B], outputs=[self.rho, self.p, self.p_over_rho2], device=model.device)
+            wp.launch(
+                K.boundary_density,
+                model.count,
+                inputs=[self.bgrid.id, self.xb, self.psi, state.x, state.alive, self.h, self.rho0, self.B],
+                outputs=[self.rho, self.p, self.p_over_rho2],
+                device=model.device,
+            )
 
     def _boundary_args(self) -> list:
         """``[grid id, positions, psi, use]`` of the boundary particles for the kernels
@@ -261,7 +324,28 @@ class SPHFluid(SymplecticEuler):
         Verlet list to ``state.f``; solvers that find their own pressures zero
         ``p_over_rho2`` first, which leaves viscosity and cohesion."""
         nbr, count = getattr(state, self._f_nbr), getattr(state, self._f_count)
-        wp.launch(K.pressure_viscosity_list, model.count, inputs=[nbr, count, state.x, state.v, model.mass, state.alive, self.rho, self.p_over_rho2, self.h, self.mu, self.alpha * self.c * self.h, state.f, self.periodic, self.cohesion, self.rho0], device=model.device)
+        wp.launch(
+            K.pressure_viscosity_list,
+            model.count,
+            inputs=[
+                nbr,
+                count,
+                state.x,
+                state.v,
+                model.mass,
+                state.alive,
+                self.rho,
+                self.p_over_rho2,
+                self.h,
+                self.mu,
+                self.alpha * self.c * self.h,
+                state.f,
+                self.periodic,
+                self.cohesion,
+                self.rho0,
+            ],
+            device=model.device,
+        )
 
     def _count_live(self, model, state) -> None:
         self._live.zero_()
@@ -272,7 +356,22 @@ class SPHFluid(SymplecticEuler):
         self.update_density(model, state)
         self._pair_forces(model, state)
         if self.xb is not None:
-            wp.launch(K.boundary_pressure, model.count, inputs=[self.bgrid.id, self.xb, self.psi, state.x, model.mass, state.alive, self.p_over_rho2, self.h, state.f], device=model.device)
+            wp.launch(
+                K.boundary_pressure,
+                model.count,
+                inputs=[
+                    self.bgrid.id,
+                    self.xb,
+                    self.psi,
+                    state.x,
+                    model.mass,
+                    state.alive,
+                    self.p_over_rho2,
+                    self.h,
+                    state.f,
+                ],
+                device=model.device,
+            )
 
     def step(self, model, state, dt: float) -> None:
         """One WCSPH step: the pressure and viscosity forces join the others in ``state.f``,
@@ -284,7 +383,22 @@ class SPHFluid(SymplecticEuler):
         """The colour field on a grid (for :func:`warpanim.sim.surface.marching_cubes`, level 0.5)."""
         self.grid.build(state.x, self.h)
         field = wp.zeros(tuple(int(s) for s in shape), dtype=float, device=model.device)
-        wp.launch(K.splat_field, field.shape, inputs=[self.grid.id, state.x, model.mass, self.rho, state.alive, self.h, wp.vec3(*map(float, origin)), float(spacing)], outputs=[field], device=model.device)
+        wp.launch(
+            K.splat_field,
+            field.shape,
+            inputs=[
+                self.grid.id,
+                state.x,
+                model.mass,
+                self.rho,
+                state.alive,
+                self.h,
+                wp.vec3(*map(float, origin)),
+                float(spacing),
+            ],
+            outputs=[field],
+            device=model.device,
+        )
         return field
 
 
@@ -312,11 +426,42 @@ class XSPH(Constraint):
     def apply(self, model, state, dt: float) -> None:
         fl = self.fluid
         nbr, count = getattr(state, fl._f_nbr), getattr(state, fl._f_count)  # an empty list until the fluid has run
-        wp.launch(K.xsph_velocity, model.count, inputs=[nbr, count, state.x, state.v, model.mass, state.alive, model.inv_mass, fl.rho, fl.h, self.eps, fl.periodic], outputs=[self.v_out], device=model.device)
+        wp.launch(
+            K.xsph_velocity,
+            model.count,
+            inputs=[
+                nbr,
+                count,
+                state.x,
+                state.v,
+                model.mass,
+                state.alive,
+                model.inv_mass,
+                fl.rho,
+                fl.h,
+                self.eps,
+                fl.periodic,
+            ],
+            outputs=[self.v_out],
+            device=model.device,
+        )
         wp.copy(state.v, self.v_out)
 
 
-def make_fluid(positions, spacing: float, h: float | None = None, rho0: float = 1000.0, max_speed: float = 3.0, viscosity: float = 0.01, alpha: float = 0.2, boundary=None, boundary_spacing: float | None = None, periodic=None, cohesion: float = 0.0, device=None):
+def make_fluid(
+    positions,
+    spacing: float,
+    h: float | None = None,
+    rho0: float = 1000.0,
+    max_speed: float = 3.0,
+    viscosity: float = 0.01,
+    alpha: float = 0.2,
+    boundary=None,
+    boundary_spacing: float | None = None,
+    periodic=None,
+    cohesion: float = 0.0,
+    device=None,
+):
     """A particle system of fluid particles at ``positions`` (m) on a lattice of ``spacing``.
 
     Returns ``(system, fluid)``; the mass is :func:`calibrated_mass`. With
@@ -330,8 +475,21 @@ def make_fluid(positions, spacing: float, h: float | None = None, rho0: float = 
     x = as_float_array("positions", positions, (None, 3))
     if len(x) == 0:
         raise ValidationError("make_fluid: no particles")
-    fluid = SPHFluid(h, rho0, max_speed, viscosity, alpha, spacing=spacing, boundary=boundary, boundary_spacing=boundary_spacing, periodic=periodic, cohesion=cohesion)
-    system = ParticleSystem(x, mass=calibrated_mass(spacing, h, rho0), radius=0.5 * spacing, integrator=fluid, device=device)
+    fluid = SPHFluid(
+        h,
+        rho0,
+        max_speed,
+        viscosity,
+        alpha,
+        spacing=spacing,
+        boundary=boundary,
+        boundary_spacing=boundary_spacing,
+        periodic=periodic,
+        cohesion=cohesion,
+    )
+    system = ParticleSystem(
+        x, mass=calibrated_mass(spacing, h, rho0), radius=0.5 * spacing, integrator=fluid, device=device
+    )
     if periodic is not None:
         from .constraints import PeriodicBox
 

@@ -13,9 +13,9 @@ import warp as wp
 
 from ..device import resolve_device
 from ..errors import ValidationError
-from ..validate import check_scalar, check_vec3
 from ..kernels import mc_tables as T
 from ..kernels import surface as K
+from ..validate import check_scalar, check_vec3
 
 _TABLES: dict = {}
 
@@ -67,17 +67,42 @@ class MarchingCubes:
         rng, tri, owner = _tables(self.device)
         dev = self.device
         nx, ny, nz = self.shape
-        wp.launch(K.mc_count, (nx, ny), inputs=[field, level, rng], outputs=[self._cases, self._mask, self._vcount, self._tcount], device=dev)
+        wp.launch(
+            K.mc_count,
+            (nx, ny),
+            inputs=[field, level, rng],
+            outputs=[self._cases, self._mask, self._vcount, self._tcount],
+            device=dev,
+        )
         wp.utils.array_scan(self._vcount, self._voff, inclusive=False)
         wp.utils.array_scan(self._tcount, self._toff, inclusive=False)
-        last = np.array([self._voff[-1:].numpy()[0], self._vcount[-1:].numpy()[0], self._toff[-1:].numpy()[0], self._tcount[-1:].numpy()[0]])
+        last = np.array(
+            [
+                self._voff[-1:].numpy()[0],
+                self._vcount[-1:].numpy()[0],
+                self._toff[-1:].numpy()[0],
+                self._tcount[-1:].numpy()[0],
+            ]
+        )
         nv, nt = int(last[0] + last[1]), int(last[2] + last[3])
         points = wp.empty(max(nv, 1), dtype=wp.vec3, device=dev)
         normals = wp.empty(max(nv, 1), dtype=wp.vec3, device=dev)
         tris = wp.empty(max(nt, 1), dtype=wp.vec3i, device=dev)
         h = wp.vec3(*self.spacing)
-        wp.launch(K.mc_vertices, (nx, ny), inputs=[field, level, wp.vec3(*self.origin), h, self._mask, self._voff], outputs=[points, normals, self._edge], device=dev)
-        wp.launch(K.mc_triangles, (nx - 1, ny - 1), inputs=[self._cases, ny, nz, rng, tri, owner, self._toff, self._edge], outputs=[tris], device=dev)
+        wp.launch(
+            K.mc_vertices,
+            (nx, ny),
+            inputs=[field, level, wp.vec3(*self.origin), h, self._mask, self._voff],
+            outputs=[points, normals, self._edge],
+            device=dev,
+        )
+        wp.launch(
+            K.mc_triangles,
+            (nx - 1, ny - 1),
+            inputs=[self._cases, ny, nz, rng, tri, owner, self._toff, self._edge],
+            outputs=[tris],
+            device=dev,
+        )
         return points[:nv], normals[:nv], tris[:nt]
 
     def extract(self, field, level: float = 0.0):
