@@ -41,6 +41,8 @@ attributes.
 
 from __future__ import annotations
 
+import abc
+
 import numpy as np
 import warp as wp
 
@@ -165,7 +167,7 @@ class Component:
         return [self.kernel] if self.kernel is not None else []
 
 
-class Force(Component):
+class Force(Component, abc.ABC):
     """A force: ``apply(model, state)`` accumulates into the state's force arrays.
 
     ``fuse_into_clear = True`` declares that the solver may fold this force
@@ -175,15 +177,17 @@ class Force(Component):
 
     fuse_into_clear = False
 
-    def apply(self, model: Model, state: State) -> None:  # pragma: no cover - abstract
-        raise NotImplementedError
+    @abc.abstractmethod
+    def apply(self, model: Model, state: State) -> None:
+        """Subclasses launch their kernel(s) here."""
 
     def fused_value(self):
-        """The parameter a solver's fused clear uses (e.g. gravity's ``g``)."""
-        raise NotImplementedError
+        """The parameter a solver's fused clear uses (e.g. gravity's ``g``); only forces
+        that set ``fuse_into_clear`` are asked."""
+        raise TypeError(f"{type(self).__name__} does not declare fuse_into_clear")
 
 
-class Constraint(Component):
+class Constraint(Component, abc.ABC):
     """A constraint: ``apply(model, state, dt)`` after integration (contacts, projections).
 
     ``fuse_into_integrator = True`` declares that leading constraints of this
@@ -193,21 +197,25 @@ class Constraint(Component):
 
     fuse_into_integrator = False
 
-    def apply(self, model: Model, state: State, dt: float) -> None:  # pragma: no cover - abstract
-        raise NotImplementedError
+    @abc.abstractmethod
+    def apply(self, model: Model, state: State, dt: float) -> None:
+        """Subclasses launch their kernel(s) here."""
 
     def fused_row(self):
-        raise NotImplementedError
+        """Packed parameters for the integrator; only constraints that set
+        ``fuse_into_integrator`` are asked."""
+        raise TypeError(f"{type(self).__name__} does not declare fuse_into_integrator")
 
 
-class Source(Component):
+class Source(Component, abc.ABC):
     """A source (an emitter): ``apply(model, state, dt)`` before the forces each step."""
 
-    def apply(self, model: Model, state: State, dt: float) -> None:  # pragma: no cover - abstract
-        raise NotImplementedError
+    @abc.abstractmethod
+    def apply(self, model: Model, state: State, dt: float) -> None:
+        """Subclasses launch their kernel(s) here."""
 
 
-class Solver(Component):
+class Solver(Component, abc.ABC):
     """Advances a state in place by one step.
 
     ``begin_step(model, state)`` clears the accumulators (with the fused force,
@@ -221,11 +229,13 @@ class Solver(Component):
         self.fused_force = fused_force
         self.fused_constraints = list(fused_constraints)
 
-    def begin_step(self, model: Model, state: State) -> None:  # pragma: no cover - abstract
-        raise NotImplementedError
+    @abc.abstractmethod
+    def begin_step(self, model: Model, state: State) -> None:
+        """Subclasses launch their kernel(s) here."""
 
-    def step(self, model: Model, state: State, dt: float) -> None:  # pragma: no cover - abstract
-        raise NotImplementedError
+    @abc.abstractmethod
+    def step(self, model: Model, state: State, dt: float) -> None:
+        """Subclasses launch their kernel(s) here."""
 
     def accepts_fused_clear(self, force: Force) -> bool:
         return False
