@@ -1169,31 +1169,64 @@ def marching_cubes(device):
     return rows
 
 
-def write_results(rows, path, device_name):
+def _row_line(r):
+    peer = "-" if r.peer is None else f"{_fmt(r.peer[0])} / {_fmt(r.peer[1])}"
+    ratio = "-" if r.ratio is None else f"{r.ratio:.1f}x"
+    what = r.what + (f" ({r.note})" if r.note else "")
+    return f"| {r.name} | {what} | {_fmt(r.ours[0])} / {_fmt(r.ours[1])} | {r.peer_name or '-'} | {peer} | {ratio} |"
+
+
+def write_results(rows_by_case, path, device_name):
+    """Write the table; cases not run this time keep their earlier lines.
+
+    The lines of each case are kept in ``<path>.json`` keyed by case, so running
+    one case (``bench.py rigid_pile``) updates its rows and leaves the rest.
+    """
+    import json
+
+    store = path.with_suffix(".json")
+    kept = json.loads(store.read_text()) if store.is_file() else {}
+    stamp = f"{time.strftime('%Y-%m-%d')}, {device_name}"
+    for name, rows in rows_by_case.items():
+        kept[name] = {"when": stamp, "lines": [_row_line(r) for r in rows]}
     lines = [
         "# warpanim benchmarks",
         "",
-        f"Written by `scripts/bench.py` on {time.strftime('%Y-%m-%d')}. warpanim device: **{device_name}**; "
-        f"host CPU: {platform.processor() or platform.machine()}, {os.cpu_count()} cores; peers run on the CPU in the same process.",
+        f"Written by `scripts/bench.py`; last run {stamp}; host CPU: {platform.processor() or platform.machine()}, "
+        f"{os.cpu_count()} cores; peers run on the CPU in the same process.",
         "Times are min / median over repeats, compile excluded. Ratio = peer median / warpanim median (> 1: warpanim is faster).",
         "",
         "| case | what | warpanim (min / median) | peer | peer (min / median) | ratio |",
         "|---|---|---|---|---|---|",
     ]
-    for r in rows:
-        peer = "-" if r.peer is None else f"{_fmt(r.peer[0])} / {_fmt(r.peer[1])}"
-        ratio = "-" if r.ratio is None else f"{r.ratio:.1f}x"
-        what = r.what + (f" ({r.note})" if r.note else "")
-        lines.append(
-            f"| {r.name} | {what} | {_fmt(r.ours[0])} / {_fmt(r.ours[1])} | {r.peer_name or '-'} | {peer} | {ratio} |"
-        )
+    order = [c for c in CASES if c in kept] + [c for c in kept if c not in CASES]
+    for name in order:
+        lines.extend(kept[name]["lines"])
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".tmp")
-    tmp.write_text("\n".join(lines) + "\n")
-    os.replace(tmp, path)
+    for target, text in ((store, json.dumps(kept, indent=1) + "\n"), (path, "\n".join(lines) + "\n")):
+        tmp = target.with_suffix(".tmp")
+        tmp.write_text(text)
+        os.replace(tmp, target)
+
+
+def _load_area_cases():
+    """Import ``scripts/bench_<area>.py``: each registers more cases with ``@bench.case``.
+
+    An area (rigid bodies, IK, grid fluids) keeps its cases in its own file, so
+    bench.py does not grow without bound; the table still comes out as one.
+    """
+    import importlib
+
+    sys.modules.setdefault("bench", sys.modules[__name__])
+    here = str(Path(__file__).resolve().parent)
+    if here not in sys.path:
+        sys.path.insert(0, here)
+    for f in sorted(Path(here).glob("bench_*.py")):
+        importlib.import_module(f.stem)
 
 
 def main(argv=None):
+    _load_area_cases()
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("cases", nargs="*", help=f"cases to run (default all): {', '.join(CASES)}")
     ap.add_argument("--device", default="cpu")
@@ -1207,7 +1240,7 @@ def main(argv=None):
     import warpanim  # noqa: F401  (sets Warp's log level)
 
     dev = wp.get_device(args.device)
-    rows = []
+    rows = {}
     for name in args.cases or CASES:
         print(f"== {name}: {CASES[name].__doc__.splitlines()[0]}", flush=True)
         try:
@@ -1215,8 +1248,8 @@ def main(argv=None):
         except ImportError as exc:  # a peer library absent on this machine (e.g. a bare GPU node)
             print(f"   skipped: {exc}", flush=True)
             continue
-        for r in results:
-            rows.append(r)
+        rows[name] = list(results)
+        for r in rows[name]:
             peer = "" if r.peer is None else f"  peer {_fmt(r.peer[0])} / {_fmt(r.peer[1])}  ratio {r.ratio:.1f}x"
             print(f"   {r.name:28s} warpanim {_fmt(r.ours[0])} / {_fmt(r.ours[1])}{peer} {r.note}", flush=True)
     write_results(rows, Path(args.out), f"{dev.alias} ({dev.name})")
