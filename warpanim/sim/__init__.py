@@ -1,5 +1,5 @@
 """Physics on one simulation core (:mod:`warpanim.sim.core`): particles, forces,
-constraints, emitters, cloth, hair, SPH fluids and marching-cubes surfaces."""
+constraints, emitters, cloth, hair, rigid bodies, SPH fluids and marching-cubes surfaces."""
 
 from .aero import AeroTriangles, ConstantWind, FieldWind, GustWind
 from .cloth import ClothMesh, check_step, make_cloth, stability_limit
@@ -16,6 +16,17 @@ from .neighbors import SpatialHash, neighbor_lists
 from .nozzle import Nozzle, remove_outside
 from .particles import ParticleModel, ParticleState, ParticleSystem
 from .pcisph import PCISPH, PCISPHFluid
+from .rigid import (
+    RigidBodyBuilder,
+    RigidBodyModel,
+    RigidBodySolver,
+    RigidBodyState,
+    RigidBodySystem,
+    VelocityStage,
+    inv_mass_matrix,
+    point_acceleration,
+    point_velocity,
+)
 from .sph import WCSPH, XSPH, SPHFluid, box_boundary, calibrated_mass, lattice, make_fluid, mesh_boundary
 from .surface import MarchingCubes, marching_cubes
 
@@ -60,6 +71,16 @@ __all__ = [
     "make_cloth",
     "make_hair",
     "stability_limit",
+    # rigid bodies
+    "RigidBodyBuilder",
+    "RigidBodyModel",
+    "RigidBodySolver",
+    "RigidBodyState",
+    "RigidBodySystem",
+    "VelocityStage",
+    "inv_mass_matrix",
+    "point_acceleration",
+    "point_velocity",
     # fluids and surfaces
     "DFSPH",
     "DFSPHFluid",
