@@ -20,15 +20,20 @@ Two orientation updates (``RigidBodySolver(variant=...)``):
 
 - ``"explicit"``: the course's, ``q' = exp(w dt / 2) q`` with ``w = I^-1 L`` from
   the step's start. World ``L`` is conserved exactly without torque (it is only
-  changed by ``tau dt``), but the energy ``1/2 L.w`` is not: for the
-  Dzhanibekov body (I = 1, 2, 3; w0 = (0.01, 1, 0.01)) it drifts upward
-  steadily, about +4.6e-2 dt relative per second (so +4.6e-5 /s at
-  dt = 1 ms, i.e. a first-order, secular drift).
+  changed by ``tau dt``), but the energy ``1/2 L.w`` is not: it grows
+  monotonically, first order in dt. For the Dzhanibekov body (I = 1, 2, 3;
+  w0 = (0.01, 1, 0.01)) the relative drift is +5.8e-2 dt per second
+  (+1.1e-3 after 20 s at dt = 1 ms); for w0 = (1, 2, 3) about +2.5 dt per second
+  and accelerating (+4.8e-2 after 20 s at 1 ms, +1.2 at 10 ms).
 - ``"split"`` (default): the free-body flow split into exact rotations about the
   three principal axes, Strang-composed (McLachlan 1993; a symplectic Lie-group
-  update). World ``L`` is conserved exactly; the energy error is bounded,
-  O(dt^2), and oscillates without drift (about 1e-7 relative at dt = 1 ms for
-  that body, float32 round-off level).
+  update) and composed in float64 inside the step. World ``L`` is conserved
+  exactly; the energy error is bounded, O(dt^2), and oscillates without drift:
+  below 4e-6 relative over 20 s for dt from 1 to 10 ms on both bodies above
+  (float32 round-off dominates the O(dt^2) term there). It reproduces the
+  intermediate-axis flip times (10.92 s to the first, 19.55 s between) within
+  0.3% at dt = 5 and 10 ms; the explicit variant's drift moves the body off the
+  separatrix (its energy is only 5e-5 relative from it) and so it cannot.
 
 The measured drifts are asserted in ``tests/sim/test_rigid_integration.py``.
 """
