@@ -126,6 +126,18 @@ class UsdCache:
             out_path=self.path,
         )
 
+    def bodies(self, model, path: str | None = "/World/Bodies", bodies=None, colors=None):
+        """One ``Xform`` per rigid body (see :class:`~warpanim.io.usd_bodies.BodiesTrack`)."""
+        from .usd_bodies import BodiesTrack
+
+        return BodiesTrack(self.stage, model, path, bodies=bodies, colors=colors)
+
+    def body_instancer(self, model, path: str = "/World/Bodies", colors=None):
+        """Rigid bodies as one ``PointInstancer`` (see :class:`~warpanim.io.usd_bodies.BodyInstancerTrack`)."""
+        from .usd_bodies import BodyInstancerTrack
+
+        return BodyInstancerTrack(self.stage, model, path, colors=colors)
+
     def attribute(self, prim_path: str, name: str, type_name: str = "string") -> AttributeTrack:
         """A time-sampled custom attribute on the prim at ``prim_path`` (defined if absent)."""
         prim = self.stage.GetPrimAtPath(prim_path) or self.stage.DefinePrim(prim_path)
