@@ -107,34 +107,32 @@ def body_particle_springs_on_particles(
     px: wp.array(dtype=wp.vec3),
     pv: wp.array(dtype=wp.vec3),
     pf: wp.array(dtype=wp.vec3),
+    exchange: wp.array(dtype=wp.vec3),
 ):
-    """The springs' forces on their particles (the particle system's side)."""
+    """The springs' forces on their particles (the particle system's side); each force
+    is kept in ``exchange[k]`` for the bodies' side to apply the exact reaction."""
     k = wp.tid()
     b = body[k]
     p = particle[k]
     fp, r = spring_force(bx[b], bq[b], bv[b], bw[b], r_body[k], px[p], pv[p], params[k])
     wp.atomic_add(pf, p, fp)
+    exchange[k] = fp
 
 
 @wp.kernel
 def body_particle_springs_on_bodies(
     body: wp.array(dtype=wp.int32),
     r_body: wp.array(dtype=wp.vec3),
-    particle: wp.array(dtype=wp.int32),
-    params: wp.array(dtype=wp.vec3),
-    bx: wp.array(dtype=wp.vec3),
     bq: wp.array(dtype=wp.quat),
-    bv: wp.array(dtype=wp.vec3),
-    bw: wp.array(dtype=wp.vec3),
-    px: wp.array(dtype=wp.vec3),
-    pv: wp.array(dtype=wp.vec3),
+    exchange: wp.array(dtype=wp.vec3),
     bf: wp.array(dtype=wp.vec3),
     bt: wp.array(dtype=wp.vec3),
 ):
-    """The reactions on the bodies: ``-f`` at the body point, torque ``r x (-f)``."""
+    """The reactions on the bodies: ``-f`` (the force the particle side computed, from the
+    same states) at the body point, torque ``r x (-f)``."""
     k = wp.tid()
     b = body[k]
-    p = particle[k]
-    fp, r = spring_force(bx[b], bq[b], bv[b], bw[b], r_body[k], px[p], pv[p], params[k])
+    fp = exchange[k]
+    r = wp.quat_rotate(bq[b], r_body[k])
     wp.atomic_sub(bf, b, fp)
     wp.atomic_sub(bt, b, wp.cross(r, fp))

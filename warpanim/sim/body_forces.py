@@ -95,23 +95,30 @@ class BodyDrag(_Wind, Force):
         )  # fmt: skip
 
 
-def body_faces(model, body: int, segments: int = 24) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def body_faces(model, body: int, segments: int = 24, patches: int = 4) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Body-frame faces of body ``body``'s shape: ``(centres [F,3], outward unit normals
-    [F,3], areas [F])``. A box has its six faces; a mesh its triangles; spheres, capsules
-    and cylinders are tessellated (``segments`` around)."""
+    [F,3], areas [F])``. A box's six faces are split into ``patches x patches``
+    rectangles (so a spinning box's faces feel the normal velocity that varies across
+    them); a mesh gives its triangles; spheres, capsules and cylinders are tessellated
+    (``segments`` around)."""
     kind = int(model.shape_type_host[body])
     size = model.shape_size_host[body]
     if kind == S.BOX:
         h = size
+        u = (np.arange(patches) + 0.5) / patches * 2.0 - 1.0  # patch centres on [-1, 1]
         c, n, a = [], [], []
         for ax in range(3):
             j, k = [i for i in range(3) if i != ax]
             for sgn in (1.0, -1.0):
-                e = np.zeros(3)
-                e[ax] = sgn
-                c.append(e * h[ax])
-                n.append(e)
-                a.append(4.0 * h[j] * h[k])
+                for uj in u:
+                    for uk in u:
+                        e = np.zeros(3)
+                        e[ax] = sgn
+                        p = e * h[ax]
+                        p[j], p[k] = uj * h[j], uk * h[k]
+                        c.append(p)
+                        n.append(e)
+                        a.append(4.0 * h[j] * h[k] / patches**2)
         return np.array(c), np.array(n), np.array(a)
     if kind == S.MESH:
         v, f = model.meshes[body]
@@ -197,13 +204,12 @@ class _SpringSide(Force):
     def apply(self, model, state) -> None:
         o = self.owner
         b, p = o.bodies.state, o.particles.state
-        out = [p.f] if self.side == "particles" else [b.body_f, b.body_t]
-        wp.launch(
-            self.kernel,
-            o.count,
-            inputs=[o.body, o.r_body, o.particle, o.params, b.body_x, b.body_q, b.body_v, b.body_w, p.x, p.v, *out],
-            device=model.device,
-        )
+        if self.side == "particles":
+            inputs = [o.body, o.r_body, o.particle, o.params, b.body_x, b.body_q, b.body_v, b.body_w, p.x, p.v, p.f,
+                      o.exchange]  # fmt: skip
+        else:
+            inputs = [o.body, o.r_body, b.body_q, o.exchange, b.body_f, b.body_t]
+        wp.launch(self.kernel, o.count, inputs=inputs, device=model.device)
 
 
 class BodyParticleSprings:
@@ -212,9 +218,11 @@ class BodyParticleSprings:
     ``f_particle = (-k_s (l - l0) - k_d (v_p - v_point).e) e`` with ``e`` from the
     body point to the particle; the body gets ``-f`` at the point (and its torque).
     The two systems stay separate: :attr:`on_particles` is a Force for the particle
-    system and :attr:`on_bodies` one for the body system, each reading the other's
-    state through its named fields (``body_x, body_q, body_v, body_w`` / ``x, v``).
-    Step the two together with :func:`advance_together` (one substep each in turn).
+    system, reading the body state's named fields (``body_x, body_q, body_v,
+    body_w``) and its own ``x, v``; it keeps each spring's force, and
+    :attr:`on_bodies`, a Force for the body system, applies the exact reaction, so
+    the pair's momentum is conserved. Step them with :func:`advance_together`,
+    the particle system first (one substep each in turn).
 
     Args:
         bodies: the :class:`~warpanim.sim.rigid.RigidBodySystem`.
@@ -252,6 +260,7 @@ class BodyParticleSprings:
         self.particle = wp.array(self._particle, dtype=wp.int32, device=dev)
         self.r_body = wp.array(pts.astype(np.float32), dtype=wp.vec3, device=dev)
         self.params = wp.array(np.stack([rest, ks, kd], 1).astype(np.float32), dtype=wp.vec3, device=dev)
+        self.exchange = wp.zeros(m, dtype=wp.vec3, device=dev)  # each spring's force on its particle (N)
         self.on_particles = _SpringSide(self, K.body_particle_springs_on_particles, "particles")
         self.on_bodies = _SpringSide(self, K.body_particle_springs_on_bodies, "bodies")
 

@@ -378,7 +378,12 @@ class RigidBodyBuilder:
             raise ValidationError(f"{tag} restitution: must be in [0, 1], got {restitution}")
         if not props.mass > 0:
             raise ValidationError(f"{tag}: mass must be > 0 kg, got {props.mass}")
-        moments, A = props.principal()
+        I = M.check_inertia(props.inertia, f"{tag} inertia")
+        off = I - np.diag(np.diag(I))
+        if np.abs(off).max() <= 1e-12 * np.abs(I).max():
+            moments, A = np.diag(I).copy(), np.eye(3)  # already principal: keep the shape's axes
+        else:
+            moments, A = props.principal()
         Rs = quat_to_matrix(q)
         R = Rs @ A
         xb = x + Rs @ props.com
@@ -411,6 +416,12 @@ class RigidBodyBuilder:
         code = SHAPES.get(shape, shape) if isinstance(shape, str) else int(shape)
         if code not in (S.SPHERE, S.BOX, S.CAPSULE, S.CYLINDER):
             raise ValidationError(f"add_body: unknown shape {shape!r} (use add_mesh for meshes)")
+        I = np.asarray(props.inertia, float)
+        if np.abs(I - np.diag(np.diag(I))).max() > 1e-12 * np.abs(I).max() or np.abs(props.com).max() > 0:
+            raise ValidationError(
+                "add_body: a primitive shape's inertia must be diagonal about its centre (com 0) in the shape's "
+                "frame; place compound or rotated mass properties with add_mesh, or rotate the body with q"
+            )
         size = as_float_array("size", size, (3,))
         if radius is None:
             radius = _bounding_radius(code, size)
