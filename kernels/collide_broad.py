@@ -1,0 +1,151 @@
+"""Broad phase for rigid bodies: bounding spheres, then candidate pairs from a
+``wp.HashGrid`` over the centres (CSE169 review, "Pair reduction": bounding
+spheres first, then hashing so the cost is not O(N^2)).
+
+Pairs come out in a deterministic order on every device: a count pass, an
+exclusive scan, then a write pass that fills each body's run of pairs in the
+order its query visits the grid. Body ``i``'s pairs are its ground planes
+(``b = -1 - plane``) and then its neighbours ``j > i``.
+"""
+
+import warp as wp
+
+wp.set_module_options({"enable_backward": False})
+
+
+@wp.func
+def pair_wanted(
+    i: int,
+    j: int,
+    x: wp.array(dtype=wp.vec3),
+    radius: wp.array(dtype=float),
+    inv_mass: wp.array(dtype=float),
+    margin: float,
+) -> bool:
+    if j <= i:
+        return False
+    if inv_mass[i] == 0.0 and inv_mass[j] == 0.0:
+        return False
+    r = radius[i] + radius[j] + margin
+    return wp.length_sq(x[i] - x[j]) < r * r
+
+
+@wp.func
+def plane_wanted(p: wp.vec3, r: float, plane: wp.vec4, margin: float) -> bool:
+    return p[0] * plane[0] + p[1] * plane[1] + p[2] * plane[2] - plane[3] < r + margin
+
+
+@wp.kernel
+def count_pairs_grid(
+    grid: wp.uint64,
+    x: wp.array(dtype=wp.vec3),
+    radius: wp.array(dtype=float),
+    inv_mass: wp.array(dtype=float),
+    planes: wp.array(dtype=wp.vec4),
+    max_radius: float,
+    margin: float,
+    count: wp.array(dtype=wp.int32),
+):
+    i = wp.tid()
+    c = int(0)
+    if inv_mass[i] > 0.0:
+        for k in range(planes.shape[0]):
+            if plane_wanted(x[i], radius[i], planes[k], margin):
+                c += 1
+    q = wp.hash_grid_query(grid, x[i], radius[i] + max_radius + margin)
+    j = int(0)
+    while wp.hash_grid_query_next(q, j):
+        if pair_wanted(i, j, x, radius, inv_mass, margin):
+            c += 1
+    count[i] = c
+
+
+@wp.kernel
+def write_pairs_grid(
+    grid: wp.uint64,
+    x: wp.array(dtype=wp.vec3),
+    radius: wp.array(dtype=float),
+    inv_mass: wp.array(dtype=float),
+    planes: wp.array(dtype=wp.vec4),
+    max_radius: float,
+    margin: float,
+    offset: wp.array(dtype=wp.int32),
+    capacity: int,
+    pair_a: wp.array(dtype=wp.int32),
+    pair_b: wp.array(dtype=wp.int32),
+):
+    i = wp.tid()
+    o = offset[i]
+    if inv_mass[i] > 0.0:
+        for k in range(planes.shape[0]):
+            if plane_wanted(x[i], radius[i], planes[k], margin):
+                if o < capacity:
+                    pair_a[o] = i
+                    pair_b[o] = -1 - k
+                o += 1
+    q = wp.hash_grid_query(grid, x[i], radius[i] + max_radius + margin)
+    j = int(0)
+    while wp.hash_grid_query_next(q, j):
+        if pair_wanted(i, j, x, radius, inv_mass, margin):
+            if o < capacity:
+                pair_a[o] = i
+                pair_b[o] = j
+            o += 1
+
+
+@wp.kernel
+def count_pairs_brute(
+    x: wp.array(dtype=wp.vec3),
+    radius: wp.array(dtype=float),
+    inv_mass: wp.array(dtype=float),
+    planes: wp.array(dtype=wp.vec4),
+    margin: float,
+    count: wp.array(dtype=wp.int32),
+):
+    """The O(N^2) reference: body i tests every j > i (for tests and the benchmark)."""
+    i = wp.tid()
+    c = int(0)
+    if inv_mass[i] > 0.0:
+        for k in range(planes.shape[0]):
+            if plane_wanted(x[i], radius[i], planes[k], margin):
+                c += 1
+    for j in range(i + 1, x.shape[0]):
+        if pair_wanted(i, j, x, radius, inv_mass, margin):
+            c += 1
+    count[i] = c
+
+
+@wp.kernel
+def write_pairs_brute(
+    x: wp.array(dtype=wp.vec3),
+    radius: wp.array(dtype=float),
+    inv_mass: wp.array(dtype=float),
+    planes: wp.array(dtype=wp.vec4),
+    margin: float,
+    offset: wp.array(dtype=wp.int32),
+    capacity: int,
+    pair_a: wp.array(dtype=wp.int32),
+    pair_b: wp.array(dtype=wp.int32),
+):
+    i = wp.tid()
+    o = offset[i]
+    if inv_mass[i] > 0.0:
+        for k in range(planes.shape[0]):
+            if plane_wanted(x[i], radius[i], planes[k], margin):
+                if o < capacity:
+                    pair_a[o] = i
+                    pair_b[o] = -1 - k
+                o += 1
+    for j in range(i + 1, x.shape[0]):
+        if pair_wanted(i, j, x, radius, inv_mass, margin):
+            if o < capacity:
+                pair_a[o] = i
+                pair_b[o] = j
+            o += 1
+
+
+@wp.kernel
+def pair_total(count: wp.array(dtype=wp.int32), offset: wp.array(dtype=wp.int32), total: wp.array(dtype=wp.int32)):
+    """``total[0] = offset[n-1] + count[n-1]`` (exclusive scan plus the last count)."""
+    n = count.shape[0]
+    total[0] = offset[n - 1] + count[n - 1]

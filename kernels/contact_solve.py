@@ -1,0 +1,496 @@
+"""Sequential impulses (projected Gauss-Seidel) for rigid contacts and ball joints.
+
+Per contact, with world offsets ``r_a, r_b`` from the centres of mass and the
+course's inverse mass matrix ``K = K_a(r_a) + K_b(r_b)`` (CSE169 review,
+"Inverse mass matrix"), each row's effective mass is ``1 / (d^T K d)`` for its
+direction ``d`` (the normal ``n`` and two tangents). An iteration applies, for
+each row, the impulse that drives the row's relative velocity to its target,
+clamped so the accumulated normal impulse stays ``>= 0`` and the friction
+impulse stays in the Coulomb disk ``|j_t| <= mu j_n`` (Catto, "Iterative
+dynamics with temporal coherence", GDC 2005; Box2D's sequential impulses).
+
+Normal targets: a speculative contact (gap ``s > 0``) may close at ``s / dt``;
+a hit (``s + v_n dt < 0`` with ``-v_n > rest_speed``) leaves at ``-e v_n``
+(restitution); a penetration deeper than ``slop`` is pushed out at
+``beta (d - slop) / dt`` capped at ``max_bias`` (Baumgarte); the larger target
+wins. Accumulated impulses are warm-started from the previous step's contact
+with the same (body a, body b, feature) key.
+
+The iteration kernels run as ONE thread that loops over iterations, joints and
+contacts in a fixed order: on the CPU that is exactly Gauss-Seidel, bit-for-bit
+deterministic, with one launch per step.
+"""
+
+import warp as wp
+
+from .rigid import inv_mass_matrix, world_inv_inertia
+
+wp.set_module_options({"enable_backward": False})
+
+
+@wp.func
+def tangent_basis(n: wp.vec3) -> wp.vec3:
+    a = wp.vec3(1.0, 0.0, 0.0)
+    if wp.abs(n[0]) > 0.6:
+        a = wp.vec3(0.0, 0.0, 1.0)
+    return wp.normalize(wp.cross(n, a))
+
+
+@wp.kernel
+def body_world_inv_inertia(
+    q: wp.array(dtype=wp.quat), inv_I0: wp.array(dtype=wp.mat33), out: wp.array(dtype=wp.mat33)
+):
+    i = wp.tid()
+    out[i] = world_inv_inertia(q[i], inv_I0[i])
+
+
+@wp.kernel
+def clear_ranges(start: wp.array(dtype=wp.int32), end: wp.array(dtype=wp.int32)):
+    i = wp.tid()
+    start[i] = 0
+    end[i] = 0
+
+
+@wp.kernel
+def store_contacts(
+    count: int,
+    body_a: wp.array(dtype=wp.int32),
+    body_b: wp.array(dtype=wp.int32),
+    feat: wp.array(dtype=wp.int32),
+    jn: wp.array(dtype=float),
+    jt: wp.array(dtype=wp.vec3),
+    prev_b: wp.array(dtype=wp.int32),
+    prev_feat: wp.array(dtype=wp.int32),
+    prev_jn: wp.array(dtype=float),
+    prev_jt: wp.array(dtype=wp.vec3),
+    start: wp.array(dtype=wp.int32),
+    end: wp.array(dtype=wp.int32),
+):
+    """Keep this step's keys and impulses for the next step's warm start; contacts are
+    grouped by body a, so body a's run is ``[start[a], end[a])``."""
+    c = wp.tid()
+    if c >= count:
+        return
+    a = body_a[c]
+    prev_b[c] = body_b[c]
+    prev_feat[c] = feat[c]
+    prev_jn[c] = jn[c]
+    prev_jt[c] = jt[c]
+    if c == 0 or body_a[c - 1] != a:
+        start[a] = c
+    if c == count - 1 or body_a[c + 1] != a:
+        end[a] = c + 1
+
+
+@wp.kernel
+def prepare_contacts(
+    count: int,
+    body_a: wp.array(dtype=wp.int32),
+    body_b: wp.array(dtype=wp.int32),
+    point: wp.array(dtype=wp.vec3),
+    normal: wp.array(dtype=wp.vec3),
+    sep: wp.array(dtype=float),
+    feat: wp.array(dtype=wp.int32),
+    body_x: wp.array(dtype=wp.vec3),
+    body_v: wp.array(dtype=wp.vec3),
+    body_w: wp.array(dtype=wp.vec3),
+    inv_mass: wp.array(dtype=float),
+    inv_I: wp.array(dtype=wp.mat33),
+    friction: wp.array(dtype=float),
+    restitution: wp.array(dtype=float),
+    plane_friction: float,
+    plane_restitution: float,
+    dt: float,
+    beta: float,
+    slop: float,
+    max_bias: float,
+    rest_speed: float,
+    warm: float,
+    prev_b: wp.array(dtype=wp.int32),
+    prev_feat: wp.array(dtype=wp.int32),
+    prev_jn: wp.array(dtype=float),
+    prev_jt: wp.array(dtype=wp.vec3),
+    prev_start: wp.array(dtype=wp.int32),
+    prev_end: wp.array(dtype=wp.int32),
+    # out
+    r_a: wp.array(dtype=wp.vec3),
+    r_b: wp.array(dtype=wp.vec3),
+    t1: wp.array(dtype=wp.vec3),
+    mass_n: wp.array(dtype=float),
+    mass_t: wp.array(dtype=wp.vec2),
+    target: wp.array(dtype=float),
+    mu: wp.array(dtype=float),
+    jn: wp.array(dtype=float),
+    jt: wp.array(dtype=wp.vec3),
+):
+    c = wp.tid()
+    if c >= count:
+        return
+    a = body_a[c]
+    b = body_b[c]
+    n = normal[c]
+    p = point[c]
+    ra = p - body_x[a]
+    K = inv_mass_matrix(inv_mass[a], inv_I[a], ra)
+    va = body_v[a] + wp.cross(body_w[a], ra)
+    vb = wp.vec3(0.0)
+    rb = wp.vec3(0.0)
+    m = plane_friction
+    e = plane_restitution
+    if b >= 0:
+        rb = p - body_x[b]
+        K = K + inv_mass_matrix(inv_mass[b], inv_I[b], rb)
+        vb = body_v[b] + wp.cross(body_w[b], rb)
+        m = friction[b]
+        e = restitution[b]
+    m = wp.sqrt(wp.max(m * friction[a], 0.0))
+    e = wp.max(e, restitution[a])
+    u = tangent_basis(n)
+    v = wp.cross(n, u)
+    r_a[c] = ra
+    r_b[c] = rb
+    t1[c] = u
+    mass_n[c] = 1.0 / wp.max(wp.dot(n, K * n), 1.0e-12)
+    mass_t[c] = wp.vec2(1.0 / wp.max(wp.dot(u, K * u), 1.0e-12), 1.0 / wp.max(wp.dot(v, K * v), 1.0e-12))
+    mu[c] = m
+    vn = wp.dot(va - vb, n)
+    s = sep[c]
+    tgt = float(0.0)
+    if s > 0.0:
+        tgt = -s / dt  # speculative: may close the gap this step, no further
+    elif -s > slop:
+        tgt = wp.min(beta * (-s - slop) / dt, max_bias)
+    if s + vn * dt < 0.0 and -vn > rest_speed:
+        tgt = wp.max(tgt, -e * vn)
+    target[c] = tgt
+    # warm start from the same (a, b, feature) last step
+    j0 = float(0.0)
+    jt0 = wp.vec3(0.0)
+    if warm > 0.0:
+        fk = feat[c]
+        for k in range(prev_start[a], prev_end[a]):
+            if prev_b[k] == b and prev_feat[k] == fk:
+                j0 = prev_jn[k] * warm
+                g = prev_jt[k] * warm
+                jt0 = g - n * wp.dot(g, n)  # friction impulse re-projected on the new tangent plane
+    jn[c] = j0
+    jt[c] = jt0
+
+
+@wp.func
+def apply_impulse(
+    a: int,
+    b: int,
+    J: wp.vec3,
+    ra: wp.vec3,
+    rb: wp.vec3,
+    body_v: wp.array(dtype=wp.vec3),
+    body_w: wp.array(dtype=wp.vec3),
+    inv_mass: wp.array(dtype=float),
+    inv_I: wp.array(dtype=wp.mat33),
+):
+    """``+J`` at ``r_a`` on body a, ``-J`` at ``r_b`` on body b (b < 0: the static world)."""
+    body_v[a] = body_v[a] + J * inv_mass[a]
+    body_w[a] = body_w[a] + inv_I[a] * wp.cross(ra, J)
+    if b >= 0:
+        body_v[b] = body_v[b] - J * inv_mass[b]
+        body_w[b] = body_w[b] - inv_I[b] * wp.cross(rb, J)
+
+
+@wp.kernel
+def apply_warm_start(
+    count: int,
+    body_a: wp.array(dtype=wp.int32),
+    body_b: wp.array(dtype=wp.int32),
+    normal: wp.array(dtype=wp.vec3),
+    r_a: wp.array(dtype=wp.vec3),
+    r_b: wp.array(dtype=wp.vec3),
+    jn: wp.array(dtype=float),
+    jt: wp.array(dtype=wp.vec3),
+    body_v: wp.array(dtype=wp.vec3),
+    body_w: wp.array(dtype=wp.vec3),
+    inv_mass: wp.array(dtype=float),
+    inv_I: wp.array(dtype=wp.mat33),
+):
+    """One thread, in contact order (deterministic)."""
+    for c in range(count):
+        J = normal[c] * jn[c] + jt[c]
+        if wp.dot(J, J) > 0.0:
+            apply_impulse(body_a[c], body_b[c], J, r_a[c], r_b[c], body_v, body_w, inv_mass, inv_I)
+
+
+@wp.func
+def solve_contact(
+    c: int,
+    body_a: wp.array(dtype=wp.int32),
+    body_b: wp.array(dtype=wp.int32),
+    normal: wp.array(dtype=wp.vec3),
+    r_a: wp.array(dtype=wp.vec3),
+    r_b: wp.array(dtype=wp.vec3),
+    t1: wp.array(dtype=wp.vec3),
+    mass_n: wp.array(dtype=float),
+    mass_t: wp.array(dtype=wp.vec2),
+    target: wp.array(dtype=float),
+    mu: wp.array(dtype=float),
+    jn: wp.array(dtype=float),
+    jt: wp.array(dtype=wp.vec3),
+    body_v: wp.array(dtype=wp.vec3),
+    body_w: wp.array(dtype=wp.vec3),
+    inv_mass: wp.array(dtype=float),
+    inv_I: wp.array(dtype=wp.mat33),
+):
+    a = body_a[c]
+    b = body_b[c]
+    n = normal[c]
+    ra = r_a[c]
+    rb = r_b[c]
+    va = body_v[a] + wp.cross(body_w[a], ra)
+    vb = wp.vec3(0.0)
+    if b >= 0:
+        vb = body_v[b] + wp.cross(body_w[b], rb)
+    vr = va - vb
+    # friction (two tangent rows, accumulated impulse kept in the Coulomb disk of the current j_n)
+    u = t1[c]
+    v = wp.cross(n, u)
+    mt = mass_t[c]
+    jt_old = jt[c]
+    ju = wp.dot(jt_old, u) - mt[0] * wp.dot(vr, u)
+    jv = wp.dot(jt_old, v) - mt[1] * wp.dot(vr, v)
+    jt_new = u * ju + v * jv
+    lim = mu[c] * jn[c]
+    l = wp.length(jt_new)
+    if l > lim:
+        jt_new = jt_new * (lim / l)
+    dJ = jt_new - jt_old
+    jt[c] = jt_new
+    apply_impulse(a, b, dJ, ra, rb, body_v, body_w, inv_mass, inv_I)
+    # normal
+    va = body_v[a] + wp.cross(body_w[a], ra)
+    if b >= 0:
+        vb = body_v[b] + wp.cross(body_w[b], rb)
+    vn = wp.dot(va - vb, n)
+    j_old = jn[c]
+    j_new = wp.max(j_old + mass_n[c] * (target[c] - vn), 0.0)
+    jn[c] = j_new
+    apply_impulse(a, b, n * (j_new - j_old), ra, rb, body_v, body_w, inv_mass, inv_I)
+
+
+# -- ball joints -----------------------------------------------------------------------------------
+@wp.func
+def quat_log(q: wp.quat) -> wp.vec3:
+    """Rotation vector (axis * angle, rad) of a unit quaternion, the short way round."""
+    qq = q
+    if qq[3] < 0.0:
+        qq = wp.quat(-q[0], -q[1], -q[2], -q[3])
+    v = wp.vec3(qq[0], qq[1], qq[2])
+    s = wp.length(v)
+    if s < 1.0e-9:
+        return v * 2.0
+    ang = 2.0 * wp.atan2(s, qq[3])
+    return v * (ang / s)
+
+
+@wp.kernel
+def prepare_joints(
+    parent: wp.array(dtype=wp.int32),
+    child: wp.array(dtype=wp.int32),
+    anchor_p: wp.array(dtype=wp.vec3),
+    anchor_c: wp.array(dtype=wp.vec3),
+    frame_p: wp.array(dtype=wp.quat),
+    frame_c: wp.array(dtype=wp.quat),
+    lower: wp.array(dtype=wp.vec3),
+    upper: wp.array(dtype=wp.vec3),
+    body_x: wp.array(dtype=wp.vec3),
+    body_q: wp.array(dtype=wp.quat),
+    inv_mass: wp.array(dtype=float),
+    inv_I: wp.array(dtype=wp.mat33),
+    dt: float,
+    beta: float,
+    warm: float,
+    # out
+    j_rp: wp.array(dtype=wp.vec3),
+    j_rc: wp.array(dtype=wp.vec3),
+    j_kinv: wp.array(dtype=wp.mat33),
+    j_bias: wp.array(dtype=wp.vec3),
+    j_axes: wp.array(dtype=wp.mat33),
+    j_lim_target: wp.array(dtype=wp.vec3),
+    j_lim_mass: wp.array(dtype=wp.vec3),
+    j_lim_side: wp.array(dtype=wp.vec3),
+    j_lam: wp.array(dtype=wp.vec3),
+    j_lam_lim: wp.array(dtype=wp.vec3),
+):
+    """Point rows (3, solved as a block with ``K^-1``) and up to 3 one-sided limit rows on the
+    components of the rotation vector of the child's joint frame relative to the parent's."""
+    j = wp.tid()
+    p = parent[j]
+    c = child[j]
+    qc = body_q[c]
+    rc = wp.quat_rotate(qc, anchor_c[j])
+    wc = body_x[c] + rc
+    K = inv_mass_matrix(inv_mass[c], inv_I[c], rc)
+    rp = anchor_p[j]
+    wpnt = anchor_p[j]
+    qp = wp.quat_identity()
+    Ip = wp.mat33(0.0)
+    if p >= 0:
+        qp = body_q[p]
+        rp = wp.quat_rotate(qp, anchor_p[j])
+        wpnt = body_x[p] + rp
+        K = K + inv_mass_matrix(inv_mass[p], inv_I[p], rp)
+        Ip = inv_I[p]
+    j_rp[j] = rp
+    j_rc[j] = rc
+    j_kinv[j] = wp.inverse(K)
+    j_bias[j] = (wpnt - wc) * (beta / dt)
+    j_lam[j] = j_lam[j] * warm
+    # limits
+    Fp = qp * frame_p[j]
+    Fc = qc * frame_c[j]
+    th = quat_log(wp.quat_inverse(Fp) * Fc)
+    Rf = wp.quat_to_matrix(Fp)
+    j_axes[j] = Rf
+    Isum = Ip + inv_I[c]
+    tg = wp.vec3(0.0)
+    ms = wp.vec3(0.0)
+    sd = wp.vec3(0.0)
+    for k in range(3):
+        ax = wp.vec3(Rf[0, k], Rf[1, k], Rf[2, k])
+        kk = wp.dot(ax, Isum * ax)
+        if kk > 0.0:
+            ms[k] = 1.0 / kk
+        lo = lower[j][k]
+        hi = upper[j][k]
+        if th[k] > hi - 0.02:
+            sd[k] = -1.0  # impulse <= 0: keep the angle's rate below the target
+            gap = hi - th[k]
+            tg[k] = wp.where(gap > 0.0, gap / dt, beta * gap / dt)
+        elif th[k] < lo + 0.02:
+            sd[k] = 1.0
+            gap = lo - th[k]
+            tg[k] = wp.where(gap < 0.0, gap / dt, beta * gap / dt)
+    j_lim_target[j] = tg
+    j_lim_mass[j] = ms
+    j_lim_side[j] = sd
+    j_lam_lim[j] = wp.vec3(0.0)
+
+
+@wp.func
+def solve_joint(
+    j: int,
+    parent: wp.array(dtype=wp.int32),
+    child: wp.array(dtype=wp.int32),
+    j_rp: wp.array(dtype=wp.vec3),
+    j_rc: wp.array(dtype=wp.vec3),
+    j_kinv: wp.array(dtype=wp.mat33),
+    j_bias: wp.array(dtype=wp.vec3),
+    j_axes: wp.array(dtype=wp.mat33),
+    j_lim_target: wp.array(dtype=wp.vec3),
+    j_lim_mass: wp.array(dtype=wp.vec3),
+    j_lim_side: wp.array(dtype=wp.vec3),
+    j_lam: wp.array(dtype=wp.vec3),
+    j_lam_lim: wp.array(dtype=wp.vec3),
+    body_v: wp.array(dtype=wp.vec3),
+    body_w: wp.array(dtype=wp.vec3),
+    inv_mass: wp.array(dtype=float),
+    inv_I: wp.array(dtype=wp.mat33),
+):
+    p = parent[j]
+    c = child[j]
+    # angular limit rows
+    sd = j_lim_side[j]
+    if wp.dot(sd, sd) > 0.0:
+        R = j_axes[j]
+        ms = j_lim_mass[j]
+        tg = j_lim_target[j]
+        lam = j_lam_lim[j]
+        for k in range(3):
+            if sd[k] != 0.0:
+                ax = wp.vec3(R[0, k], R[1, k], R[2, k])
+                wr = body_w[c]
+                if p >= 0:
+                    wr = wr - body_w[p]
+                old = lam[k]
+                new = old + ms[k] * (tg[k] - wp.dot(wr, ax))
+                if sd[k] > 0.0:
+                    new = wp.max(new, 0.0)
+                else:
+                    new = wp.min(new, 0.0)
+                lam[k] = new
+                L = ax * (new - old)
+                body_w[c] = body_w[c] + inv_I[c] * L
+                if p >= 0:
+                    body_w[p] = body_w[p] - inv_I[p] * L
+        j_lam_lim[j] = lam
+    # point rows: child anchor velocity relative to the parent's -> the bias
+    rc = j_rc[j]
+    rp = j_rp[j]
+    vr = body_v[c] + wp.cross(body_w[c], rc)
+    if p >= 0:
+        vr = vr - body_v[p] - wp.cross(body_w[p], rp)
+    dl = j_kinv[j] * (j_bias[j] - vr)
+    j_lam[j] = j_lam[j] + dl
+    apply_impulse(c, p, dl, rc, rp, body_v, body_w, inv_mass, inv_I)
+
+
+@wp.kernel
+def apply_joint_warm_start(
+    parent: wp.array(dtype=wp.int32),
+    child: wp.array(dtype=wp.int32),
+    j_rp: wp.array(dtype=wp.vec3),
+    j_rc: wp.array(dtype=wp.vec3),
+    j_lam: wp.array(dtype=wp.vec3),
+    body_v: wp.array(dtype=wp.vec3),
+    body_w: wp.array(dtype=wp.vec3),
+    inv_mass: wp.array(dtype=float),
+    inv_I: wp.array(dtype=wp.mat33),
+):
+    for j in range(parent.shape[0]):
+        apply_impulse(child[j], parent[j], j_lam[j], j_rc[j], j_rp[j], body_v, body_w, inv_mass, inv_I)
+
+
+@wp.kernel
+def solve_rows(
+    iterations: int,
+    count: int,
+    body_a: wp.array(dtype=wp.int32),
+    body_b: wp.array(dtype=wp.int32),
+    normal: wp.array(dtype=wp.vec3),
+    r_a: wp.array(dtype=wp.vec3),
+    r_b: wp.array(dtype=wp.vec3),
+    t1: wp.array(dtype=wp.vec3),
+    mass_n: wp.array(dtype=float),
+    mass_t: wp.array(dtype=wp.vec2),
+    target: wp.array(dtype=float),
+    mu: wp.array(dtype=float),
+    jn: wp.array(dtype=float),
+    jt: wp.array(dtype=wp.vec3),
+    n_joints: int,
+    parent: wp.array(dtype=wp.int32),
+    child: wp.array(dtype=wp.int32),
+    j_rp: wp.array(dtype=wp.vec3),
+    j_rc: wp.array(dtype=wp.vec3),
+    j_kinv: wp.array(dtype=wp.mat33),
+    j_bias: wp.array(dtype=wp.vec3),
+    j_axes: wp.array(dtype=wp.mat33),
+    j_lim_target: wp.array(dtype=wp.vec3),
+    j_lim_mass: wp.array(dtype=wp.vec3),
+    j_lim_side: wp.array(dtype=wp.vec3),
+    j_lam: wp.array(dtype=wp.vec3),
+    j_lam_lim: wp.array(dtype=wp.vec3),
+    body_v: wp.array(dtype=wp.vec3),
+    body_w: wp.array(dtype=wp.vec3),
+    inv_mass: wp.array(dtype=float),
+    inv_I: wp.array(dtype=wp.mat33),
+):
+    """All iterations of Gauss-Seidel over the joints, then the contacts, in one thread."""
+    for _it in range(iterations):
+        for j in range(n_joints):
+            solve_joint(
+                j, parent, child, j_rp, j_rc, j_kinv, j_bias, j_axes, j_lim_target, j_lim_mass, j_lim_side,
+                j_lam, j_lam_lim, body_v, body_w, inv_mass, inv_I,
+            )  # fmt: skip
+        for c in range(count):
+            solve_contact(
+                c, body_a, body_b, normal, r_a, r_b, t1, mass_n, mass_t, target, mu, jn, jt,
+                body_v, body_w, inv_mass, inv_I,
+            )  # fmt: skip
