@@ -156,7 +156,9 @@ def collide_plane(
                 wp.where((k & 2) != 0, size[1], -size[1]),
                 wp.where((k & 4) != 0, size[2], -size[2]),
             )
-            plane_point(x + wp.quat_rotate(q, c), 0.0, pl, margin, k, slot0, ncon, pair, c_point, c_normal, c_sep, c_feat)
+            plane_point(
+                x + wp.quat_rotate(q, c), 0.0, pl, margin, k, slot0, ncon, pair, c_point, c_normal, c_sep, c_feat
+            )
     elif typ == CAPSULE:
         p0, p1 = capsule_ends(x, q, size[1])
         plane_point(p0, size[0], pl, margin, 0, slot0, ncon, pair, c_point, c_normal, c_sep, c_feat)
@@ -171,15 +173,54 @@ def collide_plane(
             yc = wp.where(cap == 0, -size[1], size[1])
             if ll > 1.0e-6:
                 pr = wp.vec3(lo[0] / ll * size[0], yc, lo[2] / ll * size[0])
-                plane_point(x + wp.quat_rotate(q, pr), 0.0, pl, margin, cap * 8, slot0, ncon, pair, c_point, c_normal, c_sep, c_feat)
+                plane_point(
+                    x + wp.quat_rotate(q, pr),
+                    0.0,
+                    pl,
+                    margin,
+                    cap * 8,
+                    slot0,
+                    ncon,
+                    pair,
+                    c_point,
+                    c_normal,
+                    c_sep,
+                    c_feat,
+                )
             for k in range(4):
                 ang = float(k) * 1.5707963
                 pr = wp.vec3(wp.cos(ang) * size[0], yc, wp.sin(ang) * size[0])
-                plane_point(x + wp.quat_rotate(q, pr), 0.0, pl, margin, cap * 8 + 1 + k, slot0, ncon, pair, c_point, c_normal, c_sep, c_feat)
+                plane_point(
+                    x + wp.quat_rotate(q, pr),
+                    0.0,
+                    pl,
+                    margin,
+                    cap * 8 + 1 + k,
+                    slot0,
+                    ncon,
+                    pair,
+                    c_point,
+                    c_normal,
+                    c_sep,
+                    c_feat,
+                )
     elif typ == MESH:
         m = wp.mesh_get(mesh)
         for k in range(m.points.shape[0]):
-            plane_point(x + wp.quat_rotate(q, m.points[k]), 0.0, pl, margin, k, slot0, ncon, pair, c_point, c_normal, c_sep, c_feat)
+            plane_point(
+                x + wp.quat_rotate(q, m.points[k]),
+                0.0,
+                pl,
+                margin,
+                k,
+                slot0,
+                ncon,
+                pair,
+                c_point,
+                c_normal,
+                c_sep,
+                c_feat,
+            )
 
 
 # -- sphere / capsule pairs ------------------------------------------------------------
@@ -267,10 +308,66 @@ def capsule_capsule(
     if la > 1.0e-9 and lb > 1.0e-9:
         par = wp.abs(wp.dot(da, db)) > 0.995 * la * lb
     if par:
-        sphere_sphere(a0, ra, closest_point_segment(a0, b0, b1), rb, margin, 1, slot0, ncon, pair, c_point, c_normal, c_sep, c_feat)
-        sphere_sphere(a1, ra, closest_point_segment(a1, b0, b1), rb, margin, 2, slot0, ncon, pair, c_point, c_normal, c_sep, c_feat)
-        sphere_sphere(closest_point_segment(b0, a0, a1), ra, b0, rb, margin, 3, slot0, ncon, pair, c_point, c_normal, c_sep, c_feat)
-        sphere_sphere(closest_point_segment(b1, a0, a1), ra, b1, rb, margin, 4, slot0, ncon, pair, c_point, c_normal, c_sep, c_feat)
+        sphere_sphere(
+            a0,
+            ra,
+            closest_point_segment(a0, b0, b1),
+            rb,
+            margin,
+            1,
+            slot0,
+            ncon,
+            pair,
+            c_point,
+            c_normal,
+            c_sep,
+            c_feat,
+        )
+        sphere_sphere(
+            a1,
+            ra,
+            closest_point_segment(a1, b0, b1),
+            rb,
+            margin,
+            2,
+            slot0,
+            ncon,
+            pair,
+            c_point,
+            c_normal,
+            c_sep,
+            c_feat,
+        )
+        sphere_sphere(
+            closest_point_segment(b0, a0, a1),
+            ra,
+            b0,
+            rb,
+            margin,
+            3,
+            slot0,
+            ncon,
+            pair,
+            c_point,
+            c_normal,
+            c_sep,
+            c_feat,
+        )
+        sphere_sphere(
+            closest_point_segment(b1, a0, a1),
+            ra,
+            b1,
+            rb,
+            margin,
+            4,
+            slot0,
+            ncon,
+            pair,
+            c_point,
+            c_normal,
+            c_sep,
+            c_feat,
+        )
     else:
         s, t, ca, cb = closest_points_segments(a0, a1, b0, b1)
         sphere_sphere(ca, ra, cb, rb, margin, 0, slot0, ncon, pair, c_point, c_normal, c_sep, c_feat)
@@ -324,9 +421,7 @@ def col(R: wp.mat33, k: int) -> wp.vec3:
 
 
 @wp.func
-def clip_edge(
-    nin: int, pu: vec8, pv: vec8, pd: vec8, pid: ivec8, axis: int, sgn: float, lim: float, edge_id: int
-):
+def clip_edge(nin: int, pu: vec8, pv: vec8, pd: vec8, pid: ivec8, axis: int, sgn: float, lim: float, edge_id: int):
     """One Sutherland-Hodgman pass: keep ``sgn * coord <= lim`` (coord u for axis 0, v for 1)."""
     ou = vec8()
     ov = vec8()
@@ -537,7 +632,9 @@ def box_box(
     for k in range(ns):
         c = sel[k]
         p = rc + tu * pu[c] + tv * pv[c] + nr * (0.5 * pd[c])
-        add_contact(slot0, p, n, pd[c], best_axis * 1024 + inc * 64 + pid[c], ncon, pair, c_point, c_normal, c_sep, c_feat)
+        add_contact(
+            slot0, p, n, pd[c], best_axis * 1024 + inc * 64 + pid[c], ncon, pair, c_point, c_normal, c_sep, c_feat
+        )
 
 
 # -- meshes (approximate: vertex-face) -----------------------------------------------------
@@ -611,15 +708,49 @@ def mesh_vs_shape(
                 wp.where((k & 2) != 0, sa[1], -sa[1]),
                 wp.where((k & 4) != 0, sa[2], -sa[2]),
             )
-            point_in_mesh(xa + wp.quat_rotate(qa, c), 0.0, mb, xb, qb, margin, feat0 + k, flip, slot0, ncon, pair, c_point, c_normal, c_sep, c_feat)
+            point_in_mesh(
+                xa + wp.quat_rotate(qa, c),
+                0.0,
+                mb,
+                xb,
+                qb,
+                margin,
+                feat0 + k,
+                flip,
+                slot0,
+                ncon,
+                pair,
+                c_point,
+                c_normal,
+                c_sep,
+                c_feat,
+            )
     elif ta == CAPSULE or ta == CYLINDER:
         p0, p1 = capsule_ends(xa, qa, sa[1])
         point_in_mesh(p0, sa[0], mb, xb, qb, margin, feat0, flip, slot0, ncon, pair, c_point, c_normal, c_sep, c_feat)
-        point_in_mesh(p1, sa[0], mb, xb, qb, margin, feat0 + 1, flip, slot0, ncon, pair, c_point, c_normal, c_sep, c_feat)
+        point_in_mesh(
+            p1, sa[0], mb, xb, qb, margin, feat0 + 1, flip, slot0, ncon, pair, c_point, c_normal, c_sep, c_feat
+        )
     elif ta == MESH:
         m = wp.mesh_get(ma)
         for k in range(m.points.shape[0]):
-            point_in_mesh(xa + wp.quat_rotate(qa, m.points[k]), 0.0, mb, xb, qb, margin, feat0 + k, flip, slot0, ncon, pair, c_point, c_normal, c_sep, c_feat)
+            point_in_mesh(
+                xa + wp.quat_rotate(qa, m.points[k]),
+                0.0,
+                mb,
+                xb,
+                qb,
+                margin,
+                feat0 + k,
+                flip,
+                slot0,
+                ncon,
+                pair,
+                c_point,
+                c_normal,
+                c_sep,
+                c_feat,
+            )
 
 
 @wp.func
@@ -681,18 +812,47 @@ def collide_bodies(
     """Contacts of body a against body b; normals from b to a."""
     if ta == MESH or tb == MESH:
         if tb == MESH:
-            mesh_vs_shape(ta, sa, ma, xa, qa, mb, xb, qb, margin, 1.0, 0, slot0, ncon, pair, c_point, c_normal, c_sep, c_feat)
+            mesh_vs_shape(
+                ta, sa, ma, xa, qa, mb, xb, qb, margin, 1.0, 0, slot0, ncon, pair, c_point, c_normal, c_sep, c_feat
+            )
         if ta == MESH:
             if tb == MESH:
-                mesh_vs_shape(tb, sb, mb, xb, qb, ma, xa, qa, margin, -1.0, 100000, slot0, ncon, pair, c_point, c_normal, c_sep, c_feat)
+                mesh_vs_shape(
+                    tb,
+                    sb,
+                    mb,
+                    xb,
+                    qb,
+                    ma,
+                    xa,
+                    qa,
+                    margin,
+                    -1.0,
+                    100000,
+                    slot0,
+                    ncon,
+                    pair,
+                    c_point,
+                    c_normal,
+                    c_sep,
+                    c_feat,
+                )
             elif tb == SPHERE:
-                mesh_vs_shape(tb, sb, mb, xb, qb, ma, xa, qa, margin, -1.0, 0, slot0, ncon, pair, c_point, c_normal, c_sep, c_feat)
+                mesh_vs_shape(
+                    tb, sb, mb, xb, qb, ma, xa, qa, margin, -1.0, 0, slot0, ncon, pair, c_point, c_normal, c_sep, c_feat
+                )
             else:
-                mesh_vs_shape(tb, sb, mb, xb, qb, ma, xa, qa, margin, -1.0, 0, slot0, ncon, pair, c_point, c_normal, c_sep, c_feat)
-                mesh_vertices_vs_primitive(ma, xa, qa, tb, sb, xb, qb, margin, 1.0, slot0, ncon, pair, c_point, c_normal, c_sep, c_feat)
+                mesh_vs_shape(
+                    tb, sb, mb, xb, qb, ma, xa, qa, margin, -1.0, 0, slot0, ncon, pair, c_point, c_normal, c_sep, c_feat
+                )
+                mesh_vertices_vs_primitive(
+                    ma, xa, qa, tb, sb, xb, qb, margin, 1.0, slot0, ncon, pair, c_point, c_normal, c_sep, c_feat
+                )
         else:
             if ta == BOX or ta == CAPSULE or ta == CYLINDER:
-                mesh_vertices_vs_primitive(mb, xb, qb, ta, sa, xa, qa, margin, -1.0, slot0, ncon, pair, c_point, c_normal, c_sep, c_feat)
+                mesh_vertices_vs_primitive(
+                    mb, xb, qb, ta, sa, xa, qa, margin, -1.0, slot0, ncon, pair, c_point, c_normal, c_sep, c_feat
+                )
         return
     # round shapes as segments: sphere = zero-length segment; cylinder approximated by its capsule
     a_round = ta == SPHERE or ta == CAPSULE or ta == CYLINDER

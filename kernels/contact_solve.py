@@ -37,9 +37,7 @@ def tangent_basis(n: wp.vec3) -> wp.vec3:
 
 
 @wp.kernel
-def body_world_inv_inertia(
-    q: wp.array(dtype=wp.quat), inv_I0: wp.array(dtype=wp.mat33), out: wp.array(dtype=wp.mat33)
-):
+def body_world_inv_inertia(q: wp.array(dtype=wp.quat), inv_I0: wp.array(dtype=wp.mat33), out: wp.array(dtype=wp.mat33)):
     i = wp.tid()
     out[i] = world_inv_inertia(q[i], inv_I0[i])
 

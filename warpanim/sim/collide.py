@@ -192,7 +192,17 @@ class Collider:
         wp.launch(
             KN.compact_contacts,
             dim=p,
-            inputs=[self.pair_a, self.pair_b, ncon, offs, self.s_point, self.s_normal, self.s_sep, self.s_feat, self.capacity],
+            inputs=[
+                self.pair_a,
+                self.pair_b,
+                ncon,
+                offs,
+                self.s_point,
+                self.s_normal,
+                self.s_sep,
+                self.s_feat,
+                self.capacity,
+            ],
             outputs=[self.body_a, self.body_b, self.point, self.normal, self.sep, self.feature],
             device=d,
         )
