@@ -2,8 +2,9 @@
 constraints, emitters, cloth, hair, rigid bodies, SPH fluids and marching-cubes surfaces."""
 
 from .aero import AeroTriangles, ConstantWind, FieldWind, GustWind
+from .body_forces import BodyAero, BodyDrag, BodyGravity, BodyParticleSprings, advance_together
 from .cloth import ClothMesh, check_step, make_cloth, stability_limit
-from .colliders import Capsule, MeshCollider, PinTargets, SelfCollision, Sphere
+from .colliders import BodyCollider, BodyPinTargets, Capsule, MeshCollider, PinTargets, SelfCollision, Sphere
 from .constraints import Box, Ground, PeriodicBox, Plane
 from .core import Component, Constraint, Force, Model, Solver, Source, State, System
 from .dfsph import DFSPH, DFSPHFluid
@@ -12,10 +13,22 @@ from .forces import Drag, Gravity, NBodyGravity, SpringDampers
 from .hair import make_hair
 from .implicit import ImplicitEuler
 from .integrators import ForwardEuler, SymplecticEuler
+from .mass import (
+    MassProperties,
+    box_mass,
+    capsule_mass,
+    compound,
+    cylinder_mass,
+    mesh_mass,
+    parallel_axis,
+    principal_axes,
+    sphere_mass,
+)
 from .neighbors import SpatialHash, neighbor_lists
 from .nozzle import Nozzle, remove_outside
 from .particles import ParticleModel, ParticleState, ParticleSystem
 from .pcisph import PCISPH, PCISPHFluid
+from .ragdoll import Ragdoll, fit_boxes_to_skin, ragdoll_from_skel
 from .rigid import (
     RigidBodyBuilder,
     RigidBodyModel,
@@ -72,6 +85,25 @@ __all__ = [
     "make_hair",
     "stability_limit",
     # rigid bodies
+    "BodyAero",
+    "BodyCollider",
+    "BodyDrag",
+    "BodyGravity",
+    "BodyParticleSprings",
+    "BodyPinTargets",
+    "MassProperties",
+    "Ragdoll",
+    "advance_together",
+    "box_mass",
+    "capsule_mass",
+    "compound",
+    "cylinder_mass",
+    "fit_boxes_to_skin",
+    "mesh_mass",
+    "parallel_axis",
+    "principal_axes",
+    "ragdoll_from_skel",
+    "sphere_mass",
     "RigidBodyBuilder",
     "RigidBodyModel",
     "RigidBodySolver",

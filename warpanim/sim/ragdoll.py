@@ -17,16 +17,26 @@ Frames: joint ``j``'s world matrix ``W_j`` (column vectors, as
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from ..errors import ValidationError
 from ..validate import as_float_array, check_scalar
 from .joints import BallJoints
 from .rigid import RigidBodyBuilder, RigidBodySolver, matrix_to_quat, quat_to_matrix
 
-__all__ = ["Ragdoll", "fit_boxes_to_skin", "ragdoll_from_skel"]
+__all__ = ["Ragdoll", "fit_boxes_to_skin", "ragdoll_from_skel", "rotation_vector"]
 
 AXES = np.eye(3)
+
+
+def rotation_vector(R) -> np.ndarray:
+    """Rotation vectors (axis * angle, rad, angle in [0, pi]) of rotation matrices ``[..., 3, 3]``."""
+    R = np.asarray(R, dtype=np.float64)
+    flat = R.reshape(-1, 3, 3)
+    q = np.stack([matrix_to_quat(r) for r in flat])  # w >= 0
+    s = np.linalg.norm(q[:, :3], axis=1)
+    angle = 2.0 * np.arctan2(s, q[:, 3])
+    scale = np.where(s > 1e-12, angle / np.maximum(s, 1e-300), 2.0)  # small angles: 2 v
+    return (q[:, :3] * scale[:, None]).reshape(R.shape[:-2] + (3,))
 
 
 def fit_boxes_to_skin(skin, lo_pct: float = 2.0, hi_pct: float = 98.0, min_vertices: int = 8) -> np.ndarray:
@@ -64,7 +74,7 @@ def _joint_limits(skeleton, j: int, local_rot: np.ndarray) -> tuple[np.ndarray, 
         a = int(ax[0])
         lo[a] = max(d.min, -np.pi)
         hi[a] = min(d.max, np.pi)
-    theta = Rotation.from_matrix(local_rot).as_rotvec()
+    theta = rotation_vector(local_rot)
     return np.minimum(lo, theta), np.maximum(hi, theta)
 
 
@@ -142,7 +152,7 @@ class Ragdoll:
             x1, q1 = self.body_poses(world_after)
             v = (x1 - x0) / span
             R0, R1 = quat_to_matrix(q0), quat_to_matrix(q1)
-            w = Rotation.from_matrix(R1 @ np.transpose(R0, (0, 2, 1))).as_rotvec() / span
+            w = rotation_vector(R1 @ np.transpose(R0, (0, 2, 1))) / span
         for name, a in (("pose", x), ("velocity", v), ("angular velocity", w)):
             if not np.all(np.isfinite(a)):
                 raise ValidationError(f"Ragdoll.set_pose: {name} is not finite")
