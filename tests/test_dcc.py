@@ -34,7 +34,9 @@ def test_validators_flag_a_known_error_so_a_clean_report_means_something(tmp_pat
 
 def test_every_export_kind_passes_usd_validation(tmp_path, cse169):
     files = check.export(tmp_path)
-    assert len(files) == 8  # wasp, head, crowd (skel, baked), particles, cloth, hair, marching cubes
+    assert (
+        len(files) == 10
+    )  # wasp, head, crowd (skel, baked), particles, cloth, hair, marching cubes, bodies (xforms, instancer)
     for f in files:
         assert [e for e in check.validate(f) if e["type"] == "Error"] == [], f
 

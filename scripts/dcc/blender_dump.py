@@ -4,7 +4,8 @@
 
 Every mesh and point cloud is read through the depsgraph at each frame
 (``evaluated_get``, ``to_mesh``, ``matrix_world``), in Blender's world
-space (Z up). bpy prints to stdout, so the result goes to a file.
+space (Z up), and so is every instance the depsgraph makes (a USD
+PointInstancer's bodies). bpy prints to stdout, so the result goes to a file.
 """
 
 import json
@@ -56,6 +57,22 @@ def main():
             co = co.reshape(-1, 3) @ w[:3, :3].T + w[:3, 3]
             data[f"{obj.name}@{f}"] = co
             meta["objects"][obj.name] = obj.type
+        # instanced geometry (a USD PointInstancer): every instance's mesh in world space,
+        # concatenated per instancing object, with the vertex count of each instance
+        inst_pts, inst_counts = {}, {}
+        for inst in dg.object_instances:
+            if not inst.is_instance or inst.object is None or inst.object.type != "MESH":
+                continue
+            par = inst.parent.original.name if inst.parent is not None else "?"
+            me = inst.object.data
+            co = np.empty(len(me.vertices) * 3)
+            me.vertices.foreach_get("co", co)
+            m = np.array(inst.matrix_world, dtype=np.float64)
+            inst_pts.setdefault(par, []).append(co.reshape(-1, 3) @ m[:3, :3].T + m[:3, 3])
+            inst_counts.setdefault(par, []).append(len(me.vertices))
+        for par, lst in inst_pts.items():
+            data[f"{par}@{f}@inst_points"] = np.concatenate(lst)
+            data[f"{par}@{f}@inst_counts"] = np.array(inst_counts[par])
     np.savez(out, **data)
     with open(out + ".json", "w") as fh:
         json.dump(meta, fh)

@@ -35,8 +35,9 @@ def frames_of(path) -> list[int]:
 def export(out_dir: Path) -> list[Path]:
     """The reference set: the wasp skinned and walking, the head with blend shapes, a crowd
     (skinned characters sharing a referenced prototype, and baked), a particle
-    cache, a cloth mesh cache, hair curves and a marching-cubes mesh whose topology
-    changes every frame (the export kinds that exist so far)."""
+    cache, a cloth mesh cache, hair curves, a marching-cubes mesh whose topology
+    changes every frame, a rigid body as an Xform with time-sampled translate/orient
+    (tumble) and bodies through a PointInstancer (the export kinds that exist so far)."""
     import warpanim as wa
     from warpanim.io.course_data import course_data_dir
     from warpanim.scene import load_scene_module, run_scene
@@ -90,7 +91,35 @@ def export(out_dir: Path) -> list[Path]:
     files.append(
         run_scene(mod.build(mod.Config(frames=12, spacing=0.08, device="cpu")), out_dir / "marching_cubes.usdc")
     )
+    mod = load_scene_module("tumble")  # a rigid body: an Xform with time-sampled translate/orient
+    files.append(run_scene(mod.build(mod.Config(frames=90, device="cpu")), out_dir / "rigid_xforms.usdc"))
+    files.append(_body_instancer(out_dir / "rigid_instancer.usdc"))
     return files
+
+
+def _body_instancer(path: Path) -> Path:
+    """Mixed falling, spinning bodies written as one UsdGeomPointInstancer."""
+    from warpanim.io.usd_cache import UsdCache
+    from warpanim.sim.body_forces import BodyGravity
+    from warpanim.sim.rigid import RigidBodyBuilder
+
+    rng = np.random.default_rng(0)
+    b = RigidBodyBuilder()
+    for k in range(12):
+        q = rng.normal(size=4)
+        kw = dict(x=(k % 4 - 1.5, 2.0 + k // 4, 0.0), q=q / np.linalg.norm(q), w=rng.normal(size=3) * 2)
+        [lambda: b.add_box((0.2, 0.1, 0.15), **kw), lambda: b.add_sphere(0.15, **kw),
+         lambda: b.add_capsule(0.08, 0.15, **kw)][k % 3]()  # fmt: skip
+    s = b.build(device="cpu")
+    s.add_force(BodyGravity())
+    with UsdCache(path, fps=24) as cache:
+        track = cache.body_instancer(s.model)
+        for f in range(24):
+            if f:
+                s.advance(1 / 24, 4)
+            track.write(f, s.positions(), s.orientations())
+            cache.end_frame(f)
+    return path
 
 
 def validate(path) -> list[dict]:
@@ -110,8 +139,14 @@ def expected(path, frames) -> dict:
 
     stage = Usd.Stage.Open(str(path))
     out = {}
+    protos = set()
+    for prim in stage.Traverse(Usd.TraverseInstanceProxies()):
+        if prim.IsA(UsdGeom.PointInstancer):
+            protos |= {str(t) for t in UsdGeom.PointInstancer(prim).GetPrototypesRel().GetTargets()}
     for prim in stage.Traverse(Usd.TraverseInstanceProxies()):  # instanced characters too
         name = str(prim.GetPath())
+        if any(name == p or name.startswith(p + "/") for p in protos):
+            continue  # a PointInstancer's prototype: compared through its instances
         per = {}
         skinned = prim.IsA(UsdGeom.Mesh) and prim.HasAPI(UsdSkel.BindingAPI)
         if skinned:  # the rig and clip once per character, not per frame
@@ -129,6 +164,8 @@ def expected(path, frames) -> dict:
                 dofs = clip.evaluate([(f - stage.GetStartTimeCode()) / clip.fps + clip.start])
                 p, _ = skin.deform(skel.fk(dofs), None if w is None else np.asarray(w, dtype=np.float64)[None])
                 p = p[0].astype(np.float64)
+            elif prim.IsA(UsdGeom.PointInstancer):
+                p = instancer_points(stage, prim, t)
             elif prim.IsA(UsdGeom.PointBased):
                 v = UsdGeom.PointBased(prim).GetPointsAttr().Get(t)
                 p = np.zeros((0, 3)) if v is None else np.asarray(v, dtype=np.float64)
@@ -138,6 +175,38 @@ def expected(path, frames) -> dict:
         if per:
             out[name] = per
     return out
+
+
+def instancer_points(stage, prim, t) -> np.ndarray:
+    """A PointInstancer's instances as USD places them (``ComputeInstanceTransformsAtTime``),
+    each prototype mesh's points transformed, concatenated in instance order (instancer space)."""
+    inst = UsdGeom.PointInstancer(prim)
+    targets = inst.GetPrototypesRel().GetTargets()
+    proto = [np.asarray(UsdGeom.Mesh(stage.GetPrimAtPath(p)).GetPointsAttr().Get(t), dtype=np.float64) for p in targets]
+    idx = np.asarray(inst.GetProtoIndicesAttr().Get(t))
+    xf = inst.ComputeInstanceTransformsAtTime(t, t)
+    parts = []
+    for i, m in zip(idx, xf):
+        M = np.array(m, dtype=np.float64)
+        parts.append(proto[i] @ M[:3, :3] + M[3, :3])
+    return np.concatenate(parts) if parts else np.zeros((0, 3))
+
+
+def _instances_error(want: np.ndarray, got: np.ndarray, counts: np.ndarray, want_counts: list) -> float:
+    """Max point error between USD's and Blender's instances, pairing each USD instance
+    with the Blender instance of the same vertex count whose centroid is nearest."""
+    if sorted(counts.tolist()) != sorted(want_counts):
+        return np.inf
+    gs = np.split(got, np.cumsum(counts)[:-1])
+    ws = np.split(want, np.cumsum(want_counts)[:-1])
+    free = list(range(len(gs)))
+    worst = 0.0
+    for w in ws:
+        c = w.mean(0)
+        k = min((j for j in free if len(gs[j]) == len(w)), key=lambda j: np.linalg.norm(gs[j].mean(0) - c))
+        free.remove(k)
+        worst = max(worst, float(np.abs(gs[k] - w).max()))
+    return worst
 
 
 def _match(path, per, frames, objects, used, blender):
@@ -157,6 +226,18 @@ def _match(path, per, frames, objects, used, blender):
     if best is not None:
         used.add(best)
     return best
+
+
+def _instancer_object(path, frames, blender, used):
+    """Blender's instancing object for a PointInstancer prim: same leaf name, with instances."""
+    leaf = path.rsplit("/", 1)[-1]
+    for key in blender.files:
+        o = key.split("@")[0]
+        if key.endswith("@inst_points") and (o == leaf or o.startswith(leaf + ".")) and o not in used:
+            if all(f"{o}@{f}@inst_points" in blender.files for f in frames):
+                used.add(o)
+                return o
+    return None
 
 
 def compare(report_path: Path, files: list[Path]) -> bool:
@@ -180,6 +261,24 @@ def compare(report_path: Path, files: list[Path]) -> bool:
                 size = max(float(np.linalg.norm(all_pts.max(0) - all_pts.min(0))), 1e-6)
                 obj = _match(name, per, frames, objects, used, blender)
                 row = {"prim": name, "blender_object": obj, "size": size, "frames": {}}
+                inst_obj = _instancer_object(name, frames, blender, used)
+                if inst_obj is not None:
+                    row["blender_object"] = inst_obj
+                    st = Usd.Stage.Open(str(path))
+                    prim = st.GetPrimAtPath(name)
+                    inst = UsdGeom.PointInstancer(prim)
+                    targets = inst.GetPrototypesRel().GetTargets()
+                    for f in frames:
+                        t = Usd.TimeCode(f)
+                        sizes = [len(UsdGeom.Mesh(st.GetPrimAtPath(p)).GetPointsAttr().Get(t)) for p in targets]
+                        want_counts = [sizes[i] for i in inst.GetProtoIndicesAttr().Get(t)]
+                        got = blender[f"{inst_obj}@{f}@inst_points"] @ FROM_BLENDER.T
+                        err = _instances_error(per[f], got, blender[f"{inst_obj}@{f}@inst_counts"], want_counts)
+                        row["frames"][f] = {"points": len(per[f]), "instances": len(want_counts),
+                                            "max_error_relative": err / size}  # fmt: skip
+                        ok &= err / size <= TOL
+                    entry["prims"].append(row)
+                    continue
                 for f in frames:
                     key = f"{obj}@{f}"
                     if obj is None or key not in blender.files:
