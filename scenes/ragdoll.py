@@ -20,7 +20,6 @@ import math
 
 import numpy as np
 import warp as wp
-from pxr import UsdGeom
 
 import warpanim as wa
 from warpanim.errors import ConfigError
@@ -118,8 +117,9 @@ class Ragdoll(Scene):
                           np.concatenate(idx).reshape(-1), color=(0.55, 0.5, 0.45))  # fmt: skip
         self.track = cache.skel(self.skel, self.skin, name="Wasp", baked=True)
         J = self.skel.num_joints
-        self.bodies_track = cache.bodies(self.ragdoll.system.model, "/World/RagdollBodies", bodies=np.arange(J))
-        UsdGeom.Imageable(cache.stage.GetPrimAtPath("/World/RagdollBodies")).CreatePurposeAttr(UsdGeom.Tokens.guide)
+        self.bodies_track = cache.bodies(
+            self.ragdoll.system.model, "/World/RagdollBodies", bodies=np.arange(J), purpose="guide"
+        )
         self.state_attr = self.track.attribute("warpanim:state")
 
     def advance(self, frame: int) -> None:

@@ -253,3 +253,61 @@ __all__ = [
     "read_usd_skel",
     "write_usd_skel",
 ]
+
+# -- rigid bodies (issue 12, the rigid half: bodies, mass properties, body forces, ragdolls) --
+from .sim.body_forces import BodyAero, BodyDrag, BodyGravity, BodyParticleSprings, advance_together  # noqa: E402
+from .sim.colliders import BodyCollider, BodyPinTargets  # noqa: E402
+from .sim.mass import (  # noqa: E402
+    MassProperties,
+    box_mass,
+    capsule_mass,
+    compound,
+    cylinder_mass,
+    mesh_mass,
+    parallel_axis,
+    principal_axes,
+    sphere_mass,
+)
+from .sim.ragdoll import Ragdoll, fit_boxes_to_skin, ragdoll_from_skel  # noqa: E402
+from .sim.rigid import (  # noqa: E402
+    RigidBodyBuilder,
+    RigidBodyModel,
+    RigidBodySolver,
+    RigidBodyState,
+    RigidBodySystem,
+    VelocityStage,
+    inv_mass_matrix,
+    point_acceleration,
+    point_velocity,
+)
+
+__all__ += [
+    "BodyAero",
+    "BodyCollider",
+    "BodyDrag",
+    "BodyGravity",
+    "BodyParticleSprings",
+    "BodyPinTargets",
+    "MassProperties",
+    "Ragdoll",
+    "RigidBodyBuilder",
+    "RigidBodyModel",
+    "RigidBodySolver",
+    "RigidBodyState",
+    "RigidBodySystem",
+    "VelocityStage",
+    "advance_together",
+    "box_mass",
+    "capsule_mass",
+    "compound",
+    "cylinder_mass",
+    "fit_boxes_to_skin",
+    "inv_mass_matrix",
+    "mesh_mass",
+    "parallel_axis",
+    "point_acceleration",
+    "point_velocity",
+    "principal_axes",
+    "ragdoll_from_skel",
+    "sphere_mass",
+]

@@ -93,10 +93,13 @@ class BodiesTrack:
     :meth:`write`, and its shape as a child ``Mesh`` named ``Shape``.
 
     ``bodies`` selects which bodies (default all); ``colors`` one RGB per selected body.
-    ``path=None`` puts the body Xforms straight under ``/World``.
+    ``path=None`` puts the body Xforms straight under ``/World``. ``purpose`` (e.g.
+    ``"guide"`` for physics proxies of a skinned character) is set on the ``path`` Xform.
     """
 
-    def __init__(self, stage: Usd.Stage, model, path: str | None = "/World/Bodies", bodies=None, colors=None):
+    def __init__(
+        self, stage: Usd.Stage, model, path: str | None = "/World/Bodies", bodies=None, colors=None, purpose=None
+    ):
         self.stage = stage
         ids = np.arange(model.body_count) if bodies is None else np.asarray(bodies, dtype=int).reshape(-1)
         if ids.size and (ids.min() < 0 or ids.max() >= model.body_count):
@@ -104,7 +107,9 @@ class BodiesTrack:
         self.ids = ids
         parent = "/World" if path is None else path
         if path is not None:
-            UsdGeom.Xform.Define(stage, path)
+            group = UsdGeom.Xform.Define(stage, path)
+            if purpose is not None:
+                group.CreatePurposeAttr(purpose)
         used: set = set()
         self.paths, self._t, self._o = [], [], []
         for k, b in enumerate(ids):

@@ -126,11 +126,11 @@ class UsdCache:
             out_path=self.path,
         )
 
-    def bodies(self, model, path: str | None = "/World/Bodies", bodies=None, colors=None):
+    def bodies(self, model, path: str | None = "/World/Bodies", bodies=None, colors=None, purpose=None):
         """One ``Xform`` per rigid body (see :class:`~warpanim.io.usd_bodies.BodiesTrack`)."""
         from .usd_bodies import BodiesTrack
 
-        return BodiesTrack(self.stage, model, path, bodies=bodies, colors=colors)
+        return BodiesTrack(self.stage, model, path, bodies=bodies, colors=colors, purpose=purpose)
 
     def body_instancer(self, model, path: str = "/World/Bodies", colors=None):
         """Rigid bodies as one ``PointInstancer`` (see :class:`~warpanim.io.usd_bodies.BodyInstancerTrack`)."""

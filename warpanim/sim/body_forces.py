@@ -11,7 +11,6 @@ Each is a :class:`~warpanim.sim.core.Force` on a
 from __future__ import annotations
 
 import numpy as np
-import trimesh
 import warp as wp
 
 from ..errors import ValidationError
@@ -123,6 +122,8 @@ def body_faces(model, body: int, segments: int = 24, patches: int = 4) -> tuple[
     if kind == S.MESH:
         v, f = model.meshes[body]
     else:
+        import trimesh  # tessellation only, when a round shape needs its faces
+
         if kind == S.SPHERE:
             m = trimesh.creation.icosphere(3, radius=size[0])
         elif kind == S.CAPSULE:
