@@ -348,3 +348,34 @@ def pair_inv_mass_matrix(
     if j >= 0:
         K = K + inv_mass_matrix(inv_mass[j], world_inv_inertia(q[j], inv_I0[j]), r2[k])
     out[k] = K
+
+
+@wp.kernel
+def joint_angular_damping(
+    parent: wp.array(dtype=wp.int32),
+    child: wp.array(dtype=wp.int32),
+    q: wp.array(dtype=wp.quat),
+    inv_I0: wp.array(dtype=wp.mat33),
+    fraction: float,
+    w: wp.array(dtype=wp.vec3),
+):
+    """Joint friction: per joint (in order, one thread: deterministic) remove ``fraction``
+    of the relative angular velocity ``w_c - w_p`` with an equal and opposite angular
+    impulse ``L = -fraction (I_c^-1 + I_p^-1)^-1 (w_c - w_p)`` (angular momentum kept;
+    never overshoots for ``fraction`` in [0, 1]). Parent -1 is the static world."""
+    for j in range(parent.shape[0]):
+        c = child[j]
+        p = parent[j]
+        Ic = world_inv_inertia(q[c], inv_I0[c])
+        K = Ic
+        wr = w[c]
+        Ip = wp.mat33(0.0)
+        if p >= 0:
+            Ip = world_inv_inertia(q[p], inv_I0[p])
+            K = K + Ip
+            wr = wr - w[p]
+        if wp.determinant(K) > 0.0:
+            L = -fraction * (wp.inverse(K) * wr)
+            w[c] = w[c] + Ic * L
+            if p >= 0:
+                w[p] = w[p] - Ip * L

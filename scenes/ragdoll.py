@@ -31,7 +31,7 @@ from warpanim.sim.ragdoll import fit_boxes_to_skin, ragdoll_from_skel
 
 @dataclasses.dataclass
 class Config(SceneConfig):
-    frames: int = 240  # 8 s at 30 fps
+    frames: int = 300  # 10 s at 30 fps
     fps: float = 30.0
     substeps: int = 8
     data_dir: str | None = None
@@ -41,6 +41,8 @@ class Config(SceneConfig):
     run: float = 0.45  # m per step
     edge: float = 1.0  # m from the root joint (at the switch) back to the platform edge
     density: float = 300.0  # kg/m^3 of the ragdoll's boxes
+    iterations: int = 40  # joint and contact sweeps per substep
+    min_half_extent: float = 0.04  # m: the flat wings get some thickness
 
 
 def _yaw_place(x, y, z, yaw) -> np.ndarray:
@@ -75,7 +77,9 @@ class Ragdoll(Scene):
             boxes=fit_boxes_to_skin(self.skin),
             density=cfg.density,
             friction=0.5,
+            min_half_extent=cfg.min_half_extent,
             scenery=self.stairs,
+            iterations=cfg.iterations,
             device=cfg.device,
         )
         self.ragdoll.system.add_force(BodyGravity())

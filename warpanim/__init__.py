@@ -268,7 +268,7 @@ from .sim.mass import (  # noqa: E402
     principal_axes,
     sphere_mass,
 )
-from .sim.ragdoll import Ragdoll, fit_boxes_to_skin, ragdoll_from_skel  # noqa: E402
+from .sim.ragdoll import JointDamping, Ragdoll, fit_boxes_to_skin, ragdoll_from_skel  # noqa: E402
 from .sim.rigid import (  # noqa: E402
     RigidBodyBuilder,
     RigidBodyModel,
@@ -288,6 +288,7 @@ __all__ += [
     "BodyGravity",
     "BodyParticleSprings",
     "BodyPinTargets",
+    "JointDamping",
     "MassProperties",
     "Ragdoll",
     "RigidBodyBuilder",

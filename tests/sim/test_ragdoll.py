@@ -192,3 +192,29 @@ def test_ragdoll_scene_writes_one_continuous_skinned_character(cse169, tmp_path)
     assert step.max() < 0.1  # no frame-to-frame jump at the switch (frame 3)
     body = st.GetPrimAtPath("/World/RagdollBodies")
     assert UsdGeom.Imageable(body).GetPurposeAttr().Get() == UsdGeom.Tokens.guide
+
+
+def test_joint_damping_decays_relative_spin_exponentially_and_keeps_angular_momentum():
+    from warpanim.sim.ragdoll import JointDamping
+    from warpanim.sim.rigid import RigidBodyBuilder, RigidBodySolver
+
+    b = RigidBodyBuilder()
+    b.add_sphere(0.2, mass=2.0, w=(0.0, 3.0, 1.0))
+    b.add_sphere(0.3, mass=5.0, x=(1, 0, 0), w=(1.0, -1.0, 0.0))
+    joints = BallJoints([0], [1], [(0.5, 0, 0)], [(-0.5, 0, 0)])
+    rate = 1.5
+    s = b.build(solver=RigidBodySolver(stages=[JointDamping(joints, rate)]), device="cpu")
+    L0 = s.state.body_L.numpy().astype(float).sum(0)
+    w0 = s.state.body_w.numpy().astype(float)
+    s.advance(1.0, 100)
+    w1 = s.state.body_w.numpy().astype(float)
+    np.testing.assert_allclose(w1[1] - w1[0], (w0[1] - w0[0]) * np.exp(-rate * 1.0), rtol=1e-4, atol=1e-6)
+    np.testing.assert_allclose(s.state.body_L.numpy().astype(float).sum(0), L0, atol=1e-5)
+
+
+def test_rotation_vector_matches_scipy():
+    from warpanim.sim.ragdoll import rotation_vector
+
+    r = Rotation.random(500, random_state=3)
+    np.testing.assert_allclose(rotation_vector(r.as_matrix()), r.as_rotvec(), atol=1e-12)
+    np.testing.assert_allclose(rotation_vector(np.eye(3)), 0.0)

@@ -28,7 +28,7 @@ from .neighbors import SpatialHash, neighbor_lists
 from .nozzle import Nozzle, remove_outside
 from .particles import ParticleModel, ParticleState, ParticleSystem
 from .pcisph import PCISPH, PCISPHFluid
-from .ragdoll import Ragdoll, fit_boxes_to_skin, ragdoll_from_skel
+from .ragdoll import JointDamping, Ragdoll, fit_boxes_to_skin, ragdoll_from_skel
 from .rigid import (
     RigidBodyBuilder,
     RigidBodyModel,
@@ -91,6 +91,7 @@ __all__ = [
     "BodyGravity",
     "BodyParticleSprings",
     "BodyPinTargets",
+    "JointDamping",
     "MassProperties",
     "Ragdoll",
     "advance_together",

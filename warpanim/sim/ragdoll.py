@@ -16,14 +16,18 @@ Frames: joint ``j``'s world matrix ``W_j`` (column vectors, as
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+import warp as wp
 
 from ..errors import ValidationError
+from ..kernels import rigid as K
 from ..validate import as_float_array, check_scalar
 from .joints import BallJoints
-from .rigid import RigidBodyBuilder, RigidBodySolver, matrix_to_quat, quat_to_matrix
+from .rigid import RigidBodyBuilder, RigidBodySolver, VelocityStage, matrix_to_quat, quat_to_matrix
 
-__all__ = ["Ragdoll", "fit_boxes_to_skin", "ragdoll_from_skel", "rotation_vector"]
+__all__ = ["JointDamping", "Ragdoll", "fit_boxes_to_skin", "ragdoll_from_skel", "rotation_vector"]
 
 AXES = np.eye(3)
 
@@ -76,6 +80,34 @@ def _joint_limits(skeleton, j: int, local_rot: np.ndarray) -> tuple[np.ndarray, 
         hi[a] = min(d.max, np.pi)
     theta = rotation_vector(local_rot)
     return np.minimum(lo, theta), np.maximum(hi, theta)
+
+
+class JointDamping(VelocityStage):
+    """Joint friction as a velocity stage: each step every joint's relative angular
+    velocity decays by ``exp(-rate dt)`` (``rate`` in 1/s), through equal and opposite
+    angular impulses on parent and child (angular momentum is kept; unconditionally
+    stable). Without it a limb dangling off a ledge swings on like a frictionless
+    pendulum and the ragdoll never comes to rest."""
+
+    kernel = K.joint_angular_damping
+
+    def __init__(self, joints: BallJoints, rate: float = 4.0):
+        self.joints = joints
+        self.rate = check_scalar("rate", rate, nonnegative=True)
+
+    def bind(self, model, state) -> None:
+        super().bind(model, state)
+        self.joints.check(model.body_count)
+        d = model.device
+        self._p = wp.array(self.joints.parent, dtype=wp.int32, device=d)
+        self._c = wp.array(self.joints.child, dtype=wp.int32, device=d)
+
+    def solve(self, model, state, dt: float) -> None:
+        if self.joints.count == 0 or self.rate == 0.0:
+            return
+        f = 1.0 - math.exp(-self.rate * dt)
+        wp.launch(self.kernel, 1, inputs=[self._p, self._c, state.body_q, model.body_inv_inertia, f, state.body_w],
+                  device=model.device)  # fmt: skip
 
 
 class Ragdoll:
@@ -198,6 +230,7 @@ def ragdoll_from_skel(
     scenery=(),
     planes=None,
     iterations: int = 40,
+    joint_damping: float = 4.0,
     device=None,
 ) -> Ragdoll:
     """One box body per joint of ``skeleton``, ball joints between parents and children.
@@ -214,6 +247,7 @@ def ragdoll_from_skel(
             after the joints' bodies.
         planes: ground planes for the contact solver (default the ground y = 0).
         iterations: Gauss-Seidel sweeps of joints and contacts per step.
+        joint_damping: joint friction rate (1/s, :class:`JointDamping`); 0 turns it off.
     """
     from .contact import ContactSolver
 
@@ -254,7 +288,8 @@ def ragdoll_from_skel(
     # chains (the wasp's 0.5 m legs on 0.2 m boxes) even in free space; cold starts with
     # more sweeps are stable and bring the ragdoll to rest (tests/sim/test_ragdoll.py)
     solver = ContactSolver(joints=joints, iterations=iterations, warm_start=0.0, **kw)
-    system = builder.build(solver=RigidBodySolver("split", stages=[solver]), device=device)
+    damping = JointDamping(joints, joint_damping)
+    system = builder.build(solver=RigidBodySolver("split", stages=[damping, solver]), device=device)
     # bodies overlapping at the build pose (siblings at one joint, a wing on the thorax)
     # never collide: their contact would push the pose apart from the first step
     r = system.model.shape_radius.numpy()[:J]
@@ -263,4 +298,6 @@ def ragdoll_from_skel(
     n_all = system.model.body_count
     keys = np.concatenate([joints.excluded_pairs(n_all), ii.astype(np.int64) * n_all + jj])
     solver.collider.set_excluded(keys)
-    return Ragdoll(skeleton, system, joints, solver, centre, half)
+    rd = Ragdoll(skeleton, system, joints, solver, centre, half)
+    rd.damping = damping
+    return rd
