@@ -379,6 +379,9 @@ class RigidBodyBuilder:
         if not props.mass > 0:
             raise ValidationError(f"{tag}: mass must be > 0 kg, got {props.mass}")
         moments, A = props.principal()
+        if mesh is None and np.allclose(props.inertia, np.diag(np.diag(props.inertia))):
+            # a primitive's shape frame is already principal: keep it (shape_size is in it)
+            moments, A = np.diag(props.inertia).astype(float), np.eye(3)
         Rs = quat_to_matrix(q)
         R = Rs @ A
         xb = x + Rs @ props.com
