@@ -19,6 +19,41 @@ from ..errors import ValidationError
 from ..kernels import collide as KN
 from ..kernels import collide_broad as KB
 
+
+def world_shapes(model, x, q, segments: int = 12) -> tuple[np.ndarray, np.ndarray]:
+    """Every body's shape at the poses ``x [N,3]``, ``q [N,4]`` (xyzw) as one triangle mesh
+    ``(points [V,3], triangles [T,3])`` in world coordinates (m): boxes as 12 triangles,
+    round shapes tessellated by trimesh (``segments`` around), meshes as they are. For a
+    static snapshot of bodies as a cloth or particle collider."""
+    import trimesh
+
+    from .rigid import quat_to_matrix
+
+    R = quat_to_matrix(np.asarray(q, np.float64))
+    x = np.asarray(x, np.float64)
+    pts, tris, base = [], [], 0
+    for i in range(model.body_count):
+        kind, size = int(model.shape_type_host[i]), model.shape_size_host[i]
+        if kind == KN.MESH:
+            v, f = model.meshes[i]
+        else:
+            if kind == KN.BOX:
+                m = trimesh.creation.box(extents=2 * size)
+            elif kind == KN.SPHERE:
+                m = trimesh.creation.icosphere(subdivisions=1 if segments <= 12 else 2, radius=size[0])
+            elif kind == KN.CAPSULE:
+                m = trimesh.creation.capsule(height=2 * size[1], radius=size[0], count=[segments, segments])
+            else:
+                m = trimesh.creation.cylinder(radius=size[0], height=2 * size[1], sections=segments)
+            if kind in (KN.CAPSULE, KN.CYLINDER):  # trimesh's axis is z; ours is body +y
+                m.apply_transform(trimesh.transformations.rotation_matrix(-np.pi / 2, [1, 0, 0]))
+            v, f = m.vertices, m.faces
+        pts.append(np.asarray(v, float) @ R[i].T + x[i])
+        tris.append(np.asarray(f, np.int64) + base)
+        base += len(v)
+    return np.concatenate(pts), np.concatenate(tris)
+
+
 MAX_PAIR_CONTACTS = int(KN.MAX_PAIR_CONTACTS)
 GROUND = ((0.0, 1.0, 0.0), 0.0)
 

@@ -1,0 +1,60 @@
+"""The pile scene: bodies poured onto y = 0, every body's pose written each frame,
+the cloth dropped on top; `warpanim run pile` through the CLI."""
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from pxr import Usd, UsdGeom
+
+from warpanim.errors import ConfigError
+from warpanim.scene import apply_overrides, load_scene_module, run_scene
+
+SMALL = ["frames=24", "bodies=45", "height=3", "cloth_frame=16", "cloth_n=10", "cloth_size=1.5"]
+
+
+def test_pile_writes_every_body_each_frame_above_the_ground(tmp_path):
+    mod = load_scene_module("pile")
+    scene = mod.build(apply_overrides(mod.Config(device="cpu"), SMALL))
+    path = run_scene(scene, tmp_path / "pile.usdc")
+    stage = Usd.Stage.Open(str(path))
+    inst = UsdGeom.PointInstancer(stage.GetPrimAtPath("/World/Pile"))
+    times = inst.GetPositionsAttr().GetTimeSamples()
+    assert times == list(range(24))
+    for t in (0, 23):
+        p = np.asarray(inst.GetPositionsAttr().Get(t))
+        q = np.asarray(inst.GetOrientationsAttr().Get(t))
+        assert p.shape == (45, 3) and q.shape == (45, 4)
+    p = np.asarray(inst.GetPositionsAttr().Get(23))
+    np.testing.assert_allclose(p, scene.system.positions(), atol=1e-5)
+    q = np.asarray(inst.GetOrientationsAttr().Get(23), dtype=np.float64)  # (i, j, k, real) = xyzw, half floats
+    dots = np.abs(np.sum(q / np.linalg.norm(q, axis=1, keepdims=True) * scene.system.orientations(), axis=1))
+    assert np.min(dots) > 0.999
+    # on or above the ground y = 0: every body's lowest point
+    lowest = p[:, 1] - scene.system.model.shape_radius.numpy()
+    assert np.min(p[:, 1]) > 0.03 and np.all(lowest > -0.02 - scene.system.model.shape_radius.numpy())
+    assert len(set(np.asarray(inst.GetProtoIndicesAttr().Get()).tolist())) > 3  # mixed shapes
+    cloth = UsdGeom.Mesh(stage.GetPrimAtPath("/World/Cloth"))
+    c = np.asarray(cloth.GetPointsAttr().Get(23))
+    assert c.shape == (100, 3) and np.all(np.isfinite(c)) and c[:, 1].min() > -1e-3
+
+
+def test_pile_as_xforms_and_bad_settings(tmp_path):
+    mod = load_scene_module("pile")
+    cfg = apply_overrides(mod.Config(device="cpu"), ["frames=3", "bodies=6", "writer=xforms", "cloth=false"])
+    path = run_scene(mod.build(cfg), tmp_path / "x.usdc")
+    stage = Usd.Stage.Open(str(path))
+    xf = [p for p in stage.Traverse() if p.GetTypeName() == "Xform" and str(p.GetPath()).startswith("/World/Pile/")]
+    assert len(xf) == 6
+    assert xf[0].GetAttribute("xformOp:translate").GetTimeSamples() == [0, 1, 2]
+    with pytest.raises(ConfigError, match="writer"):
+        mod.build(apply_overrides(mod.Config(device="cpu"), ["writer=points"]))
+
+
+def test_warpanim_run_pile_from_the_command_line(tmp_path):
+    out = tmp_path / "p.usdc"
+    args = ["run", "pile", "--out", str(out), "--set", "frames=3", "--set", "bodies=9", "--set", "cloth=false"]
+    r = subprocess.run([sys.executable, "-m", "warpanim.cli", *args], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert out.exists()
