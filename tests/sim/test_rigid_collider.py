@@ -224,3 +224,24 @@ def test_body_pinned_to_a_cloth_corner_moves_with_it():
     gap = body_x - corner_x
     assert np.abs(gap[:, 0]).max() < 0.06 and np.abs(gap[:, 2]).max() < 0.06
     assert np.median(gap[:, 1]) == pytest.approx(-0.05 * 9.81 / 200.0, abs=0.01)
+
+
+def test_hair_is_combed_by_a_moving_capsule_body_without_passing_through():
+    roots = np.column_stack([np.linspace(-0.3, 0.3, 12), np.full(12, 1.0), np.zeros(12)])
+    hair, springs, _ = wa.make_hair(roots, np.tile([0.0, -1.0, 0.0], (12, 1)), 0.8, segments=10, device="cpu")
+    hair.add_force(wa.Gravity())
+    b = RigidBodyBuilder()
+    # a capsule lying along z, sweeping along +x through the strands at y = 0.5
+    q = (math.sin(math.pi / 4), 0.0, 0.0, math.cos(math.pi / 4))
+    b.add_capsule(0.08, 0.3, mass=1e6, x=(-0.8, 0.5, 0.0), q=q, v=(1.0, 0.0, 0.0))
+    bodies = b.build(device="cpu")
+    hair.add_constraint(BodyCollider(bodies, friction=0.2))
+    sub = wa.sim.cloth.stable_substeps(hair, springs, 1 / 60)
+    x0 = hair.positions().copy()
+    worst = np.inf
+    for _ in range(60):
+        advance_together([bodies, hair], 1 / 60, sub)
+        local = _body_frame(bodies, 0, hair.positions().astype(float))
+        worst = min(worst, _sdf("capsule", bodies.model.shape_size_host[0], local).min())
+    assert worst > 0.002 - 2e-3  # hair particle radius
+    assert (hair.positions()[:, 0] - x0[:, 0]).max() > 0.2  # strands were swept along
