@@ -36,6 +36,12 @@ Two orientation updates (``RigidBodySolver(variant=...)``):
   separatrix (its energy is only 5e-5 relative from it) and so it cannot.
 
 The measured drifts are asserted in ``tests/sim/test_rigid_integration.py``.
+
+After the stages the momenta take the stages' velocity change,
+``P += m (v - v_pre)``, ``L += I (w - w_pre)`` (equal to ``P = m v, L = I w``),
+so where no stage acted ``L`` never passes through ``I^-1`` and back in float32:
+torque-free ``L`` is conserved bit for bit. Static bodies (``static=True``:
+``inv_mass = 0``, zero inverse inertia) never move and keep zero velocity.
 """
 
 from __future__ import annotations
@@ -487,9 +493,9 @@ class RigidBodySystem(System):
         model.shape_rotation_host = np.array([r["shape_rotation"] for r in rows])
         model.shape_offset_host = np.array([r["shape_offset"] for r in rows])
         st = {k: np.array([r[k] for r in rows], dtype=np.float32) for k in ("x", "q", "P", "L", "v", "w")}
-        for i, r in enumerate(rows):  # static bodies hold no momentum
+        for i, r in enumerate(rows):  # static bodies neither move nor hold momentum
             if r["static"]:
-                st["P"][i] = st["L"][i] = 0.0
+                st["P"][i] = st["L"][i] = st["v"][i] = st["w"][i] = 0.0
         state = RigidBodyState(st["x"], st["q"], st["P"], st["L"], st["v"], st["w"], device)
         super().__init__(model, state, RigidBodySolver() if solver is None else solver)
 
