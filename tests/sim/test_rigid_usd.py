@@ -124,3 +124,20 @@ def test_tumble_scene_writes_body_for_60_s_and_flips_at_the_reference_times(tmp_
     assert flips[0] == pytest.approx(10.92, rel=0.02)
     np.testing.assert_allclose(np.diff(flips), 19.55, rtol=0.02)
     np.testing.assert_allclose(np.array(trans.Get(cfg.frames - 1)), [0.0, 3.0, 0.0], atol=1e-6)  # no forces
+
+
+def test_warpanim_run_tumble_writes_the_body_prim(tmp_path, capsys):
+    from warpanim.cli import main
+
+    out = tmp_path / "F.usdc"
+    assert main(["run", "tumble", "--out", str(out), "--frames", "31", "--no-progress", "--set", "device=cpu"]) in (
+        0,
+        None,
+    )
+    st = Usd.Stage.Open(str(out))
+    prim = st.GetPrimAtPath("/World/Tumble/Body")
+    assert prim.IsA(UsdGeom.Xform) and st.GetTimeCodesPerSecond() == 30.0
+    q = prim.GetAttribute("xformOp:orient").Get(30)
+    w = np.array([0.01, 1.0, 0.01])  # body starts aligned: after 1 s it has turned about 1 rad about y
+    angle = 2 * np.arccos(min(1.0, abs(q.GetReal())))
+    assert angle == pytest.approx(np.linalg.norm(w) * 1.0, abs=0.05)
