@@ -37,7 +37,8 @@ def export(out_dir: Path) -> list[Path]:
     (skinned characters sharing a referenced prototype, and baked), a particle
     cache, a cloth mesh cache, hair curves, a marching-cubes mesh whose topology
     changes every frame, a rigid body as an Xform with time-sampled translate/orient
-    (tumble) and bodies through a PointInstancer (the export kinds that exist so far)."""
+    (tumble), bodies through a PointInstancer, and the ragdoll hand-over (a skinned
+    character driven first by a clip, then by bodies) (the export kinds that exist so far)."""
     import warpanim as wa
     from warpanim.io.course_data import course_data_dir
     from warpanim.scene import load_scene_module, run_scene
@@ -78,6 +79,10 @@ def export(out_dir: Path) -> list[Path]:
             run_scene(
                 mod.build(mod.Config(frames=12, count=4, mode="baked", device="cpu")), out_dir / "crowd_baked.usdc"
             )
+        )
+        mod = load_scene_module("ragdoll")  # one skinned character: clip, then bodies through the skeleton
+        files.append(
+            run_scene(mod.build(mod.Config(frames=30, switch_time=0.3, device="cpu")), out_dir / "ragdoll.usdc")
         )
     mod = load_scene_module("fountain")
     files.append(run_scene(mod.build(mod.Config(frames=24, device="cpu")), out_dir / "particles.usdc"))
@@ -147,6 +152,8 @@ def expected(path, frames) -> dict:
         name = str(prim.GetPath())
         if any(name == p or name.startswith(p + "/") for p in protos):
             continue  # a PointInstancer's prototype: compared through its instances
+        if UsdGeom.Imageable(prim).ComputePurpose() == UsdGeom.Tokens.guide:
+            continue  # guides (a ragdoll's physics boxes) are not imported by Blender's defaults
         per = {}
         skinned = prim.IsA(UsdGeom.Mesh) and prim.HasAPI(UsdSkel.BindingAPI)
         if skinned:  # the rig and clip once per character, not per frame
