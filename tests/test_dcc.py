@@ -34,9 +34,8 @@ def test_validators_flag_a_known_error_so_a_clean_report_means_something(tmp_pat
 
 def test_every_export_kind_passes_usd_validation(tmp_path, cse169):
     files = check.export(tmp_path)
-    assert (
-        len(files) == 10
-    )  # wasp, head, crowd (skel, baked), particles, cloth, hair, marching cubes, bodies (xforms, instancer)
+    # wasp, head, crowd (skel, baked), ragdoll, particles, cloth, hair, marching cubes, bodies (xforms, instancer)
+    assert len(files) == 11
     for f in files:
         assert [e for e in check.validate(f) if e["type"] == "Error"] == [], f
 
