@@ -2,9 +2,10 @@
 ``wp.HashGrid`` over the centres (CSE169 review, "Pair reduction": bounding
 spheres first, then hashing so the cost is not O(N^2)).
 
-Pairs come out in a deterministic order on every device: a count pass, an
-exclusive scan, then a write pass that fills each body's run of pairs in the
-order its query visits the grid. Body ``i``'s pairs are its ground planes
+Pairs come out in a deterministic order on every device: one query pass writes
+each body's pairs into its own slots (in the order its query visits the grid),
+then an exclusive scan of the counts and a compaction (no atomics decide an
+order). Body ``i``'s pairs are its ground planes
 (``b = -1 - plane``) and then its neighbours ``j > i``.
 """
 
@@ -36,7 +37,7 @@ def plane_wanted(p: wp.vec3, r: float, plane: wp.vec4, margin: float) -> bool:
 
 
 @wp.kernel
-def count_pairs_grid(
+def slot_pairs_grid(
     grid: wp.uint64,
     x: wp.array(dtype=wp.vec3),
     radius: wp.array(dtype=float),
@@ -44,53 +45,58 @@ def count_pairs_grid(
     planes: wp.array(dtype=wp.vec4),
     max_radius: float,
     margin: float,
+    slots: int,
+    slot_b: wp.array(dtype=wp.int32),
     count: wp.array(dtype=wp.int32),
 ):
+    """One query pass: body i's pairs into its own ``slots`` entries ``slot_b[i * slots + k]``
+    (planes first, then neighbours j > i in query order); ``count[i]`` is how many it found
+    (more than ``slots`` means the caller grows the slots and runs it again)."""
     i = wp.tid()
     c = int(0)
+    base = i * slots
     if inv_mass[i] > 0.0:
         for k in range(planes.shape[0]):
             if plane_wanted(x[i], radius[i], planes[k], margin):
+                if c < slots:
+                    slot_b[base + c] = -1 - k
                 c += 1
     q = wp.hash_grid_query(grid, x[i], radius[i] + max_radius + margin)
     j = int(0)
     while wp.hash_grid_query_next(q, j):
         if pair_wanted(i, j, x, radius, inv_mass, margin):
+            if c < slots:
+                slot_b[base + c] = j
             c += 1
     count[i] = c
 
 
 @wp.kernel
-def write_pairs_grid(
-    grid: wp.uint64,
-    x: wp.array(dtype=wp.vec3),
-    radius: wp.array(dtype=float),
-    inv_mass: wp.array(dtype=float),
-    planes: wp.array(dtype=wp.vec4),
-    max_radius: float,
-    margin: float,
+def slot_stats(count: wp.array(dtype=wp.int32), stats: wp.array(dtype=wp.int32)):
+    """One thread: ``stats = (total, largest count)``."""
+    t = int(0)
+    m = int(0)
+    for i in range(count.shape[0]):
+        t += count[i]
+        m = wp.max(m, count[i])
+    stats[0] = t
+    stats[1] = m
+
+
+@wp.kernel
+def compact_slots(
+    slot_b: wp.array(dtype=wp.int32),
+    count: wp.array(dtype=wp.int32),
     offset: wp.array(dtype=wp.int32),
-    capacity: int,
+    slots: int,
     pair_a: wp.array(dtype=wp.int32),
     pair_b: wp.array(dtype=wp.int32),
 ):
     i = wp.tid()
     o = offset[i]
-    if inv_mass[i] > 0.0:
-        for k in range(planes.shape[0]):
-            if plane_wanted(x[i], radius[i], planes[k], margin):
-                if o < capacity:
-                    pair_a[o] = i
-                    pair_b[o] = -1 - k
-                o += 1
-    q = wp.hash_grid_query(grid, x[i], radius[i] + max_radius + margin)
-    j = int(0)
-    while wp.hash_grid_query_next(q, j):
-        if pair_wanted(i, j, x, radius, inv_mass, margin):
-            if o < capacity:
-                pair_a[o] = i
-                pair_b[o] = j
-            o += 1
+    for k in range(count[i]):
+        pair_a[o + k] = i
+        pair_b[o + k] = slot_b[i * slots + k]
 
 
 @wp.kernel

@@ -253,3 +253,24 @@ __all__ = [
     "read_usd_skel",
     "write_usd_skel",
 ]
+
+# rigid contact (branch contact): collision detection, contact and joint solver, primitive tests
+from .sim import (  # noqa: E402
+    BallJoints,
+    Collider,
+    ContactSolver,
+    closest_point_triangle,
+    closest_points_segments,
+    ray_box,
+    segment_triangle,
+)
+
+__all__ += [
+    "BallJoints",
+    "Collider",
+    "ContactSolver",
+    "closest_point_triangle",
+    "closest_points_segments",
+    "ray_box",
+    "segment_triangle",
+]

@@ -213,3 +213,18 @@ def test_jointed_bodies_do_not_collide():
     c.detect(sys.model, sys.state)
     got = {(int(a), int(bb)) for a, bb in zip(c.contacts()["body_a"], c.contacts()["body_b"])}
     assert got == {(1, 2)}
+
+
+def test_cylinder_on_plane_standing_and_lying():
+    b = RigidBodyBuilder()
+    b.add_cylinder(0.2, 0.3, x=(0, 0.29, 0))  # standing on its cap, 1 cm in: 4 of the 5 rim points
+    c, _, _ = contacts_of(b, planes=[((0, 1, 0), 0.0)])
+    assert len(c["sep"]) == 4
+    np.testing.assert_allclose(c["sep"], -0.01, atol=1e-5)
+    np.testing.assert_allclose(np.linalg.norm(c["point"][:, [0, 2]], axis=1), 0.2, atol=1e-5)  # on the rim
+    b = RigidBodyBuilder()
+    b.add_cylinder(0.2, 0.3, x=(0, 0.19, 0), q=rot((1, 0, 0), np.pi / 2))  # lying along z: one line of contact
+    c, _, _ = contacts_of(b, planes=[((0, 1, 0), 0.0)])
+    assert len(c["sep"]) >= 2
+    np.testing.assert_allclose(c["sep"][:2], -0.01, atol=1e-5)
+    np.testing.assert_allclose(np.sort(c["point"][:, 2])[[0, -1]], [-0.3, 0.3], atol=1e-5)

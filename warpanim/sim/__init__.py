@@ -3,8 +3,10 @@ constraints, emitters, cloth, hair, rigid bodies, SPH fluids and marching-cubes 
 
 from .aero import AeroTriangles, ConstantWind, FieldWind, GustWind
 from .cloth import ClothMesh, check_step, make_cloth, stability_limit
+from .collide import Collider, world_shapes
 from .colliders import Capsule, MeshCollider, PinTargets, SelfCollision, Sphere
 from .constraints import Box, Ground, PeriodicBox, Plane
+from .contact import ContactSolver
 from .core import Component, Constraint, Force, Model, Solver, Source, State, System
 from .dfsph import DFSPH, DFSPHFluid
 from .emitter import Emitter
@@ -12,10 +14,12 @@ from .forces import Drag, Gravity, NBodyGravity, SpringDampers
 from .hair import make_hair
 from .implicit import ImplicitEuler
 from .integrators import ForwardEuler, SymplecticEuler
+from .joints import BallJoints
 from .neighbors import SpatialHash, neighbor_lists
 from .nozzle import Nozzle, remove_outside
 from .particles import ParticleModel, ParticleState, ParticleSystem
 from .pcisph import PCISPH, PCISPHFluid
+from .primitives import closest_point_triangle, closest_points_segments, ray_box, segment_triangle
 from .rigid import (
     RigidBodyBuilder,
     RigidBodyModel,
@@ -31,6 +35,15 @@ from .sph import WCSPH, XSPH, SPHFluid, box_boundary, calibrated_mass, lattice, 
 from .surface import MarchingCubes, marching_cubes
 
 __all__ = [
+    # rigid contact: collision detection, contacts and joints (branch contact)
+    "BallJoints",
+    "Collider",
+    "ContactSolver",
+    "closest_point_triangle",
+    "closest_points_segments",
+    "ray_box",
+    "segment_triangle",
+    "world_shapes",
     # core
     "Component",
     "Constraint",

@@ -4,7 +4,7 @@ phase of :mod:`warpanim.kernels.collide` (which shape pairs are exact and which
 approximate is listed there).
 
 :class:`Collider` turns a body model and state into a deterministic contact
-list (same order on every run and device: count, scan, write; no atomics
+list (same order on every run and device: per-body slots, scan, compact; no atomics
 decide an order). Arrays grow when a step finds more pairs or contacts than
 fit, so nothing is dropped. Ground planes are ``(n, d)`` with ``n . x = d`` on
 the plane and bodies kept on the ``+n`` side; the default is the ground y = 0.
@@ -115,7 +115,9 @@ class Collider:
         self._cell = cell
         self.pair_counts = wp.zeros(max(n, 1), dtype=wp.int32, device=d)
         self.pair_offsets = wp.zeros(max(n, 1), dtype=wp.int32, device=d)
-        self.total = wp.zeros(1, dtype=wp.int32, device=d)
+        self.total = wp.zeros(2, dtype=wp.int32, device=d)
+        self._slots = 16
+        self._slot_b = wp.zeros(max(n, 1) * self._slots, dtype=wp.int32, device=d)
         self.exclude = wp.zeros(0, dtype=wp.int64, device=d)
         self._alloc_pairs(max(4 * n, 64))
         self._alloc_contacts(max(4 * n, 64))
@@ -149,8 +151,9 @@ class Collider:
 
     def kernels(self) -> list:
         return [
-            KB.count_pairs_grid,
-            KB.write_pairs_grid,
+            KB.slot_pairs_grid,
+            KB.slot_stats,
+            KB.compact_slots,
             KB.count_pairs_brute,
             KB.write_pairs_brute,
             KB.pair_total,
@@ -169,20 +172,44 @@ class Collider:
         x, r, im = state.body_x, model.shape_radius, model.body_inv_mass
         if self.broad == "grid":
             self.grid.build(x, self._cell)
-            args = [self.grid.id, x, r, im, self.planes, self.max_radius, self.margin]
-            wp.launch(KB.count_pairs_grid, dim=n, inputs=[*args, self.pair_counts], device=d)
+            while True:  # one query pass into per-body slots; more slots if a body overflowed
+                wp.launch(
+                    KB.slot_pairs_grid,
+                    dim=n,
+                    inputs=[self.grid.id, x, r, im, self.planes, self.max_radius, self.margin, self._slots],
+                    outputs=[self._slot_b, self.pair_counts],
+                    device=d,
+                )
+                wp.launch(KB.slot_stats, dim=1, inputs=[self.pair_counts, self.total], device=d)
+                total, most = (int(v) for v in self.total.numpy()[:2])
+                if most <= self._slots:
+                    break
+                self._slots = int(most * 1.25) + 2
+                self._slot_b = wp.zeros(n * self._slots, dtype=wp.int32, device=d)
+            wp.utils.array_scan(self.pair_counts, self.pair_offsets, inclusive=False)
+            if total > self.pair_capacity:
+                self._alloc_pairs(int(total * 1.5) + 16)
+            wp.launch(
+                KB.compact_slots,
+                dim=n,
+                inputs=[self._slot_b, self.pair_counts, self.pair_offsets, self._slots],
+                outputs=[self.pair_a, self.pair_b],
+                device=d,
+            )
         else:
             args = [x, r, im, self.planes, self.margin]
             wp.launch(KB.count_pairs_brute, dim=n, inputs=[*args, self.pair_counts], device=d)
-        wp.utils.array_scan(self.pair_counts, self.pair_offsets, inclusive=False)
-        wp.launch(KB.pair_total, dim=1, inputs=[self.pair_counts, self.pair_offsets, self.total], device=d)
-        total = int(self.total.numpy()[0])
-        if total > self.pair_capacity:
-            self._alloc_pairs(int(total * 1.5) + 16)
-        kernel = KB.write_pairs_grid if self.broad == "grid" else KB.write_pairs_brute
-        wp.launch(
-            kernel, dim=n, inputs=[*args, self.pair_offsets, self.pair_capacity, self.pair_a, self.pair_b], device=d
-        )
+            wp.utils.array_scan(self.pair_counts, self.pair_offsets, inclusive=False)
+            wp.launch(KB.pair_total, dim=1, inputs=[self.pair_counts, self.pair_offsets, self.total], device=d)
+            total = int(self.total.numpy()[0])
+            if total > self.pair_capacity:
+                self._alloc_pairs(int(total * 1.5) + 16)
+            wp.launch(
+                KB.write_pairs_brute,
+                dim=n,
+                inputs=[*args, self.pair_offsets, self.pair_capacity, self.pair_a, self.pair_b],
+                device=d,
+            )
         self.pair_count = total
         return total
 

@@ -15,7 +15,7 @@ stacks. The cap bounds the energy a deep overlap (bodies spawned inside each
 other) can inject.
 
 Determinism: the pair and contact lists come out in the same order every run
-(count, scan, write), and the iterations run in one thread in that order, so a
+(slots, scan, compact), and the iterations run in one thread in that order, so a
 CPU run replays bit for bit. The warm-start impulses live in the state (they
 rewind with it).
 """
