@@ -2,9 +2,10 @@
 constraints, emitters, cloth, hair, rigid bodies, SPH fluids and marching-cubes surfaces."""
 
 from .aero import AeroTriangles, ConstantWind, FieldWind, GustWind
+from .body_forces import BodyAero, BodyDrag, BodyGravity, BodyParticleSprings, advance_together
 from .cloth import ClothMesh, check_step, make_cloth, stability_limit
-from .collide import Collider, world_shapes
-from .colliders import Capsule, MeshCollider, PinTargets, SelfCollision, Sphere
+from .collide import Collider
+from .colliders import BodyCollider, BodyPinTargets, Capsule, MeshCollider, PinTargets, SelfCollision, Sphere
 from .constraints import Box, Ground, PeriodicBox, Plane
 from .contact import ContactSolver
 from .core import Component, Constraint, Force, Model, Solver, Source, State, System
@@ -15,11 +16,23 @@ from .hair import make_hair
 from .implicit import ImplicitEuler
 from .integrators import ForwardEuler, SymplecticEuler
 from .joints import BallJoints
+from .mass import (
+    MassProperties,
+    box_mass,
+    capsule_mass,
+    compound,
+    cylinder_mass,
+    mesh_mass,
+    parallel_axis,
+    principal_axes,
+    sphere_mass,
+)
 from .neighbors import SpatialHash, neighbor_lists
 from .nozzle import Nozzle, remove_outside
 from .particles import ParticleModel, ParticleState, ParticleSystem
 from .pcisph import PCISPH, PCISPHFluid
 from .primitives import closest_point_triangle, closest_points_segments, ray_box, segment_triangle
+from .ragdoll import JointDamping, Ragdoll, fit_boxes_to_skin, ragdoll_from_skel
 from .rigid import (
     RigidBodyBuilder,
     RigidBodyModel,
@@ -43,7 +56,6 @@ __all__ = [
     "closest_points_segments",
     "ray_box",
     "segment_triangle",
-    "world_shapes",
     # core
     "Component",
     "Constraint",
@@ -85,6 +97,26 @@ __all__ = [
     "make_hair",
     "stability_limit",
     # rigid bodies
+    "BodyAero",
+    "BodyCollider",
+    "BodyDrag",
+    "BodyGravity",
+    "BodyParticleSprings",
+    "BodyPinTargets",
+    "JointDamping",
+    "MassProperties",
+    "Ragdoll",
+    "advance_together",
+    "box_mass",
+    "capsule_mass",
+    "compound",
+    "cylinder_mass",
+    "fit_boxes_to_skin",
+    "mesh_mass",
+    "parallel_axis",
+    "principal_axes",
+    "ragdoll_from_skel",
+    "sphere_mass",
     "RigidBodyBuilder",
     "RigidBodyModel",
     "RigidBodySolver",

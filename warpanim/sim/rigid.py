@@ -36,6 +36,12 @@ Two orientation updates (``RigidBodySolver(variant=...)``):
   separatrix (its energy is only 5e-5 relative from it) and so it cannot.
 
 The measured drifts are asserted in ``tests/sim/test_rigid_integration.py``.
+
+After the stages the momenta take the stages' velocity change,
+``P += m (v - v_pre)``, ``L += I (w - w_pre)`` (equal to ``P = m v, L = I w``),
+so where no stage acted ``L`` never passes through ``I^-1`` and back in float32:
+torque-free ``L`` is conserved bit for bit. Static bodies (``static=True``:
+``inv_mass = 0``, zero inverse inertia) never move and keep zero velocity.
 """
 
 from __future__ import annotations
@@ -378,10 +384,12 @@ class RigidBodyBuilder:
             raise ValidationError(f"{tag} restitution: must be in [0, 1], got {restitution}")
         if not props.mass > 0:
             raise ValidationError(f"{tag}: mass must be > 0 kg, got {props.mass}")
-        moments, A = props.principal()
-        if mesh is None and np.allclose(props.inertia, np.diag(np.diag(props.inertia))):
-            # a primitive's shape frame is already principal: keep it (shape_size is in it)
-            moments, A = np.diag(props.inertia).astype(float), np.eye(3)
+        I = M.check_inertia(props.inertia, f"{tag} inertia")
+        off = I - np.diag(np.diag(I))
+        if np.abs(off).max() <= 1e-12 * np.abs(I).max():
+            moments, A = np.diag(I).copy(), np.eye(3)  # already principal: keep the shape's axes
+        else:
+            moments, A = props.principal()
         Rs = quat_to_matrix(q)
         R = Rs @ A
         xb = x + Rs @ props.com
@@ -414,6 +422,12 @@ class RigidBodyBuilder:
         code = SHAPES.get(shape, shape) if isinstance(shape, str) else int(shape)
         if code not in (S.SPHERE, S.BOX, S.CAPSULE, S.CYLINDER):
             raise ValidationError(f"add_body: unknown shape {shape!r} (use add_mesh for meshes)")
+        I = np.asarray(props.inertia, float)
+        if np.abs(I - np.diag(np.diag(I))).max() > 1e-12 * np.abs(I).max() or np.abs(props.com).max() > 0:
+            raise ValidationError(
+                "add_body: a primitive shape's inertia must be diagonal about its centre (com 0) in the shape's "
+                "frame; place compound or rotated mass properties with add_mesh, or rotate the body with q"
+            )
         size = as_float_array("size", size, (3,))
         if radius is None:
             radius = _bounding_radius(code, size)
@@ -479,9 +493,9 @@ class RigidBodySystem(System):
         model.shape_rotation_host = np.array([r["shape_rotation"] for r in rows])
         model.shape_offset_host = np.array([r["shape_offset"] for r in rows])
         st = {k: np.array([r[k] for r in rows], dtype=np.float32) for k in ("x", "q", "P", "L", "v", "w")}
-        for i, r in enumerate(rows):  # static bodies hold no momentum
+        for i, r in enumerate(rows):  # static bodies neither move nor hold momentum
             if r["static"]:
-                st["P"][i] = st["L"][i] = 0.0
+                st["P"][i] = st["L"][i] = st["v"][i] = st["w"][i] = 0.0
         state = RigidBodyState(st["x"], st["q"], st["P"], st["L"], st["v"], st["w"], device)
         super().__init__(model, state, RigidBodySolver() if solver is None else solver)
 
