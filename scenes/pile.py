@@ -4,13 +4,16 @@ cloth draped over the pile at the end.
 The bodies start in a tall column above the origin (the higher ones land later,
 a pour) and collide through :class:`~warpanim.sim.contact.ContactSolver` (hash
 grid broad phase, sequential impulses). Every body's pose is written each frame
-as one ``UsdGeomPointInstancer`` at ``/World/Pile`` (``positions`` and
-``orientations``; ``bodies=xforms`` writes one Xform per body instead).
+under ``/World/Pile``: one ``Xform`` per body (time-sampled translate and
+orient, its shape as a child mesh), or with ``writer=instancer`` one
+``UsdGeomPointInstancer`` (``positions`` and ``orientations``).
 
-At ``cloth_frame`` a square cloth drops onto the pile. Its collider is the pile's
-surface at that moment (every body's shape as one static ``wp.Mesh`` plus the
-ground): the pile has settled by then, so the bodies are not moved by the
-cloth (one-way coupling); ``cloth=false`` leaves it out.
+At ``cloth_frame`` a square cloth drops onto the pile and collides with every
+body's shape where it is each frame (:class:`~warpanim.sim.colliders.BodyCollider`)
+and with the ground. One-way: the bodies feel no reaction (the cloth weighs
+about 2 kg against a pile of ~300); ``cloth=false`` leaves it out. The cloth's
+points are sampled from ``cloth_frame`` on, so before it USD holds that first
+sample (the flat sheet waiting above the pile).
 """
 
 from __future__ import annotations
@@ -24,7 +27,7 @@ from warpanim.errors import ConfigError
 from warpanim.scene import Scene, SceneConfig
 from warpanim.sim.body_forces import BodyDrag, BodyGravity
 from warpanim.sim.cloth import cloth_normals, stable_substeps
-from warpanim.sim.collide import world_shapes
+from warpanim.sim.colliders import BodyCollider
 from warpanim.sim.contact import ContactSolver
 from warpanim.sim.rigid import RigidBodyBuilder
 
@@ -38,7 +41,7 @@ class Config(SceneConfig):
     column: float = 1.0  # spawn column radius (m)
     height: float = 8.0  # top of the spawn column (m)
     iterations: int = 10
-    writer: str = "instancer"  # or "xforms"
+    writer: str = "xforms"  # one Xform per body, or "instancer" (one PointInstancer)
     cloth: bool = True
     cloth_frame: int = 170  # the cloth drops from here on
     cloth_n: int = 32  # cloth grid vertices per side
@@ -96,8 +99,7 @@ class Pile(Scene):
         )  # fmt: skip
         self.cloth.add_force(wa.Gravity())
         self.cloth.add_force(wa.AeroTriangles(self.cloth_mesh.triangles, cd=1.0))
-        v, f = world_shapes(self.system.model, self.system.positions(), self.system.orientations(), segments=10)
-        self.cloth.add_constraint(wa.MeshCollider(v, f, thickness=0.015, friction=0.5))
+        self.cloth.add_constraint(BodyCollider(self.system, thickness=0.01, friction=0.5))
         self.cloth.add_constraint(wa.Ground(restitution=0.0, friction=0.6))
         self.cloth_substeps = stable_substeps(self.cloth, springs, self.frame_dt)
 
@@ -109,7 +111,7 @@ class Pile(Scene):
             self.track = cache.body_instancer(m, "/World/Pile", colors=colors)
         else:
             self.track = cache.bodies(m, "/World/Pile", colors=[colors[i % 3] for i in range(m.body_count)])
-        s = 6.0
+        s = 20.0
         cache.static_mesh(
             "/World/Ground", [(-s, 0, -s), (s, 0, -s), (s, 0, s), (-s, 0, s)], [4], [0, 3, 2, 1], color=(0.3, 0.3, 0.33)
         )

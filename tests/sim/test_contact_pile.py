@@ -11,7 +11,7 @@ from pxr import Usd, UsdGeom
 from warpanim.errors import ConfigError
 from warpanim.scene import apply_overrides, load_scene_module, run_scene
 
-SMALL = ["frames=24", "bodies=45", "height=3", "cloth_frame=16", "cloth_n=10", "cloth_size=1.5"]
+SMALL = ["writer=instancer", "frames=24", "bodies=45", "height=3", "cloth_frame=16", "cloth_n=10", "cloth_size=1.5"]
 
 
 def test_pile_writes_every_body_each_frame_above_the_ground(tmp_path):
@@ -42,7 +42,7 @@ def test_pile_writes_every_body_each_frame_above_the_ground(tmp_path):
 
 def test_pile_as_xforms_and_bad_settings(tmp_path):
     mod = load_scene_module("pile")
-    cfg = apply_overrides(mod.Config(device="cpu"), ["frames=3", "bodies=6", "writer=xforms", "cloth=false"])
+    cfg = apply_overrides(mod.Config(device="cpu"), ["frames=3", "bodies=6", "cloth=false"])
     path = run_scene(mod.build(cfg), tmp_path / "x.usdc")
     stage = Usd.Stage.Open(str(path))
     xf = [p for p in stage.Traverse() if p.GetTypeName() == "Xform" and str(p.GetPath()).startswith("/World/Pile/")]

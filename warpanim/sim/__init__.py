@@ -4,8 +4,10 @@ constraints, emitters, cloth, hair, rigid bodies, SPH fluids and marching-cubes 
 from .aero import AeroTriangles, ConstantWind, FieldWind, GustWind
 from .body_forces import BodyAero, BodyDrag, BodyGravity, BodyParticleSprings, advance_together
 from .cloth import ClothMesh, check_step, make_cloth, stability_limit
+from .collide import Collider
 from .colliders import BodyCollider, BodyPinTargets, Capsule, MeshCollider, PinTargets, SelfCollision, Sphere
 from .constraints import Box, Ground, PeriodicBox, Plane
+from .contact import ContactSolver
 from .core import Component, Constraint, Force, Model, Solver, Source, State, System
 from .dfsph import DFSPH, DFSPHFluid
 from .emitter import Emitter
@@ -13,6 +15,7 @@ from .forces import Drag, Gravity, NBodyGravity, SpringDampers
 from .hair import make_hair
 from .implicit import ImplicitEuler
 from .integrators import ForwardEuler, SymplecticEuler
+from .joints import BallJoints
 from .mass import (
     MassProperties,
     box_mass,
@@ -28,6 +31,7 @@ from .neighbors import SpatialHash, neighbor_lists
 from .nozzle import Nozzle, remove_outside
 from .particles import ParticleModel, ParticleState, ParticleSystem
 from .pcisph import PCISPH, PCISPHFluid
+from .primitives import closest_point_triangle, closest_points_segments, ray_box, segment_triangle
 from .ragdoll import JointDamping, Ragdoll, fit_boxes_to_skin, ragdoll_from_skel
 from .rigid import (
     RigidBodyBuilder,
@@ -44,6 +48,14 @@ from .sph import WCSPH, XSPH, SPHFluid, box_boundary, calibrated_mass, lattice, 
 from .surface import MarchingCubes, marching_cubes
 
 __all__ = [
+    # rigid contact: collision detection, contacts and joints (branch contact)
+    "BallJoints",
+    "Collider",
+    "ContactSolver",
+    "closest_point_triangle",
+    "closest_points_segments",
+    "ray_box",
+    "segment_triangle",
     # core
     "Component",
     "Constraint",
