@@ -218,3 +218,22 @@ def test_rotation_vector_matches_scipy():
     r = Rotation.random(500, random_state=3)
     np.testing.assert_allclose(rotation_vector(r.as_matrix()), r.as_rotvec(), atol=1e-12)
     np.testing.assert_allclose(rotation_vector(np.eye(3)), 0.0)
+
+
+def test_ragdoll_scene_wasp_falls_down_the_stairs(cse169):
+    from warpanim.scene import load_scene_module
+
+    mod = load_scene_module("ragdoll")
+    sc = mod.build(mod.Config(device="cpu", frames=180))
+    rd, J = sc.ragdoll, sc.skel.num_joints
+    start = None
+    gaps = []
+    for f in range(1, 180):
+        sc.advance(f)
+        if sc.switched:
+            start = sc.ragdoll.system.positions()[0].copy() if start is None else start
+            gaps.append(rd.anchor_gaps().max())
+    end = rd.system.positions()[:J]
+    assert start[1] > sc.top  # walking on the platform at the switch
+    assert end[0, 1] < sc.top - 1.0 and end[0, 0] > sc.edge_x + 1.0  # down the flight, past its edge
+    assert end[:, 1].min() > -0.01 and max(gaps) < 0.05
