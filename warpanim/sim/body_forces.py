@@ -61,7 +61,10 @@ class BodyDrag(_Wind, Force):
         cd: drag coefficient.
         area: cross-section a (m^2), scalar or per body; default ``pi r^2`` of each
             body's bounding sphere (exact for spheres).
-        angular: c_w in N m s (>= 0).
+        angular: c_w in N m s (>= 0). Applied explicitly (as a torque), so keep
+            ``c_w dt / I_min < 1`` for the lightest body (else it overshoots and
+            diverges); :class:`~warpanim.sim.ragdoll.JointDamping` is the
+            unconditionally stable form for joints.
         wind: air velocity (m/s).
     """
 
