@@ -36,6 +36,11 @@ Two orientation updates (``RigidBodySolver(variant=...)``):
   separatrix (its energy is only 5e-5 relative from it) and so it cannot.
 
 The measured drifts are asserted in ``tests/sim/test_rigid_integration.py``.
+Why a Lie-group update rather than an implicit gyroscopic step (Catto 2015): that
+step belongs to integrators whose state is ``w``; here the state is ``L`` (the
+course's), and the gyroscopic term ``w x I w`` is already carried by
+``w = (R I0 R^T)^-1 L`` changing with ``R``. Adding the step on top counts it twice
+(tried: energy then grows, +2e-2 in 20 s at 1 ms on the Dzhanibekov body).
 
 After the stages the momenta take the stages' velocity change,
 ``P += m (v - v_pre)``, ``L += I (w - w_pre)`` (equal to ``P = m v, L = I w``),
