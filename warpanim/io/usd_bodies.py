@@ -129,10 +129,13 @@ class BodiesTrack:
             x, q = x[self.ids], q[self.ids]
         x, q = _poses(x, q, len(self.ids), "bodies", frame)
         t = Usd.TimeCode(frame)
-        for k in range(len(self.ids)):
-            self._t[k].Set(Gf.Vec3d(*x[k]), t)
-            qi = q[k]
-            self._o[k].Set(Gf.Quatf(float(qi[3]), float(qi[0]), float(qi[1]), float(qi[2])), t)
+        # one prim per body: a loop over prims is USD's cost model here (batched in one
+        # change block); many bodies belong in a BodyInstancerTrack, written as two arrays
+        with Sdf.ChangeBlock():
+            for k in range(len(self.ids)):
+                self._t[k].Set(Gf.Vec3d(*x[k]), t)
+                qi = q[k]
+                self._o[k].Set(Gf.Quatf(float(qi[3]), float(qi[0]), float(qi[1]), float(qi[2])), t)
 
 
 class BodyInstancerTrack:
