@@ -114,6 +114,10 @@ def prepare_contacts(
     r_a: wp.array(dtype=wp.vec3),
     r_b: wp.array(dtype=wp.vec3),
     t1: wp.array(dtype=wp.vec3),
+    rxa: wp.array(dtype=wp.mat33),
+    rxb: wp.array(dtype=wp.mat33),
+    ia: wp.array(dtype=wp.mat33),
+    ib: wp.array(dtype=wp.mat33),
     mass_n: wp.array(dtype=float),
     mass_t: wp.array(dtype=wp.vec2),
     target: wp.array(dtype=float),
@@ -148,6 +152,17 @@ def prepare_contacts(
     r_a[c] = ra
     r_b[c] = rb
     t1[c] = u
+    Ra = wp.matrix_from_rows(wp.cross(ra, n), wp.cross(ra, u), wp.cross(ra, v))
+    Rb = wp.matrix_from_rows(wp.cross(rb, n), wp.cross(rb, u), wp.cross(rb, v))
+    Ia = inv_I[a]
+    rxa[c] = Ra
+    ia[c] = wp.matrix_from_rows(Ia * Ra[0], Ia * Ra[1], Ia * Ra[2])
+    rxb[c] = Rb
+    if b >= 0:
+        Ib = inv_I[b]
+        ib[c] = wp.matrix_from_rows(Ib * Rb[0], Ib * Rb[1], Ib * Rb[2])
+    else:
+        ib[c] = wp.mat33(0.0)
     mass_n[c] = 1.0 / wp.max(wp.dot(n, K * n), 1.0e-12)
     mass_t[c] = wp.vec2(1.0 / wp.max(wp.dot(u, K * u), 1.0e-12), 1.0 / wp.max(wp.dot(v, K * v), 1.0e-12))
     mu[c] = m
@@ -223,9 +238,11 @@ def solve_contact(
     body_a: wp.array(dtype=wp.int32),
     body_b: wp.array(dtype=wp.int32),
     normal: wp.array(dtype=wp.vec3),
-    r_a: wp.array(dtype=wp.vec3),
-    r_b: wp.array(dtype=wp.vec3),
     t1: wp.array(dtype=wp.vec3),
+    rxa: wp.array(dtype=wp.mat33),
+    rxb: wp.array(dtype=wp.mat33),
+    ia: wp.array(dtype=wp.mat33),
+    ib: wp.array(dtype=wp.mat33),
     mass_n: wp.array(dtype=float),
     mass_t: wp.array(dtype=wp.vec2),
     target: wp.array(dtype=float),
@@ -235,42 +252,65 @@ def solve_contact(
     body_v: wp.array(dtype=wp.vec3),
     body_w: wp.array(dtype=wp.vec3),
     inv_mass: wp.array(dtype=float),
-    inv_I: wp.array(dtype=wp.mat33),
 ):
+    """Friction rows, then the normal row, of one contact. Rows of ``rxa`` are ``r_a x d``
+    and rows of ``ia`` are ``I_a^-1 (r_a x d)`` for ``d = n, u, v`` (from the prepare pass),
+    so a row's point velocity is ``(v_a - v_b).d + w_a.(r_a x d) - w_b.(r_b x d)`` and its
+    impulse ``lambda`` changes ``w_a`` by ``lambda I_a^-1 (r_a x d)``: no matrix products here."""
     a = body_a[c]
     b = body_b[c]
     n = normal[c]
-    ra = r_a[c]
-    rb = r_b[c]
-    va = body_v[a] + wp.cross(body_w[a], ra)
-    vb = wp.vec3(0.0)
-    if b >= 0:
-        vb = body_v[b] + wp.cross(body_w[b], rb)
-    vr = va - vb
-    # friction (two tangent rows, accumulated impulse kept in the Coulomb disk of the current j_n)
     u = t1[c]
     v = wp.cross(n, u)
+    RA = rxa[c]
+    RB = rxb[c]
+    IA = ia[c]
+    IB = ib[c]
+    ima = inv_mass[a]
+    va = body_v[a]
+    wa = body_w[a]
+    imb = float(0.0)
+    vb = wp.vec3(0.0)
+    wb = wp.vec3(0.0)
+    if b >= 0:
+        imb = inv_mass[b]
+        vb = body_v[b]
+        wb = body_w[b]
+    # friction (two tangent rows, accumulated impulse kept in the Coulomb disk of the current j_n)
+    dv = va - vb
+    vu = wp.dot(dv, u) + wp.dot(wa, RA[1]) - wp.dot(wb, RB[1])
+    vv = wp.dot(dv, v) + wp.dot(wa, RA[2]) - wp.dot(wb, RB[2])
     mt = mass_t[c]
     jt_old = jt[c]
-    ju = wp.dot(jt_old, u) - mt[0] * wp.dot(vr, u)
-    jv = wp.dot(jt_old, v) - mt[1] * wp.dot(vr, v)
-    jt_new = u * ju + v * jv
+    ju0 = wp.dot(jt_old, u)
+    jv0 = wp.dot(jt_old, v)
+    ju = ju0 - mt[0] * vu
+    jv = jv0 - mt[1] * vv
     lim = mu[c] * jn[c]
-    l = wp.length(jt_new)
+    l = wp.sqrt(ju * ju + jv * jv)
     if l > lim:
-        jt_new = jt_new * (lim / l)
-    dJ = jt_new - jt_old
-    jt[c] = jt_new
-    apply_impulse(a, b, dJ, ra, rb, body_v, body_w, inv_mass, inv_I)
+        s = lim / l
+        ju = ju * s
+        jv = jv * s
+    du = ju - ju0
+    dw = jv - jv0
+    jt[c] = u * ju + v * jv
+    P = u * du + v * dw
+    va = va + P * ima
+    wa = wa + IA[1] * du + IA[2] * dw
+    vb = vb - P * imb
+    wb = wb - IB[1] * du - IB[2] * dw
     # normal
-    va = body_v[a] + wp.cross(body_w[a], ra)
-    if b >= 0:
-        vb = body_v[b] + wp.cross(body_w[b], rb)
-    vn = wp.dot(va - vb, n)
+    vn = wp.dot(va - vb, n) + wp.dot(wa, RA[0]) - wp.dot(wb, RB[0])
     j_old = jn[c]
     j_new = wp.max(j_old + mass_n[c] * (target[c] - vn), 0.0)
     jn[c] = j_new
-    apply_impulse(a, b, n * (j_new - j_old), ra, rb, body_v, body_w, inv_mass, inv_I)
+    dj = j_new - j_old
+    body_v[a] = va + n * (dj * ima)
+    body_w[a] = wa + IA[0] * dj
+    if b >= 0:
+        body_v[b] = vb - n * (dj * imb)
+        body_w[b] = wb - IB[0] * dj
 
 
 # -- ball joints -----------------------------------------------------------------------------------
@@ -453,9 +493,11 @@ def solve_rows(
     body_a: wp.array(dtype=wp.int32),
     body_b: wp.array(dtype=wp.int32),
     normal: wp.array(dtype=wp.vec3),
-    r_a: wp.array(dtype=wp.vec3),
-    r_b: wp.array(dtype=wp.vec3),
     t1: wp.array(dtype=wp.vec3),
+    rxa: wp.array(dtype=wp.mat33),
+    rxb: wp.array(dtype=wp.mat33),
+    ia: wp.array(dtype=wp.mat33),
+    ib: wp.array(dtype=wp.mat33),
     mass_n: wp.array(dtype=float),
     mass_t: wp.array(dtype=wp.vec2),
     target: wp.array(dtype=float),
@@ -489,6 +531,6 @@ def solve_rows(
             )  # fmt: skip
         for c in range(count):
             solve_contact(
-                c, body_a, body_b, normal, r_a, r_b, t1, mass_n, mass_t, target, mu, jn, jt,
-                body_v, body_w, inv_mass, inv_I,
+                c, body_a, body_b, normal, t1, rxa, rxb, ia, ib, mass_n, mass_t, target, mu, jn, jt,
+                body_v, body_w, inv_mass,
             )  # fmt: skip

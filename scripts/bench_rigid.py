@@ -4,7 +4,8 @@
   dropped in a lattice onto the ground, ms per step (dt = 1/240 s, 10 solver
   iterations) after a warm-up that puts them in contact; against MuJoCo (CPU,
   the same scene as an MJCF string, PGS with 10 iterations) and PyBullet
-  (DIRECT, 10 solver iterations), each in this process on the same lattice.
+  (DIRECT, 10 solver iterations, free bodies as btRigidBody through
+  ``useMaximalCoordinates``), each in this process on the same lattice.
 - ``rigid_broad_10k``: the hash-grid broad phase against the O(N^2) brute force
   at 10,000 bodies (same pairs; see tests/sim/test_collide.py).
 """
@@ -101,7 +102,7 @@ def _pybullet(n: int):
         orn = [0, 0, np.sin(yaw[i] / 2), np.cos(yaw[i] / 2)]
         body = p.createMultiBody(
             m_s if kind[i] == 0 else m_b, sph if kind[i] == 0 else box, basePosition=pos, baseOrientation=orn,
-            physicsClientId=cid,
+            useMaximalCoordinates=True, physicsClientId=cid,
         )  # fmt: skip
         p.changeDynamics(body, -1, lateralFriction=0.5, physicsClientId=cid)
 

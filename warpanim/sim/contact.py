@@ -157,6 +157,10 @@ class ContactSolver(VelocityStage):
                 ("r_a", wp.vec3),
                 ("r_b", wp.vec3),
                 ("t1", wp.vec3),
+                ("rxa", wp.mat33),
+                ("rxb", wp.mat33),
+                ("ia", wp.mat33),
+                ("ib", wp.mat33),
                 ("mass_n", float),
                 ("mass_t", wp.vec2),
                 ("target", float),
@@ -227,7 +231,8 @@ class ContactSolver(VelocityStage):
                     self.rest_speed, self.warm, f("prev_b"), f("prev_feat"), f("prev_jn"), f("prev_jt"), f("start"),
                     f("end"),
                 ],
-                outputs=[w["r_a"], w["r_b"], w["t1"], w["mass_n"], w["mass_t"], w["target"], w["mu"], w["jn"], w["jt"]],
+                outputs=[w["r_a"], w["r_b"], w["t1"], w["rxa"], w["rxb"], w["ia"], w["ib"], w["mass_n"], w["mass_t"],
+                         w["target"], w["mu"], w["jn"], w["jt"]],
                 device=d,
             )  # fmt: skip
             if self.warm > 0.0:
@@ -243,8 +248,8 @@ class ContactSolver(VelocityStage):
                 K.solve_rows,
                 1,
                 inputs=[
-                    self.iterations, count, c.body_a, c.body_b, c.normal, w["r_a"], w["r_b"], w["t1"], w["mass_n"],
-                    w["mass_t"], w["target"], w["mu"], w["jn"], w["jt"],
+                    self.iterations, count, c.body_a, c.body_b, c.normal, w["t1"], w["rxa"], w["rxb"], w["ia"],
+                    w["ib"], w["mass_n"], w["mass_t"], w["target"], w["mu"], w["jn"], w["jt"],
                     self.n_joints, j["parent"], j["child"], jw["rp"], jw["rc"], jw["kinv"], jw["bias"], jw["axes"],
                     jw["lim_target"], jw["lim_mass"], jw["lim_side"], f("joint_impulse"), jw["lam_lim"],
                     state.body_v, state.body_w, model.body_inv_mass, self._iw,
