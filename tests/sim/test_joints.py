@@ -16,12 +16,14 @@ def rot(axis, ang):
     return (*(axis * np.sin(ang / 2)), np.cos(ang / 2))
 
 
-def chain(n, L, origin, to_world, box=False):
-    """n links of length L laid along -x from ``origin``; body +y points back along +x."""
+def chain(n, L, origin, to_world, box=False, tilt=0.0):
+    """n links of length L laid from ``origin`` along -x tilted down by ``tilt`` rad; each
+    body's +y points back up the chain."""
     b = RigidBodyBuilder()
-    q = rot((0, 0, 1), -np.pi / 2)
+    q = rot((0, 0, 1), tilt - np.pi / 2)
+    d = np.array([-np.cos(tilt), -np.sin(tilt), 0.0])
     for k in range(n):
-        x = np.asarray(origin, float) - [(k + 0.5) * L, 0, 0]
+        x = np.asarray(origin, float) + (k + 0.5) * L * d
         if box:
             b.add_box((0.06, L / 2 - 0.01, 0.06), x=x, q=q, friction=0.8)
         else:
@@ -55,7 +57,7 @@ def test_hanging_chain_keeps_its_joints_while_it_swings():
 
 
 def test_falling_chain_lands_and_comes_to_rest_with_joints_held():
-    b, J = chain(6, 0.3, (1.0, 1.0, 0), to_world=False, box=True)
+    b, J = chain(6, 0.3, (1.0, 1.8, 0), to_world=False, box=True, tilt=0.5)  # lands end first and folds
     sys = b.build(device="cpu")
     sys.add_force(BodyGravity())
     cs = ContactSolver(joints=J, iterations=16)
