@@ -52,7 +52,9 @@ class Collider:
     ``feature`` (warm-start key within the pair). ``margin`` (m) makes contacts
     before touching (speculative), which keeps fast bodies from tunnelling
     through thin shapes in one step. ``broad="grid"`` (default) or ``"brute"``
-    (O(N^2), the reference).
+    (O(N^2), the reference). The grid's cell and every query's reach follow the
+    largest bounding sphere, so one body far larger than the rest (a floor made of
+    a box) slows every query: make grounds planes.
     """
 
     def __init__(self, planes=(GROUND,), margin: float = 0.01, broad: str = "grid", cell: float | None = None):

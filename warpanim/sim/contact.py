@@ -17,7 +17,8 @@ other) can inject.
 Determinism: the pair and contact lists come out in the same order every run
 (slots, scan, compact), and the iterations run in one thread in that order, so a
 CPU run replays bit for bit. The warm-start impulses live in the state (they
-rewind with it).
+rewind with it). On CUDA the same kernels run, the iterations still in one GPU
+thread: correct but serial (a graph-coloured parallel sweep is not written).
 """
 
 from __future__ import annotations
