@@ -174,11 +174,11 @@ def quadruped(scale: float = 1.0, device=None) -> Creature:
             f"hip_{n}",
             root,
             (sx * 0.13 * s, -0.06 * s, sz * 0.32 * s),
-            ball((-0.35 if fore else 0.35, 0, 0), ((-1.5, 1.5), (-0.7, 0.7), (-0.7, 0.7))),
+            ball((-0.5 if fore else 0.5, 0, 0), ((-1.5, 1.5), (-0.7, 0.7), (-0.7, 0.7))),
         )
         b.bone(hip, (0, 0, 0), (0, -up, 0), 0.075 * s)
         knee = b.joint(
-            f"knee_{n}", hip, (0, -up, 0), hinge(0, 0.7 if fore else -0.7, *((0.0, 2.5) if fore else (-2.5, 0.0)))
+            f"knee_{n}", hip, (0, -up, 0), hinge(0, 1.0 if fore else -1.0, *((0.0, 2.5) if fore else (-2.5, 0.0)))
         )
         b.bone(knee, (0, 0, 0), (0, -low, 0), 0.05 * s)
         foot = b.joint(f"foot_{n}", knee, (0, -low, 0), [])
@@ -232,10 +232,10 @@ def biped(scale: float = 1.0, device=None) -> Creature:
             f"hip_{side}",
             root,
             (sx * 0.1 * s, -0.05 * s, 0),
-            ball((-0.25, 0, 0), ((-1.6, 1.0), (-0.8, 0.8), (-0.6, 0.6))),
+            ball((-0.5, 0, 0), ((-1.6, 1.0), (-0.8, 0.8), (-0.6, 0.6))),
         )
         b.bone(hip, (0, 0, 0), (0, -0.42 * s, 0), 0.07 * s)
-        knee = b.joint(f"knee_{side}", hip, (0, -0.42 * s, 0), hinge(0, 0.5, 0.0, 2.5))
+        knee = b.joint(f"knee_{side}", hip, (0, -0.42 * s, 0), hinge(0, 1.0, 0.0, 2.5))
         b.bone(knee, (0, 0, 0), (0, -0.42 * s, 0), 0.055 * s)
         ankle = b.joint(f"ankle_{side}", knee, (0, -0.42 * s, 0), ball(limits=((-0.8, 0.8), (-0.3, 0.3), (-0.3, 0.3))))
         b.bone(ankle, (0, -0.03 * s, -0.03 * s), (0, -0.03 * s, 0.13 * s), 0.045 * s)
