@@ -127,8 +127,9 @@ class Path:
                     + (-p0 + 3 * p1 - 3 * p2 + p3) * t**3
                 )
             )
-        out.append(ext[-2:-1] if not closed else ext[1:2])
-        return cls(np.vstack(out), closed=False)
+        if not closed:
+            out.append(ext[-2:-1])
+        return cls(np.vstack(out), closed=closed)
 
 
 def _yaw_matrix(yaw):

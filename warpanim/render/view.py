@@ -159,12 +159,22 @@ class StageRenderer:
         self.renderer.delete()
 
 
+def make_renderer(usd, size=(960, 540)) -> StageRenderer:
+    """The renderer a file asks for: :class:`~warpanim.render.showcase.ShowcaseRenderer` when its
+    ``customLayerData["warpanim:render"]`` says ``style = "showcase"``, else :class:`StageRenderer`."""
+    from .showcase import ShowcaseRenderer, render_hints
+
+    if render_hints(open_stage(usd)) is not None:
+        return ShowcaseRenderer(usd, size)
+    return StageRenderer(usd, size)
+
+
 def render_image(usd, out, frame: float | None = None, size=(960, 540)) -> Path:
     """Render one frame (default: the last) of ``usd`` to the PNG ``out``."""
     import imageio.v3 as iio
 
     out = Path(out)
-    r = StageRenderer(usd, size)
+    r = make_renderer(usd, size)
     try:
         t = r.t1 if frame is None else float(frame)
         if not (r.t0 <= t <= r.t1):
@@ -184,7 +194,7 @@ def render_video(usd, out, size=(960, 540), fps: float | None = None, progress: 
     import imageio
 
     out = Path(out)
-    r = StageRenderer(usd, size)
+    r = make_renderer(usd, size)
     fps = fps or r.stage.GetTimeCodesPerSecond() or 24.0
     times = np.arange(r.t0, r.t1 + 0.5)
     if progress:
