@@ -46,7 +46,7 @@ def sky(size, pitch: float, yfov: float):
     w, h = size
     row = (np.arange(h) + 0.5) / h
     elev = -pitch + np.arctan((1.0 - 2.0 * row) * np.tan(0.5 * yfov))
-    t = np.clip(elev / 0.35, 0.0, 1.0) ** 0.6
+    t = np.clip(elev / 0.2, 0.0, 1.0) ** 0.6
     img = SKY_HORIZON * (1 - t[:, None]) + SKY_TOP * t[:, None]
     return np.broadcast_to(img[:, None, :], (h, w, 3)).astype(np.float32)
 
@@ -204,7 +204,11 @@ class ShowcaseRenderer(StageRenderer):
         scene.add(cam, pose=pose)
         sun = _look_at(tgt + np.array([3.0, 7.0, 2.0]), tgt)
         scene.add(pr.DirectionalLight(color=(1.0, 0.95, 0.85), intensity=3.0), pose=sun)
-        scene.add(pr.DirectionalLight(color=(0.55, 0.65, 1.0), intensity=0.6), pose=_look_at(tgt + [-4, 3, -3], tgt))
+        # the sky's fill: a point light (pyrender shadows every directional light, at 36 taps a pixel)
+        scene.add(
+            pr.PointLight(color=(0.55, 0.65, 1.0), intensity=6.0 * d * d),
+            pose=_look_at(tgt + d * np.array([-1.0, 1.2, -0.8]), tgt),
+        )
         flags = pr.RenderFlags.RGBA | pr.RenderFlags.SHADOWS_DIRECTIONAL
         color, depth = self.renderer.render(scene, flags=flags)
         rgb = color[..., :3].astype(np.float32) / 255.0
