@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .view import StageRenderer, _look_at
+from .view import STYLES, StageRenderer, _look_at
 
 SKY_TOP = np.array([0.23, 0.42, 0.75])
 SKY_HORIZON = np.array([0.86, 0.90, 0.95])
@@ -219,3 +219,6 @@ class ShowcaseRenderer(StageRenderer):
         look = -pose[:3, 2]
         out = rgb * a + sky(self.size, -np.arcsin(np.clip(look[1], -1, 1)), self.yfov) * (1 - a)
         return np.ascontiguousarray((np.clip(out, 0, 1) * 255).astype(np.uint8))
+
+
+STYLES["showcase"] = ShowcaseRenderer

@@ -159,14 +159,15 @@ class StageRenderer:
         self.renderer.delete()
 
 
-def make_renderer(usd, size=(960, 540)) -> StageRenderer:
-    """The renderer a file asks for: :class:`~warpanim.render.showcase.ShowcaseRenderer` when its
-    ``customLayerData["warpanim:render"]`` says ``style = "showcase"``, else :class:`StageRenderer`."""
-    from .showcase import ShowcaseRenderer, render_hints
+STYLES: dict = {}
+"""Renderer classes by style name; a file asks for one in ``customLayerData["warpanim:render"]["style"]``
+(``warpanim.render.showcase`` registers ``"showcase"``)."""
 
-    if render_hints(open_stage(usd)) is not None:
-        return ShowcaseRenderer(usd, size)
-    return StageRenderer(usd, size)
+
+def make_renderer(usd, size=(960, 540)) -> StageRenderer:
+    """The renderer a file asks for (its ``warpanim:render`` style, see :data:`STYLES`), else :class:`StageRenderer`."""
+    hints = open_stage(usd).GetRootLayer().customLayerData.get("warpanim:render") or {}
+    return STYLES.get(hints.get("style"), StageRenderer)(usd, size)
 
 
 def render_image(usd, out, frame: float | None = None, size=(960, 540)) -> Path:
