@@ -69,6 +69,14 @@ class ShowcaseRenderer(StageRenderer):
         pr = self.pyrender
         hints = render_hints(self.stage) or {"follow": [], "ground": "/World/Ground"}
         self.yfov = yfov
+        # lights kept from frame to frame: pyrender allocates a light's shadow map once
+        self.sun = pr.DirectionalLight(color=(1.0, 0.95, 0.85), intensity=3.0)
+        # the sky's fill: a point light (pyrender shadows every directional light, at 36 taps a pixel)
+        self.fill = pr.PointLight(color=(0.55, 0.65, 1.0), intensity=1.0)
+        # droplets as icosahedra: the shadow pass draws every one of them again
+        import trimesh
+
+        self.sphere = trimesh.creation.icosphere(subdivisions=0, radius=1.0)
         fps = self.stage.GetTimeCodesPerSecond() or 24.0
         self.times = np.arange(self.t0, self.t1 + 0.5)
         # the followed prims' centroids over time
@@ -203,12 +211,9 @@ class ShowcaseRenderer(StageRenderer):
         cam = pr.PerspectiveCamera(yfov=self.yfov, aspectRatio=self.size[0] / self.size[1], znear=0.05, zfar=60 * d)
         scene.add(cam, pose=pose)
         sun = _look_at(tgt + np.array([3.0, 7.0, 2.0]), tgt)
-        scene.add(pr.DirectionalLight(color=(1.0, 0.95, 0.85), intensity=3.0), pose=sun)
-        # the sky's fill: a point light (pyrender shadows every directional light, at 36 taps a pixel)
-        scene.add(
-            pr.PointLight(color=(0.55, 0.65, 1.0), intensity=6.0 * d * d),
-            pose=_look_at(tgt + d * np.array([-1.0, 1.2, -0.8]), tgt),
-        )
+        scene.add(self.sun, pose=sun)
+        self.fill.intensity = 6.0 * d * d
+        scene.add(self.fill, pose=_look_at(tgt + d * np.array([-1.0, 1.2, -0.8]), tgt))
         flags = pr.RenderFlags.RGBA | pr.RenderFlags.SHADOWS_DIRECTIONAL
         color, depth = self.renderer.render(scene, flags=flags)
         rgb = color[..., :3].astype(np.float32) / 255.0

@@ -166,7 +166,8 @@ STYLES: dict = {}
 
 def make_renderer(usd, size=(960, 540)) -> StageRenderer:
     """The renderer a file asks for (its ``warpanim:render`` style, see :data:`STYLES`), else :class:`StageRenderer`."""
-    hints = open_stage(usd).GetRootLayer().customLayerData.get("warpanim:render") or {}
+    stage = open_stage(usd)
+    hints = stage.GetRootLayer().customLayerData.get("warpanim:render") or {}
     return STYLES.get(hints.get("style"), StageRenderer)(usd, size)
 
 
