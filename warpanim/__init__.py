@@ -253,3 +253,24 @@ __all__ = [
     "read_usd_skel",
     "write_usd_skel",
 ]
+
+# -- locomotion (issue 13, gait branch): analytic two-bone IK, gaits, walkers, built-in creatures
+from .gait import Gait, GaitSchedule, Heightfield, Path, Walker, creature_walker, wasp_walker  # noqa: E402
+from .gait import preset as gait_preset  # noqa: E402
+from .ik.two_bone import TwoBoneIK, two_bone  # noqa: E402
+from .rig.creatures import Creature, creature  # noqa: E402
+
+__all__ += [
+    "Creature",
+    "Gait",
+    "GaitSchedule",
+    "Heightfield",
+    "Path",
+    "TwoBoneIK",
+    "Walker",
+    "creature",
+    "creature_walker",
+    "gait_preset",
+    "two_bone",
+    "wasp_walker",
+]
