@@ -7,7 +7,7 @@ and its legs posed by two-bone IK. The cape is cloth pinned along the top of
 the thorax (moving pins from FK each frame) that drapes over capsules around
 the thorax and the abdomen. The fountain sprays on a flat patch in the middle
 of the rolling ground. When the course files are found (``data_dir`` or
-``WARPANIM_CSE169_DATA``) the course wasp walks a wider loop with the tripod
+``WARPANIM_CSE169_DATA``) the course wasp walks an inner loop with the tripod
 gait too. The file asks ``warpanim render`` for the showcase look (sky,
 checkered ground, shadows, a camera following the hexapod).
 """
@@ -44,7 +44,7 @@ class Config(SceneConfig):
     data_dir: str | None = None
 
 
-def showcase_terrain(size=26.0, cell=0.2, amplitude=0.14, flat=1.6, seed=2, device=None) -> Heightfield:
+def showcase_terrain(size=60.0, cell=0.2, amplitude=0.14, flat=1.6, seed=2, device=None) -> Heightfield:
     """Rolling hills, flattened (smoothly) to height 0 within ``flat`` m of the origin."""
     h = Heightfield.hills(size=size, cell=cell, amplitude=amplitude, wavelength=3.5, seed=seed, device=device)
     n = h.heights.shape[0]
@@ -79,7 +79,7 @@ class Showcase(Scene):
             if d is not None:
                 sk = wa.read_skel(d / "wasp.skel", device=dev)
                 self.wasp_skin = wa.read_skin(d / "wasp.skin", sk)
-                wpath = loop(1.9 * cfg.radius, 1.6 * cfg.radius, 0.05, phase=2.0)
+                wpath = loop(0.72 * cfg.radius, 0.62 * cfg.radius, 0.04, phase=0.5)
                 q0, q1 = wpath.at(0.0), wpath.at(0.05)
                 ws = [(q0[0], q0[1], math.atan2(q1[0] - q0[0], q1[1] - q0[1]))]
                 self.wasp = wasp_walker(sk, self.wasp_skin, "tripod", terrain=self.terrain, start=ws)
@@ -159,7 +159,8 @@ class Showcase(Scene):
             )
         if self.fountain is not None:
             self.fountain_track = cache.points("/World/Fountain")
-        set_render_hints(cache, [self.track.baked_path], ground="/World/Ground")
+        follow = [self.track.baked_path] + ([self.wasp_track.baked_path] if self.wasp is not None else [])
+        set_render_hints(cache, follow, ground="/World/Ground")
 
     def speed_at(self, t: float) -> float:
         v = self.SPEEDS[0][1]

@@ -120,7 +120,7 @@ class ShowcaseRenderer(StageRenderer):
         heading = np.unwrap(np.where(np.hypot(vel[:, 0], vel[:, 2]) > 1e-4, heading, 0.0))
         self.heading = smooth(heading[:, None])[:, 0]
         body = float(np.percentile(sizes, 90))
-        self.distance = smooth((2.6 * body + 1.6 * spreads + 1.0)[:, None])[:, 0]
+        self.distance = smooth((2.0 * body + 1.3 * spreads + 0.6)[:, None])[:, 0]
         self.view_angle = view_angle
         # the ground: static, cropped around the target each frame
         g = self.stage.GetPrimAtPath(hints["ground"])
@@ -152,8 +152,8 @@ class ShowcaseRenderer(StageRenderer):
         tgt = self.target[i]
         az = self.heading[i] + self.view_angle
         d = self.distance[i]
-        eye = tgt + d * np.array([np.sin(az) * 0.93, 0.34, np.cos(az) * 0.93])
-        return _look_at(eye, tgt + [0.0, -0.05 * d, 0.0]), tgt, d
+        eye = tgt + d * np.array([np.sin(az) * 0.96, 0.24, np.cos(az) * 0.96])
+        return _look_at(eye, tgt + [0.0, 0.04 * d, 0.0]), tgt, d
 
     def _mesh_node(self, g):
         import trimesh
@@ -219,7 +219,7 @@ class ShowcaseRenderer(StageRenderer):
         rgb = color[..., :3].astype(np.float32) / 255.0
         a = color[..., 3:4].astype(np.float32) / 255.0
         # aerial perspective: far ground fades into the horizon colour, hiding the cropped edge
-        fog = (1.0 - np.exp(-((depth / (2.2 * d)) ** 2)))[..., None].astype(np.float32)
+        fog = (1.0 - np.exp(-((depth / (1.7 * d)) ** 2)))[..., None].astype(np.float32)
         rgb = rgb * (1 - fog) + SKY_HORIZON.astype(np.float32) * fog
         look = -pose[:3, 2]
         out = rgb * a + sky(self.size, -np.arcsin(np.clip(look[1], -1, 1)), self.yfov) * (1 - a)
