@@ -31,10 +31,7 @@ class WalkerTrack:
 
     def write(self, frame: int) -> None:
         w = self.walker
-        if w.count == 1:
-            self.track.write_rig(frame, self.rig.evaluate_device(w.dofs))
-        else:
-            self.track.write_rig(frame, self.rig.evaluate_device(w.dofs), instance=self.instance)
+        self.track.write_rig(frame, self.rig.evaluate_device(w.dofs), instance=self.instance)
         self.gait_attr.write(frame, w.gait_names()[self.instance])
 
 
