@@ -80,7 +80,10 @@ class Gaits(Scene):
         write_terrain(cache, self.terrain, stride=2)
         for a in self.actors:
             a["track"] = WalkerTrack(cache, a["walker"], a["creature"].skin, a["name"], color=a["creature"].color)
-        set_render_hints(cache, [a["track"].baked_path for a in self.actors], ground="/World/Ground")
+        tracks = [a["track"] for a in self.actors]
+        set_render_hints(
+            cache, [t.baked_path for t in tracks], captions=[t.gait_caption for t in tracks], ground="/World/Ground"
+        )
 
     def advance(self, frame: int) -> None:
         t = frame * self.frame_dt

@@ -159,8 +159,10 @@ class Showcase(Scene):
             )
         if self.fountain is not None:
             self.fountain_track = cache.points("/World/Fountain")
-        follow = [self.track.baked_path] + ([self.wasp_track.baked_path] if self.wasp is not None else [])
-        set_render_hints(cache, follow, ground="/World/Ground")
+        tracks = [self.track] + ([self.wasp_track] if self.wasp is not None else [])
+        set_render_hints(
+            cache, [t.baked_path for t in tracks], captions=[t.gait_caption for t in tracks], ground="/World/Ground"
+        )
 
     def speed_at(self, t: float) -> float:
         v = self.SPEEDS[0][1]

@@ -30,6 +30,7 @@ def test_gaits_scene_writes_both_skinned_creatures_with_their_gaits(tmp_path):
     assert {"wave", "ripple", "tripod"} <= seen  # 0.1 s per gait at 24 fps: each in turn
     hints = stage.GetRootLayer().customLayerData["warpanim:render"]
     assert hints["style"] == "showcase" and list(hints["follow"]) == ["/World/QuadrupedBaked", "/World/HexapodBaked"]
+    assert list(hints["captions"]) == ["/World/Quadruped.warpanim:gait", "/World/Hexapod.warpanim:gait"]
 
 
 def test_showcase_scene_renders_with_sky_checker_ground_and_shadow(tmp_path):
@@ -48,10 +49,16 @@ def test_showcase_scene_renders_with_sky_checker_ground_and_shadow(tmp_path):
     try:
         assert isinstance(r, ShowcaseRenderer)
         img = r.render(5.0).astype(float)
+        assert [name for name, _ in r.captions] == ["Hexapod"]
+        r.captions = []
+        bare = r.render(5.0).astype(float)
     finally:
         r.close()
     top = img[:5].mean((0, 1))
     assert top[2] > top[0] + 20  # blue sky at the top
+    # the caption ("Hexapod: wave") is drawn in the top-left corner and nowhere else
+    changed = np.abs(img - bare).max(-1) > 0
+    assert changed[:20, :80].mean() > 0.3 and not changed[30:].any() and not changed[:, 100:].any()
     bottom = img[-30:]
     assert bottom.std() > 8  # the checker shows on the ground near the camera
     # the camera follows the hexapod: its colour is in the middle of the frame

@@ -29,6 +29,10 @@ class WalkerTrack:
     def baked_path(self) -> str:
         return f"/World/{self.name}Baked"
 
+    @property
+    def gait_caption(self) -> str:
+        return f"/World/{self.name}.warpanim:gait"
+
     def write(self, frame: int) -> None:
         w = self.walker
         self.track.write_rig(frame, self.rig.evaluate_device(w.dofs), instance=self.instance)
@@ -41,10 +45,16 @@ def write_terrain(cache, terrain, path: str = "/World/Ground", stride: int = 1, 
     return cache.static_mesh(path, pts, np.full(len(tris), 3), tris.reshape(-1), color=color)
 
 
-def set_render_hints(cache, follow, style: str = "showcase", **extra) -> None:
+def set_render_hints(cache, follow, style: str = "showcase", captions=(), **extra) -> None:
     """Tell :mod:`warpanim.render` how to draw this file: the showcase look, following ``follow``
-    (prim paths whose points the camera tracks)."""
+    (prim paths whose points the camera tracks), with ``captions`` (``"/prim.attribute"`` paths of
+    time-sampled strings, e.g. each walker's ``warpanim:gait``) written in a corner."""
     layer = cache.stage.GetRootLayer()
     data = dict(layer.customLayerData)
-    data["warpanim:render"] = {"style": style, "follow": Vt.StringArray(list(follow)), **extra}
+    data["warpanim:render"] = {
+        "style": style,
+        "follow": Vt.StringArray(list(follow)),
+        "captions": Vt.StringArray(list(captions)),
+        **extra,
+    }
     layer.customLayerData = data

@@ -24,7 +24,11 @@ def render_hints(stage) -> dict | None:
     d = stage.GetRootLayer().customLayerData.get("warpanim:render")
     if not d or d.get("style") != "showcase":
         return None
-    return {"follow": [str(p) for p in d.get("follow", [])], "ground": str(d.get("ground", "/World/Ground"))}
+    return {
+        "follow": [str(p) for p in d.get("follow", [])],
+        "captions": [str(p) for p in d.get("captions", [])],
+        "ground": str(d.get("ground", "/World/Ground")),
+    }
 
 
 def checker_texture(size: int = 256, squares: int = 2, line: float = 0.012):
@@ -67,7 +71,13 @@ class ShowcaseRenderer(StageRenderer):
         from pxr import Usd, UsdGeom
 
         pr = self.pyrender
-        hints = render_hints(self.stage) or {"follow": [], "ground": "/World/Ground"}
+        hints = render_hints(self.stage) or {"follow": [], "captions": [], "ground": "/World/Ground"}
+        self.captions = []
+        for c in hints["captions"]:
+            prim_path, _, attr = c.partition(".")
+            prim = self.stage.GetPrimAtPath(prim_path)
+            if prim and prim.GetAttribute(attr):
+                self.captions.append((prim.GetName(), prim.GetAttribute(attr)))
         self.yfov = yfov
         # lights kept from frame to frame: pyrender allocates a light's shadow map once
         self.sun = pr.DirectionalLight(color=(1.0, 0.95, 0.85), intensity=3.0)
@@ -223,7 +233,27 @@ class ShowcaseRenderer(StageRenderer):
         rgb = rgb * (1 - fog) + SKY_HORIZON.astype(np.float32) * fog
         look = -pose[:3, 2]
         out = rgb * a + sky(self.size, -np.arcsin(np.clip(look[1], -1, 1)), self.yfov) * (1 - a)
-        return np.ascontiguousarray((np.clip(out, 0, 1) * 255).astype(np.uint8))
+        img = np.ascontiguousarray((np.clip(out, 0, 1) * 255).astype(np.uint8))
+        return self._caption(img, time) if self.captions else img
+
+    def _caption(self, img, time: float):
+        """Each caption attribute's value at ``time`` ("Hexapod: tripod") in the top-left corner."""
+        from PIL import Image, ImageDraw, ImageFont  # pillow comes with imageio
+        from pxr import Usd
+
+        lines = [f"{name}: {str(attr.Get(Usd.TimeCode(time)) or '').replace('_', ' ')}" for name, attr in self.captions]
+        h = self.size[1]
+        font = ImageFont.load_default(size=max(12, h // 24))
+        im = Image.fromarray(img)
+        draw = ImageDraw.Draw(im, "RGBA")
+        pad, step = h // 40, int(h / 24 * 1.35)
+        width = max(draw.textlength(t, font=font) for t in lines)
+        draw.rounded_rectangle(
+            (pad, pad, 3 * pad + width, 2 * pad + step * len(lines)), radius=pad, fill=(20, 28, 40, 140)
+        )
+        for k, t in enumerate(lines):
+            draw.text((2 * pad, 1.5 * pad + k * step), t, font=font, fill=(245, 245, 240, 255))
+        return np.asarray(im)
 
 
 STYLES["showcase"] = ShowcaseRenderer
