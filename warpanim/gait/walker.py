@@ -487,12 +487,9 @@ class Walker:
 
     def foot_ends(self) -> np.ndarray:
         """The foot ends where FK puts them ``[N, L, 3]`` (m, world)."""
-        w = self.skeleton.fk_device(self.dofs).numpy().astype(np.float64)
-        out = np.empty((self.count, len(self.legs), 3))
-        for i, leg in enumerate(self.legs):  # L legs, not per frame in the walker itself
-            m = w[:, leg.knee]
-            out[:, i] = np.einsum("nab,b->na", m[:, :3, :3], leg.end) + m[:, :3, 3]
-        return out
+        w = self.skeleton.fk_device(self.dofs).numpy().astype(np.float64)[:, [leg.knee for leg in self.legs]]
+        ends = np.array([leg.end for leg in self.legs])
+        return np.einsum("nlab,lb->nla", w[..., :3, :3], ends) + w[..., :3, 3]
 
     def gait_names(self) -> list[str]:
         """The gait each walker is blending toward."""
