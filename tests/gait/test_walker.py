@@ -146,6 +146,8 @@ def test_bad_walker_input_is_refused():
         wk.step(0.0)
     with pytest.raises(ValidationError, match="set_gait"):
         wk.set_gait("gallop")
+    with pytest.raises(ValidationError, match="start must be 2 finite"):
+        creature_walker(c, count=2, start=[(0, 0, 0)])
     with pytest.raises(ValidationError, match="differ from the legs"):
         creature_walker(c, gaits="trot")
     with pytest.raises(ValidationError, match="not finite"):

@@ -281,7 +281,9 @@ class Walker:
         self._g_lift = np.array([g.swing_height for g in G])
         dev = self.device
         # state
-        st = np.zeros((N, 3)) if start is None else np.asarray(start, float).reshape(N, 3)
+        st = np.zeros((N, 3)) if start is None else np.asarray(start, float)
+        if st.shape != (N, 3) or not np.all(np.isfinite(st)):
+            raise ValidationError(f"Walker: start must be {N} finite (x, z, yaw) rows, got shape {st.shape}")
         self.time = 0.0
         self.xz = st[:, :2].copy()
         self.yaw = st[:, 2].copy()
