@@ -71,3 +71,12 @@ def test_showcase_scene_renders_with_sky_checker_ground_and_shadow(tmp_path):
 def test_scene_modules_have_config_and_build(name):
     mod = load_scene_module(name)
     assert hasattr(mod, "Config") and callable(mod.build)
+
+
+def test_showcase_needs_no_course_files_and_adds_the_wasp_when_given(monkeypatch, cse169):
+    mod = load_scene_module("showcase")
+    monkeypatch.delenv("WARPANIM_CSE169_DATA", raising=False)
+    alone = mod.build(mod.Config(device="cpu", fountain=False, cape=False))
+    assert alone.wasp is None and alone.walker.count == 1
+    both = mod.build(mod.Config(device="cpu", fountain=False, cape=False, data_dir=str(cse169)))
+    assert both.wasp is not None and [leg.name for leg in both.wasp.legs] == ["L1", "L2", "L3", "R1", "R2", "R3"]
