@@ -159,12 +159,24 @@ class StageRenderer:
         self.renderer.delete()
 
 
+STYLES: dict = {}
+"""Renderer classes by style name; a file asks for one in ``customLayerData["warpanim:render"]["style"]``
+(``warpanim.render.showcase`` registers ``"showcase"``)."""
+
+
+def make_renderer(usd, size=(960, 540)) -> StageRenderer:
+    """The renderer a file asks for (its ``warpanim:render`` style, see :data:`STYLES`), else :class:`StageRenderer`."""
+    stage = open_stage(usd)
+    hints = stage.GetRootLayer().customLayerData.get("warpanim:render") or {}
+    return STYLES.get(hints.get("style"), StageRenderer)(usd, size)
+
+
 def render_image(usd, out, frame: float | None = None, size=(960, 540)) -> Path:
     """Render one frame (default: the last) of ``usd`` to the PNG ``out``."""
     import imageio.v3 as iio
 
     out = Path(out)
-    r = StageRenderer(usd, size)
+    r = make_renderer(usd, size)
     try:
         t = r.t1 if frame is None else float(frame)
         if not (r.t0 <= t <= r.t1):
@@ -184,7 +196,7 @@ def render_video(usd, out, size=(960, 540), fps: float | None = None, progress: 
     import imageio
 
     out = Path(out)
-    r = StageRenderer(usd, size)
+    r = make_renderer(usd, size)
     fps = fps or r.stage.GetTimeCodesPerSecond() or 24.0
     times = np.arange(r.t0, r.t1 + 0.5)
     if progress:
