@@ -1,0 +1,430 @@
+"""Batched numerical IK: one thread per character runs its whole iteration loop.
+
+The course's basic Jacobian technique (CSE169 review, "IK: Basic Jacobian
+Technique"): ``while e is far from g: J(e, phi); de = beta (g - e); dphi = J^-1 de;
+phi += dphi``, with ``J^-1`` one of
+
+* ``METHOD_TRANSPOSE``: ``dphi = alpha J^T de``, ``alpha = <de, J J^T de> / |J J^T de|^2``
+  (Buss 2004, eq. 7);
+* ``METHOD_PINV``: ``dphi = J^T (J J^T)^+ de`` with ``J J^T = U S^2 U^T`` from an in-kernel
+  Jacobi eigen-decomposition; singular values ``s_i < threshold * s_max`` count as zero
+  (the SVD pseudo-inverse: ``J^+ = V S^+ U^T = J^T U S^+2 U^T``);
+* ``METHOD_DLS``: ``dphi = J^T (J J^T + lambda^2 I)^-1 de`` (Buss 2004, eq. 11), by an
+  in-kernel Cholesky solve; the adaptive option sets ``lambda^2 = (1 - (s_min/eps)^2)
+  lambda_max^2`` below ``s_min < eps`` and 0 above (Maciejewski & Klein 1988);
+
+or ``METHOD_CCD``: sweep the DOFs from the effector to the root, each turned by the
+angle ``atan2(sum w a.(u x v), sum w u.v)`` that minimises its goals' weighted squared
+error exactly (u, v: effector and goal about the pivot, projected on the axis' plane).
+
+Step control: ``|de|`` per goal at most ``max_step`` (m) and ``max_angle`` (rad); every
+rotation DOF's change at most ``max_angle`` per iteration (the whole step is scaled);
+values clamp to the limits, and a DOF at a limit whose descent direction ``(J^T de)_k``
+points out of range is dropped from the Jacobian. Stopping (the course's three rules):
+``REACHED`` when every goal is within tolerance, ``STUCK`` when the weighted squared
+error has not dropped by ``stuck_tolerance`` (relative) in ``patience`` iterations,
+``MAX_ITERATIONS`` otherwise.
+"""
+
+import warp as wp
+
+from .ik_common import (
+    IKChain,
+    chain_fk,
+    cholesky_solve,
+    dof_frame,
+    goal_rotation_error,
+    jacobi_eigen,
+)
+from .skeleton import DOF_ROTATE, SkeletonModel
+
+wp.set_module_options({"enable_backward": False})
+
+METHOD_TRANSPOSE = 0
+METHOD_PINV = 1
+METHOD_DLS = 2
+METHOD_CCD = 3
+
+REACHED = 0
+STUCK = 1
+MAX_ITERATIONS = 2
+
+# rows of the per-thread vector scratch
+V_RES = 0
+V_STEP = 1
+V_TMP = 2
+V_SOL = 3
+
+
+@wp.struct
+class IKParams:
+    method: int
+    max_iterations: int
+    tolerance: float
+    angle_tolerance: float
+    beta: float
+    max_step: float
+    max_angle: float
+    damping: float
+    adaptive: int
+    threshold: float
+    stuck_tolerance: float
+    patience: int
+
+
+@wp.struct
+class IKScratch:
+    """Per-thread working memory (first index: the instance)."""
+
+    world: wp.array2d(dtype=wp.transform)
+    jac: wp.array3d(dtype=float)
+    mat: wp.array3d(dtype=float)
+    evec: wp.array3d(dtype=float)
+    vec: wp.array3d(dtype=float)
+    dphi: wp.array2d(dtype=float)
+    eff_pos: wp.array2d(dtype=wp.vec3)
+    eff_rot: wp.array2d(dtype=wp.quat)
+
+
+@wp.func
+def residual(
+    chain: IKChain,
+    params: IKParams,
+    t_pos: wp.array2d(dtype=wp.vec3),
+    t_rot: wp.array2d(dtype=wp.quat),
+    s: IKScratch,
+    n: int,
+):
+    """Fill ``vec[n, V_RES]`` with the weighted residual and ``vec[n, V_STEP]`` with the
+    clamped step ``de``; return (weighted squared error, max position error (m),
+    max orientation error (rad))."""
+    obj = float(0.0)
+    perr = float(0.0)
+    rerr = float(0.0)
+    for g in range(chain.goal_joint.shape[0]):
+        w = s.world[n, chain.goal_joint[g]]
+        p = wp.transform_point(w, chain.goal_offset[g])
+        q = wp.transform_get_rotation(w)
+        s.eff_pos[n, g] = p
+        s.eff_rot[n, g] = q
+        sw = wp.sqrt(chain.goal_weight[g])
+        dp = t_pos[n, g] - p
+        if chain.goal_weight[g] > 0.0:
+            perr = wp.max(perr, wp.length(dp))
+        else:
+            dp = wp.vec3(0.0)
+        st = params.beta * dp
+        ls = wp.length(st)
+        if ls > params.max_step:
+            st = st * (params.max_step / ls)
+        for k in range(3):
+            s.vec[n, V_RES, 3 * g + k] = sw * dp[k]
+            s.vec[n, V_STEP, 3 * g + k] = sw * st[k]
+        obj += chain.goal_weight[g] * wp.dot(dp, dp)
+        r0 = chain.goal_rot_row[g]
+        if r0 >= 0:
+            dr = goal_rotation_error(chain, g, q, p, t_pos[n, g], t_rot[n, g])
+            rerr = wp.max(rerr, wp.length(dr))
+            swr = wp.sqrt(chain.goal_rot_weight[g])
+            sr = params.beta * dr
+            lr = wp.length(sr)
+            if lr > params.max_angle:
+                sr = sr * (params.max_angle / lr)
+            for k in range(3):
+                s.vec[n, V_RES, r0 + k] = swr * dr[k]
+                s.vec[n, V_STEP, r0 + k] = swr * sr[k]
+            obj += chain.goal_rot_weight[g] * wp.dot(dr, dr)
+    return obj, perr, rerr
+
+
+@wp.func
+def build_jacobian(skel: SkeletonModel, chain: IKChain, dofs: wp.array2d(dtype=float), s: IKScratch, n: int):
+    """``jac[n, r, a]``: the weighted Jacobian of every goal row r by active DOF a,
+    from the effector positions in ``eff_pos`` and the world transforms in ``world``."""
+    for a in range(chain.dofs.shape[0]):
+        d = chain.dofs[a]
+        axis, pivot = dof_frame(skel, dofs, n, d, chain.dof_joint[a], s.world)
+        rot = skel.dof_kind[d] == DOF_ROTATE
+        for r in range(chain.rows):
+            s.jac[n, r, a] = 0.0
+        for g in range(chain.goal_joint.shape[0]):
+            if chain.affects[g, a] != 0:
+                col = axis
+                if rot:
+                    col = wp.cross(axis, s.eff_pos[n, g] - pivot)
+                sw = wp.sqrt(chain.goal_weight[g])
+                for k in range(3):
+                    s.jac[n, 3 * g + k, a] = sw * col[k]
+                r0 = chain.goal_rot_row[g]
+                if r0 >= 0 and rot:
+                    swr = wp.sqrt(chain.goal_rot_weight[g])
+                    for k in range(3):
+                        s.jac[n, r0 + k, a] = swr * axis[k]
+
+
+@wp.func
+def drop_clamped(skel: SkeletonModel, chain: IKChain, dofs: wp.array2d(dtype=float), s: IKScratch, n: int):
+    """Zero the Jacobian columns of DOFs at a limit whose descent direction points out;
+    leave ``J^T de`` in ``dphi[n]``."""
+    m = chain.rows
+    for a in range(chain.dofs.shape[0]):
+        d = chain.dofs[a]
+        gr = float(0.0)
+        for r in range(m):
+            gr += s.jac[n, r, a] * s.vec[n, V_STEP, r]
+        v = dofs[n, d]
+        if (v <= skel.dof_min[d] and gr < 0.0) or (v >= skel.dof_max[d] and gr > 0.0):
+            for r in range(m):
+                s.jac[n, r, a] = 0.0
+            gr = 0.0
+        s.dphi[n, a] = gr
+
+
+@wp.func
+def dls_or_pinv(chain: IKChain, params: IKParams, s: IKScratch, n: int):
+    """``dphi[n] = J^T y`` with ``y`` from ``(J J^T + lambda^2 I) y = de`` or ``(J J^T)^+ de``."""
+    A = chain.dofs.shape[0]
+    m = chain.rows
+    # M = J J^T
+    for r in range(m):
+        for c in range(r, m):
+            acc = float(0.0)
+            for a in range(A):
+                acc += s.jac[n, r, a] * s.jac[n, c, a]
+            s.mat[n, r, c] = acc
+            s.mat[n, c, r] = acc
+    if params.method == METHOD_DLS and params.adaptive == 0:
+        lam2 = params.damping * params.damping
+        for r in range(m):
+            s.mat[n, r, r] = s.mat[n, r, r] + lam2
+        cholesky_solve(s.mat, s.vec, n, m, V_STEP, V_TMP, V_SOL)
+    else:
+        jacobi_eigen(s.mat, s.evec, n, m)
+        smax = float(0.0)
+        smin = float(1.0e30)
+        for i in range(m):
+            ev = wp.sqrt(wp.max(s.mat[n, i, i], 0.0))
+            smax = wp.max(smax, ev)
+            smin = wp.min(smin, ev)
+        lam2 = float(0.0)
+        cut = params.threshold * smax
+        if params.method == METHOD_DLS:
+            # adaptive damping: only near a singularity (s_min below eps = threshold * s_max)
+            cut = 0.0
+            if smin < params.threshold * smax:
+                ratio = smin / (params.threshold * smax)
+                lam2 = (1.0 - ratio * ratio) * params.damping * params.damping
+        for r in range(m):
+            s.vec[n, V_SOL, r] = 0.0
+        for i in range(m):
+            ev = wp.max(s.mat[n, i, i], 0.0)
+            if wp.sqrt(ev) > cut and ev + lam2 > 1.0e-30:
+                proj = float(0.0)
+                for r in range(m):
+                    proj += s.evec[n, r, i] * s.vec[n, V_STEP, r]
+                proj = proj / (ev + lam2)
+                for r in range(m):
+                    s.vec[n, V_SOL, r] = s.vec[n, V_SOL, r] + proj * s.evec[n, r, i]
+    for a in range(A):
+        acc = float(0.0)
+        for r in range(m):
+            acc += s.jac[n, r, a] * s.vec[n, V_SOL, r]
+        s.dphi[n, a] = acc
+
+
+@wp.func
+def jacobian_step(
+    skel: SkeletonModel, chain: IKChain, params: IKParams, dofs: wp.array2d(dtype=float), s: IKScratch, n: int
+):
+    """``dphi[n]`` for one Jacobian-method iteration (transpose, pseudo-inverse or DLS)."""
+    A = chain.dofs.shape[0]
+    m = chain.rows
+    build_jacobian(skel, chain, dofs, s, n)
+    drop_clamped(skel, chain, dofs, s, n)
+    if params.method == METHOD_TRANSPOSE:
+        # v = J J^T de = J g; alpha = <de, v> / <v, v>
+        num = float(0.0)
+        den = float(0.0)
+        for r in range(m):
+            vr = float(0.0)
+            for a in range(A):
+                vr += s.jac[n, r, a] * s.dphi[n, a]
+            num += s.vec[n, V_STEP, r] * vr
+            den += vr * vr
+        alpha = float(0.0)
+        if den > 1.0e-30:
+            alpha = num / den
+        for a in range(A):
+            s.dphi[n, a] = alpha * s.dphi[n, a]
+    else:
+        dls_or_pinv(chain, params, s, n)
+
+
+@wp.func
+def apply_step(
+    skel: SkeletonModel, chain: IKChain, params: IKParams, dofs: wp.array2d(dtype=float), s: IKScratch, n: int
+):
+    """``phi += dphi``, scaled so no rotation moves more than ``max_angle`` and no
+    translation more than ``max_step``, then clamped to the limits."""
+    scale = float(1.0)
+    for a in range(chain.dofs.shape[0]):
+        d = chain.dofs[a]
+        lim = params.max_step
+        if skel.dof_kind[d] == DOF_ROTATE:
+            lim = params.max_angle
+        x = wp.abs(s.dphi[n, a]) * scale
+        if x > lim:
+            scale = scale * lim / x
+    for a in range(chain.dofs.shape[0]):
+        d = chain.dofs[a]
+        dofs[n, d] = wp.clamp(dofs[n, d] + scale * s.dphi[n, a], skel.dof_min[d], skel.dof_max[d])
+
+
+@wp.func
+def ccd_sweep(
+    skel: SkeletonModel,
+    chain: IKChain,
+    params: IKParams,
+    dofs: wp.array2d(dtype=float),
+    t_pos: wp.array2d(dtype=wp.vec3),
+    t_rot: wp.array2d(dtype=wp.quat),
+    s: IKScratch,
+    n: int,
+):
+    """One CCD iteration: every active DOF from the effector end to the root, each set by
+    inverse trigonometry; effectors follow each turn, so ``world`` is read only for
+    joints whose DOFs are not yet visited (the sweep order guarantees it)."""
+    G = chain.goal_joint.shape[0]
+    for o in range(chain.order.shape[0]):
+        a = chain.order[o]
+        d = chain.dofs[a]
+        axis, pivot = dof_frame(skel, dofs, n, d, chain.dof_joint[a], s.world)
+        old = dofs[n, d]
+        if skel.dof_kind[d] == DOF_ROTATE:
+            sn = float(0.0)
+            cs = float(0.0)
+            for g in range(G):
+                if chain.affects[g, a] != 0:
+                    wpos = chain.goal_weight[g]
+                    if wpos > 0.0:
+                        u = s.eff_pos[n, g] - pivot
+                        v = t_pos[n, g] - pivot
+                        u = u - axis * wp.dot(axis, u)
+                        v = v - axis * wp.dot(axis, v)
+                        sn += wpos * wp.dot(axis, wp.cross(u, v))
+                        cs += wpos * wp.dot(u, v)
+                    wr = chain.goal_rot_weight[g]
+                    if chain.goal_rot_row[g] >= 0 and wr > 0.0:
+                        aim = chain.goal_aim[g]
+                        if wp.length(aim) > 0.0:
+                            u = wp.quat_rotate(s.eff_rot[n, g], aim)
+                            v = t_pos[n, g] - s.eff_pos[n, g]
+                            if wp.length(v) > 1.0e-9:
+                                v = wp.normalize(v)
+                            u = u - axis * wp.dot(axis, u)
+                            v = v - axis * wp.dot(axis, v)
+                            sn += wr * wp.dot(axis, wp.cross(u, v))
+                            cs += wr * wp.dot(u, v)
+                        else:
+                            for k in range(3):
+                                e_k = wp.vec3(0.0)
+                                e_k[k] = 1.0
+                                u = wp.quat_rotate(s.eff_rot[n, g], e_k)
+                                v = wp.quat_rotate(t_rot[n, g], e_k)
+                                u = u - axis * wp.dot(axis, u)
+                                v = v - axis * wp.dot(axis, v)
+                                sn += wr * wp.dot(axis, wp.cross(u, v))
+                                cs += wr * wp.dot(u, v)
+            ang = wp.atan2(sn, cs)
+            ang = wp.clamp(ang, -params.max_angle, params.max_angle)
+            new = wp.clamp(old + ang, skel.dof_min[d], skel.dof_max[d])
+            dofs[n, d] = new
+            turn = wp.quat_from_axis_angle(axis, new - old)
+            for g in range(G):
+                if chain.affects[g, a] != 0:
+                    s.eff_pos[n, g] = pivot + wp.quat_rotate(turn, s.eff_pos[n, g] - pivot)
+                    s.eff_rot[n, g] = turn * s.eff_rot[n, g]
+        else:
+            num = float(0.0)
+            den = float(0.0)
+            for g in range(G):
+                if chain.affects[g, a] != 0 and chain.goal_weight[g] > 0.0:
+                    num += chain.goal_weight[g] * wp.dot(axis, t_pos[n, g] - s.eff_pos[n, g])
+                    den += chain.goal_weight[g]
+            if den > 0.0:
+                step = wp.clamp(num / den, -params.max_step, params.max_step)
+                new = wp.clamp(old + step, skel.dof_min[d], skel.dof_max[d])
+                dofs[n, d] = new
+                for g in range(G):
+                    if chain.affects[g, a] != 0:
+                        s.eff_pos[n, g] = s.eff_pos[n, g] + axis * (new - old)
+
+
+@wp.kernel
+def ik_solve(
+    skel: SkeletonModel,
+    chain: IKChain,
+    params: IKParams,
+    t_pos: wp.array2d(dtype=wp.vec3),
+    t_rot: wp.array2d(dtype=wp.quat),
+    dofs: wp.array2d(dtype=float),
+    s: IKScratch,
+    iterations: wp.array(dtype=wp.int32),
+    error: wp.array(dtype=float),
+    rot_error: wp.array(dtype=float),
+    reason: wp.array(dtype=wp.int32),
+):
+    """Solve instance n in place: ``dofs[n]`` in, the solved DOFs out."""
+    n = wp.tid()
+    for a in range(chain.dofs.shape[0]):
+        d = chain.dofs[a]
+        dofs[n, d] = wp.clamp(dofs[n, d], skel.dof_min[d], skel.dof_max[d])
+    it = int(0)
+    why = int(-1)
+    best = float(1.0e30)
+    since = int(0)
+    perr = float(0.0)
+    rerr = float(0.0)
+    while why < 0:
+        chain_fk(skel, chain, dofs, n, s.world)
+        obj, pe, re = residual(chain, params, t_pos, t_rot, s, n)
+        perr = pe
+        rerr = re
+        if obj < best * (1.0 - params.stuck_tolerance):
+            best = obj
+            since = 0
+        else:
+            since += 1
+        if perr <= params.tolerance and rerr <= params.angle_tolerance:
+            why = REACHED
+        elif since >= params.patience:
+            why = STUCK
+        elif it >= params.max_iterations:
+            why = MAX_ITERATIONS
+        else:
+            if params.method == METHOD_CCD:
+                ccd_sweep(skel, chain, params, dofs, t_pos, t_rot, s, n)
+            else:
+                jacobian_step(skel, chain, params, dofs, s, n)
+                apply_step(skel, chain, params, dofs, s, n)
+            it += 1
+    iterations[n] = it
+    error[n] = perr
+    rot_error[n] = rerr
+    reason[n] = why
+
+
+@wp.kernel
+def ik_jacobian(
+    skel: SkeletonModel,
+    chain: IKChain,
+    dofs: wp.array2d(dtype=float),
+    s: IKScratch,
+):
+    """The weighted goal Jacobian at ``dofs[n]`` into ``s.jac[n]`` (for tests and tools)."""
+    n = wp.tid()
+    chain_fk(skel, chain, dofs, n, s.world)
+    for g in range(chain.goal_joint.shape[0]):
+        w = s.world[n, chain.goal_joint[g]]
+        s.eff_pos[n, g] = wp.transform_point(w, chain.goal_offset[g])
+    build_jacobian(skel, chain, dofs, s, n)
