@@ -20,7 +20,9 @@ error exactly (u, v: effector and goal about the pivot, projected on the axis' p
 Step control: ``|de|`` per goal at most ``max_step`` (m) and ``max_angle`` (rad); every
 rotation DOF's change at most ``max_angle`` per iteration (the whole step is scaled);
 values clamp to the limits, and a DOF at a limit whose descent direction ``(J^T de)_k``
-points out of range is dropped from the Jacobian. Stopping (the course's three rules):
+points out of range is dropped from the Jacobian. A Jacobian step that raises the
+weighted error is halved (up to 12 times; each try counts as an iteration), so the
+error never rises: no oscillation at singularities (a stretched chain). Stopping (the course's three rules):
 ``REACHED`` when every goal is within tolerance, ``STUCK`` when the weighted squared
 error has not dropped by ``stuck_tolerance`` (relative) in ``patience`` iterations,
 ``MAX_ITERATIONS`` otherwise.
@@ -82,6 +84,7 @@ class IKScratch:
     evec: wp.array3d(dtype=float)
     vec: wp.array3d(dtype=float)
     dphi: wp.array2d(dtype=float)
+    prev: wp.array2d(dtype=float)
     eff_pos: wp.array2d(dtype=wp.vec3)
     eff_rot: wp.array2d(dtype=wp.quat)
 
@@ -277,7 +280,19 @@ def apply_step(
             scale = scale * lim / x
     for a in range(chain.dofs.shape[0]):
         d = chain.dofs[a]
-        dofs[n, d] = wp.clamp(dofs[n, d] + scale * s.dphi[n, a], skel.dof_min[d], skel.dof_max[d])
+        v = dofs[n, d]
+        s.prev[n, a] = v
+        dofs[n, d] = wp.clamp(v + scale * s.dphi[n, a], skel.dof_min[d], skel.dof_max[d])
+        s.dphi[n, a] = dofs[n, d] - v
+
+
+@wp.func
+def halve_step(chain: IKChain, dofs: wp.array2d(dtype=float), s: IKScratch, n: int):
+    """Take back half of the last step (it raised the error): ``phi = phi_prev + dphi / 2``."""
+    for a in range(chain.dofs.shape[0]):
+        h = 0.5 * s.dphi[n, a]
+        s.dphi[n, a] = h
+        dofs[n, chain.dofs[a]] = s.prev[n, a] + h
 
 
 @wp.func
@@ -383,6 +398,9 @@ def ik_solve(
     why = int(-1)
     best = float(1.0e30)
     since = int(0)
+    last = float(1.0e30)
+    halvings = int(0)
+    pending = int(-1)
     perr = float(0.0)
     rerr = float(0.0)
     while why < 0:
@@ -390,24 +408,42 @@ def ik_solve(
         obj, pe, re = residual(chain, params, t_pos, t_rot, s, n)
         perr = pe
         rerr = re
-        if obj < best * (1.0 - params.stuck_tolerance):
-            best = obj
-            since = 0
-        else:
-            since += 1
-        if perr <= params.tolerance and rerr <= params.angle_tolerance:
-            why = REACHED
-        elif since >= params.patience:
-            why = STUCK
-        elif it >= params.max_iterations:
-            why = MAX_ITERATIONS
-        else:
-            if params.method == METHOD_CCD:
-                ccd_sweep(skel, chain, params, dofs, t_pos, t_rot, s, n)
+        if params.method != METHOD_CCD and obj > last and pending < 0:
+            # the linearised step overshot (near a singularity): backtrack, so the error
+            # never rises and nothing oscillates; out of tries or time, take the step back
+            if halvings < 12 and it < params.max_iterations:
+                halve_step(chain, dofs, s, n)
+                halvings += 1
+                it += 1
             else:
-                jacobian_step(skel, chain, params, dofs, s, n)
-                apply_step(skel, chain, params, dofs, s, n)
-            it += 1
+                for a in range(chain.dofs.shape[0]):
+                    dofs[n, chain.dofs[a]] = s.prev[n, a]
+                pending = STUCK
+                if it >= params.max_iterations:
+                    pending = MAX_ITERATIONS
+        elif pending >= 0:
+            why = pending
+        else:
+            halvings = 0
+            last = obj
+            if obj < best * (1.0 - params.stuck_tolerance):
+                best = obj
+                since = 0
+            else:
+                since += 1
+            if perr <= params.tolerance and rerr <= params.angle_tolerance:
+                why = REACHED
+            elif since >= params.patience:
+                why = STUCK
+            elif it >= params.max_iterations:
+                why = MAX_ITERATIONS
+            else:
+                if params.method == METHOD_CCD:
+                    ccd_sweep(skel, chain, params, dofs, t_pos, t_rot, s, n)
+                else:
+                    jacobian_step(skel, chain, params, dofs, s, n)
+                    apply_step(skel, chain, params, dofs, s, n)
+                it += 1
     iterations[n] = it
     error[n] = perr
     rot_error[n] = rerr

@@ -72,15 +72,29 @@ class Chain:
         rows: residual rows (3 per goal, 3 more per orientation or aim goal).
     """
 
-    def __init__(self, skeleton, goals):
+    def __init__(self, skeleton, goals, locked=()):
         if not goals:
             raise ValidationError("IK: no goals")
+        # a DOF listed in ``locked`` keeps its value (e.g. the root while the feet plant)
         self.skeleton = skeleton
         self.goals = list(goals)
         self.goal_joints = [joint_index(skeleton, g.joint) for g in self.goals]
         paths = [ancestors(skeleton, j) for j in self.goal_joints]
+        lock = set()
+        for d in locked:
+            if isinstance(d, str):
+                lock.add(skeleton.dof_index(d))
+            elif 0 <= int(d) < skeleton.num_dofs:
+                lock.add(int(d))
+            else:
+                raise ValidationError(f"locked: DOF index {d} out of range ({skeleton.num_dofs} DOFs)")
+        self.locked = sorted(lock)
+
+        def free(j):
+            return [d for d in range(skeleton.dof_start[j], skeleton.dof_start[j + 1]) if d not in lock]
+
         for g, (goal, path) in enumerate(zip(self.goals, paths)):
-            if not any(skeleton.dof_start[j + 1] > skeleton.dof_start[j] for j in path):
+            if not any(free(j) for j in path):
                 raise ValidationError(
                     f"goal {g} on joint {skeleton.joint_names[self.goal_joints[g]]!r}: no joint on its chain "
                     "to the root has a DOF, so nothing can move it"
@@ -98,7 +112,7 @@ class Chain:
                 if goal.orientation:
                     raise ValidationError(f"goal {g}: give aim or orientation, not both")
         joints = sorted({j for p in paths for j in p})
-        active = [d for j in joints for d in range(skeleton.dof_start[j], skeleton.dof_start[j + 1])]
+        active = [d for j in joints for d in free(j)]
         self.joints = joints
         self.active = np.array(active, dtype=np.int32)
         A, G = len(active), len(self.goals)

@@ -65,12 +65,13 @@ class IKSolver:
         beta: ``de = beta (g - e)``.
         max_step: the largest ``|de|`` per goal and translation change per iteration (m).
         max_angle: the largest rotation DOF change per iteration (rad).
-        damping: DLS ``lambda`` (m); default 2% of the longest goal's reach.
+        damping: DLS ``lambda`` (m); default 10% of the longest goal's reach.
         adaptive: DLS only: damp only near singularities (``lambda`` is then the maximum).
         threshold: singular values below ``threshold * s_max`` are zero (pseudo-inverse)
             or start the adaptive damping (DLS).
         stuck_tolerance, patience: "stuck" when the weighted squared error has not
             dropped by this fraction in ``patience`` iterations.
+        locked: DOF names or indices the solve leaves alone (a root while feet plant).
     """
 
     def __init__(
@@ -90,16 +91,17 @@ class IKSolver:
         threshold: float = 1e-3,
         stuck_tolerance: float = 1e-4,
         patience: int = 10,
+        locked=(),
     ):
         if method not in METHODS:
             raise ValidationError(f"method: one of {', '.join(METHODS)}, got {method!r}")
         goals = [g if isinstance(g, Goal) else Goal(g) for g in goals]
         self.skeleton = skeleton
         self.method = method
-        self.chain = Chain(skeleton, goals)
+        self.chain = Chain(skeleton, goals, locked)
         self.device = skeleton.device
         if damping is None:
-            damping = 0.02 * max(self.reach(j) for j in range(self.chain.num_goals))
+            damping = 0.1 * max(self.reach(j) for j in range(self.chain.num_goals))
         checks = dict(
             tolerance=(tolerance, False),
             angle_tolerance=(angle_tolerance, False),
@@ -195,6 +197,7 @@ class IKSolver:
             )
             s.vec = wp.zeros((n, 4, m), dtype=float, device=dev)
             s.dphi = wp.zeros((n, A), dtype=float, device=dev)
+            s.prev = wp.zeros((n, A), dtype=float, device=dev)
             s.eff_pos = wp.zeros((n, G), dtype=wp.vec3, device=dev)
             s.eff_rot = wp.zeros((n, G), dtype=wp.quat, device=dev)
             b = dict(
