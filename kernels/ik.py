@@ -10,8 +10,9 @@ phi += dphi``, with ``J^-1`` one of
   Jacobi eigen-decomposition; singular values ``s_i < threshold * s_max`` count as zero
   (the SVD pseudo-inverse: ``J^+ = V S^+ U^T = J^T U S^+2 U^T``);
 * ``METHOD_DLS``: ``dphi = J^T (J J^T + lambda^2 I)^-1 de`` (Buss 2004, eq. 11), by an
-  in-kernel Cholesky solve; the adaptive option sets ``lambda^2 = (1 - (s_min/eps)^2)
-  lambda_max^2`` below ``s_min < eps`` and 0 above (Maciejewski & Klein 1988);
+  in-kernel Cholesky solve; the adaptive option damps by the residual,
+  ``lambda = min(lambda_max, |g - e|)`` (the Levenberg-Marquardt choice of Yamashita &
+  Fukushima 2001, quadratic near the goal even where J is singular; heavy damping far away);
 
 or ``METHOD_CCD``: sweep the DOFs from the effector to the root, each turned by the
 angle ``atan2(sum w a.(u x v), sum w u.v)`` that minimises its goals' weighted squared
@@ -196,36 +197,32 @@ def dls_or_pinv(chain: IKChain, params: IKParams, s: IKScratch, n: int):
                 acc += s.jac[n, r, a] * s.jac[n, c, a]
             s.mat[n, r, c] = acc
             s.mat[n, c, r] = acc
-    if params.method == METHOD_DLS and params.adaptive == 0:
+    if params.method == METHOD_DLS:
         lam2 = params.damping * params.damping
+        if params.adaptive != 0:
+            # lambda = min(lambda_max, |r|): heavy damping far from the goal, none at it
+            r2 = float(0.0)
+            for r in range(m):
+                r2 += s.vec[n, V_RES, r] * s.vec[n, V_RES, r]
+            lam2 = wp.min(lam2, r2)
         for r in range(m):
             s.mat[n, r, r] = s.mat[n, r, r] + lam2
         cholesky_solve(s.mat, s.vec, n, m, V_STEP, V_TMP, V_SOL)
     else:
         jacobi_eigen(s.mat, s.evec, n, m)
         smax = float(0.0)
-        smin = float(1.0e30)
         for i in range(m):
-            ev = wp.sqrt(wp.max(s.mat[n, i, i], 0.0))
-            smax = wp.max(smax, ev)
-            smin = wp.min(smin, ev)
-        lam2 = float(0.0)
+            smax = wp.max(smax, wp.sqrt(wp.max(s.mat[n, i, i], 0.0)))
         cut = params.threshold * smax
-        if params.method == METHOD_DLS:
-            # adaptive damping: only near a singularity (s_min below eps = threshold * s_max)
-            cut = 0.0
-            if smin < params.threshold * smax:
-                ratio = smin / (params.threshold * smax)
-                lam2 = (1.0 - ratio * ratio) * params.damping * params.damping
         for r in range(m):
             s.vec[n, V_SOL, r] = 0.0
         for i in range(m):
             ev = wp.max(s.mat[n, i, i], 0.0)
-            if wp.sqrt(ev) > cut and ev + lam2 > 1.0e-30:
+            if wp.sqrt(ev) > cut and ev > 1.0e-30:
                 proj = float(0.0)
                 for r in range(m):
                     proj += s.evec[n, r, i] * s.vec[n, V_STEP, r]
-                proj = proj / (ev + lam2)
+                proj = proj / ev
                 for r in range(m):
                     s.vec[n, V_SOL, r] = s.vec[n, V_SOL, r] + proj * s.evec[n, r, i]
     for a in range(A):

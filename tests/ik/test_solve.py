@@ -22,12 +22,14 @@ def _random_targets(skel, joint, n, seed, scale=1.0):
     return q, positions(skel, q, joint)
 
 
-@pytest.mark.parametrize("method", METHODS)
-def test_every_solver_puts_the_tip_on_reachable_random_targets_by_float64_fk(method):
+@pytest.mark.parametrize("method,options", [(m, {}) for m in METHODS] + [("dls", {"adaptive": True})])
+def test_every_solver_puts_the_tip_on_reachable_random_targets_by_float64_fk(method, options):
     skel = ball_chain(10, 1.0)
     tip = skel.joint_names.index("tip")
     _, targets = _random_targets(skel, tip, 48, seed=1)
-    res = solve(skel, np.zeros((48, skel.num_dofs)), "tip", targets, method, max_iterations=500, tolerance=1e-2)
+    res = solve(
+        skel, np.zeros((48, skel.num_dofs)), "tip", targets, method, max_iterations=500, tolerance=1e-2, **options
+    )
     assert (res.reason == "reached").all(), dict(zip(*np.unique(res.reason, return_counts=True)))
     err = np.linalg.norm(positions(skel, res.dofs, tip) - targets, axis=1)
     assert err.max() < 1e-2 + 1e-4

@@ -66,9 +66,9 @@ class IKSolver:
         max_step: the largest ``|de|`` per goal and translation change per iteration (m).
         max_angle: the largest rotation DOF change per iteration (rad).
         damping: DLS ``lambda`` (m); default 10% of the longest goal's reach.
-        adaptive: DLS only: damp only near singularities (``lambda`` is then the maximum).
-        threshold: singular values below ``threshold * s_max`` are zero (pseudo-inverse)
-            or start the adaptive damping (DLS).
+        adaptive: DLS only: ``lambda = min(damping, |weighted residual|)``, damped far from
+            the goal and undamped at it (Yamashita & Fukushima 2001).
+        threshold: pseudo-inverse: singular values below ``threshold * s_max`` are zero.
         stuck_tolerance, patience: "stuck" when the weighted squared error has not
             dropped by this fraction in ``patience`` iterations.
         locked: DOF names or indices the solve leaves alone (a root while feet plant).
