@@ -167,7 +167,7 @@ class Reach(Scene):
     def write(self, cache, frame: int) -> None:
         self.skel.fk_device(self.skel.as_dof_array(self.dofs), local=self._local)
         self.track.write(frame, self._local)
-        self.target_track.write(frame, self.targets, widths=np.full(self.count, 0.08))
+        self.target_track.write(frame, self.targets, widths=np.full(self.count, 0.12))
         for track, e in zip(self.error_tracks, self.error):  # USD: one attribute per arm
             track.write(frame, float(e))
 

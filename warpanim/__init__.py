@@ -253,3 +253,9 @@ __all__ = [
     "read_usd_skel",
     "write_usd_skel",
 ]
+
+# -- inverse kinematics (issue 13: batched Jacobian solvers, CCD, the IK pose layer) --
+from . import ik  # noqa: E402
+from .ik import FootPlant, Goal, IKLayer, IKResult, IKSolver  # noqa: E402
+
+__all__ += ["FootPlant", "Goal", "IKLayer", "IKResult", "IKSolver", "ik"]
