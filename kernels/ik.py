@@ -31,8 +31,11 @@ error has not dropped by ``stuck_tolerance`` (relative) in ``patience`` iteratio
 
 import warp as wp
 
+from .ik_ccd import ccd_sweep
 from .ik_common import (
     IKChain,
+    IKParams,
+    IKScratch,
     chain_fk,
     cholesky_solve,
     dof_frame,
@@ -57,37 +60,6 @@ V_RES = 0
 V_STEP = 1
 V_TMP = 2
 V_SOL = 3
-
-
-@wp.struct
-class IKParams:
-    method: int
-    max_iterations: int
-    tolerance: float
-    angle_tolerance: float
-    beta: float
-    max_step: float
-    max_angle: float
-    damping: float
-    adaptive: int
-    threshold: float
-    stuck_tolerance: float
-    patience: int
-
-
-@wp.struct
-class IKScratch:
-    """Per-thread working memory (first index: the instance)."""
-
-    world: wp.array2d(dtype=wp.transform)
-    jac: wp.array3d(dtype=float)
-    mat: wp.array3d(dtype=float)
-    evec: wp.array3d(dtype=float)
-    vec: wp.array3d(dtype=float)
-    dphi: wp.array2d(dtype=float)
-    prev: wp.array2d(dtype=float)
-    eff_pos: wp.array2d(dtype=wp.vec3)
-    eff_rot: wp.array2d(dtype=wp.quat)
 
 
 @wp.func
@@ -290,86 +262,6 @@ def halve_step(chain: IKChain, dofs: wp.array2d(dtype=float), s: IKScratch, n: i
         h = 0.5 * s.dphi[n, a]
         s.dphi[n, a] = h
         dofs[n, chain.dofs[a]] = s.prev[n, a] + h
-
-
-@wp.func
-def ccd_sweep(
-    skel: SkeletonModel,
-    chain: IKChain,
-    params: IKParams,
-    dofs: wp.array2d(dtype=float),
-    t_pos: wp.array2d(dtype=wp.vec3),
-    t_rot: wp.array2d(dtype=wp.quat),
-    s: IKScratch,
-    n: int,
-):
-    """One CCD iteration: every active DOF from the effector end to the root, each set by
-    inverse trigonometry; effectors follow each turn, so ``world`` is read only for
-    joints whose DOFs are not yet visited (the sweep order guarantees it)."""
-    G = chain.goal_joint.shape[0]
-    for o in range(chain.order.shape[0]):
-        a = chain.order[o]
-        d = chain.dofs[a]
-        axis, pivot = dof_frame(skel, dofs, n, d, chain.dof_joint[a], s.world)
-        old = dofs[n, d]
-        if skel.dof_kind[d] == DOF_ROTATE:
-            sn = float(0.0)
-            cs = float(0.0)
-            for g in range(G):
-                if chain.affects[g, a] != 0:
-                    wpos = chain.goal_weight[g]
-                    if wpos > 0.0:
-                        u = s.eff_pos[n, g] - pivot
-                        v = t_pos[n, g] - pivot
-                        u = u - axis * wp.dot(axis, u)
-                        v = v - axis * wp.dot(axis, v)
-                        sn += wpos * wp.dot(axis, wp.cross(u, v))
-                        cs += wpos * wp.dot(u, v)
-                    wr = chain.goal_rot_weight[g]
-                    if chain.goal_rot_row[g] >= 0 and wr > 0.0:
-                        aim = chain.goal_aim[g]
-                        if wp.length(aim) > 0.0:
-                            u = wp.quat_rotate(s.eff_rot[n, g], aim)
-                            v = t_pos[n, g] - s.eff_pos[n, g]
-                            if wp.length(v) > 1.0e-9:
-                                v = wp.normalize(v)
-                            u = u - axis * wp.dot(axis, u)
-                            v = v - axis * wp.dot(axis, v)
-                            sn += wr * wp.dot(axis, wp.cross(u, v))
-                            cs += wr * wp.dot(u, v)
-                        else:
-                            for k in range(3):
-                                e_k = wp.vec3(0.0)
-                                e_k[k] = 1.0
-                                u = wp.quat_rotate(s.eff_rot[n, g], e_k)
-                                v = wp.quat_rotate(t_rot[n, g], e_k)
-                                u = u - axis * wp.dot(axis, u)
-                                v = v - axis * wp.dot(axis, v)
-                                sn += wr * wp.dot(axis, wp.cross(u, v))
-                                cs += wr * wp.dot(u, v)
-            ang = wp.atan2(sn, cs)
-            ang = wp.clamp(ang, -params.max_angle, params.max_angle)
-            new = wp.clamp(old + ang, skel.dof_min[d], skel.dof_max[d])
-            dofs[n, d] = new
-            turn = wp.quat_from_axis_angle(axis, new - old)
-            for g in range(G):
-                if chain.affects[g, a] != 0:
-                    s.eff_pos[n, g] = pivot + wp.quat_rotate(turn, s.eff_pos[n, g] - pivot)
-                    s.eff_rot[n, g] = turn * s.eff_rot[n, g]
-        else:
-            num = float(0.0)
-            den = float(0.0)
-            for g in range(G):
-                if chain.affects[g, a] != 0 and chain.goal_weight[g] > 0.0:
-                    num += chain.goal_weight[g] * wp.dot(axis, t_pos[n, g] - s.eff_pos[n, g])
-                    den += chain.goal_weight[g]
-            if den > 0.0:
-                step = wp.clamp(num / den, -params.max_step, params.max_step)
-                new = wp.clamp(old + step, skel.dof_min[d], skel.dof_max[d])
-                dofs[n, d] = new
-                for g in range(G):
-                    if chain.affects[g, a] != 0:
-                        s.eff_pos[n, g] = s.eff_pos[n, g] + axis * (new - old)
 
 
 @wp.kernel

@@ -31,7 +31,9 @@ class IKChain:
     ``goal_weight`` (position rows), ``goal_rot_weight`` (orientation or aim rows,
     0 for none), ``goal_rot_row`` (first orientation row or -1), and
     ``affects[g, a]`` (1 when active DOF a moves goal g). ``order`` is the CCD
-    sweep: children before parents, a joint's innermost rotation first.
+    sweep: children before parents, a joint's innermost rotation first;
+    ``ccd_ball[o]`` is 1 where step o turns a whole ball joint (three rotations about
+    x, y, z, ``L = T Rz Ry Rx``; its rx's index in ``order``, ry and rz left out).
     """
 
     dofs: wp.array(dtype=wp.int32)
@@ -45,7 +47,39 @@ class IKChain:
     goal_rot_weight: wp.array(dtype=float)
     goal_rot_row: wp.array(dtype=wp.int32)
     affects: wp.array2d(dtype=wp.int32)
+    ccd_ball: wp.array(dtype=wp.int32)
     rows: int
+
+
+@wp.struct
+class IKParams:
+    method: int
+    max_iterations: int
+    tolerance: float
+    angle_tolerance: float
+    beta: float
+    max_step: float
+    max_angle: float
+    damping: float
+    adaptive: int
+    threshold: float
+    stuck_tolerance: float
+    patience: int
+
+
+@wp.struct
+class IKScratch:
+    """Per-thread working memory (first index: the instance)."""
+
+    world: wp.array2d(dtype=wp.transform)
+    jac: wp.array3d(dtype=float)
+    mat: wp.array3d(dtype=float)
+    evec: wp.array3d(dtype=float)
+    vec: wp.array3d(dtype=float)
+    dphi: wp.array2d(dtype=float)
+    prev: wp.array2d(dtype=float)
+    eff_pos: wp.array2d(dtype=wp.vec3)
+    eff_rot: wp.array2d(dtype=wp.quat)
 
 
 @wp.func

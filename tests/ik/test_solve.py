@@ -22,7 +22,9 @@ def _random_targets(skel, joint, n, seed, scale=1.0):
     return q, positions(skel, q, joint)
 
 
-@pytest.mark.parametrize("method,options", [(m, {}) for m in METHODS] + [("dls", {"adaptive": True})])
+@pytest.mark.parametrize(
+    "method,options", [(m, {}) for m in METHODS] + [("dls", {"adaptive": True}), ("ccd", {"ccd_ball_joints": False})]
+)
 def test_every_solver_puts_the_tip_on_reachable_random_targets_by_float64_fk(method, options):
     skel = ball_chain(10, 1.0)
     tip = skel.joint_names.index("tip")

@@ -72,7 +72,7 @@ class Chain:
         rows: residual rows (3 per goal, 3 more per orientation or aim goal).
     """
 
-    def __init__(self, skeleton, goals, locked=()):
+    def __init__(self, skeleton, goals, locked=(), ccd_ball_joints: bool = True):
         if not goals:
             raise ValidationError("IK: no goals")
         # a DOF listed in ``locked`` keeps its value (e.g. the root while the feet plant)
@@ -118,8 +118,25 @@ class Chain:
         A, G = len(active), len(self.goals)
         dof_joint = skeleton.dof_joint[self.active]
         affects = np.array([[int(dof_joint[a]) in set(p) for a in range(A)] for p in paths], dtype=np.int32)
-        # CCD: children before parents, and within a joint the innermost rotation (first DOF) first
-        order = sorted(range(A), key=lambda a: (-int(dof_joint[a]), int(self.active[a])))
+        # CCD: children before parents, and within a joint the innermost rotation (first DOF)
+        # first; a ball joint (rx, ry, rz about x, y, z, all free) turns as one step
+        order, ball = [], []
+        for j in sorted(joints, reverse=True):
+            mine = [a for a in range(A) if dof_joint[a] == j]
+            own = list(range(skeleton.dof_start[j], skeleton.dof_start[j + 1]))
+            is_ball = (
+                ccd_ball_joints
+                and len(own) == 3
+                and [int(self.active[a]) for a in mine] == own
+                and all(skeleton.dof_kind[d] == DOF_ROTATE for d in own)
+                and np.allclose(skeleton.dof_axis[own], np.eye(3))
+            )
+            if is_ball:
+                order.append(mine[0])
+                ball.append(1)
+            else:
+                order += mine
+                ball += [0] * len(mine)
         rot_row = []
         r = 3 * G
         for goal in self.goals:
@@ -151,6 +168,7 @@ class Chain:
             goal_rot_weight=wp.array(rot_weight, dtype=float, device=dev),
             goal_rot_row=wp.array(self.rot_rows, dtype=wp.int32, device=dev),
             affects=wp.array(affects, dtype=wp.int32, device=dev),
+            ccd_ball=wp.array(np.array(ball, np.int32), dtype=wp.int32, device=dev),
         )
         self.model = KC.IKChain()
         for k, v in self._arrays.items():

@@ -64,7 +64,8 @@ class IKSolver:
         angle_tolerance: orientation/aim error (rad) below which it is reached.
         beta: ``de = beta (g - e)``.
         max_step: the largest ``|de|`` per goal and translation change per iteration (m).
-        max_angle: the largest rotation DOF change per iteration (rad).
+        max_angle: the largest rotation DOF change per iteration (rad; a CCD step's turn);
+            default 0.5 for the Jacobian methods, 1.0 for CCD.
         damping: DLS ``lambda`` (m); default 10% of the longest goal's reach.
         adaptive: DLS only: ``lambda = min(damping, |weighted residual|)``, damped far from
             the goal and undamped at it (Yamashita & Fukushima 2001).
@@ -72,6 +73,8 @@ class IKSolver:
         stuck_tolerance, patience: "stuck" when the weighted squared error has not
             dropped by this fraction in ``patience`` iterations.
         locked: DOF names or indices the solve leaves alone (a root while feet plant).
+        ccd_ball_joints: CCD turns a ball joint (rx, ry, rz) as one step (Kabsch), else one
+            DOF at a time.
     """
 
     def __init__(
@@ -85,21 +88,24 @@ class IKSolver:
         angle_tolerance: float = 1e-2,
         beta: float = 1.0,
         max_step: float = math.inf,
-        max_angle: float = 0.5,
+        max_angle: float | None = None,
         damping: float | None = None,
         adaptive: bool = False,
         threshold: float = 1e-3,
         stuck_tolerance: float = 1e-4,
         patience: int = 10,
         locked=(),
+        ccd_ball_joints: bool = True,
     ):
         if method not in METHODS:
             raise ValidationError(f"method: one of {', '.join(METHODS)}, got {method!r}")
         goals = [g if isinstance(g, Goal) else Goal(g) for g in goals]
         self.skeleton = skeleton
         self.method = method
-        self.chain = Chain(skeleton, goals, locked)
+        self.chain = Chain(skeleton, goals, locked, ccd_ball_joints)
         self.device = skeleton.device
+        if max_angle is None:
+            max_angle = 1.0 if method == "ccd" else 0.5
         if damping is None:
             damping = 0.1 * max(self.reach(j) for j in range(self.chain.num_goals))
         checks = dict(
