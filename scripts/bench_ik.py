@@ -4,9 +4,11 @@ The setup of Aristidou & Lasenby 2011 ("FABRIK: a fast, iterative solver for the
 Inverse Kinematics problem", Graphical Models 73, table 1): a 10-joint unconstrained
 chain, random reachable targets, mean iterations to reach them. Here: 10 ball joints
 (rx, ry, rz, no limits) with 1 m links (reach 10 m), targets at the tips of random
-poses (every DOF uniform in [-pi, pi]), each solve starting from the straight chain,
-reached at 1 cm (1e-3 of the reach). The paper's means: CCD 26.3, Jacobian transpose
-1311, DLS 999, SVD-DLS 809 (FABRIK 15.5).
+poses (every DOF uniform in [-pi, pi]; they cluster 2.9 m from the base on average)
+and, harder, targets uniform in the reach ball (mean 7.5 m out, 14% beyond 95% of the
+reach, where a chain must be nearly straight), each solve starting from the straight
+chain, reached at 1 cm (1e-3 of the reach). The paper's means: CCD 26.3, Jacobian
+transpose 1311, DLS 999, SVD-DLS 809 (FABRIK 15.5).
 
     .venv/bin/python scripts/bench.py ik_fabrik_setup ik_vs_ikpy ik_10k_chains
 """
@@ -36,6 +38,14 @@ def _targets(skel, n, seed=0):
     """Tips of random poses: reachable by construction (float32 FK of the skeleton itself)."""
     q = np.random.default_rng(seed).uniform(-np.pi, np.pi, (n, skel.num_dofs))
     return skel.joint_positions(q)[:, -1].astype(np.float64)
+
+
+def _ball_targets(n, seed=0):
+    """Uniform in the ball of 0.999 times the reach."""
+    rng = np.random.default_rng(seed)
+    d = rng.normal(size=(n, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    return d * (0.999 * LINKS * LENGTH * rng.uniform(0, 1, n) ** (1 / 3))[:, None]
 
 
 def _solver(skel, method, **kw):
@@ -75,30 +85,35 @@ def ik_fabrik_setup(device):
     """Mean iterations and time per solve, each solver, 1,000 random reachable targets."""
     skel = _chain(device)
     n = 1000
-    targets = _targets(skel, n)
     rows = []
     variants = [
         ("ccd", {}),
+        ("ccd", {"ccd_ball_joints": False}),
         ("jacobian_transpose", {}),
         ("dls", {}),
         ("dls", {"adaptive": True}),
         ("pseudo_inverse", {}),
     ]
-    for method, kw in variants:
-        solver = _solver(skel, method, **kw)
-        t, res = _timed_solve(solver, skel, targets)
-        name = method + ("_adaptive" if kw.get("adaptive") else "")
-        rows.append(
-            bench.Row(
-                f"ik_fabrik_{name}",
-                f"10-joint chain, {name}: time per solve (1,000 in one launch)",
-                _per(t, n),
-                note=(
-                    f"mean {res.iterations.mean():.1f} iterations (paper {PAPER_NAME[method]}: {PAPER[method]:g}); "
-                    f"reached {100 * res.reached.mean():.1f}%, max error {res.error.max() * 1e3:.2f} mm"
-                ),
+    for where, targets in (("pose", _targets(skel, n)), ("ball", _ball_targets(n))):
+        for method, kw in variants:
+            solver = _solver(skel, method, **kw)
+            t, res = _timed_solve(solver, skel, targets, repeat=3 if where == "pose" else 1)
+            name = (
+                method + ("_adaptive" if kw.get("adaptive") else "") + ("_per_dof" if "ccd_ball_joints" in kw else "")
             )
-        )
+            it = res.iterations
+            rows.append(
+                bench.Row(
+                    f"ik_fabrik_{where}_{name}",
+                    f"10-joint chain, {'random-pose' if where == 'pose' else 'in-ball'} targets, {name}: time per solve",
+                    _per(t, n),
+                    note=(
+                        f"iterations mean {it.mean():.1f}, median {np.median(it):.0f}, p95 {np.percentile(it, 95):.0f} "
+                        f"(paper {PAPER_NAME[method]}: {PAPER[method]:g}); reached {100 * res.reached.mean():.1f}%, "
+                        f"max error {res.error.max() * 1e3:.2f} mm"
+                    ),
+                )
+            )
     return rows
 
 
