@@ -254,3 +254,19 @@ def test_bad_input_is_refused_with_a_clear_error():
         solve(skel, z, "tip", t, "dls", damping=-1.0)
     with pytest.raises(wa.ValidationError, match="aim or orientation"):
         IKSolver(skel, [Goal("tip", aim=(0, 1, 0), orientation=True)])
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_each_solve_reports_which_stopping_rule_ended_it(method):
+    skel = ball_chain(4, 1.0)
+    far = np.array([[0.5, 2.0, 2.5], [0.0, 0.0, 9.0], [0.3, 3.2, 0.4]])  # reachable, out of reach, reachable
+    start = np.full((3, skel.num_dofs), 0.3)
+    res = solve(skel, start, "tip", far, method, max_iterations=1, tolerance=1e-4)
+    assert res.reason[0] == "max_iterations" and res.iterations[0] == 1
+    res = solve(skel, start, "tip", far, method, max_iterations=3000, tolerance=1e-3)
+    assert list(res.reason[[0, 2]]) == ["reached", "reached"] and res.reason[1] == "stuck"
+    assert res.iterations[1] < 3000 and res.error[0] <= 1e-3
+    # a start already on the goal stops at once
+    on = positions(skel, start, 4)
+    res = solve(skel, start, "tip", on, method)
+    assert (res.reason == "reached").all() and (res.iterations == 0).all()
