@@ -44,20 +44,24 @@ def test_a_planted_foot_stays_put_while_the_played_walk_moves_the_body():
     skel = _walker()
     player = wa.Player(_walk_clip(skel), count=1)
     player.play()
+    # the clip blended 30% toward a crouch, then the IK layer on top: clip -> blend -> IK
+    crouch = np.zeros((1, skel.num_dofs))
+    crouch[0, 9] = 1.2
+    crouch = wp.array(crouch, dtype=float, device="cpu")
     layer = IKLayer(skel, [Goal("ankle")], "dls", locked=range(6), tolerance=1e-4, max_iterations=200)
     plant = _ankle(skel, player.pose().numpy())[0]
     plant[1] = 0.05  # below the animated ankle: the knee must bend
     anim, layered = [], []
     for _ in range(10):
         player.update(1 / 30)
-        pose = player.pose()
+        pose = wa.lerp(player.pose(), crouch, 0.3)
         out = layer.apply(pose, plant[None])
         anim.append(_ankle(skel, pose.numpy())[0])
         layered.append(_ankle(skel, out.numpy())[0])
         np.testing.assert_array_equal(out.numpy()[:, :6], pose.numpy()[:, :6])  # the root is the clip's
         assert layer.report()["reason"][0] == "reached"
     anim, layered = np.array(anim), np.array(layered)
-    assert np.ptp(anim[:, 2]) > 0.2  # the clip drags the foot 0.24 m ...
+    assert np.ptp(anim[:, 2]) > 0.1  # the blended clip drags the foot 0.14 m ...
     np.testing.assert_allclose(layered, np.tile(plant, (10, 1)), atol=1e-4 + 1e-5)  # ... the layer holds it
 
 

@@ -64,7 +64,8 @@ class IKLayer:
         """The layered pose ``[N, D]`` (device) for the animated ``pose [N, D]`` (device array).
 
         ``targets``: ``[N, 3]`` (one goal) or ``[N, goals, 3]`` world metres (numpy, checked);
-        ``weight``: overrides the layer's, scalar or ``[N]``. The solve's report is in
+        ``weight``: overrides the layer's, scalar or ``[N]``; ``out``: where to write (a new
+        array by default). The solve's report is in
         :attr:`last` (``iterations``, ``error``, ``reason`` as numpy on request, see :meth:`report`).
         """
         sk = self.skeleton
