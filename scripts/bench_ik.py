@@ -102,13 +102,19 @@ def ik_fabrik_setup(device):
                 method + ("_adaptive" if kw.get("adaptive") else "") + ("_per_dof" if "ccd_ball_joints" in kw else "")
             )
             it = res.iterations
+            inner = np.linalg.norm(targets, axis=1) <= 0.9 * LINKS * LENGTH
+            band = (
+                f"; within 90% of the reach {it[inner].mean():.1f}, beyond {it[~inner].mean():.0f}"
+                if where == "ball"
+                else ""
+            )
             rows.append(
                 bench.Row(
                     f"ik_fabrik_{where}_{name}",
                     f"10-joint chain, {'random-pose' if where == 'pose' else 'in-ball'} targets, {name}: time per solve",
                     _per(t, n),
                     note=(
-                        f"iterations mean {it.mean():.1f}, median {np.median(it):.0f}, p95 {np.percentile(it, 95):.0f} "
+                        f"iterations mean {it.mean():.1f}, median {np.median(it):.0f}, p95 {np.percentile(it, 95):.0f}{band} "
                         f"(paper {PAPER_NAME[method]}: {PAPER[method]:g}); reached {100 * res.reached.mean():.1f}%, "
                         f"max error {res.error.max() * 1e3:.2f} mm"
                     ),
