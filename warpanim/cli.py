@@ -1,18 +1,27 @@
 """The ``warpanim`` command: run scenes, render and inspect USD files.
 
-Bad arguments get a one-line error on stderr and exit status 2; a
-simulation that goes non-finite exits with status 1.
+Exit status: 0 done; 1 the simulation went non-finite (the frames so far
+kept as ``NAME.partial.usdc``); 2 bad input of any kind (an argument, a
+``--set`` value, an output path that cannot be written, a file that does not
+parse or that USD cannot read, an OS error), always one line on stderr naming
+what and where, checked before anything is simulated or written; 3 a bug in
+warpanim (a traceback, with a request to report it); 130/143 interrupted by
+SIGINT/SIGTERM (complete frames kept as ``NAME.partial.usdc``, nothing else
+left on disk).
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import time
 
 _START = time.perf_counter()
 
-from .errors import SimulationError, WarpanimError  # noqa: E402
+from .errors import Interrupted, SimulationError, WarpanimError  # noqa: E402
+
+USD_SUFFIXES = (".usdc", ".usda", ".usd")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -36,15 +45,21 @@ def _positive_float(text):
         v = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"must be a finite number, got {text!r}")
     if not v > 0:
         raise argparse.ArgumentTypeError(f"must be > 0, got {v}")
     return v
 
 
 def _device(text):
-    if text == "cpu" or text.startswith("cuda"):
-        return text
-    raise argparse.ArgumentTypeError(f"expected cpu or cuda:N, got {text!r}")
+    from .scene import check_device
+
+    try:
+        check_device(text)
+    except WarpanimError as exc:
+        raise argparse.ArgumentTypeError(str(exc).removeprefix("device=")) from None
+    return text
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -82,7 +97,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def cmd_run(args) -> int:
-    from .scene import apply_overrides, load_scene_module, run_scene
+    from .io.atomic import check_output
+    from .scene import apply_overrides, check_config, check_substep_budget, load_scene_module, run_scene
 
     mod = load_scene_module(args.scene)
     cfg = mod.Config()
@@ -91,9 +107,12 @@ def cmd_run(args) -> int:
         val = getattr(args, key)
         if val is not None:
             setattr(cfg, key, val)
+    check_config(cfg)
     name = getattr(mod, "__name__", args.scene).rsplit(".", 1)[-1].removeprefix("warpanim_scene_")
     out = args.out or f"out/{name}.usdc"
+    check_output(out, USD_SUFFIXES)
     scene = mod.build(cfg)
+    check_substep_budget(scene)
     first = {}
     path = run_scene(
         scene,
@@ -106,9 +125,15 @@ def cmd_run(args) -> int:
 
 
 def cmd_render(args) -> int:
+    from .io.atomic import check_output
+    from .io.info import open_stage
     from .render.view import parse_size, render_image, render_video
 
+    check_output(args.out, (".png", ".mp4"))
     size = parse_size(args.size)
+    if args.frame is not None and not math.isfinite(args.frame):
+        raise WarpanimError(f"--frame {args.frame}: must be a finite time code")
+    open_stage(args.usd)  # a file USD cannot read is refused here, in one line
     out = args.out.lower()
     if out.endswith(".png"):
         path = render_image(args.usd, args.out, frame=args.frame, size=size)
@@ -130,10 +155,12 @@ def cmd_info(args) -> int:
 def cmd_convert(args) -> int:
     from pathlib import Path
 
+    from .io.atomic import check_output
     from .io.cse169 import read_morph, read_skel, read_skin
     from .io.usd_skel import write_usd_skel
     from .rig.skeleton import unique_names
 
+    check_output(args.out, USD_SUFFIXES)
     files = [Path(f) for f in args.files]
     anims = [f for f in files if f.suffix.lower() == ".anim"]
     files = [f for f in files if f.suffix.lower() != ".anim"]
@@ -186,19 +213,69 @@ def cmd_scenes(args) -> int:
 COMMANDS = {"run": cmd_run, "render": cmd_render, "info": cmd_info, "convert": cmd_convert, "scenes": cmd_scenes}
 
 
+def _tf_line(exc) -> str:
+    from .io.usd_cache import _tf_message
+
+    return _tf_message(exc)
+
+
+def _kept(exc) -> str:
+    part = getattr(exc, "partial", None)
+    return f"; {exc.frames_kept} complete frames kept in {part}" if part else ""
+
+
+def _one_line(text: str) -> str:
+    return " ".join(str(text).split())
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None):
+    sys.stderr.write(f"warpanim: warning: {_one_line(message)}\n")
+
+
 def main(argv=None) -> int:
+    """The command's error boundary: every expected failure is one line and a status (module docstring)."""
+    import warnings
+
     args = build_parser().parse_args(argv)
+    from .io.atomic import terminate_as_interrupt
+
+    old_show = warnings.showwarning
+    warnings.showwarning = _show_warning
     try:
-        return COMMANDS[args.command](args)
+        with terminate_as_interrupt():
+            return COMMANDS[args.command](args)
     except SimulationError as exc:
-        sys.stderr.write(f"warpanim: simulation failed: {exc}\n")
+        sys.stderr.write(f"warpanim: simulation failed: {_one_line(exc)}{_kept(exc)}\n")
         return 1
     except WarpanimError as exc:
-        sys.stderr.write(f"warpanim: error: {exc}\n")
+        sys.stderr.write(f"warpanim: error: {_one_line(exc)}{_kept(exc)}\n")
         return 2
-    except FileNotFoundError as exc:
-        sys.stderr.write(f"warpanim: error: {exc}\n")
+    except KeyboardInterrupt as exc:
+        signum = getattr(exc, "signum", 2)
+        name = "SIGTERM" if isinstance(exc, Interrupted) and signum == 15 else "SIGINT"
+        sys.stderr.write(f"warpanim: interrupted by {name}{_kept(exc) or '; nothing written'}\n")
+        return 128 + signum
+    except OSError as exc:
+        where = f"{exc.filename}: " if getattr(exc, "filename", None) else ""
+        sys.stderr.write(f"warpanim: error: {where}{_one_line(exc.strerror or exc)}\n")
         return 2
+    except MemoryError:
+        sys.stderr.write("warpanim: error: out of memory (try fewer particles, frames or a smaller size)\n")
+        return 2
+    except Exception as exc:  # noqa: BLE001 - USD errors are input errors; anything else is a bug
+        if type(exc).__name__ == "ErrorException" and type(exc).__module__.startswith("pxr"):
+            sys.stderr.write(f"warpanim: error: USD: {_one_line(_tf_line(exc))}\n")
+            return 2
+        import traceback
+
+        traceback.print_exc()
+        sys.stderr.write(
+            "warpanim: internal error (a bug in warpanim, not in your input): please report it with the command line "
+            "and the traceback above\n"
+        )
+        return 3
+    finally:
+        warnings.showwarning = old_show
 
 
 if __name__ == "__main__":

@@ -42,3 +42,17 @@ class ParseError(WarpanimError, ValueError):
 
 class ConfigError(WarpanimError, ValueError):
     """A scene or command-line setting is unknown or has a bad value."""
+
+
+class Interrupted(KeyboardInterrupt):
+    """SIGINT or SIGTERM arrived; raised where Python got the signal so that files are closed
+    (the run's frames kept as ``NAME.partial.EXT``). ``signum`` is the signal's number.
+
+    A ``KeyboardInterrupt``, not a :class:`WarpanimError`: ``except Exception`` must not swallow it.
+    """
+
+    def __init__(self, signum: int):
+        import signal
+
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum

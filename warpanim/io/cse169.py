@@ -7,21 +7,36 @@ missing; every syntax or range error names the file and line.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import warnings
 
 import numpy as np
 
-from ..errors import ParseError
+from ..errors import ParseError, ValidationError
 from .tokens import Tokens
 
 _JOINT_KEYWORDS = ("balljoint", "joint")
 _LIMIT_AXIS = {"rotxlimit": 0, "rotylimit": 1, "rotzlimit": 2}
+MAX_DEPTH = 256  # joint nesting; deeper files are refused (the course's deepest is 12)
+
+
+@contextlib.contextmanager
+def _at(path, line: int):
+    """Re-raise a :class:`ValidationError` from building the object as a ParseError at ``path:line``."""
+    try:
+        yield
+    except ParseError:
+        raise
+    except ValidationError as exc:
+        raise ParseError(path, line, str(exc)) from None
 
 
 # -- .skel -------------------------------------------------------------------------
-def _read_joint(tok: Tokens, kind: str, parent: int, out: list) -> None:
+def _read_joint(tok: Tokens, kind: str, parent: int, out: list, depth: int = 1) -> None:
     line = tok.line
+    if depth > MAX_DEPTH:
+        raise tok.error(f"joints nested more than {MAX_DEPTH} levels deep")
     name = None
     if tok.peek() != "{":
         name = tok.next("a joint name")
@@ -56,7 +71,7 @@ def _read_joint(tok: Tokens, kind: str, parent: int, out: list) -> None:
                 raise tok.error(f"{key}: min {lo} is above max {hi}", kline)
             j["limits"][_LIMIT_AXIS[key]] = [lo, hi]
         elif key in _JOINT_KEYWORDS:
-            _read_joint(tok, key, index, out)
+            _read_joint(tok, key, index, out, depth + 1)
         else:
             raise tok.error(f"unknown keyword {key!r} in {kind} {name or '(unnamed)'}", kline)
 
@@ -94,8 +109,10 @@ def read_skel(path, root: str = "free", device=None):
             for axis, n in enumerate(("rx", "ry", "rz")):
                 lo, hi = j["limits"][axis]
                 dofs.append(DOF(n, j["pose"][axis], lo, hi))
-        joints.append(Joint(j["name"], j["parent"], j["offset"], dofs, box=(j["boxmin"], j["boxmax"])))
-    return Skeleton(joints, device=device, source=str(path))
+        with _at(path, j["line"]):
+            joints.append(Joint(j["name"], j["parent"], j["offset"], dofs, box=(j["boxmin"], j["boxmax"])))
+    with _at(path, raw[0]["line"]):
+        return Skeleton(joints, device=device, source=str(path))
 
 
 # -- .skin -------------------------------------------------------------------------
@@ -116,11 +133,11 @@ def read_skin(path, skeleton, normalize: bool = True):
         line = tok.line
         key = tok.next()
         if key in ("positions", "normals", "texcoords"):
-            n = tok.integer(f"a count after {key}")
+            n = tok.count(f"a count after {key}")
             width = 2 if key == "texcoords" else 3
             sec[key] = (np.array(tok.count_block(key, n, width, line), dtype=np.float64).reshape(n, width), line)
         elif key == "skinweights":
-            n = tok.integer("a count after skinweights")
+            n = tok.count("a count after skinweights")
             tok.expect("{", f"after skinweights {n}")
             rows, wlines = [], []
             for v in range(n):
@@ -162,14 +179,14 @@ def read_skin(path, skeleton, normalize: bool = True):
             mat["first_triangle"] = len(sec["triangles"][0]) if "triangles" in sec else 0
             materials.append(mat)
         elif key == "triangles":
-            n = tok.integer("a count after triangles")
+            n = tok.count("a count after triangles")
             tri_lines: list = []
             tris = np.array(tok.count_block(key, n, 3, line, tri_lines), dtype=np.float64).reshape(n, 3)
             if np.any(tris != np.round(tris)):
                 raise tok.error(f"triangles: indices must be integers (block at line {line})", line)
             sec["triangles"] = (tris.astype(np.int64), tri_lines)
         elif key == "bindings":
-            n = tok.integer("a count after bindings")
+            n = tok.count("a count after bindings")
             tok.expect("{", f"after bindings {n}")
             mats = []
             for b in range(n):
@@ -222,9 +239,18 @@ def read_skin(path, skeleton, normalize: bool = True):
         warnings.warn(f"{path}: normalised the skin weights of {off.size} vertices that did not sum to 1", stacklevel=2)
     normals = sec["normals"][0] if "normals" in sec else None
     texcoords = sec["texcoords"][0] if "texcoords" in sec else None
-    return Skin(
-        skeleton, pos, rows, tris, binds, normals=normals, texcoords=texcoords, materials=materials, source=str(path)
-    )
+    with _at(path, sec["positions"][1]):
+        return Skin(
+            skeleton,
+            pos,
+            rows,
+            tris,
+            binds,
+            normals=normals,
+            texcoords=texcoords,
+            materials=materials,
+            source=str(path),
+        )
 
 
 # -- .morph ------------------------------------------------------------------------
@@ -247,7 +273,7 @@ def read_morph(path, skin, name: str | None = None):
         key = tok.next()
         if key not in ("positions", "normals"):
             raise tok.error(f"unknown keyword {key!r}", line)
-        n = tok.integer(f"a count after {key}")
+        n = tok.count(f"a count after {key}")
         tok.expect("{", f"after {key} {n}")
         idx, vals = [], []
         for k in range(n):
@@ -262,10 +288,16 @@ def read_morph(path, skin, name: str | None = None):
         if tok.peek() != "}":
             raise tok.error(f"{key}: more values than the count {n} (block opened at line {line})")
         tok.next()
-        data[key] = (np.array(idx, dtype=np.int64), np.array(vals, dtype=np.float64).reshape(-1, 3))
+        data[key] = (np.array(idx, dtype=np.int64), np.array(vals, dtype=np.float64).reshape(-1, 3), line)
     if "positions" not in data:
         raise ParseError(path, tok.last_line, "missing the positions section")
-    return Morph.from_targets(skin, *data["positions"], normals=data.get("normals"), name=name or Path(path).stem)
+    with _at(path, data["positions"][2]):
+        return Morph.from_targets(
+            skin,
+            *data["positions"][:2],
+            normals=data["normals"][:2] if "normals" in data else None,
+            name=name or Path(path).stem,
+        )
 
 
 # -- .anim -------------------------------------------------------------------------
@@ -280,7 +312,6 @@ def read_anim(path, device=None):
     """
     from ..anim.channel import EXTRAPOLATIONS, TANGENTS, Channel
     from ..anim.clip import Clip
-    from ..errors import ValidationError
 
     tok = Tokens(path)
     line = tok.line
@@ -300,7 +331,7 @@ def read_anim(path, device=None):
             if time_range[0] > time_range[1]:
                 raise tok.error(f"range: start {time_range[0]} is after end {time_range[1]}", kline)
         elif key == "numchannels":
-            declared = (tok.integer("a channel count"), kline)
+            declared = (tok.count("a channel count"), kline)
         elif key == "channel":
             if tok.peek() != "{":
                 tok.integer("a channel number")
@@ -321,7 +352,7 @@ def read_anim(path, device=None):
                         if r not in EXTRAPOLATIONS:
                             raise tok.error(f"unknown extrapolation {r!r}; use one of {', '.join(EXTRAPOLATIONS)}", cl)
                 elif k == "keys":
-                    count = tok.integer("a key count")
+                    count = tok.count("a key count")
                     tok.expect("{", f"after keys {count}")
                     keys = []
                     for i in range(count):
@@ -364,4 +395,5 @@ def read_anim(path, device=None):
         raise ParseError(path, declared[1], f"numchannels says {declared[0]} but the file has {len(channels)} channels")
     from pathlib import Path
 
-    return Clip(channels, time_range, name=Path(path).stem, device=device)
+    with _at(path, 1):
+        return Clip(channels, time_range, name=Path(path).stem, device=device)

@@ -4,18 +4,50 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from pxr import Usd, UsdGeom
+from pxr import Tf, Usd, UsdGeom
 
 from ..errors import ValidationError
+
+USD_SUFFIXES = (".usd", ".usda", ".usdc", ".usdz")
+
+
+def open_stage(path) -> Usd.Stage:
+    """Open the USD file at ``path``; a missing, unreadable, non-USD or truncated file is a
+    :class:`ValidationError` naming the file (never a ``Tf.ErrorException``)."""
+    from .usd_cache import _tf_message
+
+    p = Path(path)
+    if p.is_dir():
+        raise ValidationError(f"{p}: is a directory, not a USD file")
+    if not p.is_file():
+        raise ValidationError(f"{p}: no such file")
+    if p.suffix.lower() not in USD_SUFFIXES:
+        raise ValidationError(f"{p}: not a USD file (expected {', '.join(USD_SUFFIXES)})")
+    try:
+        with p.open("rb") as fh:
+            fh.read(1)
+        stage = Usd.Stage.Open(str(p))
+    except OSError as exc:
+        raise ValidationError(f"{p}: cannot read it ({exc.strerror or exc})") from None
+    except Tf.ErrorException as exc:
+        raise ValidationError(f"{p}: USD cannot read it ({_tf_message(exc)})") from None
+    if stage is None:
+        raise ValidationError(f"{p}: USD cannot read it")
+    return stage
 
 
 def describe(path) -> str:
     """Summarise the stage at ``path`` (raises :class:`ValidationError` if unreadable)."""
-    if not Path(path).is_file():
-        raise ValidationError(f"{path}: no such file")
-    stage = Usd.Stage.Open(str(path))
-    if stage is None:
-        raise ValidationError(f"{path}: USD could not open it")
+    from .usd_cache import _tf_message
+
+    stage = open_stage(path)
+    try:
+        return _describe(stage, path)
+    except Tf.ErrorException as exc:  # a truncated crate file can open and fail on first read
+        raise ValidationError(f"{path}: USD cannot read it ({_tf_message(exc)})") from None
+
+
+def _describe(stage, path) -> str:
     t0, t1 = stage.GetStartTimeCode(), stage.GetEndTimeCode()
     fps = stage.GetTimeCodesPerSecond()
     lines = [

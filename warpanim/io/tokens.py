@@ -1,18 +1,27 @@
 """A tokenizer for the course's brace-structured text formats, with line numbers.
 
 Tokens are separated by any whitespace (spaces, tabs, CR, LF, CRLF); ``{``
-and ``}`` are tokens even when glued to a word. Every error is a
-:class:`~warpanim.errors.ParseError` whose message starts ``file:line:``.
+and ``}`` are tokens even when glued to a word; a UTF-8 byte-order mark is
+skipped. Every error is a :class:`~warpanim.errors.ParseError` whose message
+starts ``file:line:`` (line 0 when the file itself cannot be read).
+
+Numbers are refused unless finite and within float32 range (the device
+precision), and counts and indices unless they are integers in
+``[-2**31, 2**31)``, so nothing non-finite or overflowing gets past the
+reader into a skeleton, skin or clip.
 """
 
 from __future__ import annotations
 
+import math
 import re
 from pathlib import Path
 
 from ..errors import ParseError
 
 _TOKEN = re.compile(r"[{}]|[^\s{}]+")
+FLOAT32_MAX = 3.4028234663852886e38
+INT_LIMIT = 2**31  # counts and indices become int32 on the device
 
 
 class Tokens:
@@ -24,7 +33,11 @@ class Tokens:
             raw = self.path.read_bytes()
         except FileNotFoundError:
             raise ParseError(self.path, 0, "no such file") from None
-        text = raw.decode("utf-8", errors="replace")
+        except IsADirectoryError:
+            raise ParseError(self.path, 0, "is a directory, not a file") from None
+        except OSError as exc:
+            raise ParseError(self.path, 0, f"cannot read it ({exc.strerror or exc})") from None
+        text = raw.decode("utf-8-sig", errors="replace")
         self.toks: list[str] = []
         self.lines: list[int] = []
         for n, line in enumerate(re.split(r"\r\n|\r|\n", text), start=1):
@@ -64,23 +77,44 @@ class Tokens:
             raise self.error(f"expected {tok!r}{where}, got {got!r}", line)
 
     def number(self, what: str = "a number") -> float:
-        line = self.line
-        tok = self.next(what)
-        try:
-            return float(tok)
-        except ValueError:
-            raise self.error(f"expected {what}, got {tok!r}", line) from None
-
-    def integer(self, what: str = "an integer") -> int:
+        """A finite number within float32 range."""
         line = self.line
         tok = self.next(what)
         try:
             v = float(tok)
         except ValueError:
             raise self.error(f"expected {what}, got {tok!r}", line) from None
-        if v != int(v):
-            raise self.error(f"expected {what}, got {tok!r}", line)
-        return int(v)
+        if not math.isfinite(v):
+            raise self.error(f"expected {what}, got {tok!r} (not finite)", line)
+        if abs(v) > FLOAT32_MAX:
+            raise self.error(f"expected {what}, got {tok!r} (overflows float32, the device precision)", line)
+        return v
+
+    def integer(self, what: str = "an integer") -> int:
+        """An integer in ``[-2**31, 2**31)`` (``12`` or ``12.0``; not ``nan``, ``inf`` or ``1.5``)."""
+        line = self.line
+        tok = self.next(what)
+        try:
+            v = int(tok)
+        except ValueError:
+            try:
+                f = float(tok)
+            except ValueError:
+                raise self.error(f"expected {what}, got {tok!r}", line) from None
+            if not (math.isfinite(f) and f == math.floor(f)):
+                raise self.error(f"expected {what}, got {tok!r}", line) from None
+            v = int(f)
+        if not -INT_LIMIT <= v < INT_LIMIT:
+            raise self.error(f"expected {what}, got {tok!r} (out of the int32 range)", line)
+        return v
+
+    def count(self, what: str = "a count") -> int:
+        """A non-negative integer (a block's row count)."""
+        line = self.line
+        n = self.integer(what)
+        if n < 0:
+            raise self.error(f"expected {what}, got {n} (negative)", line)
+        return n
 
     def numbers(self, n: int, what: str = "a number") -> list[float]:
         return [self.number(what) for _ in range(n)]

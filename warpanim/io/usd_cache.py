@@ -13,18 +13,35 @@ RSS 157 MB with saves every 10 frames vs 363 MB with one save at the end).
 Files are written to a hidden temporary sibling and renamed on success. If
 the run fails, what was written is kept as ``NAME.partial.usdc`` with
 ``customLayerData["warpanim:partial"] = True`` and the error, and nothing is
-left at the output path.
+left at the output path. The partial file holds complete frames only (the
+samples of a frame that was being written are dropped); a run that failed
+before its first frame was complete leaves nothing. Inside ``with cache:``
+SIGTERM is handled like SIGINT, and the final save (or the partial save) is
+shielded from a second signal. Temporary files of runs that were killed
+outright (SIGKILL) are removed by the next cache opened at the same path,
+with a :class:`StaleFileWarning` naming each.
 """
 
 from __future__ import annotations
 
+import contextlib
+import math
+import warnings
 from pathlib import Path
 
 import numpy as np
-from pxr import Gf, Usd, UsdGeom, Vt
+from pxr import Gf, Tf, Usd, UsdGeom, Vt
 
-from ..errors import ValidationError
-from .atomic import commit, partial_path, temp_sibling
+from ..errors import Interrupted, ValidationError
+from .atomic import (
+    check_output,
+    commit,
+    deferred_signals,
+    partial_path,
+    remove_stale,
+    temp_sibling,
+    terminate_as_interrupt,
+)
 from .usd_math import extent_value
 from .usd_skel_tracks import CrowdTrack, SkelTrack
 from .usd_tracks import AttributeTrack, CurvesTrack, DynamicMeshTrack, MeshTrack, PointsTrack
@@ -43,6 +60,18 @@ __all__ = [
 FORMATS = (".usdc", ".usda", ".usd")
 
 
+class StaleFileWarning(UserWarning):
+    """A temporary file of a killed run was found beside the output and removed."""
+
+
+def _tf_message(exc: Exception) -> str:
+    """The quoted reason of a ``Tf.ErrorException`` (its text is several lines of C++ locations)."""
+    import re
+
+    found = re.findall(r" : '(.*?)'\s*$", str(exc), flags=re.M)
+    return found[-1] if found else " ".join(str(exc).split())[:300]
+
+
 class UsdCache:
     """A USD file that frames are streamed into; use as a context manager.
 
@@ -54,19 +83,29 @@ class UsdCache:
     """
 
     def __init__(self, path, fps: float = 24.0, start_frame: int = 0, chunk_frames: int = 16):
-        self.path = Path(path)
-        if self.path.suffix not in FORMATS:
-            raise ValidationError(f"{self.path}: unknown USD extension; use one of {', '.join(FORMATS)}")
-        if fps <= 0:
-            raise ValidationError(f"fps: must be > 0, got {fps}")
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self.fps = float(fps)
-        self.start_frame = int(start_frame)
+        from ..validate import check_scalar
+
+        self.path = check_output(path, FORMATS, what="UsdCache")
+        self.fps = check_scalar("fps", fps, positive=True)
+        self.start_frame = int(check_scalar("start_frame", start_frame))
         self.chunk_frames = max(1, int(chunk_frames))
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise ValidationError(f"UsdCache {self.path}: cannot make the folder ({exc.strerror or exc})") from None
+        for stale in remove_stale(self.path):
+            warnings.warn(
+                f"removed {stale}, the temporary file of an earlier run that was killed", StaleFileWarning, stacklevel=2
+            )
         self._tmp = temp_sibling(self.path)
         if self._tmp.exists():
             self._tmp.unlink()
-        self.stage = Usd.Stage.CreateNew(str(self._tmp))
+        try:
+            self.stage = Usd.Stage.CreateNew(str(self._tmp))
+        except Tf.ErrorException as exc:
+            with contextlib.suppress(OSError):
+                self._tmp.unlink()
+            raise ValidationError(f"UsdCache {self.path}: USD cannot create it ({_tf_message(exc)})") from None
         self._incremental = self.stage.GetRootLayer().GetFileFormat().formatId == "usdc"
         UsdGeom.SetStageUpAxis(self.stage, UsdGeom.Tokens.y)
         UsdGeom.SetStageMetersPerUnit(self.stage, 1.0)
@@ -79,6 +118,8 @@ class UsdCache:
         self.last_frame = None
         self._since_save = 0
         self.closed = False
+        self.partial = None
+        self._signals = None
 
     # -- prims -----------------------------------------------------------------
     def points(self, path: str) -> PointsTrack:
@@ -133,7 +174,9 @@ class UsdCache:
 
     def static_mesh(self, path: str, points, face_counts, face_indices, color=None) -> UsdGeom.Mesh:
         """Define an unanimated ``UsdGeomMesh`` (ground planes, colliders)."""
-        p = np.asarray(points, dtype=np.float32).reshape(-1, 3)
+        from ..validate import as_float_array
+
+        p = as_float_array(f"{path}: points", np.asarray(points).reshape(-1, 3), (None, 3)).astype(np.float32)
         mesh = UsdGeom.Mesh.Define(self.stage, path)
         mesh.GetPointsAttr().Set(Vt.Vec3fArray.FromNumpy(p))
         mesh.GetFaceVertexCountsAttr().Set(Vt.IntArray.FromNumpy(np.asarray(face_counts, dtype=np.int32)))
@@ -155,36 +198,89 @@ class UsdCache:
             self._since_save = 0
 
     def close(self) -> Path:
-        """Finish the file and move it to ``path``; returns the path."""
+        """Finish the file and move it to ``path``; returns the path.
+
+        An older ``NAME.partial.EXT`` beside it is removed (it is from a run
+        this one replaces). A SIGINT/SIGTERM during the save waits for it and
+        is raised after the rename.
+        """
         if self.closed:
             return self.path
-        self.stage.GetRootLayer().Save()
-        del self.stage
-        commit(self._tmp, self.path)
-        self.closed = True
+        with deferred_signals() as got:
+            try:
+                self.stage.GetRootLayer().Save()
+                del self.stage
+                commit(self._tmp, self.path)
+            except BaseException:
+                with contextlib.suppress(OSError):
+                    self._tmp.unlink()
+                self.closed = True
+                raise
+            self.closed = True
+            with contextlib.suppress(OSError):
+                partial_path(self.path).unlink()
+        if got:
+            raise Interrupted(got[0])
         return self.path
 
+    def _drop_incomplete_frame(self) -> None:
+        """Clear samples after the last completed frame (a frame cut off mid-write)."""
+        last = -math.inf if self.last_frame is None else self.last_frame
+        for prim in Usd.PrimRange.AllPrims(self.stage.GetPseudoRoot()):
+            for attr in prim.GetAttributes():
+                times = attr.GetTimeSamples()
+                if times and times[-1] > last:
+                    for t in times:
+                        if t > last:
+                            attr.ClearAtTime(t)
+
     def abort(self, reason: str) -> Path | None:
-        """Keep what was written as ``NAME.partial.EXT``, marked partial; returns its path."""
+        """Keep the complete frames written as ``NAME.partial.EXT``, marked partial; returns its path.
+
+        Nothing is kept (None is returned) when no frame was complete. Signals
+        that arrive meanwhile are held and dropped: the run is ending anyway.
+        """
         if self.closed:
             return None
-        layer = self.stage.GetRootLayer()
-        data = dict(layer.customLayerData)
-        data["warpanim:partial"] = True
-        data["warpanim:error"] = reason[:2000]
-        layer.customLayerData = data
-        layer.Save()
-        del self.stage
-        dest = partial_path(self.path)
-        commit(self._tmp, dest)
-        self.closed = True
-        return dest
+        with deferred_signals():
+            try:
+                if self.last_frame is None:
+                    del self.stage
+                    with contextlib.suppress(OSError):
+                        self._tmp.unlink()
+                    return None
+                self._drop_incomplete_frame()
+                layer = self.stage.GetRootLayer()
+                data = dict(layer.customLayerData)
+                data["warpanim:partial"] = True
+                data["warpanim:error"] = reason[:2000]
+                data["warpanim:frames"] = int(self.last_frame - self.start_frame + 1)
+                layer.customLayerData = data
+                layer.Save()
+                del self.stage
+                dest = partial_path(self.path)
+                commit(self._tmp, dest)
+                return dest
+            except Exception:
+                with contextlib.suppress(OSError):
+                    self._tmp.unlink()
+                raise
+            finally:
+                self.closed = True
 
     def __enter__(self) -> "UsdCache":
+        self._signals = terminate_as_interrupt()
+        self._signals.__enter__()
         return self
 
     def __exit__(self, exc_type, exc, tb) -> None:
-        if exc_type is None:
-            self.close()
-        else:
-            self.partial = self.abort(f"{exc_type.__name__}: {exc}")
+        try:
+            if exc_type is None:
+                self.close()
+            else:
+                why = f"{exc_type.__name__}: {exc}" if str(exc) else exc_type.__name__
+                self.partial = self.abort(why)
+        finally:
+            if self._signals is not None:
+                self._signals.__exit__(None, None, None)
+                self._signals = None

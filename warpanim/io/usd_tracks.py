@@ -57,6 +57,7 @@ class PointsTrack:
         pad = 0.0
         if widths is not None:
             w = np.ascontiguousarray(np.broadcast_to(widths, (p.shape[0],)), dtype=np.float32)
+            check_finite("widths", self.path, frame, w)
             self.prim.GetWidthsAttr().Set(Vt.FloatArray.FromNumpy(w), t)
             pad = 0.5 * float(w.max()) if w.size and len(p) else 0.0
         if velocities is not None:
@@ -152,7 +153,9 @@ class DynamicMeshTrack:
         self.prim.GetFaceVertexCountsAttr().Set(Vt.IntArray.FromNumpy(np.full(len(tri), 3, np.int32)), t)
         self.prim.GetFaceVertexIndicesAttr().Set(Vt.IntArray.FromNumpy(tri.reshape(-1)), t)
         if normals is not None:
-            self.prim.GetNormalsAttr().Set(Vt.Vec3fArray.FromNumpy(_vec3(normals)), t)
+            n = _vec3(normals)
+            check_finite("normals", self.path, frame, n)
+            self.prim.GetNormalsAttr().Set(Vt.Vec3fArray.FromNumpy(n), t)
         self.prim.GetExtentAttr().Set(extent_value(lo, hi), t)
 
 
@@ -173,6 +176,7 @@ class CurvesTrack:
         self.prim.GetPointsAttr().Set(Vt.Vec3fArray.FromNumpy(p), t)
         if widths is not None:
             w = np.ascontiguousarray(np.broadcast_to(widths, (len(p),)), dtype=np.float32)
+            check_finite("widths", self.path, frame, w)
             self.prim.GetWidthsAttr().Set(Vt.FloatArray.FromNumpy(w), t)
         self.prim.GetExtentAttr().Set(extent_value(lo, hi), t)
 
@@ -198,4 +202,8 @@ class AttributeTrack:
         self.attr = prim.CreateAttribute(name, _TYPES[type_name])
 
     def write(self, frame: int, value) -> None:
+        if isinstance(value, float) and not np.isfinite(value):
+            raise SimulationError(
+                f"{self.path}: frame {frame}: value {value} is not finite; refusing to write it", step=frame, index=0
+            )
         self.attr.Set(value, Usd.TimeCode(frame))

@@ -371,7 +371,7 @@ class System:
         CPU as on CUDA; a component with ``graph_safe = False`` turns it off.
         """
         dt = check_scalar("dt", dt, positive=True)
-        substeps = int(check_scalar("substeps", substeps, positive=True))
+        substeps = check_substeps(substeps)
         h = dt / substeps
         self._before_frame(h)
         comps = self.components
@@ -406,6 +406,23 @@ class System:
                 step=step,
                 index=idx,
             )
+
+
+def check_substeps(substeps) -> int:
+    """``substeps`` as an int >= 1; refuses 0, 0.5, NaN, True and non-numbers (a fraction would
+    divide the step by zero or silently round)."""
+    if isinstance(substeps, (bool, np.bool_)):
+        raise ValidationError(f"substeps: expected an integer >= 1, got {substeps!r}")
+    if isinstance(substeps, (int, np.integer)):
+        n = int(substeps)
+    else:
+        v = check_scalar("substeps", substeps)
+        if v != int(v):
+            raise ValidationError(f"substeps: expected an integer >= 1, got {substeps!r}")
+        n = int(v)
+    if n < 1:
+        raise ValidationError(f"substeps: must be >= 1, got {n}")
+    return n
 
 
 def as_bool_array(name: str, value, n: int) -> np.ndarray:
