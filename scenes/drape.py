@@ -26,7 +26,8 @@ class Config(SceneConfig):
     n: int = 40
     collider: str = "sphere"
     self_collision: bool = False
-    integrator: str = "symplectic"  # or "implicit": Baraff-Witkin steps, 4 a frame by default
+    integrator: str = "symplectic"  # or "implicit": Baraff-Witkin steps, 4 a frame by default;
+    # "auto": symplectic unless its stable substeps would exceed max_substeps, then implicit
     stiffness: float = 800.0  # structural k_s N/m (shear and bend scale with it)
 
 
@@ -39,18 +40,24 @@ class Drape(Scene):
     def __init__(self, cfg: Config):
         super().__init__(cfg)
         self.mesh = wa.ClothMesh.grid_mesh(cfg.n, cfg.n, size=(2.0, 2.0), center=(0.0, 1.6, 0.0), axes="xz")
-        if cfg.integrator not in ("symplectic", "implicit"):
-            raise ConfigError(f"--set integrator={cfg.integrator}: expected symplectic or implicit")
+        if cfg.integrator not in ("symplectic", "implicit", "auto"):
+            raise ConfigError(f"--set integrator={cfg.integrator}: expected symplectic, implicit or auto")
         k = cfg.stiffness
+        integrator = "symplectic" if cfg.integrator == "auto" else cfg.integrator
         self.system, self.springs = wa.make_cloth(
             self.mesh,
             density=0.2,
             ks=(k, k / 4, k / 160),
             kd=(0.02, 0.01, 0.001),
             radius=0.01,
-            integrator=cfg.integrator,
+            integrator=integrator,
             device=cfg.device,
         )
+        if cfg.integrator == "auto" and not cfg.substeps:  # implicit when explicit steps would exceed the budget
+            if stable_substeps(self.system, self.springs, self.frame_dt) > cfg.max_substeps:
+                integrator = "implicit"
+                self.system.set_solver(wa.ImplicitEuler(self.springs))
+        self.integrator = integrator
         self.system.add_force(wa.Gravity())
         self.system.add_force(wa.AeroTriangles(self.mesh.triangles, cd=1.0))  # still air: drag slows the fall
         self.ball = trimesh.creation.icosphere(subdivisions=3, radius=RADIUS)
@@ -66,10 +73,12 @@ class Drape(Scene):
         if cfg.self_collision:
             self.system.add_force(wa.SelfCollision(thickness=0.03, stiffness=50.0, damping=0.01))
         self.system.add_constraint(wa.Ground(restitution=0.0, friction=0.6))
-        if cfg.integrator == "implicit":
+        if integrator == "implicit":
             self.substeps = cfg.substeps or 4
         else:
-            self.substeps = cfg.substeps or stable_substeps(self.system, self.springs, self.frame_dt)
+            self.substeps = cfg.substeps or stable_substeps(
+                self.system, self.springs, self.frame_dt, budget=cfg.max_substeps
+            )
             wa.check_step(self.system, self.springs, self.frame_dt / self.substeps)
 
     def define(self, cache) -> None:

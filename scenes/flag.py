@@ -54,7 +54,9 @@ class Flag(Scene):
             )
         )
         self.system.add_constraint(wa.Ground(restitution=0.0, friction=0.5))
-        self.substeps = cfg.substeps or stable_substeps(self.system, self.springs, self.frame_dt)
+        self.substeps = cfg.substeps or stable_substeps(
+            self.system, self.springs, self.frame_dt, budget=cfg.max_substeps
+        )
         wa.check_step(self.system, self.springs, self.frame_dt / self.substeps)
         self.pins = wa.PinTargets(self.system, self.pole_side)
         self.rest = mesh.points[self.pole_side]

@@ -58,7 +58,9 @@ class Hair(Scene):
         self.head = self.system.add_constraint(wa.Sphere(c, R, friction=0.3))
         self.neck = self.system.add_constraint(wa.Capsule(c - [0, R * 0.6, 0], c - [0, R * 2.5, 0], 0.05, friction=0.3))
         self.pins = wa.PinTargets(self.system, self.roots)
-        self.substeps = cfg.substeps or stable_substeps(self.system, self.springs, self.frame_dt)
+        self.substeps = cfg.substeps or stable_substeps(
+            self.system, self.springs, self.frame_dt, budget=cfg.max_substeps
+        )
         wa.check_step(self.system, self.springs, self.frame_dt / self.substeps)
 
     def head_center(self, t: float) -> np.ndarray:

@@ -108,7 +108,17 @@ MINI_ANIM = """animation {
 
 VOCAB = {
     "skel": ["balljoint", "joint", "offset", "boxmin", "boxmax", "pose", "rotxlimit", "rotylimit", "rotzlimit"],
-    "skin": ["positions", "normals", "texcoords", "skinweights", "triangles", "bindings", "matrix", "material", "texture"],
+    "skin": [
+        "positions",
+        "normals",
+        "texcoords",
+        "skinweights",
+        "triangles",
+        "bindings",
+        "matrix",
+        "material",
+        "texture",
+    ],
     "morph": ["positions", "normals"],
     "anim": ["animation", "range", "numchannels", "channel", "extrapolate", "keys", "constant", "cycle", "smooth"],
 }

@@ -91,12 +91,11 @@ def test_non_finite_points_are_refused_and_never_written(tmp_path):
     with pytest.raises(SimulationError, match=r"/World/P: frame 7: points\[4\] is not finite"):
         with UsdCache(path) as cache:
             cache.points("/World/P").write(7, p)
-    stage = Usd.Stage.Open(str(tmp_path / "nan.partial.usdc"))
-    assert stage.GetPrimAtPath("/World/P").GetAttribute("points").GetTimeSamples() == []
+    assert sorted(f.name for f in tmp_path.iterdir()) == []  # no frame was complete: no partial, no temp file
 
 
 def test_unknown_extension_and_bad_fps_are_refused(tmp_path):
-    with pytest.raises(ValidationError, match="unknown USD extension"):
+    with pytest.raises(ValidationError, match="unknown extension"):
         UsdCache(tmp_path / "x.abc")
     with pytest.raises(ValidationError, match="fps"):
         UsdCache(tmp_path / "x.usdc", fps=0)

@@ -132,6 +132,8 @@ class Animation(ABC):
         t = np.asarray(times, dtype=np.float64).reshape(-1)
         if not np.all(np.isfinite(t)):
             raise ValidationError(f"{self.name}: times are not finite")
+        if np.any(np.abs(t) > np.finfo(np.float32).max):
+            raise ValidationError(f"{self.name}: times overflow float32, the device precision")
         dev = self.device
         tw = wp.array(t, dtype=float, device=dev)
         out = wp.empty((len(t), self.num_channels), dtype=float, device=dev)

@@ -242,14 +242,22 @@ class Skin:
         return wp.array(a if self.num_morphs else np.zeros((n, 1)), dtype=float, device=self.device)
 
     def deform(self, world, morph_weights=None):
-        """Skinned ``(points [N, V, 3], normals [N, V, 3])`` numpy for world matrices ``[N, J, 4, 4]``."""
+        """Skinned ``(points [N, V, 3], normals [N, V, 3])`` numpy for world matrices ``[N, J, 4, 4]``.
+
+        Host matrices are checked (a non-finite one, or one beyond float32, is a
+        :class:`ValidationError` naming it); a Warp array is the unchecked device path.
+        """
         if not isinstance(world, wp.array):
-            w = np.asarray(world, dtype=np.float32)
+            w = np.asarray(world, dtype=np.float64)
             if w.ndim == 3:
                 w = w[None]
             if w.shape[1:] != (self.skeleton.num_joints, 4, 4):
                 raise ValidationError(f"world: expected shape (N, {self.skeleton.num_joints}, 4, 4), got {w.shape}")
-            world = wp.array(w, dtype=wp.mat44, device=self.device)
+            ok = (np.isfinite(w) & (np.abs(w) <= np.finfo(np.float32).max)).all(axis=(2, 3))
+            if not ok.all():
+                n, j = np.argwhere(~ok)[0]
+                raise ValidationError(f"world[{n}, {j}]: matrix of joint {j} is not finite in float32")
+            world = wp.array(w.astype(np.float32), dtype=wp.mat44, device=self.device)
         n = world.shape[0]
         mats = self.skinning_matrices(world)
         pts = wp.empty((n, self.num_vertices), dtype=wp.vec3, device=self.device)

@@ -254,10 +254,24 @@ def stability_limit(system, springs) -> tuple[float, int]:
     return float(h[i]), s
 
 
-def stable_substeps(system, springs, frame_dt: float, safety: float = 0.8) -> int:
-    """Substeps per frame that keep each step within ``safety`` of :func:`stability_limit`."""
-    limit, _ = stability_limit(system, springs)
-    return max(1, int(math.ceil(frame_dt / (safety * limit)))) if math.isfinite(limit) else 1
+def stable_substeps(system, springs, frame_dt: float, safety: float = 0.8, budget: int | None = None) -> int:
+    """Substeps per frame that keep each step within ``safety`` of :func:`stability_limit`.
+
+    With ``budget``, more than ``budget`` substeps is a :class:`~warpanim.errors.ConfigError`
+    naming the stiffest spring (a run that would crawl is stopped before it starts).
+    """
+    limit, s = stability_limit(system, springs)
+    n = max(1, int(math.ceil(frame_dt / (safety * limit)))) if math.isfinite(limit) else 1
+    if budget is not None and n > budget:
+        from ..errors import ConfigError
+
+        a, b = springs.pairs.numpy()[s]
+        raise ConfigError(
+            f"cloth: the explicit stability limit {limit:.3g} s (set by spring {s}, {a}-{b}, k_s {springs.ks.numpy()[s]:g} N/m) "
+            f"asks for {n} substeps a frame, over the budget max_substeps={budget}; use softer springs, "
+            "the implicit integrator, or --set max_substeps=N"
+        )
+    return n
 
 
 def check_step(system, springs, dt: float) -> bool:

@@ -411,7 +411,7 @@ class System:
 def check_substeps(substeps) -> int:
     """``substeps`` as an int >= 1; refuses 0, 0.5, NaN, True and non-numbers (a fraction would
     divide the step by zero or silently round)."""
-    if isinstance(substeps, (bool, np.bool_)):
+    if isinstance(substeps, (bool, np.bool_)) or not isinstance(substeps, (int, float, np.integer, np.floating)):
         raise ValidationError(f"substeps: expected an integer >= 1, got {substeps!r}")
     if isinstance(substeps, (int, np.integer)):
         n = int(substeps)
