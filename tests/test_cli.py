@@ -133,7 +133,7 @@ def test_blow_up_exits_1_names_frame_and_step_and_leaves_only_a_partial(tmp_path
         (["run", "fountain", "--frames", "0"], "--frames: must be >= 1"),
         (["run", "fountain", "--frames", "ten"], "--frames: expected an integer"),
         (["run", "fountain", "--set", "gravity=3"], "--set gravity: unknown setting"),
-        (["run", "fountain", "--set", "rate=fast"], "--set rate=fast: expected a number"),
+        (["run", "fountain", "--set", "rate=fast"], "--set rate=fast: expected float"),
         (["run", "fountain", "--set", "rate"], "--set rate: expected key=value"),
         (["run", "fountain", "--device", "tpu"], "expected cpu, cuda or cuda:N"),
         (["render", "missing.usdc", "--out", "x.png"], "missing.usdc"),

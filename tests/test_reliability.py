@@ -64,7 +64,7 @@ def _one_line_exit_2(capsys, needle, *argv):
         (["--set", "substeps=0"], "substeps=0: must be >= 1"),
         (["--substeps", "1000000000"], "substeps=1000000000: more than the budget max_substeps=4096"),
         (["--set", "seed=-3"], "seed=-3: must be >= 0"),
-        (["--set", "frames=2.5"], "--set frames=2.5: expected an integer"),
+        (["--set", "frames=2.5"], "--set frames=2.5: expected int"),
         (["--set", "device=tpu"], "device='tpu': expected cpu, cuda or cuda:N"),
         (["--device", "cuda:99"], "cuda:99: this machine has"),
         (["--device", "cudax"], "expected cpu, cuda or cuda:N"),
@@ -119,7 +119,7 @@ SCENE = textwrap.dedent(
         ("count=0", "--set count=0: must be >= 1"),
         ("count=65", "--set count=65: must be <= 64"),
         ("shape=cone", "--set shape='cone': expected one of ball, box"),
-        ("bug=maybe", "--set bug=maybe: expected true or false"),
+        ("bug=maybe", "--set bug=maybe: expected bool (true or false)"),
     ],
 )
 def test_a_new_scenes_config_fields_are_checked_by_their_annotations(capsys, tmp_path, setting, needle):
@@ -466,7 +466,7 @@ def test_drape_auto_integrator_switches_to_implicit_over_the_budget():
 def _start_long_run(out: Path) -> subprocess.Popen:
     argv = ["run", "fountain", "--frames", "100000", "--set", "rate=100", "--substeps", "1", "--device", "cpu"]
     return subprocess.Popen(
-        [sys.executable, "-m", "warpanim.cli", *argv, "--out", str(out), "--no-progress"],
+        [sys.executable, "-X", "faulthandler", "-m", "warpanim.cli", *argv, "--out", str(out), "--no-progress"],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -494,7 +494,12 @@ def test_sigterm_and_sigint_keep_complete_frames_as_partial_and_leave_nothing_el
     proc = _start_long_run(out)
     _wait_for_frames(out, proc)
     proc.send_signal(sig)
-    _, err = proc.communicate(timeout=60)
+    try:
+        _, err = proc.communicate(timeout=60)
+    except subprocess.TimeoutExpired:
+        proc.send_signal(signal.SIGQUIT)  # faulthandler (-X faulthandler) dumps where it hung
+        _, err = proc.communicate(timeout=30)
+        pytest.fail(f"the run did not stop within 60 s of {name}:\n{err[-3000:]}")
     lines = _lines(err)
     assert proc.returncode == status, err
     assert len(lines) == 1 and lines[0].startswith(f"warpanim: interrupted by {name}; "), err
@@ -582,3 +587,69 @@ def test_a_simulation_blow_up_stays_exit_1_and_names_the_partial(capsys, tmp_pat
     assert lines[0].startswith("warpanim: simulation failed: frame ") and "complete frames kept in" in lines[0]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["d.partial.usdc", "drop.py"]
     _no_nan_anywhere(tmp_path / "d.partial.usdc")
+
+
+def test_every_shipped_scenes_defaults_pass_the_config_checks():
+    from warpanim.scene import check_config, load_scene_module, scene_names
+
+    names = scene_names()
+    assert {"fountain", "drape", "flag"} <= set(names)
+    for name in names:
+        mod = load_scene_module(name)
+        check_config(mod.Config(device="cpu"))  # raises ConfigError naming the field if a default were bad
+
+
+def test_a_usd_error_anywhere_in_a_command_is_one_line_exit_2(capsys, tmp_path, monkeypatch):
+    import warpanim.io.info as info
+
+    def deep_usd_failure(path):
+        return Usd.Stage.Open(str(tmp_path / "gone.usda"))  # raises Tf.ErrorException, many lines of C++ context
+
+    monkeypatch.setattr(info, "describe", deep_usd_failure)
+    line = _one_line_exit_2(capsys, "USD: Failed to open layer", "info", tmp_path / "x.usdc")
+    assert "gone.usda" in line and "pxrInternal" not in line
+
+
+def test_an_os_error_anywhere_in_a_command_is_one_line_naming_the_file(capsys, tmp_path, monkeypatch):
+    import warpanim.io.info as info
+
+    def denied(path):
+        raise PermissionError(13, "Permission denied", str(path))
+
+    monkeypatch.setattr(info, "describe", denied)
+    line = _one_line_exit_2(capsys, "Permission denied", "info", tmp_path / "x.usdc")
+    assert f"{tmp_path / 'x.usdc'}: Permission denied" in line
+
+
+def test_an_interrupt_whose_exception_python_drops_still_stops_the_run_at_the_frame_end(capsys, tmp_path, monkeypatch):
+    dropped = []
+    monkeypatch.setattr(sys, "unraisablehook", lambda u: dropped.append(u.exc_type))
+    scene = tmp_path / "drop.py"
+    assert "        self.tr.write(frame, self.sys.positions())\n" in SCENE
+    scene.write_text(
+        SCENE.replace(
+            "        self.tr.write(frame, self.sys.positions())\n",
+            textwrap.indent(
+                textwrap.dedent(
+                    """
+                    self.tr.write(frame, self.sys.positions())
+                    if frame == 3:
+                        import os, signal, time
+                        class Dropper:
+                            def __del__(self):  # a signal handled in here has its exception printed and dropped
+                                os.kill(os.getpid(), signal.SIGINT)
+                                time.sleep(0.05)
+                        Dropper()
+                    """
+                ),
+                " " * 8,
+            ),
+        )
+    )
+    rc, _, err = _run(capsys, "run", scene, "--frames", "50", "--out", tmp_path / "d.usdc", "--no-progress")
+    assert rc == 130, err
+    assert dropped == [Interrupted]  # Python did drop the exception raised in __del__
+    assert (
+        _lines(err)[-1] == f"warpanim: interrupted by SIGINT; 4 complete frames kept in {tmp_path / 'd.partial.usdc'}"
+    )
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["d.partial.usdc", "drop.py"]

@@ -251,8 +251,8 @@ def main(argv=None) -> int:
         sys.stderr.write(f"warpanim: error: {_one_line(exc)}{_kept(exc)}\n")
         return 2
     except KeyboardInterrupt as exc:
-        signum = getattr(exc, "signum", 2)
-        name = "SIGTERM" if isinstance(exc, Interrupted) and signum == 15 else "SIGINT"
+        signum = exc.signum if isinstance(exc, Interrupted) else 2
+        name = "SIGTERM" if signum == 15 else "SIGINT"
         sys.stderr.write(f"warpanim: interrupted by {name}{_kept(exc) or '; nothing written'}\n")
         return 128 + signum
     except OSError as exc:

@@ -93,7 +93,7 @@ def run_scene(scene: Scene, out, frames: int | None = None, progress: bool = Fal
     if not isinstance(frames, int) or isinstance(frames, bool) or frames < 1:
         raise ConfigError(f"frames: must be an integer >= 1, got {frames!r}")
     check_substep_budget(scene)
-    from .io.atomic import check_output
+    from .io.atomic import check_output, raise_if_interrupted
     from .io.usd_cache import FORMATS, UsdCache  # usd-core only where files are written
 
     check_output(out, FORMATS, what="output")
@@ -114,6 +114,7 @@ def run_scene(scene: Scene, out, frames: int | None = None, progress: bool = Fal
                         raise SimulationError(f"frame {f}: {exc}", step=exc.step, index=exc.index) from None
                 scene.write(cache, f)
                 cache.end_frame(f)
+                raise_if_interrupted()  # a signal whose exception Python dropped (raised in a __del__)
                 if f == min(1, frames - 1) and on_first_step is not None:
                     on_first_step()
     except BaseException as exc:
@@ -280,7 +281,7 @@ def _convert(name: str, text: str, kind):
             items = _tuple_items(inner, len(parts))
             return tuple(_convert(f"{name}[{k}]", t, sub) for k, (t, sub) in enumerate(zip(parts, items)))
     except ValueError:
-        want = {bool: "true or false", int: "an integer", float: "a number"}.get(inner, str(inner))
+        want = {bool: "bool (true or false)", int: "int", float: "float"}.get(inner, str(inner))
         raise ConfigError(f"--set {name}={text}: expected {want}") from None
     raise ConfigError(f"--set {name}: unsupported setting type {kind}")
 

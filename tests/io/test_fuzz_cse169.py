@@ -14,6 +14,7 @@ The same seed gives the same examples.
 
 from __future__ import annotations
 
+import math
 import os
 import random
 import re
@@ -203,9 +204,11 @@ def _token_mutation(rng: random.Random, data: bytes, kind: str) -> bytes:
         elif op < 0.9:
             try:
                 v = float(parts[i])
-                parts[i] = repr(rng.choice((v * 1e6, -v, v + 0.5, v * 1e40, round(v) + 1))).encode()
             except ValueError:
                 parts[i] = parts[i][: rng.randrange(len(parts[i]) + 1)]
+            else:
+                near = (v * 1e6, -v, v + 0.5, v * 1e40, (round(v) + 1) if math.isfinite(v) else v)
+                parts[i] = repr(rng.choice(near)).encode()
         else:
             j = rng.choice(words)
             parts[i], parts[j] = parts[j], parts[i]
@@ -301,7 +304,7 @@ def _folder():
 @pytest.mark.parametrize("seed", [169])
 def test_mutated_course_files_raise_only_parse_errors_naming_file_and_line(tmp_path, seed):
     budget = float(os.environ.get("WARPANIM_FUZZ_SECONDS", "15"))
-    report = campaign(_folder(), tmp_path, seed, examples=400, seconds=budget)
+    report = campaign(_folder(), tmp_path, seed, examples=800, seconds=budget)
     shown = "\n".join(f"{k}: {why}\n  input head: {data[:120]!r}" for k, data, why in report.failures[:5])
     assert not report.failures, f"{len(report.failures)} of {report.examples} examples failed:\n{shown}"
     assert report.examples >= 40, "the fuzzer ran too few examples to mean anything"

@@ -122,24 +122,49 @@ def deferred_signals():
             signal.signal(s, h)
 
 
+class _Pending:
+    """The last SIGINT/SIGTERM that :func:`terminate_as_interrupt`'s handler saw, until the block ends."""
+
+    signum: int | None = None
+
+
+def raise_if_interrupted() -> None:
+    """Raise :class:`~warpanim.errors.Interrupted` if a signal came and its exception was lost.
+
+    A signal's exception is raised in whatever Python code runs at that moment;
+    inside a ``__del__`` or a callback Python prints and drops it. Loops that
+    must stop (a scene's frames) call this once per iteration.
+    """
+    from ..errors import Interrupted
+
+    if _Pending.signum is not None:
+        signum, _Pending.signum = _Pending.signum, None
+        raise Interrupted(signum)
+
+
 @contextlib.contextmanager
 def terminate_as_interrupt():
     """Within the block, SIGTERM raises :class:`~warpanim.errors.Interrupted` as SIGINT raises
-    ``KeyboardInterrupt``, so ``with`` blocks close their files (unless a handler is already set)."""
+    ``KeyboardInterrupt`` (both remembered for :func:`raise_if_interrupted`), so ``with``
+    blocks close their files. A handler someone else installed is left alone."""
     from ..errors import Interrupted
 
-    if threading.current_thread() is not threading.main_thread() or signal.getsignal(signal.SIGTERM) not in (
-        signal.SIG_DFL,
-        None,
-    ):
+    if threading.current_thread() is not threading.main_thread():
         yield
         return
 
     def handler(signum, frame):
+        _Pending.signum = signum
         raise Interrupted(signum)
 
-    old = signal.signal(signal.SIGTERM, handler)
+    old = {}
+    for s, default in ((signal.SIGTERM, signal.SIG_DFL), (signal.SIGINT, signal.default_int_handler)):
+        if signal.getsignal(s) in (default, None):
+            old[s] = signal.signal(s, handler)
     try:
         yield
     finally:
-        signal.signal(signal.SIGTERM, old)
+        for s, h in old.items():
+            signal.signal(s, h)
+        if old:
+            _Pending.signum = None
