@@ -8,6 +8,7 @@ A scene module in ``scenes/`` (installed as ``warpanim.scenes``) defines a
 from __future__ import annotations
 
 import abc
+import contextlib
 import dataclasses
 import importlib
 import importlib.util
@@ -118,8 +119,9 @@ def run_scene(scene: Scene, out, frames: int | None = None, progress: bool = Fal
                 if f == min(1, frames - 1) and on_first_step is not None:
                     on_first_step()
     except BaseException as exc:
-        exc.partial = cache.partial  # where the complete frames went (None: no frame was complete)
-        exc.frames_kept = 0 if cache.last_frame is None else cache.last_frame + 1
+        with contextlib.suppress(AttributeError, TypeError):  # an exception type without a __dict__
+            exc.partial = cache.partial  # where the complete frames went (None: no frame was complete)
+            exc.frames_kept = 0 if cache.last_frame is None else cache.last_frame + 1
         raise
     return cache.path
 
