@@ -107,7 +107,9 @@ def test_usd_file_follows_the_usdskel_and_blender_conventions(cse169, tmp_path):
     assert b.GetJointIndicesPrimvar().GetElementSize() == skin.influence_width
     w = np.asarray(b.GetJointWeightsPrimvar().Get()).reshape(-1, skin.influence_width)
     np.testing.assert_allclose(w.sum(1), 1.0, atol=1e-6)
-    assert b.GetGeomBindTransformAttr().Get() == np.eye(4).tolist() or b.GetGeomBindTransformAttr().HasValue()
+    geom_bind = b.GetGeomBindTransformAttr()
+    assert geom_bind.HasAuthoredValue()  # UsdSkel needs it authored; the mesh is bound in the skeleton's space
+    np.testing.assert_array_equal(np.array(geom_bind.Get()), np.eye(4))
     assert UsdGeom.PrimvarsAPI(mesh).GetPrimvar("st").HasValue()
     shape = UsdSkel.BlendShape(stage.GetPrimAtPath("/World/Character/Mesh/head1"))
     assert shape.GetInbetweens() == []
