@@ -470,6 +470,9 @@ def _start_long_run(out: Path) -> subprocess.Popen:
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        # A runner started in the background (CI, `pytest &`) passes SIGINT down as ignored, and
+        # Python then installs no KeyboardInterrupt handler: give the child the default back.
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
 
 
@@ -497,7 +500,7 @@ def test_sigterm_and_sigint_keep_complete_frames_as_partial_and_leave_nothing_el
     try:
         _, err = proc.communicate(timeout=60)
     except subprocess.TimeoutExpired:
-        proc.send_signal(signal.SIGQUIT)  # faulthandler (-X faulthandler) dumps where it hung
+        proc.kill()
         _, err = proc.communicate(timeout=30)
         pytest.fail(f"the run did not stop within 60 s of {name}:\n{err[-3000:]}")
     lines = _lines(err)
