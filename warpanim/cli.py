@@ -110,6 +110,11 @@ def cmd_render(args) -> int:
 
     size = parse_size(args.size)
     out = args.out.lower()
+    from .render.volume import has_volume, render_volume  # grid fluids: ray-marched densities, 2D slices
+
+    if out.endswith((".png", ".mp4")) and has_volume(args.usd):
+        print(f"wrote {render_volume(args.usd, args.out, frame=args.frame, size=size, progress=True)}")
+        return 0
     if out.endswith(".png"):
         path = render_image(args.usd, args.out, frame=args.frame, size=size)
     elif out.endswith(".mp4"):
