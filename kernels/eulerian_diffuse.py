@@ -19,7 +19,7 @@ wp.set_module_options({"enable_backward": False})
 @wp.func
 def velocity_row(
     x: wp.array(dtype=float),
-    solid: wp.array3d(dtype=wp.int32),
+    kind: wp.array3d(dtype=wp.int32),
     bc: wp.array(dtype=wp.int32),
     wall_vel: wp.array(dtype=wp.vec3),
     t: int,
@@ -35,7 +35,7 @@ def velocity_row(
     nf = n
     nf[axis] = n[axis] + 1
     f = unflatten(t, nf)
-    if face_fixed(solid, bc, axis, f, n) != 0:
+    if face_fixed(kind, bc, axis, f, n) != 0:
         if rhs != 0:
             return x[t]
         return x[t]
@@ -51,7 +51,7 @@ def velocity_row(
                 if ax != axis and bc[side] == NO_SLIP:
                     diag += 2.0 * s
                     known += 2.0 * s * wall_vel[side][axis]
-            elif face_fixed(solid, bc, axis, g, n) != 0:
+            elif face_fixed(kind, bc, axis, g, n) != 0:
                 if ax == axis or obstacle_slip == NO_SLIP:
                     diag += s
                     known += s * x[flatten(g, nf)]
@@ -70,7 +70,7 @@ def velocity_matvec(
     z: wp.array(dtype=float),
     alpha: float,
     beta: float,
-    solid: wp.array3d(dtype=wp.int32),
+    kind: wp.array3d(dtype=wp.int32),
     bc: wp.array(dtype=wp.int32),
     wall_vel: wp.array(dtype=wp.vec3),
     n: wp.vec3i,
@@ -81,7 +81,7 @@ def velocity_matvec(
 ):
     """``z = alpha A x + beta y`` for ``A = I - nu dt L`` on the ``axis`` faces (``s = nu dt / dx^2``)."""
     t = wp.tid()
-    ax = velocity_row(x, solid, bc, wall_vel, t, n, axis, dim, s, obstacle_slip, 0)
+    ax = velocity_row(x, kind, bc, wall_vel, t, n, axis, dim, s, obstacle_slip, 0)
     if beta == 0.0:
         z[t] = alpha * ax
     else:
@@ -92,7 +92,7 @@ def velocity_matvec(
 def velocity_rhs(
     x: wp.array(dtype=float),
     b: wp.array(dtype=float),
-    solid: wp.array3d(dtype=wp.int32),
+    kind: wp.array3d(dtype=wp.int32),
     bc: wp.array(dtype=wp.int32),
     wall_vel: wp.array(dtype=wp.vec3),
     n: wp.vec3i,
@@ -103,7 +103,7 @@ def velocity_rhs(
 ):
     """``b = u^n + known boundary terms`` for the implicit viscosity solve."""
     t = wp.tid()
-    b[t] = velocity_row(x, solid, bc, wall_vel, t, n, axis, dim, s, obstacle_slip, 1)
+    b[t] = velocity_row(x, kind, bc, wall_vel, t, n, axis, dim, s, obstacle_slip, 1)
 
 
 @wp.kernel
@@ -113,7 +113,7 @@ def scalar_matvec(
     z: wp.array(dtype=float),
     alpha: float,
     beta: float,
-    solid: wp.array3d(dtype=wp.int32),
+    kind: wp.array3d(dtype=wp.int32),
     bc: wp.array(dtype=wp.int32),
     n: wp.vec3i,
     dim: int,
@@ -124,16 +124,16 @@ def scalar_matvec(
     t = wp.tid()
     c = unflatten(t, n)
     ax = x[t]
-    if cell_kind(solid, bc, c, n) == 0:
+    if cell_kind(kind, bc, c, n) == 0:
         acc = float(0.0)
         for a in range(dim):
             for sg in range(2):
                 nb = c
                 nb[a] = c[a] + 2 * sg - 1
-                kind = cell_kind(solid, bc, nb, n)
-                if kind == 0:
+                nk = cell_kind(kind, bc, nb, n)
+                if nk == 0:
                     acc += s * (x[t] - x[flatten(nb, n)])
-                elif kind == 2:
+                elif nk == 2:
                     acc += s * x[t]
         ax = x[t] + acc
     if beta == 0.0:

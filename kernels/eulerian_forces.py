@@ -58,7 +58,7 @@ def buoyancy(
 def add_face(
     vel: wp.array3d(dtype=float),
     acc: wp.array3d(dtype=float),
-    solid: wp.array3d(dtype=wp.int32),
+    kind: wp.array3d(dtype=wp.int32),
     bc: wp.array(dtype=wp.int32),
     axis: int,
     f: wp.vec3i,
@@ -66,7 +66,7 @@ def add_face(
     dt: float,
 ):
     if f[0] < vel.shape[0] and f[1] < vel.shape[1] and f[2] < vel.shape[2]:
-        if face_fixed(solid, bc, axis, f, n) == 0:
+        if face_fixed(kind, bc, axis, f, n) == 0:
             vel[f[0], f[1], f[2]] = vel[f[0], f[1], f[2]] + dt * acc[f[0], f[1], f[2]]
 
 
@@ -78,7 +78,7 @@ def apply_face_forces(
     fu: wp.array3d(dtype=float),
     fv: wp.array3d(dtype=float),
     fw: wp.array3d(dtype=float),
-    solid: wp.array3d(dtype=wp.int32),
+    kind: wp.array3d(dtype=wp.int32),
     bc: wp.array(dtype=wp.int32),
     n: wp.vec3i,
     dim: int,
@@ -87,37 +87,47 @@ def apply_face_forces(
     """``u += dt f`` on free faces (launched over ``n + 1``)."""
     i, j, k = wp.tid()
     f = wp.vec3i(i, j, k)
-    add_face(u, fu, solid, bc, 0, f, n, dt)
-    add_face(v, fv, solid, bc, 1, f, n, dt)
+    add_face(u, fu, kind, bc, 0, f, n, dt)
+    add_face(v, fv, kind, bc, 1, f, n, dt)
     if dim == 3:
-        add_face(w, fw, solid, bc, 2, f, n, dt)
+        add_face(w, fw, kind, bc, 2, f, n, dt)
 
 
 @wp.kernel
 def inject(
     density: wp.array3d(dtype=float),
     temperature: wp.array3d(dtype=float),
+    u: wp.array3d(dtype=float),
     v: wp.array3d(dtype=float),
+    w: wp.array3d(dtype=float),
     centre: wp.vec3,
     radius: float,
     rho: float,
     temp: float,
-    speed: float,
+    velocity: wp.array(dtype=wp.vec3),
+    set_vel: int,
     dx: float,
 ):
     """Inside the sphere (disc in 2D) of ``radius`` m about ``centre`` (grid-origin frame, m):
-    density and temperature rise to at least ``rho``, ``temp`` and the upward velocity to ``speed``."""
+    density and temperature rise to at least ``rho``, ``temp``; with ``set_vel`` the faces of
+    those cells take the velocity ``vel`` (m/s)."""
     i, j, k = wp.tid()
     p = (wp.vec3(float(i), float(j), float(k)) + wp.vec3(0.5)) * dx
     d = p - centre
     if density.shape[2] == 1:
         d = wp.vec3(d[0], d[1], 0.0)
     if wp.length(d) <= radius:
+        vel = velocity[0]
         density[i, j, k] = wp.max(density[i, j, k], rho)
         temperature[i, j, k] = wp.max(temperature[i, j, k], temp)
-        if speed != 0.0:
-            v[i, j, k] = speed
-            v[i, j + 1, k] = speed
+        if set_vel != 0:
+            u[i, j, k] = vel[0]
+            u[i + 1, j, k] = vel[0]
+            v[i, j, k] = vel[1]
+            v[i, j + 1, k] = vel[1]
+            if density.shape[2] > 1:
+                w[i, j, k] = vel[2]
+                w[i, j, k + 1] = vel[2]
 
 
 @wp.kernel

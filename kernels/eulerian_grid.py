@@ -34,8 +34,9 @@ def flatten(c: wp.vec3i, n: wp.vec3i):
 
 
 @wp.func
-def cell_kind(solid: wp.array3d(dtype=wp.int32), bc: wp.array(dtype=wp.int32), c: wp.vec3i, n: wp.vec3i):
-    """FLUID, SOLID (an obstacle cell or beyond a wall) or AIR (beyond an open side)."""
+def classify(solid: wp.array3d(dtype=wp.int32), bc: wp.array(dtype=wp.int32), c: wp.vec3i, n: wp.vec3i):
+    """FLUID, SOLID (an obstacle cell or beyond a wall) or AIR (beyond an open side) for cell ``c``
+    (which may lie one cell outside the grid) from the obstacle mask and the side codes."""
     for ax in range(3):
         side = -1
         if c[ax] < 0:
@@ -49,6 +50,13 @@ def cell_kind(solid: wp.array3d(dtype=wp.int32), bc: wp.array(dtype=wp.int32), c
     if solid[c[0], c[1], c[2]] != 0:
         return SOLID
     return FLUID
+
+
+@wp.func
+def cell_kind(kind: wp.array3d(dtype=wp.int32), bc: wp.array(dtype=wp.int32), c: wp.vec3i, n: wp.vec3i):
+    """The kind of cell ``c`` from the ghosted ``kind`` grid (``[nx + 2, ny + 2, nz + 2]``, cell
+    ``c`` at ``c + 1``) that :func:`classify` filled once per step: one load."""
+    return kind[c[0] + 1, c[1] + 1, c[2] + 1]
 
 
 @wp.func
@@ -70,17 +78,17 @@ def face_cells(axis: int, f: wp.vec3i):
 
 
 @wp.func
-def face_fixed(solid: wp.array3d(dtype=wp.int32), bc: wp.array(dtype=wp.int32), axis: int, f: wp.vec3i, n: wp.vec3i):
+def face_fixed(kind: wp.array3d(dtype=wp.int32), bc: wp.array(dtype=wp.int32), axis: int, f: wp.vec3i, n: wp.vec3i):
     """1 when the ``axis`` face ``f`` touches a solid cell (its normal velocity is the solid's)."""
     lo = face_cells(axis, f)
-    if cell_kind(solid, bc, lo, n) == SOLID or cell_kind(solid, bc, f, n) == SOLID:
+    if cell_kind(kind, bc, lo, n) == SOLID or cell_kind(kind, bc, f, n) == SOLID:
         return 1
     return 0
 
 
 @wp.func
 def face_fixed_value(
-    solid: wp.array3d(dtype=wp.int32),
+    kind: wp.array3d(dtype=wp.int32),
     solid_vel: wp.array3d(dtype=wp.vec3),
     wall_vel: wp.array(dtype=wp.vec3),
     bc: wp.array(dtype=wp.int32),
@@ -89,7 +97,7 @@ def face_fixed_value(
     n: wp.vec3i,
 ):
     lo = face_cells(axis, f)
-    if cell_kind(solid, bc, lo, n) == SOLID:
+    if cell_kind(kind, bc, lo, n) == SOLID:
         return solid_velocity(solid_vel, wall_vel, lo, n)[axis]
     return solid_velocity(solid_vel, wall_vel, f, n)[axis]
 
@@ -107,6 +115,10 @@ def sample(field: wp.array3d(dtype=float), q: wp.vec3):
         i0[a] = b
         i1[a] = wp.min(b + 1, s[a] - 1)
         fr[a] = g - float(b)
+    if s[2] == 1:  # a 2D grid: bilinear, half the loads
+        b0 = wp.lerp(field[i0[0], i0[1], 0], field[i1[0], i0[1], 0], fr[0])
+        b1 = wp.lerp(field[i0[0], i1[1], 0], field[i1[0], i1[1], 0], fr[0])
+        return wp.lerp(b0, b1, fr[1])
     c00 = wp.lerp(field[i0[0], i0[1], i0[2]], field[i1[0], i0[1], i0[2]], fr[0])
     c10 = wp.lerp(field[i0[0], i1[1], i0[2]], field[i1[0], i1[1], i0[2]], fr[0])
     c01 = wp.lerp(field[i0[0], i0[1], i1[2]], field[i1[0], i0[1], i1[2]], fr[0])
@@ -127,7 +139,10 @@ def sample_range(field: wp.array3d(dtype=float), q: wp.vec3):
         i1[a] = wp.min(b + 1, s[a] - 1)
     lo = field[i0[0], i0[1], i0[2]]
     hi = lo
-    for c in range(8):
+    corners = 8
+    if s[2] == 1:
+        corners = 4
+    for c in range(corners):
         x = i0[0]
         y = i0[1]
         z = i0[2]

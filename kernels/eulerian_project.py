@@ -10,7 +10,7 @@ solid faces and ``phi = 0`` beyond open sides; solid cells carry identity rows.
 
 import warp as wp
 
-from .eulerian_grid import AIR, FLUID, cell_kind, face_fixed, face_fixed_value, flatten, unflatten
+from .eulerian_grid import AIR, FLUID, cell_kind, classify, face_fixed, face_fixed_value, flatten, unflatten
 
 wp.set_module_options({"enable_backward": False})
 
@@ -30,8 +30,17 @@ def cell_divergence(
 
 
 @wp.kernel
+def fill_kinds(
+    solid: wp.array3d(dtype=wp.int32), bc: wp.array(dtype=wp.int32), n: wp.vec3i, kind: wp.array3d(dtype=wp.int32)
+):
+    """``kind[c + 1]`` = FLUID / SOLID / AIR for every cell and the ghost layer around the grid."""
+    i, j, k = wp.tid()
+    kind[i, j, k] = classify(solid, bc, wp.vec3i(i - 1, j - 1, k - 1), n)
+
+
+@wp.kernel
 def classify_cells(
-    solid: wp.array3d(dtype=wp.int32),
+    kind: wp.array3d(dtype=wp.int32),
     bc: wp.array(dtype=wp.int32),
     n: wp.vec3i,
     dim: int,
@@ -44,16 +53,16 @@ def classify_cells(
     c = unflatten(t, n)
     bits = int(0)
     d = float(0.0)
-    if cell_kind(solid, bc, c, n) == FLUID:
+    if cell_kind(kind, bc, c, n) == FLUID:
         for ax in range(dim):
             for s in range(2):
                 nb = c
                 nb[ax] = c[ax] + 2 * s - 1
-                kind = cell_kind(solid, bc, nb, n)
-                if kind == FLUID:
+                nk = cell_kind(kind, bc, nb, n)
+                if nk == FLUID:
                     d += 1.0
                     bits = bits | (1 << (2 * ax + s))
-                elif kind == AIR:
+                elif nk == AIR:
                     d += 1.0
         if d > 0.0:
             bits = bits | 64
@@ -126,7 +135,7 @@ def divergence_rhs(
     u: wp.array3d(dtype=float),
     v: wp.array3d(dtype=float),
     w: wp.array3d(dtype=float),
-    solid: wp.array3d(dtype=wp.int32),
+    kind: wp.array3d(dtype=wp.int32),
     bc: wp.array(dtype=wp.int32),
     n: wp.vec3i,
     dim: int,
@@ -137,7 +146,7 @@ def divergence_rhs(
     """``b = -div u`` (1/s) on fluid cells, 0 elsewhere; ``total += (sum b, fluid count)``."""
     t = wp.tid()
     c = unflatten(t, n)
-    if cell_kind(solid, bc, c, n) == FLUID:
+    if cell_kind(kind, bc, c, n) == FLUID:
         d = -cell_divergence(u, v, w, c, dim) * inv_dx
         b[t] = d
         wp.atomic_add(total, 0, d)
@@ -149,26 +158,26 @@ def divergence_rhs(
 @wp.kernel
 def remove_mean(
     b: wp.array(dtype=float),
-    solid: wp.array3d(dtype=wp.int32),
+    kind: wp.array3d(dtype=wp.int32),
     bc: wp.array(dtype=wp.int32),
     n: wp.vec3i,
     total: wp.array(dtype=float),
 ):
     """Make a closed domain's Neumann problem consistent: subtract the mean of ``b`` over fluid cells."""
     t = wp.tid()
-    if cell_kind(solid, bc, unflatten(t, n), n) == FLUID and total[1] > 0.0:
+    if cell_kind(kind, bc, unflatten(t, n), n) == FLUID and total[1] > 0.0:
         b[t] = b[t] - total[0] / total[1]
 
 
 @wp.func
 def phi_at(
     phi: wp.array(dtype=float),
-    solid: wp.array3d(dtype=wp.int32),
+    kind: wp.array3d(dtype=wp.int32),
     bc: wp.array(dtype=wp.int32),
     c: wp.vec3i,
     n: wp.vec3i,
 ):
-    if cell_kind(solid, bc, c, n) == FLUID:
+    if cell_kind(kind, bc, c, n) == FLUID:
         return phi[flatten(c, n)]
     return 0.0
 
@@ -177,7 +186,7 @@ def phi_at(
 def subtract_face(
     vel: wp.array3d(dtype=float),
     phi: wp.array(dtype=float),
-    solid: wp.array3d(dtype=wp.int32),
+    kind: wp.array3d(dtype=wp.int32),
     bc: wp.array(dtype=wp.int32),
     axis: int,
     f: wp.vec3i,
@@ -185,10 +194,10 @@ def subtract_face(
     inv_dx: float,
 ):
     if f[0] < vel.shape[0] and f[1] < vel.shape[1] and f[2] < vel.shape[2]:
-        if face_fixed(solid, bc, axis, f, n) == 0:
+        if face_fixed(kind, bc, axis, f, n) == 0:
             lo = f
             lo[axis] = f[axis] - 1
-            g = (phi_at(phi, solid, bc, f, n) - phi_at(phi, solid, bc, lo, n)) * inv_dx
+            g = (phi_at(phi, kind, bc, f, n) - phi_at(phi, kind, bc, lo, n)) * inv_dx
             vel[f[0], f[1], f[2]] = vel[f[0], f[1], f[2]] - g
 
 
@@ -198,7 +207,7 @@ def subtract_gradient(
     v: wp.array3d(dtype=float),
     w: wp.array3d(dtype=float),
     phi: wp.array(dtype=float),
-    solid: wp.array3d(dtype=wp.int32),
+    kind: wp.array3d(dtype=wp.int32),
     bc: wp.array(dtype=wp.int32),
     n: wp.vec3i,
     dim: int,
@@ -207,16 +216,16 @@ def subtract_gradient(
     """``u -= grad phi`` on every free face (launched over ``n + 1``)."""
     i, j, k = wp.tid()
     f = wp.vec3i(i, j, k)
-    subtract_face(u, phi, solid, bc, 0, f, n, inv_dx)
-    subtract_face(v, phi, solid, bc, 1, f, n, inv_dx)
+    subtract_face(u, phi, kind, bc, 0, f, n, inv_dx)
+    subtract_face(v, phi, kind, bc, 1, f, n, inv_dx)
     if dim == 3:
-        subtract_face(w, phi, solid, bc, 2, f, n, inv_dx)
+        subtract_face(w, phi, kind, bc, 2, f, n, inv_dx)
 
 
 @wp.func
 def fix_face(
     vel: wp.array3d(dtype=float),
-    solid: wp.array3d(dtype=wp.int32),
+    kind: wp.array3d(dtype=wp.int32),
     solid_vel: wp.array3d(dtype=wp.vec3),
     wall_vel: wp.array(dtype=wp.vec3),
     bc: wp.array(dtype=wp.int32),
@@ -225,8 +234,8 @@ def fix_face(
     n: wp.vec3i,
 ):
     if f[0] < vel.shape[0] and f[1] < vel.shape[1] and f[2] < vel.shape[2]:
-        if face_fixed(solid, bc, axis, f, n) != 0:
-            vel[f[0], f[1], f[2]] = face_fixed_value(solid, solid_vel, wall_vel, bc, axis, f, n)
+        if face_fixed(kind, bc, axis, f, n) != 0:
+            vel[f[0], f[1], f[2]] = face_fixed_value(kind, solid_vel, wall_vel, bc, axis, f, n)
 
 
 @wp.kernel
@@ -234,7 +243,7 @@ def enforce_solid_faces(
     u: wp.array3d(dtype=float),
     v: wp.array3d(dtype=float),
     w: wp.array3d(dtype=float),
-    solid: wp.array3d(dtype=wp.int32),
+    kind: wp.array3d(dtype=wp.int32),
     solid_vel: wp.array3d(dtype=wp.vec3),
     wall_vel: wp.array(dtype=wp.vec3),
     bc: wp.array(dtype=wp.int32),
@@ -244,10 +253,10 @@ def enforce_solid_faces(
     """Set every face touching a solid to the solid's normal velocity (launched over ``n + 1``)."""
     i, j, k = wp.tid()
     f = wp.vec3i(i, j, k)
-    fix_face(u, solid, solid_vel, wall_vel, bc, 0, f, n)
-    fix_face(v, solid, solid_vel, wall_vel, bc, 1, f, n)
+    fix_face(u, kind, solid_vel, wall_vel, bc, 0, f, n)
+    fix_face(v, kind, solid_vel, wall_vel, bc, 1, f, n)
     if dim == 3:
-        fix_face(w, solid, solid_vel, wall_vel, bc, 2, f, n)
+        fix_face(w, kind, solid_vel, wall_vel, bc, 2, f, n)
 
 
 @wp.kernel
@@ -255,7 +264,7 @@ def max_divergence(
     u: wp.array3d(dtype=float),
     v: wp.array3d(dtype=float),
     w: wp.array3d(dtype=float),
-    solid: wp.array3d(dtype=wp.int32),
+    kind: wp.array3d(dtype=wp.int32),
     bc: wp.array(dtype=wp.int32),
     n: wp.vec3i,
     dim: int,
@@ -265,5 +274,5 @@ def max_divergence(
     """``out[0] = max |div u|`` (1/s) over fluid cells."""
     i, j, k = wp.tid()
     c = wp.vec3i(i, j, k)
-    if cell_kind(solid, bc, c, n) == FLUID:
+    if cell_kind(kind, bc, c, n) == FLUID:
         wp.atomic_max(out, 0, wp.abs(cell_divergence(u, v, w, c, dim)) * inv_dx)

@@ -66,7 +66,7 @@ class Smoke(Scene):
                 0.09 * cfg.size,
                 density=1.0,
                 temperature=1.0,
-                speed=0.6,
+                velocity=(0.0, 0.6, 0.0),
             )
         )
         self.system.add_force(Buoyancy(alpha=cfg.weight, beta=cfg.buoyancy))

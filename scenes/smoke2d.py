@@ -55,7 +55,11 @@ class Smoke2D(Scene):
         )
         self.system.add_source(
             SmokeSource(
-                (0.5 * cfg.width, 0.15 * cfg.width, 0.0), 0.07 * cfg.width, density=1.0, temperature=1.0, speed=0.5
+                (0.5 * cfg.width, 0.15 * cfg.width, 0.0),
+                0.07 * cfg.width,
+                density=1.0,
+                temperature=1.0,
+                velocity=(0.0, 0.5, 0.0),
             )
         )
         self.system.add_force(Buoyancy(alpha=cfg.weight, beta=cfg.buoyancy))

@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
+from ..errors import ValidationError
 from ..kernels import eulerian_forces as KF
 from ..kernels import eulerian_obstacle as KO
 from ..validate import as_float_array, check_scalar
@@ -40,16 +41,29 @@ class Buoyancy(Force):
 
 class SmokeSource(Source):
     """Keeps a sphere (a disc on a 2D grid) of ``radius`` m about ``centre`` (m, world) at
-    density ``density``, temperature ``temperature`` and upward speed ``speed`` (m/s)."""
+    density ``density`` and temperature ``temperature`` and, unless ``velocity`` is None,
+    its faces at ``velocity`` (m/s; :meth:`set_velocity` changes it between frames)."""
 
     kernel = KF.inject
 
-    def __init__(self, centre, radius: float, density: float = 1.0, temperature: float = 1.0, speed: float = 0.0):
+    def __init__(self, centre, radius: float, density: float = 1.0, temperature: float = 1.0, velocity=None):
         self.centre = as_float_array("centre", centre, (3,))
         self.radius = check_scalar("radius", radius, positive=True)
         self.density = check_scalar("density", density, nonnegative=True)
         self.temperature = check_scalar("temperature", temperature)
-        self.speed = check_scalar("speed", speed)
+        self.velocity = None if velocity is None else as_float_array("velocity", velocity, (3,))
+
+    def bind(self, model, state) -> None:
+        super().bind(model, state)
+        v = self.velocity if self.velocity is not None else np.zeros(3)
+        self._vel = wp.array([v], dtype=wp.vec3, device=model.device)  # read on the device: graphs stay valid
+
+    def set_velocity(self, velocity) -> None:
+        """A new source velocity (m/s) from the next step on (host, between frames)."""
+        if self.velocity is None:
+            raise ValidationError("SmokeSource: built without a velocity; give one to set it later")
+        self.velocity = as_float_array("velocity", velocity, (3,))
+        self._vel.assign(wp.array([self.velocity], dtype=wp.vec3, device=self._vel.device))
 
     def apply(self, model, state, dt: float) -> None:
         c = wp.vec3(*(self.centre - model.origin))
@@ -60,12 +74,15 @@ class SmokeSource(Source):
             inputs=[
                 state.density,
                 state.temperature,
+                state.u,
                 state.v,
+                state.w,
                 c,
                 self.radius,
                 self.density,
                 self.temperature,
-                self.speed,
+                self._vel,
+                int(self.velocity is not None),
                 model.dx,
             ],
         )
@@ -95,6 +112,7 @@ class SphereObstacle(Source):
         )
 
         self.origin = model.origin
+        state.host["moving_solids"] = True  # the solver reclassifies cells every step
 
     def kernels(self) -> list:
         return [KO.rasterise_sphere, KO.advance_centre]

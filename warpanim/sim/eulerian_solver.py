@@ -48,6 +48,7 @@ class GridSolver(Solver):
         atol: absolute residual floor (1/s), so a still fluid stops at once.
         maxiter: iteration cap per solve (default: the cell count).
         viscosity_tol: relative residual of the viscosity / diffusion solves.
+        scalars: the cell fields advected and diffused (a subset of density, temperature).
     """
 
     def __init__(
@@ -60,6 +61,7 @@ class GridSolver(Solver):
         atol: float = 1e-7,
         maxiter: int | None = None,
         viscosity_tol: float = 1e-6,
+        scalars=("density", "temperature"),
     ):
         self.viscosity = check_scalar("viscosity", viscosity, nonnegative=True)
         self.diffusion = check_scalar("diffusion", diffusion, nonnegative=True)
@@ -72,6 +74,10 @@ class GridSolver(Solver):
         self.maxiter = None if maxiter is None else int(check_scalar("maxiter", maxiter, positive=True))
         self.viscosity_tol = check_scalar("viscosity_tol", viscosity_tol, positive=True)
         self._s = 0.0
+        bad = set(scalars) - {"density", "temperature"}
+        if bad:
+            raise ValidationError(f"scalars: unknown field(s) {sorted(bad)}; choose from density, temperature")
+        self.scalars = tuple(scalars)
 
     # -- setup -------------------------------------------------------------------
     def bind(self, model, state) -> None:
@@ -84,11 +90,10 @@ class GridSolver(Solver):
         self._faces = (nx + 1, ny + 1, nz + 1)
         self._inv_dx = 1.0 / model.dx
         self._inv_dx2 = 1.0 / model.dx**2
-        self._fields = (
-            ["u", "v", "w", "density", "temperature"] if model.dim == 3 else ["u", "v", "density", "temperature"]
-        )
+        self._fields = ["u", "v", "w"][: model.dim] + list(self.scalars)
         self._tmp = {f: (wp.empty_like(getattr(state, f)), wp.empty_like(getattr(state, f))) for f in self._fields}
         self._b = wp.zeros(model.count, dtype=float, device=dev)
+        self._kind = wp.zeros((nx + 2, ny + 2, nz + 2), dtype=wp.int32, device=dev)
         self._flags = wp.zeros(model.count, dtype=wp.int32, device=dev)
         self._diag = wp.ones(model.count, dtype=float, device=dev)
         self._total = wp.zeros(2, dtype=float, device=dev)
@@ -134,6 +139,7 @@ class GridSolver(Solver):
             ),
         )
         self._stats = None
+        self.update_kinds(model, state)
         # load every module (ours and Warp's CG) outside any graph capture
         self.project(model, state, 1.0)
 
@@ -161,7 +167,7 @@ class GridSolver(Solver):
 
     def _velocity_op(self, axis):
         def matvec(x, y, z, alpha, beta):
-            m, s = self.model, self._state
+            m = self.model
             wp.launch(
                 KD.velocity_matvec,
                 dim=x.shape[0],
@@ -172,7 +178,7 @@ class GridSolver(Solver):
                     z,
                     float(alpha),
                     float(beta),
-                    s.solid,
+                    self._kind,
                     m.bc,
                     m.wall_vel,
                     m.n,
@@ -186,12 +192,12 @@ class GridSolver(Solver):
         return matvec
 
     def _scalar_op(self, x, y, z, alpha, beta):
-        m, s = self.model, self._state
+        m = self.model
         wp.launch(
             KD.scalar_matvec,
             dim=self._cells,
             device=m.device,
-            inputs=[x, y, z, float(alpha), float(beta), s.solid, m.bc, m.n, m.dim, self._s],
+            inputs=[x, y, z, float(alpha), float(beta), self._kind, m.bc, m.n, m.dim, self._s],
         )
 
     # -- the step ----------------------------------------------------------------------
@@ -206,11 +212,13 @@ class GridSolver(Solver):
     def step(self, model, state, dt: float) -> None:
         self._state = state
         m = model
+        if state.host.get("moving_solids"):  # a source rewrites state.solid each step
+            self.update_kinds(m, state)
         wp.launch(
             KF.apply_face_forces,
             dim=self._faces,
             device=m.device,
-            inputs=[state.u, state.v, state.w, state.fu, state.fv, state.fw, state.solid, m.bc, m.n, m.dim, dt],
+            inputs=[state.u, state.v, state.w, state.fu, state.fv, state.fw, self._kind, m.bc, m.n, m.dim, dt],
         )
         self.enforce_boundaries(m, state)
         self.advect(m, state, dt)
@@ -227,6 +235,23 @@ class GridSolver(Solver):
             inputs=[state.u, state.v, state.w, state.density, state.temperature, state.phi, state.status],
         )
 
+    def update_kinds(self, model, state) -> None:
+        """Classify every cell (fluid / solid / air, ghost layer included) and build the Poisson
+        rows' neighbour flags, from ``state.solid``: at bind, and each step while a source moves
+        obstacles (``state.host["moving_solids"]``); call it after editing ``state.solid`` by hand."""
+        wp.launch(
+            KP.fill_kinds,
+            dim=self._kind.shape,
+            device=model.device,
+            inputs=[state.solid, model.bc, model.n, self._kind],
+        )
+        wp.launch(
+            KP.classify_cells,
+            dim=self._cells,
+            device=model.device,
+            inputs=[self._kind, model.bc, model.n, model.dim, self._flags, self._diag],
+        )
+
     def enforce_boundaries(self, model, state) -> None:
         """Set every face touching a solid (wall or obstacle) to the solid's normal velocity."""
         m = model
@@ -234,7 +259,7 @@ class GridSolver(Solver):
             KP.enforce_solid_faces,
             dim=self._faces,
             device=m.device,
-            inputs=[state.u, state.v, state.w, state.solid, state.solid_vel, m.wall_vel, m.bc, m.n, m.dim],
+            inputs=[state.u, state.v, state.w, self._kind, state.solid_vel, m.wall_vel, m.bc, m.n, m.dim],
         )
 
     def advect(self, model, state, dt: float) -> None:
@@ -265,7 +290,7 @@ class GridSolver(Solver):
                 KD.velocity_rhs,
                 dim=x.shape[0],
                 device=m.device,
-                inputs=[x, b, state.solid, m.bc, m.wall_vel, m.n, axis, m.dim, self._s, m.obstacle_slip],
+                inputs=[x, b, self._kind, m.bc, m.wall_vel, m.n, axis, m.dim, self._s, m.obstacle_slip],
             )
             op, solve = self._vcg[name]
             solve(op, b, x)
@@ -274,7 +299,7 @@ class GridSolver(Solver):
         """Backward-Euler diffusion of density and temperature (zero flux at solids)."""
         self._s = self.diffusion * dt / model.dx**2
         op, solve = self._scg
-        for name in ("density", "temperature"):
+        for name in self.scalars:
             x = getattr(state, name).flatten()
             wp.copy(self._b, x)
             solve(op, self._b, x)
@@ -288,20 +313,14 @@ class GridSolver(Solver):
         self._state = state
         self._total.zero_()
         wp.launch(
-            KP.classify_cells,
-            dim=self._cells,
-            device=m.device,
-            inputs=[state.solid, m.bc, m.n, m.dim, self._flags, self._diag],
-        )
-        wp.launch(
             KP.divergence_rhs,
             dim=self._cells,
             device=m.device,
-            inputs=[state.u, state.v, state.w, state.solid, m.bc, m.n, m.dim, self._inv_dx, self._b, self._total],
+            inputs=[state.u, state.v, state.w, self._kind, m.bc, m.n, m.dim, self._inv_dx, self._b, self._total],
         )
         if m.closed:
             wp.launch(
-                KP.remove_mean, dim=self._cells, device=m.device, inputs=[self._b, state.solid, m.bc, m.n, self._total]
+                KP.remove_mean, dim=self._cells, device=m.device, inputs=[self._b, self._kind, m.bc, m.n, self._total]
             )
         # a zero start: r0 = b, so the relative tolerance is reachable in float32 (a warm start's
         # ||A phi_old|| round-off can exceed tol ||b|| when the new divergence is small)
@@ -311,7 +330,7 @@ class GridSolver(Solver):
             KP.subtract_gradient,
             dim=self._faces,
             device=m.device,
-            inputs=[state.u, state.v, state.w, state.phi, state.solid, m.bc, m.n, m.dim, self._inv_dx],
+            inputs=[state.u, state.v, state.w, state.phi, self._kind, m.bc, m.n, m.dim, self._inv_dx],
         )
 
     # -- diagnostics ---------------------------------------------------------------------
@@ -327,6 +346,6 @@ class GridSolver(Solver):
             KP.max_divergence,
             dim=model.shape,
             device=model.device,
-            inputs=[state.u, state.v, state.w, state.solid, model.bc, model.n, model.dim, self._inv_dx, self._maxdiv],
+            inputs=[state.u, state.v, state.w, self._kind, model.bc, model.n, model.dim, self._inv_dx, self._maxdiv],
         )
         return float(self._maxdiv.numpy()[0])
