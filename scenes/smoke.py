@@ -10,7 +10,9 @@ Output per frame (no PyPI package writes OpenVDB here, see
 the dense density and temperature grids, ``/World/SmokeSurface`` the
 ``iso`` isosurface of the density (marching cubes), ``/World/SmokePoints`` a
 point set at the cells denser than ``iso / 2`` (Blender imports both), and the
-sphere as a static mesh.
+sphere as a static mesh. With ``flag`` a horizontal 0.2 m x 0.15 m cloth held along
+one edge in the rising plume below the sphere, blown by the grid's air (:class:`~warpanim.sim.field_wind.GridWind`
+through aerodynamic triangles; one-way coupling), written as ``/World/Flag``.
 """
 
 from __future__ import annotations
@@ -20,9 +22,12 @@ import dataclasses
 import numpy as np
 import trimesh
 
+import warpanim as wa
 from warpanim.scene import Scene, SceneConfig
+from warpanim.sim.cloth import cloth_normals, stable_substeps
 from warpanim.sim.eulerian_forces import Buoyancy, SmokeSource, grid_fluid
 from warpanim.sim.eulerian_solver import GridSolver
+from warpanim.sim.field_wind import GridWind
 from warpanim.sim.surface import MarchingCubes
 
 
@@ -39,6 +44,7 @@ class Config(SceneConfig):
     obstacle_slip: str = "free-slip"
     iso: float = 0.2
     tol: float = 1e-4
+    flag: bool = False  # a small cloth flag hanging in the plume's draft, blown by the grid's air
 
 
 class Smoke(Scene):
@@ -72,6 +78,21 @@ class Smoke(Scene):
         self.system.add_force(Buoyancy(alpha=cfg.weight, beta=cfg.buoyancy))
         self.mc = MarchingCubes((n, 2 * n, n), dx, (0.5 * dx,) * 3, device=cfg.device)
         self.centres = c.reshape(-1, 3)
+        self.cloth = None
+        if cfg.flag:
+            s = cfg.size
+            # hung from its top edge beside the sphere, facing the plume that spreads under it
+            mesh = wa.ClothMesh.grid_mesh(
+                8, 12, size=(0.2 * s, 0.15 * s), center=(0.3 * s, 0.62 * s, 0.5 * s), axes="yz"
+            )
+            top = np.flatnonzero(np.isclose(mesh.points[:, 1], mesh.points[:, 1].max()))
+            self.cloth, springs = wa.make_cloth(
+                mesh, density=0.05, ks=(300.0, 80.0, 4.0), kd=(0.02, 0.01, 0.002), pinned=top, device=cfg.device
+            )
+            self.cloth.add_force(wa.Gravity())
+            self.cloth.add_force(wa.AeroTriangles(mesh.triangles, cd=1.2, wind=GridWind(self.system)))
+            self.cloth_substeps = stable_substeps(self.cloth, springs, self.frame_dt)
+            self.flag_mesh = mesh
 
     def define(self, cache) -> None:
         from warpanim.io.usd_volume import VolumeTrack
@@ -87,9 +108,21 @@ class Smoke(Scene):
         )
         self.surface = cache.dynamic_mesh("/World/SmokeSurface")
         self.points = cache.points("/World/SmokePoints")
+        if self.cloth is not None:
+            tri = self.flag_mesh.triangles
+            self.flag = cache.mesh(
+                "/World/Flag",
+                [3] * len(tri),
+                tri.reshape(-1),
+                self.flag_mesh.texcoords,
+                color=(0.8, 0.15, 0.12),
+                double_sided=True,
+            )
 
     def advance(self, frame: int) -> None:
         self.system.advance(self.frame_dt, self.cfg.substeps)
+        if self.cloth is not None:  # the air of this frame blows the flag through the next
+            self.cloth.advance(self.frame_dt, self.cloth_substeps)
 
     def write(self, cache, frame: int) -> None:
         s = self.system.state
@@ -99,6 +132,9 @@ class Smoke(Scene):
         self.surface.write(frame, p.numpy(), tri.numpy(), -nrm.numpy())
         keep = rho.reshape(-1) > 0.5 * self.cfg.iso
         self.points.write(frame, self.centres[keep], widths=self.system.model.dx)
+        if self.cloth is not None:
+            x = self.cloth.positions()
+            self.flag.write(frame, x, cloth_normals(x, self.flag_mesh.triangles))
 
 
 def build(cfg: Config) -> Smoke:

@@ -168,7 +168,7 @@ def grid_smoke_3d(device):
     sysm.add_source(SmokeSource((0.5, 0.1, 0.5), 0.08, density=1.0, temperature=1.0, velocity=(0.0, 0.5, 0.0)))
     sysm.add_force(Buoyancy(alpha=0.1, beta=3.0))
     dt = 1 / 48
-    steps = 3 if wp.get_device(device).is_cpu else 30
+    steps = 1 if wp.get_device(device).is_cpu else 30  # ~90 s a step on one loaded CPU core
     sysm.advance(dt, 1)  # compile, capture
     t = time.perf_counter()
     for _ in range(steps):

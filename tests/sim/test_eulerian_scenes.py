@@ -55,7 +55,7 @@ def test_smoke_around_a_sphere_writes_volume_isosurface_and_points(tmp_path):
     from warpanim.render.volume import volume_frame
 
     mod = load_scene_module("smoke")
-    sc = mod.build(mod.Config(device="cpu", n=16, frames=8, iso=0.1))
+    sc = mod.build(mod.Config(device="cpu", n=16, frames=8, iso=0.1, flag=True))
     from warpanim.scene import run_scene
 
     path = run_scene(sc, tmp_path / "smoke.usdc")
@@ -67,5 +67,7 @@ def test_smoke_around_a_sphere_writes_volume_isosurface_and_points(tmp_path):
     mesh = UsdGeom.Mesh(stage.GetPrimAtPath("/World/SmokeSurface"))
     assert len(mesh.GetPointsAttr().Get(7)) > 50
     assert len(UsdGeom.Points(stage.GetPrimAtPath("/World/SmokePoints")).GetPointsAttr().Get(7)) > 20
+    flag = UsdGeom.Mesh(stage.GetPrimAtPath("/World/Flag")).GetPointsAttr()
+    assert len(flag.Get(7)) == 8 * 12 and np.all(np.isfinite(np.asarray(flag.Get(7))))
     img = volume_frame(stage, "/World/Smoke", 7, size=(64, 48), device="cpu")
     assert img.shape == (48, 64, 3) and img.max() > img[0, 0].max() + 40  # smoke brighter than the background
