@@ -253,3 +253,30 @@ __all__ = [
     "read_usd_skel",
     "write_usd_skel",
 ]
+
+# grid fluids (issue 14: MAC grid, PCG projection, smoke, wind from the grid)
+from .sim import (  # noqa: E402
+    Buoyancy,
+    GridDrag,
+    GridModel,
+    GridSolver,
+    GridState,
+    GridWind,
+    SmokeSource,
+    SphereObstacle,
+    grid_fluid,
+    make_grid_fluid,
+)
+
+__all__ += [
+    "Buoyancy",
+    "GridDrag",
+    "GridModel",
+    "GridSolver",
+    "GridState",
+    "GridWind",
+    "SmokeSource",
+    "SphereObstacle",
+    "grid_fluid",
+    "make_grid_fluid",
+]

@@ -177,10 +177,16 @@ def render_volume(
 
 
 def has_volume(usd) -> bool:
-    """True when ``usd`` holds a warpanim volume prim."""
-    from pxr import Usd
+    """True when ``usd`` holds a warpanim volume prim (False for a file that is missing or
+    unreadable: the mesh renderer then reports it)."""
+    from pxr import Tf, Usd
 
     from ..io.usd_volume import find_volumes
 
-    stage = Usd.Stage.Open(str(usd))
+    if not Path(usd).is_file():
+        return False
+    try:
+        stage = Usd.Stage.Open(str(usd))
+    except Tf.ErrorException:
+        return False
     return bool(stage and find_volumes(stage))

@@ -1,5 +1,5 @@
 """Physics on one simulation core (:mod:`warpanim.sim.core`): particles, forces,
-constraints, emitters, cloth, hair, SPH fluids and marching-cubes surfaces."""
+constraints, emitters, cloth, hair, SPH fluids, grid fluids and marching-cubes surfaces."""
 
 from .aero import AeroTriangles, ConstantWind, FieldWind, GustWind
 from .cloth import ClothMesh, check_step, make_cloth, stability_limit
@@ -8,6 +8,10 @@ from .constraints import Box, Ground, PeriodicBox, Plane
 from .core import Component, Constraint, Force, Model, Solver, Source, State, System
 from .dfsph import DFSPH, DFSPHFluid
 from .emitter import Emitter
+from .eulerian import GridModel, GridState, make_grid_fluid
+from .eulerian_forces import Buoyancy, SmokeSource, SphereObstacle, grid_fluid
+from .eulerian_solver import GridSolver
+from .field_wind import GridDrag, GridWind
 from .forces import Drag, Gravity, NBodyGravity, SpringDampers
 from .hair import make_hair
 from .implicit import ImplicitEuler
@@ -79,4 +83,15 @@ __all__ = [
     "mesh_boundary",
     "neighbor_lists",
     "remove_outside",
+    # grid fluids
+    "Buoyancy",
+    "GridDrag",
+    "GridModel",
+    "GridSolver",
+    "GridState",
+    "GridWind",
+    "SmokeSource",
+    "SphereObstacle",
+    "grid_fluid",
+    "make_grid_fluid",
 ]
