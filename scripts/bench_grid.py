@@ -63,14 +63,32 @@ class _Peer:
 
     def residual_after(self, sweeps: int) -> float:
         """Rebuild the example's pressure problem from its current state and run ``sweeps`` sweeps."""
+        return self.sweeps_to(0.0, sweeps)[1]
+
+    def sweeps_to(self, target: float, most: int, chunk: int = 100) -> tuple[int, float]:
+        """Jacobi sweeps (in ``chunk``s) until the example's relative residual is <= ``target``."""
         wp, m, ex = self.wp, self.ex_mod, self.ex
         with wp.ScopedDevice(self.device):
             wp.launch(m.divergence, dim=ex.div.shape, inputs=[ex.u0, ex.div])
             p0, p1 = wp.zeros_like(ex.p0), wp.zeros_like(ex.p0)
-            for _ in range(sweeps):
-                wp.launch(m.pressure_solve, dim=p0.shape, inputs=[p0, p1, ex.div])
-                p0, p1 = p1, p0
-            return _example_residual(p0.numpy(), ex.div.numpy())
+            done, res = 0, math.inf
+            while done < most:
+                for _ in range(min(chunk, most - done)):
+                    wp.launch(m.pressure_solve, dim=p0.shape, inputs=[p0, p1, ex.div])
+                    p0, p1 = p1, p0
+                done += min(chunk, most - done)
+                res = _example_residual(p0.numpy(), ex.div.numpy())
+                if res <= target:
+                    break
+            return done, res
+
+    def set_sweeps(self, sweeps: int) -> None:
+        """Recapture the example's pressure graph with ``sweeps`` Jacobi sweeps (an even count)."""
+        wp, ex = self.wp, self.ex
+        ex.iterations = sweeps + sweeps % 2
+        with wp.ScopedDevice(self.device), wp.ScopedCapture() as cap:
+            ex.pressure_iterations()
+        ex.graph = cap.graph
 
 
 def _ours(device, tol):
@@ -150,6 +168,27 @@ def grid_fluid_2d(device):
             t_peer,
             "warp example_fluid (100 Jacobi sweeps)",
             note=f"PCG {it_eq} it to {r_eq:.2f} (example: {res_peer:.2f})",
+        )
+    )
+    # equal residual 1e-2: as many Jacobi sweeps as the example needs for it (capped at 20k)
+    target = 1e-2
+    k, res_k = peer.sweeps_to(target, 20000, chunk=500)
+    peer.set_sweeps(k)
+    t_peer_k = bench.timeit(peer.step, repeat=3, sync=sync)
+    sysm, step = _ours(device, target)
+    for _ in range(30):
+        step()
+    t_k = bench.timeit(step, repeat=5, sync=sync)
+    r_k, it_k = _our_residual(sysm)
+    reached = "" if res_k <= target else f" (not reached: {res_k:.3f} after {k})"
+    rows.append(
+        bench.Row(
+            "grid_fluid_2d_res_1e-2",
+            "same, both to relative residual 1e-2",
+            t_k,
+            t_peer_k,
+            f"warp example_fluid ({k} Jacobi sweeps)",
+            note=f"PCG {it_k} it to {r_k:.1e}; Jacobi {k} sweeps to {res_k:.1e}{reached}",
         )
     )
     return rows
