@@ -7,6 +7,9 @@ that is fixed is a Dirichlet value moved to the right-hand side; a neighbour
 beyond a no-slip wall is the ghost ``2 u_wall - u`` (the wall half a cell away),
 beyond a free-slip wall or an open side the mirror ``u`` (zero normal gradient).
 With ``obstacle_slip = 1`` tangential neighbours inside obstacles are mirrored too.
+A no-slip obstacle's Dirichlet value sits on its cell's face row, i.e. the wall is
+placed at the obstacle cell's centre (first order, half a cell inside); domain
+walls use the ghost at the true half-cell position (second order).
 """
 
 import warp as wp

@@ -195,3 +195,27 @@ def test_a_step_that_goes_non_finite_stops_naming_the_step_and_cell():
     sysm.state.temperature.assign(wp.array(t, dtype=float, device="cpu"))
     with pytest.raises(SimulationError, match=r"step 1: grid cell \(\d, \d, 0\)"):
         sysm.advance(0.01, 1)
+
+
+def test_free_slip_plate_leaves_the_flow_and_no_slip_grows_a_stokes_layer():
+    nx, ny, dx, nu, t = 64, 32, 1 / 32, 0.01, 0.5
+    solid = np.zeros((nx, ny, 1), np.int32)
+    solid[16:48, 16] = 1  # a thin plate along the flow
+    near = {}
+    for slip in ("free-slip", "no-slip"):
+        sysm = grid_fluid(
+            (nx, ny),
+            dx,
+            solver=GridSolver(viscosity=nu),
+            boundary="open",
+            obstacle_slip=slip,
+            velocity=(1.0, 0.0),
+            solid=solid,
+            device="cpu",
+        )
+        sysm.advance(t, 16)
+        near[slip] = sysm.state.u.numpy()[28:36, 17, 0].mean()  # the row above the plate's middle
+    assert near["free-slip"] > 0.97
+    # Stokes' first problem u / U = erf(d / 2 sqrt(nu t)); an obstacle's no-slip velocity sits at
+    # its cell centre (first order), so d = 1 dx from that row's faces
+    assert abs(near["no-slip"] - math.erf(dx / (2 * math.sqrt(nu * t)))) < 0.03, near
