@@ -244,9 +244,11 @@ class Cavity(Scene):
     def advance(self, frame: int) -> None:
         if not self.steady:
             self._frame()
-        if frame == self.cfg.frames - 1:
-            while not self.steady and self.system.time < self.cfg.t_max:
-                self._frame()
+
+    def run_to_steady(self) -> None:
+        """Keep stepping (frames of ``1 / fps`` s) until steady or ``t_max``."""
+        while not self.steady and self.system.time < self.cfg.t_max:
+            self._frame()
 
     def fields(self):
         s = self.system.state
@@ -257,6 +259,8 @@ class Cavity(Scene):
         return u, v, speed, vort
 
     def write(self, cache, frame: int) -> None:
+        if frame == self.cfg.frames - 1:
+            self.run_to_steady()  # the last frame (and the CSVs) hold the steady flow
         u, v, speed, vort = self.fields()
         self.volume.write(frame, speed=speed[:, :, None], vorticity=vort[:, :, None])
         if frame == self.cfg.frames - 1:
