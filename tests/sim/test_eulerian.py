@@ -21,18 +21,19 @@ def _random_velocity(rng, shape):
     return vel
 
 
+@pytest.mark.parametrize("solver", ["fused", "warp-cg"])
 @pytest.mark.parametrize(
     "shape,boundary",
     [((40, 30), "no-slip"), ((40, 30), {"+y": "open"}), ((14, 12, 10), "free-slip"), ((14, 12, 10), {"+x": "open"})],
 )
-def test_projection_leaves_divergence_below_the_solver_tolerance(shape, boundary):
+def test_projection_leaves_divergence_below_the_solver_tolerance(shape, boundary, solver):
     rng = np.random.default_rng(len(shape))
     solid = np.zeros((*shape, 1)[:3] if len(shape) == 2 else shape, dtype=np.int32)
     solid[5:9, 4:8] = 1  # an obstacle inside
     m, s = make_grid_fluid(
         shape, 0.05, boundary=boundary, velocity=_random_velocity(rng, shape), solid=solid, device="cpu"
     )
-    sol = GridSolver(tol=1e-5)
+    sol = GridSolver(tol=1e-5, pressure_solver=solver)
     sol.bind(m, s)
     sol.enforce_boundaries(m, s)
     before = sol.max_divergence(m, s)

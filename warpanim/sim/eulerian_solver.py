@@ -7,10 +7,13 @@
     (I - kappa dt L) s = s          implicit scalar diffusion, CG
     u -= grad phi, L phi = div u    pressure projection, Jacobi-preconditioned CG
 
-The linear solves are Warp's own ``warp.optim.linear.cg`` over matrix-free
-operators (:mod:`warpanim.kernels.eulerian_project`, ``eulerian_diffuse``),
-with ``check_every=0`` so each solve stops on the device once the residual
-``||b - A x|| <= tol ||b||`` and the whole step stays inside the System's graph.
+The viscosity and diffusion solves are Warp's own ``warp.optim.linear.cg`` over
+matrix-free operators (:mod:`warpanim.kernels.eulerian_diffuse`) with
+``check_every=0``, so each stops on the device once ``||b - A x|| <= tol ||b||``
+and the whole step stays inside the System's graph. The pressure solve is the
+same Jacobi-PCG either through Warp's ``cg`` (:mod:`warpanim.kernels.eulerian_project`
+operators) or fused into four launches an iteration (:mod:`warpanim.sim.eulerian_pcg`,
+the default: measured faster on the CPU).
 """
 
 from __future__ import annotations
@@ -26,6 +29,7 @@ from ..kernels import eulerian_forces as KF
 from ..kernels import eulerian_project as KP
 from ..validate import check_scalar, check_vec3
 from .core import Solver
+from .eulerian_pcg import FusedPCG
 
 STAGGER = {
     "u": (0.0, 0.5, 0.5),
@@ -49,6 +53,10 @@ class GridSolver(Solver):
         maxiter: iteration cap per solve (default: the cell count).
         viscosity_tol: relative residual of the viscosity / diffusion solves.
         scalars: the cell fields advected and diffused (a subset of density, temperature).
+        pressure_solver: ``"fused"`` (default: :class:`~warpanim.sim.eulerian_pcg.FusedPCG`, four
+            launches an iteration) or ``"warp-cg"`` (Warp's ``warp.optim.linear.cg``): the same
+            Jacobi-PCG, iterations and stopping rule; measured on the CPU the fused one is 2.5x
+            (256x128) to 4.9x (48^3) faster per iteration (``scripts/bench_grid.py``).
     """
 
     def __init__(
@@ -62,6 +70,7 @@ class GridSolver(Solver):
         maxiter: int | None = None,
         viscosity_tol: float = 1e-6,
         scalars=("density", "temperature"),
+        pressure_solver: str = "fused",
     ):
         self.viscosity = check_scalar("viscosity", viscosity, nonnegative=True)
         self.diffusion = check_scalar("diffusion", diffusion, nonnegative=True)
@@ -78,6 +87,9 @@ class GridSolver(Solver):
         if bad:
             raise ValidationError(f"scalars: unknown field(s) {sorted(bad)}; choose from density, temperature")
         self.scalars = tuple(scalars)
+        if pressure_solver not in ("warp-cg", "fused"):
+            raise ValidationError(f"pressure_solver: expected 'warp-cg' or 'fused', got {pressure_solver!r}")
+        self.pressure_solver = pressure_solver
 
     # -- setup -------------------------------------------------------------------
     def bind(self, model, state) -> None:
@@ -139,6 +151,9 @@ class GridSolver(Solver):
             ),
         )
         self._stats = None
+        self._fused = None
+        if self.pressure_solver == "fused":
+            self._fused = FusedPCG(n, model.n, model.dx, self.tol, self.atol, it, dev)
         self.update_kinds(model, state)
         # load every module (ours and Warp's CG) outside any graph capture
         self.project(model, state, 1.0)
@@ -324,8 +339,11 @@ class GridSolver(Solver):
             )
         # a zero start: r0 = b, so the relative tolerance is reachable in float32 (a warm start's
         # ||A phi_old|| round-off can exceed tol ||b|| when the new divergence is small)
-        state.phi.zero_()
-        self._stats = self._pcg(self._A, self._b, state.phi, self._M)
+        if self._fused is not None:
+            self._fused.solve(self._b, state.phi, self._flags, self._diag)  # starts from phi = 0 too
+        else:
+            state.phi.zero_()
+            self._stats = self._pcg(self._A, self._b, state.phi, self._M)
         wp.launch(
             KP.subtract_gradient,
             dim=self._faces,
@@ -336,6 +354,8 @@ class GridSolver(Solver):
     # -- diagnostics ---------------------------------------------------------------------
     def pressure_stats(self) -> tuple[int, float, float]:
         """The last pressure solve: (iterations, residual ``||b - A x||`` (1/s, as CG tracks it), tolerance)."""
+        if self._fused is not None:
+            return self._fused.stats()
         it, r2, a2 = self._stats
         return int(it.numpy()[0]), float(np.sqrt(max(r2.numpy()[0], 0.0))), float(np.sqrt(a2.numpy()[0]))
 
