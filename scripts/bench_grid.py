@@ -91,14 +91,14 @@ class _Peer:
         ex.graph = cap.graph
 
 
-def _ours(device, tol):
+def _ours(device, tol, pressure_solver="fused"):
     from warpanim.sim.eulerian_forces import Buoyancy, SmokeSource, grid_fluid
     from warpanim.sim.eulerian_solver import GridSolver
 
     sysm = grid_fluid(
         (256, 128),
         1.0,
-        solver=GridSolver(tol=tol, advection="semi-lagrangian", scalars=("density",)),
+        solver=GridSolver(tol=tol, advection="semi-lagrangian", scalars=("density",), pressure_solver=pressure_solver),
         boundary="no-slip",
         device=device,
     )
@@ -191,6 +191,52 @@ def grid_fluid_2d(device):
             note=f"PCG {it_k} it to {r_k:.1e}; Jacobi {k} sweeps to {res_k:.1e}{reached}",
         )
     )
+    return rows
+
+
+@bench.case
+def grid_pcg(device):
+    """Pressure solve, 256x128 and 64^3 random divergence to 1e-4: fused PCG vs Warp's warp.optim.linear.cg."""
+    import warp as wp
+
+    from warpanim.sim.eulerian import make_grid_fluid
+    from warpanim.sim.eulerian_solver import GridSolver
+
+    rows = []
+    rng = np.random.default_rng(0)
+    for shape in ((256, 128, 1), (64, 64, 64)):
+        n = shape
+        vel = [rng.standard_normal((n[0] + 1, n[1], n[2])), rng.standard_normal((n[0], n[1] + 1, n[2]))]
+        if n[2] > 1:
+            vel.append(rng.standard_normal((n[0], n[1], n[2] + 1)))
+        runs = {}
+        for ps in ("fused", "warp-cg"):
+            m, s = make_grid_fluid(
+                shape if n[2] > 1 else shape[:2], 1.0 / n[0], velocity=vel, boundary={"+y": "open"}, device=device
+            )
+            sol = GridSolver(tol=1e-4, pressure_solver=ps)
+            sol.bind(m, s)
+            u0, v0 = wp.clone(s.u), wp.clone(s.v)
+
+            def solve(s=s, sol=sol, m=m, u0=u0, v0=v0):
+                wp.copy(s.u, u0)
+                wp.copy(s.v, v0)
+                sol.project(m, s)
+
+            t = bench.timeit(solve, repeat=3, sync=lambda: wp.synchronize_device(device))
+            runs[ps] = (t, sol.pressure_stats())
+        (tf, (itf, rf, _)), (tw, (itw, rw, _)) = runs["fused"], runs["warp-cg"]
+        name = "x".join(str(c) for c in (shape if n[2] > 1 else shape[:2]))
+        rows.append(
+            bench.Row(
+                f"grid_pcg_{name}",
+                f"pressure PCG to 1e-4, {name} cells",
+                tf,
+                tw,
+                "warp.optim.linear.cg (same operator, Jacobi)",
+                note=f"{itf} vs {itw} iterations, residual {rf:.2e} vs {rw:.2e}",
+            )
+        )
     return rows
 
 
