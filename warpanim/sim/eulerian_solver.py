@@ -155,8 +155,15 @@ class GridSolver(Solver):
         if self.pressure_solver == "fused":
             self._fused = FusedPCG(n, model.n, model.dx, self.tol, self.atol, it, dev)
         self.update_kinds(model, state)
-        # load every module (ours and Warp's CG) outside any graph capture
-        self.project(model, state, 1.0)
+        # load every module (ours and Warp's CG) outside any graph capture, on a scratch copy
+        # so that binding leaves the state as given
+        scratch = state.copy()
+        self.project(model, scratch, 1.0)
+        if self.viscosity > 0.0:
+            self.diffuse_velocity(model, scratch, 1e-3)
+        if self.diffusion > 0.0:
+            self.diffuse_scalars(model, scratch, 1e-3)
+        self._state = state
 
     def kernels(self) -> list:
         return [KP.poisson_matvec, KA.advect, KD.velocity_matvec, KF.clear_face_forces]
