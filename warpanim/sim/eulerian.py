@@ -120,7 +120,7 @@ class GridState(State):
 
 def make_grid_state(model: GridModel, velocity=None, density=None, temperature=None, solid=None, solid_velocity=None):
     """The state: ``u, v, w`` (m/s, faces), ``density`` (smoke, kg/m^3 or unitless),
-    ``temperature`` (K above nothing: compared with the buoyancy's ambient), ``phi``
+    ``temperature`` (any unit, compared with ``Buoyancy``'s ambient), ``phi``
     (pressure unknown, the projection's warm start), ``solid`` (int32 obstacle mask),
     ``solid_vel`` (vec3 m/s per cell), ``fu, fv, fw`` (face accelerations, m/s^2)."""
     nx, ny, nz = model.shape
