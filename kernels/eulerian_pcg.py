@@ -138,3 +138,21 @@ def pcg_direction(z: wp.array(dtype=float), s: wp.array(dtype=wp.float64), p: wp
     """``p = z + beta p``."""
     t = wp.tid()
     p[t] = z[t] + float(s[5]) * p[t]
+
+
+@wp.kernel
+def pcg_update_r(
+    p: wp.array(dtype=float),
+    q: wp.array(dtype=float),
+    x: wp.array(dtype=float),
+    r: wp.array(dtype=float),
+    s: wp.array(dtype=wp.float64),
+):
+    """``alpha = r.z / p.q; x += alpha p; r -= alpha q``; accumulate the new ``r.r`` (an outside
+    preconditioner then gives ``z`` and ``r.z``)."""
+    t = wp.tid()
+    alpha = float(s[0] / s[1]) if s[1] != wp.float64(0.0) else 0.0
+    x[t] = x[t] + alpha * p[t]
+    rt = r[t] - alpha * q[t]
+    r[t] = rt
+    wp.atomic_add(s, 4, wp.float64(rt * rt))

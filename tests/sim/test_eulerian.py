@@ -21,7 +21,7 @@ def _random_velocity(rng, shape):
     return vel
 
 
-@pytest.mark.parametrize("solver", ["fused", "warp-cg"])
+@pytest.mark.parametrize("solver", ["fused", "multigrid", "warp-cg"])
 @pytest.mark.parametrize(
     "shape,boundary",
     [((40, 30), "no-slip"), ((40, 30), {"+y": "open"}), ((14, 12, 10), "free-slip"), ((14, 12, 10), {"+x": "open"})],

@@ -10,10 +10,11 @@
 The viscosity and diffusion solves are Warp's own ``warp.optim.linear.cg`` over
 matrix-free operators (:mod:`warpanim.kernels.eulerian_diffuse`) with
 ``check_every=0``, so each stops on the device once ``||b - A x|| <= tol ||b||``
-and the whole step stays inside the System's graph. The pressure solve is the
-same Jacobi-PCG either through Warp's ``cg`` (:mod:`warpanim.kernels.eulerian_project`
-operators) or fused into four launches an iteration (:mod:`warpanim.sim.eulerian_pcg`,
-the default: measured faster on the CPU).
+and the whole step stays inside the System's graph. The pressure solve is CG
+with a geometric-multigrid preconditioner by default (:mod:`warpanim.sim.eulerian_pcg`;
+iterations nearly independent of the grid), or Jacobi-PCG, fused into four launches
+an iteration or through Warp's ``cg`` over the :mod:`warpanim.kernels.eulerian_project`
+operators.
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ from ..kernels import eulerian_forces as KF
 from ..kernels import eulerian_project as KP
 from ..validate import check_scalar, check_vec3
 from .core import Solver
-from .eulerian_pcg import FusedPCG
+from .eulerian_pcg import FusedPCG, MultigridPCG
 
 STAGGER = {
     "u": (0.0, 0.5, 0.5),
@@ -53,10 +54,11 @@ class GridSolver(Solver):
         maxiter: iteration cap per solve (default: the cell count).
         viscosity_tol: relative residual of the viscosity / diffusion solves.
         scalars: the cell fields advected and diffused (a subset of density, temperature).
-        pressure_solver: ``"fused"`` (default: :class:`~warpanim.sim.eulerian_pcg.FusedPCG`, four
-            launches an iteration) or ``"warp-cg"`` (Warp's ``warp.optim.linear.cg``): the same
-            Jacobi-PCG, iterations and stopping rule; measured on the CPU the fused one is 2.5x
-            (256x128) to 4.9x (48^3) faster per iteration (``scripts/bench_grid.py``).
+        pressure_solver: ``"multigrid"`` (default: CG preconditioned by a geometric multigrid
+            V-cycle, :class:`~warpanim.sim.eulerian_pcg.MultigridPCG`), ``"fused"`` (Jacobi-PCG in
+            four launches an iteration, :class:`~warpanim.sim.eulerian_pcg.FusedPCG`) or
+            ``"warp-cg"`` (the same Jacobi-PCG through Warp's ``warp.optim.linear.cg``); all stop at
+            ``||r|| <= max(tol ||b||, atol)`` from ``phi = 0``. ``scripts/bench_grid.py`` measures them.
     """
 
     def __init__(
@@ -70,7 +72,7 @@ class GridSolver(Solver):
         maxiter: int | None = None,
         viscosity_tol: float = 1e-6,
         scalars=("density", "temperature"),
-        pressure_solver: str = "fused",
+        pressure_solver: str = "multigrid",
     ):
         self.viscosity = check_scalar("viscosity", viscosity, nonnegative=True)
         self.diffusion = check_scalar("diffusion", diffusion, nonnegative=True)
@@ -87,8 +89,10 @@ class GridSolver(Solver):
         if bad:
             raise ValidationError(f"scalars: unknown field(s) {sorted(bad)}; choose from density, temperature")
         self.scalars = tuple(scalars)
-        if pressure_solver not in ("warp-cg", "fused"):
-            raise ValidationError(f"pressure_solver: expected 'warp-cg' or 'fused', got {pressure_solver!r}")
+        if pressure_solver not in ("warp-cg", "fused", "multigrid"):
+            raise ValidationError(
+                f"pressure_solver: expected 'fused', 'multigrid' or 'warp-cg', got {pressure_solver!r}"
+            )
         self.pressure_solver = pressure_solver
 
     # -- setup -------------------------------------------------------------------
@@ -154,6 +158,10 @@ class GridSolver(Solver):
         self._fused = None
         if self.pressure_solver == "fused":
             self._fused = FusedPCG(n, model.n, model.dx, self.tol, self.atol, it, dev)
+        elif self.pressure_solver == "multigrid":
+            self._fused = MultigridPCG(
+                n, model.n, model.dx, self.tol, self.atol, it, dev, model.dim, model.bc, closed=model.closed
+            )
         self.update_kinds(model, state)
         # load every module (ours and Warp's CG) outside any graph capture, on a scratch copy
         # so that binding leaves the state as given
@@ -273,6 +281,8 @@ class GridSolver(Solver):
             device=model.device,
             inputs=[self._kind, model.bc, model.n, model.dim, self._flags, self._diag],
         )
+        if isinstance(self._fused, MultigridPCG):
+            self._fused.update(state.solid, self._flags, self._diag)
 
     def enforce_boundaries(self, model, state) -> None:
         """Set every face touching a solid (wall or obstacle) to the solid's normal velocity."""
