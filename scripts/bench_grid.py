@@ -4,7 +4,7 @@ grid_fluid_2d: warpanim's grid fluid against Warp's own ``example_fluid.py`` (sh
 in the warp package, run in this process) on the example's 256 x 128 grid, its
 emitter (radius 5 cells, 400 cells/s, swinging direction), its body force
 (90.8 cells/s^2 per unit density) and its step (1/120 s). The example projects
-with a fixed 100 Jacobi sweeps; warpanim with Jacobi-preconditioned CG to a
+with a fixed 100 Jacobi sweeps; warpanim with CG (multigrid-preconditioned by default) to a
 relative residual. Rows: time per step at each side's default (with the
 relative pressure residual each reaches), warpanim at the example's residual
 (equal residual), and Jacobi's residual after 10x more sweeps.
@@ -91,7 +91,7 @@ class _Peer:
         ex.graph = cap.graph
 
 
-def _ours(device, tol, pressure_solver="fused"):
+def _ours(device, tol, pressure_solver="multigrid"):
     from warpanim.sim.eulerian_forces import Buoyancy, SmokeSource, grid_fluid
     from warpanim.sim.eulerian_solver import GridSolver
 
@@ -196,7 +196,7 @@ def grid_fluid_2d(device):
 
 @bench.case
 def grid_pcg(device):
-    """Pressure solve, 256x128 and 64^3 random divergence to 1e-4: fused PCG vs Warp's warp.optim.linear.cg."""
+    """Pressure solve, 256x128 and 64^3 random divergence to 1e-4: multigrid and fused PCG vs warp.optim.linear.cg."""
     import warp as wp
 
     from warpanim.sim.eulerian import make_grid_fluid
@@ -210,7 +210,7 @@ def grid_pcg(device):
         if n[2] > 1:
             vel.append(rng.standard_normal((n[0], n[1], n[2] + 1)))
         runs = {}
-        for ps in ("fused", "warp-cg"):
+        for ps in ("multigrid", "fused", "warp-cg"):
             m, s = make_grid_fluid(
                 shape if n[2] > 1 else shape[:2], 1.0 / n[0], velocity=vel, boundary={"+y": "open"}, device=device
             )
@@ -225,18 +225,20 @@ def grid_pcg(device):
 
             t = bench.timeit(solve, repeat=3, sync=lambda: wp.synchronize_device(device))
             runs[ps] = (t, sol.pressure_stats())
-        (tf, (itf, rf, _)), (tw, (itw, rw, _)) = runs["fused"], runs["warp-cg"]
         name = "x".join(str(c) for c in (shape if n[2] > 1 else shape[:2]))
-        rows.append(
-            bench.Row(
-                f"grid_pcg_{name}",
-                f"pressure PCG to 1e-4, {name} cells",
-                tf,
-                tw,
-                "warp.optim.linear.cg (same operator, Jacobi)",
-                note=f"{itf} vs {itw} iterations, residual {rf:.2e} vs {rw:.2e}",
+        tw, (itw, rw, _) = runs["warp-cg"]
+        for ps in ("multigrid", "fused"):
+            t, (it, r, _) = runs[ps]
+            rows.append(
+                bench.Row(
+                    f"grid_pcg_{ps}_{name}",
+                    f"pressure solve to 1e-4, {name} cells, {ps} PCG",
+                    t,
+                    tw,
+                    "warp.optim.linear.cg (same operator, Jacobi)",
+                    note=f"{it} vs {itw} iterations, residual {r:.2e} vs {rw:.2e}",
+                )
             )
-        )
     return rows
 
 
