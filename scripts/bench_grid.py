@@ -170,6 +170,21 @@ def grid_fluid_2d(device):
             note=f"PCG {it_eq} it to {r_eq:.2f} (example: {res_peer:.2f})",
         )
     )
+    sysm, step = _ours(device, res_peer, pressure_solver="fused")
+    for _ in range(30):
+        step()
+    t_eqf = bench.timeit(step, repeat=5, sync=sync)
+    r_eqf, it_eqf = _our_residual(sysm)
+    rows.append(
+        bench.Row(
+            "grid_fluid_2d_equal_res_jacobi",
+            "same, fused Jacobi-PCG (cheaper at loose residuals)",
+            t_eqf,
+            t_peer,
+            "warp example_fluid (100 Jacobi sweeps)",
+            note=f"PCG {it_eqf} it to {r_eqf:.2f} (example: {res_peer:.2f})",
+        )
+    )
     # equal residual 1e-2: as many Jacobi sweeps as the example needs for it (capped at 20k)
     target = 1e-2
     k, res_k = peer.sweeps_to(target, 20000, chunk=500)
