@@ -360,3 +360,30 @@ from . import ik  # noqa: E402
 from .ik import FootPlant, Goal, IKLayer, IKResult, IKSolver  # noqa: E402
 
 __all__ += ["FootPlant", "Goal", "IKLayer", "IKResult", "IKSolver", "ik"]
+
+# grid fluids (issue 14: MAC grid, PCG projection, smoke, wind from the grid)
+from .sim import (  # noqa: E402
+    Buoyancy,
+    GridDrag,
+    GridModel,
+    GridSolver,
+    GridState,
+    GridWind,
+    SmokeSource,
+    SphereObstacle,
+    grid_fluid,
+    make_grid_fluid,
+)
+
+__all__ += [
+    "Buoyancy",
+    "GridDrag",
+    "GridModel",
+    "GridSolver",
+    "GridState",
+    "GridWind",
+    "SmokeSource",
+    "SphereObstacle",
+    "grid_fluid",
+    "make_grid_fluid",
+]

@@ -135,6 +135,11 @@ def cmd_render(args) -> int:
         raise WarpanimError(f"--frame {args.frame}: must be a finite time code")
     open_stage(args.usd)  # a file USD cannot read is refused here, in one line
     out = args.out.lower()
+    from .render.volume import has_volume, render_volume  # grid fluids: ray-marched densities, 2D slices
+
+    if out.endswith((".png", ".mp4")) and has_volume(args.usd):
+        print(f"wrote {render_volume(args.usd, args.out, frame=args.frame, size=size, progress=True)}")
+        return 0
     if out.endswith(".png"):
         path = render_image(args.usd, args.out, frame=args.frame, size=size)
     elif out.endswith(".mp4"):
