@@ -23,6 +23,7 @@ deterministic, with one launch per step.
 
 import warp as wp
 
+from .joint_block import solve_joint_block
 from .rigid import inv_mass_matrix, world_inv_inertia
 
 wp.set_module_options({"enable_backward": False})
@@ -356,6 +357,7 @@ def prepare_joints(
     j_lim_side: wp.array(dtype=wp.vec3),
     j_lam: wp.array(dtype=wp.vec3),
     j_lam_lim: wp.array(dtype=wp.vec3),
+    j_lam_b: wp.array(dtype=wp.vec3),
 ):
     """Point rows (3, solved as a block with ``K^-1``) and up to 3 one-sided limit rows on the
     components of the rotation vector of the child's joint frame relative to the parent's."""
@@ -381,6 +383,7 @@ def prepare_joints(
     j_kinv[j] = wp.inverse(K)
     j_bias[j] = (wpnt - wc) * (beta / dt)
     j_lam[j] = j_lam[j] * warm
+    j_lam_b[j] = wp.vec3(0.0)
     # limits
     Fp = qp * frame_p[j]
     Fc = qc * frame_c[j]
@@ -427,11 +430,19 @@ def solve_joint(
     j_lim_side: wp.array(dtype=wp.vec3),
     j_lam: wp.array(dtype=wp.vec3),
     j_lam_lim: wp.array(dtype=wp.vec3),
+    j_lam_b: wp.array(dtype=wp.vec3),
+    use_bias: int,
+    points: int,
     body_v: wp.array(dtype=wp.vec3),
     body_w: wp.array(dtype=wp.vec3),
     inv_mass: wp.array(dtype=float),
     inv_I: wp.array(dtype=wp.mat33),
 ):
+    """One joint's limit rows, then (``points = 1``) its point block; ``points = 0`` when
+    every joint's point rows are solved together by :func:`solve_joint_block`. ``use_bias = 0``: the point block
+    drives the anchors' relative velocity to zero and accumulates into ``j_lam`` (the
+    warm-started impulse); ``use_bias = 1``: it drives it to the Baumgarte bias and
+    accumulates into ``j_lam_b``, which is never carried to the next step."""
     p = parent[j]
     c = child[j]
     # angular limit rows
@@ -459,14 +470,20 @@ def solve_joint(
                 if p >= 0:
                     body_w[p] = body_w[p] - inv_I[p] * L
         j_lam_lim[j] = lam
+    if points == 0:
+        return
     # point rows: child anchor velocity relative to the parent's -> the bias
     rc = j_rc[j]
     rp = j_rp[j]
     vr = body_v[c] + wp.cross(body_w[c], rc)
     if p >= 0:
         vr = vr - body_v[p] - wp.cross(body_w[p], rp)
-    dl = j_kinv[j] * (j_bias[j] - vr)
-    j_lam[j] = j_lam[j] + dl
+    if use_bias != 0:
+        dl = j_kinv[j] * (j_bias[j] - vr)
+        j_lam_b[j] = j_lam_b[j] + dl
+    else:
+        dl = j_kinv[j] * (-vr)
+        j_lam[j] = j_lam[j] + dl
     apply_impulse(c, p, dl, rc, rp, body_v, body_w, inv_mass, inv_I)
 
 
@@ -517,20 +534,40 @@ def solve_rows(
     j_lim_side: wp.array(dtype=wp.vec3),
     j_lam: wp.array(dtype=wp.vec3),
     j_lam_lim: wp.array(dtype=wp.vec3),
+    j_lam_b: wp.array(dtype=wp.vec3),
+    bias_iterations: int,
+    direct: int,
+    j_L: wp.array2d(dtype=wp.float64),
+    j_x: wp.array(dtype=wp.float64),
     body_v: wp.array(dtype=wp.vec3),
     body_w: wp.array(dtype=wp.vec3),
     inv_mass: wp.array(dtype=float),
     inv_I: wp.array(dtype=wp.mat33),
 ):
-    """All iterations of Gauss-Seidel over the joints, then the contacts, in one thread."""
-    for _it in range(iterations):
+    """All iterations of Gauss-Seidel over the joints, then the contacts, in one thread.
+    The last ``bias_iterations`` sweeps drive the joints' anchors to the Baumgarte bias;
+    the earlier ones to zero relative velocity, and only their impulse (``j_lam``) is
+    warm-started next step: a position correction is a one-off push, and carrying it
+    over re-applies it to bodies that are already consistent."""
+    for it in range(iterations):
+        use_bias = int(0)
+        if it >= iterations - bias_iterations:
+            use_bias = 1
         for j in range(n_joints):
             solve_joint(
                 j, parent, child, j_rp, j_rc, j_kinv, j_bias, j_axes, j_lim_target, j_lim_mass, j_lim_side,
-                j_lam, j_lam_lim, body_v, body_w, inv_mass, inv_I,
+                j_lam, j_lam_lim, j_lam_b, use_bias, 1 - direct, body_v, body_w, inv_mass, inv_I,
+            )  # fmt: skip
+        if direct != 0 and n_joints > 0:
+            solve_joint_block(
+                n_joints, use_bias, parent, child, j_rp, j_rc, j_bias, j_L, j_x, j_lam, j_lam_b, body_v, body_w,
+                inv_mass, inv_I,
             )  # fmt: skip
         for c in range(count):
             solve_contact(
                 c, body_a, body_b, normal, t1, rxa, rxb, ia, ib, mass_n, mass_t, target, mu, jn, jt,
                 body_v, body_w, inv_mass,
             )  # fmt: skip
+    if bias_iterations >= iterations:
+        for j in range(n_joints):  # no unbiased sweep: carry the whole impulse
+            j_lam[j] = j_lam[j] + j_lam_b[j]

@@ -28,6 +28,7 @@ import warp as wp
 
 from ..errors import ValidationError
 from ..kernels import contact_solve as K
+from ..kernels import joint_block as KB
 from ..validate import check_scalar
 from .collide import GROUND, Collider
 from .joints import BallJoints
@@ -70,10 +71,18 @@ class ContactSolver(VelocityStage):
         warm_start: float = 1.0,
         collide: bool = True,
         broad: str = "grid",
+        joint_bias_iterations: int | None = None,
+        joint_block: int = 64,
     ):
         if joints is not None and not isinstance(joints, BallJoints):
             raise ValidationError(f"ContactSolver: joints must be BallJoints, got {type(joints).__name__}")
         self.iterations = int(check_scalar("iterations", iterations, positive=True))
+        nb = max(1, self.iterations // 4) if joint_bias_iterations is None else joint_bias_iterations
+        self.bias_iterations = int(check_scalar("joint_bias_iterations", nb, nonnegative=True))
+        if self.bias_iterations > self.iterations:
+            raise ValidationError(
+                f"ContactSolver: joint_bias_iterations ({self.bias_iterations}) exceeds iterations ({self.iterations})"
+            )
         self.beta = check_scalar("beta", beta, nonnegative=True)
         self.slop = check_scalar("slop", slop, nonnegative=True)
         self.max_bias = check_scalar("max_bias", max_bias, nonnegative=True)
@@ -82,6 +91,7 @@ class ContactSolver(VelocityStage):
         self.plane_restitution = check_scalar("plane_restitution", plane_restitution, nonnegative=True)
         self.warm = check_scalar("warm_start", warm_start, nonnegative=True)
         self.collide = bool(collide)
+        self.joint_block = int(check_scalar("joint_block", joint_block, nonnegative=True))
         self.joints = joints
         self.collider = Collider(planes=planes, margin=margin, broad=broad)
         self.count = 0
@@ -118,6 +128,10 @@ class ContactSolver(VelocityStage):
                 "lower": z3,
                 "upper": z3,
             }
+        self.direct = 1 if J is not None and 0 < J.count <= self.joint_block and J.is_forest() else 0
+        nb3 = 3 * nj if self.direct else 1
+        self._jL = wp.zeros((nb3, nb3), dtype=wp.float64, device=d)
+        self._jx = wp.zeros(nb3, dtype=wp.float64, device=d)
         state.add(self.prefix + "joint_impulse", wp.zeros(nj, dtype=wp.vec3, device=d))
         self._jw = {
             k: wp.zeros(nj, dtype=t, device=d)
@@ -131,6 +145,7 @@ class ContactSolver(VelocityStage):
                 ("lim_mass", wp.vec3),
                 ("lim_side", wp.vec3),
                 ("lam_lim", wp.vec3),
+                ("lam_b", wp.vec3),
             )
         }
 
@@ -181,6 +196,7 @@ class ContactSolver(VelocityStage):
             K.apply_warm_start,
             K.prepare_joints,
             K.apply_joint_warm_start,
+            KB.factor_joint_block,
             K.solve_rows,
         ]
 
@@ -210,10 +226,18 @@ class ContactSolver(VelocityStage):
                 ],
                 outputs=[
                     jw["rp"], jw["rc"], jw["kinv"], jw["bias"], jw["axes"], jw["lim_target"], jw["lim_mass"],
-                    jw["lim_side"], f("joint_impulse"), jw["lam_lim"],
+                    jw["lim_side"], f("joint_impulse"), jw["lam_lim"], jw["lam_b"],
                 ],
                 device=d,
             )  # fmt: skip
+            if self.direct:
+                wp.launch(
+                    KB.factor_joint_block,
+                    1,
+                    inputs=[self.n_joints, j["parent"], j["child"], jw["rp"], jw["rc"], model.body_inv_mass, self._iw,
+                            self._jL],
+                    device=d,
+                )  # fmt: skip
             wp.launch(
                 K.apply_joint_warm_start,
                 1,
@@ -253,7 +277,7 @@ class ContactSolver(VelocityStage):
                     w["ib"], w["mass_n"], w["mass_t"], w["target"], w["mu"], w["jn"], w["jt"],
                     self.n_joints, j["parent"], j["child"], jw["rp"], jw["rc"], jw["kinv"], jw["bias"], jw["axes"],
                     jw["lim_target"], jw["lim_mass"], jw["lim_side"], f("joint_impulse"), jw["lam_lim"],
-                    state.body_v, state.body_w, model.body_inv_mass, self._iw,
+                    jw["lam_b"], self.bias_iterations, self.direct, self._jL, self._jx, state.body_v, state.body_w, model.body_inv_mass, self._iw,
                 ],
                 device=d,
             )  # fmt: skip

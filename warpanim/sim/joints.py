@@ -101,6 +101,26 @@ class BallJoints:
         if hi >= body_count:
             raise ValidationError(f"BallJoints: body index {hi} out of range for {body_count} bodies")
 
+    def is_forest(self) -> bool:
+        """Whether bodies and joints form a forest (no loop: every joint joins two
+        different trees, and a body is anchored to the world at most once), so the
+        joints' point rows are independent and ``J M^-1 J^T`` is positive definite."""
+        n = int(max(self.parent.max(initial=-1), self.child.max(initial=-1))) + 2
+        root = list(range(n))  # union-find; node n-1 is the world
+
+        def find(a):
+            while root[a] != a:
+                root[a] = root[root[a]]
+                a = root[a]
+            return a
+
+        for p, c in zip(self.parent.tolist(), self.child.tolist(), strict=True):
+            a, b = find(c), find(p if p >= 0 else n - 1)
+            if a == b:
+                return False
+            root[a] = b
+        return True
+
     def excluded_pairs(self, body_count: int) -> np.ndarray:
         """Sorted int64 keys ``min * N + max`` of jointed body pairs (they do not collide)."""
         m = self.parent >= 0

@@ -284,10 +284,10 @@ def ragdoll_from_skel(
     origin_in_parent = np.einsum("nba,nb->na", W[par, :3, :3], W[kids, :3, 3] - W[par, :3, 3])
     joints = BallJoints(par, kids, origin_in_parent - centre[par], -centre[kids], lower=lower, upper=upper)
     kw = {} if planes is None else {"planes": planes}
-    # warm_start=0: warm-starting the joints' biased impulses diverges on long skeleton
-    # chains (the wasp's 0.5 m legs on 0.2 m boxes) even in free space; cold starts with
-    # more sweeps are stable and bring the ragdoll to rest (tests/sim/test_ragdoll.py)
-    solver = ContactSolver(joints=joints, iterations=iterations, warm_start=0.0, **kw)
+    # warm-started joints and contacts: the joints' point rows are solved as one exact
+    # block per sweep (kernels/joint_block.py), which is what keeps warm starting stable on
+    # a root with many children and long anchor levers (tests/sim/test_ragdoll_warm.py)
+    solver = ContactSolver(joints=joints, iterations=iterations, **kw)
     damping = JointDamping(joints, joint_damping)
     system = builder.build(solver=RigidBodySolver("split", stages=[damping, solver]), device=device)
     # bodies overlapping at the build pose (siblings at one joint, a wing on the thorax)
