@@ -24,7 +24,7 @@ deterministic, with one launch per step.
 import warp as wp
 
 from .joint_block import solve_joint_block
-from .rigid import inv_mass_matrix, world_inv_inertia
+from .rigid import inv_mass_matrix, skew, world_inv_inertia
 
 wp.set_module_options({"enable_backward": False})
 
@@ -329,6 +329,27 @@ def quat_log(q: wp.quat) -> wp.vec3:
     return v * (ang / s)
 
 
+@wp.func
+def log_jacobian_inv(th: wp.vec3) -> wp.mat33:
+    """``J_l^-1(th)``: the rotation vector's rate from the left (spatial) angular velocity,
+    ``d th/dt = J_l^-1 Omega`` for ``R = exp([th]x)``, ``dR/dt = [Omega]x R``
+    (``J_l^-1 = 1 - [th]x / 2 + (1/a^2 - (1 + cos a) / (2 a sin a)) [th]x^2``, ``a = |th|``;
+    Barfoot, "State Estimation for Robotics", 2017, eq. 7.18)."""
+    a = wp.length(th)
+    S = skew(th)
+    c = float(1.0 / 12.0)
+    if a > 3.1405:
+        c = 1.0 / (a * a)  # the second term -> 0 at a = pi (and is 0/0 there in float32)
+    elif a > 1.0e-3:
+        c = 1.0 / (a * a) - (1.0 + wp.cos(a)) / (2.0 * a * wp.sin(a))
+    return wp.identity(3, dtype=float) - S * 0.5 + S * S * c
+
+
+LIMIT_BAND = wp.constant(0.02)  # rad: a limit row is active this close to its bound
+LIMIT_FREE = wp.constant(3.1405)  # rad: bounds at +-pi (less 1e-3) are no limit; the
+# rotation vector wraps there, and a row at pi would stop a free axis turning through it
+
+
 @wp.kernel
 def prepare_joints(
     parent: wp.array(dtype=wp.int32),
@@ -343,6 +364,7 @@ def prepare_joints(
     body_q: wp.array(dtype=wp.quat),
     inv_mass: wp.array(dtype=float),
     inv_I: wp.array(dtype=wp.mat33),
+    friction: wp.array(dtype=float),
     dt: float,
     beta: float,
     warm: float,
@@ -358,6 +380,9 @@ def prepare_joints(
     j_lam: wp.array(dtype=wp.vec3),
     j_lam_lim: wp.array(dtype=wp.vec3),
     j_lam_b: wp.array(dtype=wp.vec3),
+    j_akinv: wp.array(dtype=wp.mat33),
+    j_fmax: wp.array(dtype=float),
+    j_lam_f: wp.array(dtype=wp.vec3),
 ):
     """Point rows (3, solved as a block with ``K^-1``) and up to 3 one-sided limit rows on the
     components of the rotation vector of the child's joint frame relative to the parent's."""
@@ -384,11 +409,17 @@ def prepare_joints(
     j_bias[j] = (wpnt - wc) * (beta / dt)
     j_lam[j] = j_lam[j] * warm
     j_lam_b[j] = wp.vec3(0.0)
+    # joint friction: 3 angular rows on w_c - w_p, |impulse| <= friction dt (Coulomb)
+    j_akinv[j] = wp.inverse(Ip + inv_I[c])
+    j_fmax[j] = friction[j] * dt
+    j_lam_f[j] = j_lam_f[j] * warm
     # limits
     Fp = qp * frame_p[j]
     Fc = qc * frame_c[j]
     th = quat_log(wp.quat_inverse(Fp) * Fc)
-    Rf = wp.quat_to_matrix(Fp)
+    # row k's Jacobian on w_c - w_p: d(th_k)/dt = (Fp J_l^-T(th) e_k) . (w_c - w_p), exact
+    # for the rotation vector at any angle (the plain frame axes are only right near th = 0)
+    Rf = wp.quat_to_matrix(Fp) * wp.transpose(log_jacobian_inv(th))
     j_axes[j] = Rf
     Isum = Ip + inv_I[c]
     tg = wp.vec3(0.0)
@@ -401,11 +432,19 @@ def prepare_joints(
             ms[k] = 1.0 / kk
         lo = lower[j][k]
         hi = upper[j][k]
-        if th[k] > hi - 0.02:
+        has_hi = hi < LIMIT_FREE
+        has_lo = lo > -LIMIT_FREE
+        if has_hi and has_lo and hi - lo < 2.0 * LIMIT_BAND:
+            sd[k] = 2.0  # (nearly) locked axis: one two-sided row, no wobble between sides
+            if th[k] > hi:
+                tg[k] = beta * (hi - th[k]) / dt
+            elif th[k] < lo:
+                tg[k] = beta * (lo - th[k]) / dt
+        elif has_hi and th[k] > hi - LIMIT_BAND:
             sd[k] = -1.0  # impulse <= 0: keep the angle's rate below the target
             gap = hi - th[k]
             tg[k] = wp.where(gap > 0.0, gap / dt, beta * gap / dt)
-        elif th[k] < lo + 0.02:
+        elif has_lo and th[k] < lo + LIMIT_BAND:
             sd[k] = 1.0
             gap = lo - th[k]
             tg[k] = wp.where(gap < 0.0, gap / dt, beta * gap / dt)
@@ -433,6 +472,9 @@ def solve_joint(
     j_lam_b: wp.array(dtype=wp.vec3),
     use_bias: int,
     points: int,
+    j_akinv: wp.array(dtype=wp.mat33),
+    j_fmax: wp.array(dtype=float),
+    j_lam_f: wp.array(dtype=wp.vec3),
     body_v: wp.array(dtype=wp.vec3),
     body_w: wp.array(dtype=wp.vec3),
     inv_mass: wp.array(dtype=float),
@@ -445,6 +487,23 @@ def solve_joint(
     accumulates into ``j_lam_b``, which is never carried to the next step."""
     p = parent[j]
     c = child[j]
+    # joint friction: drive the relative angular velocity to zero with an angular impulse
+    # whose accumulated magnitude stays within friction * dt (a ball-joint Coulomb friction)
+    fmax = j_fmax[j]
+    if fmax > 0.0:
+        wr = body_w[c]
+        if p >= 0:
+            wr = wr - body_w[p]
+        f_old = j_lam_f[j]
+        f_new = f_old - j_akinv[j] * wr
+        ln = wp.length(f_new)
+        if ln > fmax:
+            f_new = f_new * (fmax / ln)
+        j_lam_f[j] = f_new
+        dL = f_new - f_old
+        body_w[c] = body_w[c] + inv_I[c] * dL
+        if p >= 0:
+            body_w[p] = body_w[p] - inv_I[p] * dL
     # angular limit rows
     sd = j_lim_side[j]
     if wp.dot(sd, sd) > 0.0:
@@ -460,9 +519,9 @@ def solve_joint(
                     wr = wr - body_w[p]
                 old = lam[k]
                 new = old + ms[k] * (tg[k] - wp.dot(wr, ax))
-                if sd[k] > 0.0:
+                if sd[k] == 1.0:
                     new = wp.max(new, 0.0)
-                else:
+                elif sd[k] == -1.0:
                     new = wp.min(new, 0.0)
                 lam[k] = new
                 L = ax * (new - old)
@@ -494,13 +553,21 @@ def apply_joint_warm_start(
     j_rp: wp.array(dtype=wp.vec3),
     j_rc: wp.array(dtype=wp.vec3),
     j_lam: wp.array(dtype=wp.vec3),
+    j_lam_f: wp.array(dtype=wp.vec3),
     body_v: wp.array(dtype=wp.vec3),
     body_w: wp.array(dtype=wp.vec3),
     inv_mass: wp.array(dtype=float),
     inv_I: wp.array(dtype=wp.mat33),
 ):
+    """Last step's point impulses at the CURRENT anchor offsets, and friction impulses."""
     for j in range(parent.shape[0]):
-        apply_impulse(child[j], parent[j], j_lam[j], j_rc[j], j_rp[j], body_v, body_w, inv_mass, inv_I)
+        c = child[j]
+        p = parent[j]
+        apply_impulse(c, p, j_lam[j], j_rc[j], j_rp[j], body_v, body_w, inv_mass, inv_I)
+        L = j_lam_f[j]
+        body_w[c] = body_w[c] + inv_I[c] * L
+        if p >= 0:
+            body_w[p] = body_w[p] - inv_I[p] * L
 
 
 @wp.kernel
@@ -539,6 +606,9 @@ def solve_rows(
     direct: int,
     j_L: wp.array2d(dtype=wp.float64),
     j_x: wp.array(dtype=wp.float64),
+    j_akinv: wp.array(dtype=wp.mat33),
+    j_fmax: wp.array(dtype=float),
+    j_lam_f: wp.array(dtype=wp.vec3),
     body_v: wp.array(dtype=wp.vec3),
     body_w: wp.array(dtype=wp.vec3),
     inv_mass: wp.array(dtype=float),
@@ -556,7 +626,7 @@ def solve_rows(
         for j in range(n_joints):
             solve_joint(
                 j, parent, child, j_rp, j_rc, j_kinv, j_bias, j_axes, j_lim_target, j_lim_mass, j_lim_side,
-                j_lam, j_lam_lim, j_lam_b, use_bias, 1 - direct, body_v, body_w, inv_mass, inv_I,
+                j_lam, j_lam_lim, j_lam_b, use_bias, 1 - direct, j_akinv, j_fmax, j_lam_f, body_v, body_w, inv_mass, inv_I,
             )  # fmt: skip
         if direct != 0 and n_joints > 0:
             solve_joint_block(

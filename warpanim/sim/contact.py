@@ -127,12 +127,14 @@ class ContactSolver(VelocityStage):
                 "frame_c": wp.zeros(1, dtype=wp.quat, device=d),
                 "lower": z3,
                 "upper": z3,
+                "friction": wp.zeros(1, dtype=float, device=d),
             }
         self.direct = 1 if J is not None and 0 < J.count <= self.joint_block and J.is_forest() else 0
         nb3 = 3 * nj if self.direct else 1
         self._jL = wp.zeros((nb3, nb3), dtype=wp.float64, device=d)
         self._jx = wp.zeros(nb3, dtype=wp.float64, device=d)
         state.add(self.prefix + "joint_impulse", wp.zeros(nj, dtype=wp.vec3, device=d))
+        state.add(self.prefix + "joint_friction_impulse", wp.zeros(nj, dtype=wp.vec3, device=d))
         self._jw = {
             k: wp.zeros(nj, dtype=t, device=d)
             for k, t in (
@@ -146,6 +148,8 @@ class ContactSolver(VelocityStage):
                 ("lim_side", wp.vec3),
                 ("lam_lim", wp.vec3),
                 ("lam_b", wp.vec3),
+                ("akinv", wp.mat33),
+                ("fmax", float),
             )
         }
 
@@ -222,11 +226,11 @@ class ContactSolver(VelocityStage):
                 inputs=[
                     j["parent"], j["child"], j["anchor_p"], j["anchor_c"], j["frame_p"], j["frame_c"],
                     j["lower"], j["upper"], state.body_x, state.body_q, model.body_inv_mass, self._iw,
-                    dt, self.beta, self.warm,
+                    j["friction"], dt, self.beta, self.warm,
                 ],
                 outputs=[
                     jw["rp"], jw["rc"], jw["kinv"], jw["bias"], jw["axes"], jw["lim_target"], jw["lim_mass"],
-                    jw["lim_side"], f("joint_impulse"), jw["lam_lim"], jw["lam_b"],
+                    jw["lim_side"], f("joint_impulse"), jw["lam_lim"], jw["lam_b"], jw["akinv"], jw["fmax"], f("joint_friction_impulse"),
                 ],
                 device=d,
             )  # fmt: skip
@@ -241,7 +245,7 @@ class ContactSolver(VelocityStage):
             wp.launch(
                 K.apply_joint_warm_start,
                 1,
-                inputs=[j["parent"], j["child"], jw["rp"], jw["rc"], f("joint_impulse"), state.body_v, state.body_w,
+                inputs=[j["parent"], j["child"], jw["rp"], jw["rc"], f("joint_impulse"), f("joint_friction_impulse"), state.body_v, state.body_w,
                         model.body_inv_mass, self._iw],
                 device=d,
             )  # fmt: skip
@@ -277,7 +281,7 @@ class ContactSolver(VelocityStage):
                     w["ib"], w["mass_n"], w["mass_t"], w["target"], w["mu"], w["jn"], w["jt"],
                     self.n_joints, j["parent"], j["child"], jw["rp"], jw["rc"], jw["kinv"], jw["bias"], jw["axes"],
                     jw["lim_target"], jw["lim_mass"], jw["lim_side"], f("joint_impulse"), jw["lam_lim"],
-                    jw["lam_b"], self.bias_iterations, self.direct, self._jL, self._jx, state.body_v, state.body_w, model.body_inv_mass, self._iw,
+                    jw["lam_b"], self.bias_iterations, self.direct, self._jL, self._jx, jw["akinv"], jw["fmax"], f("joint_friction_impulse"), state.body_v, state.body_w, model.body_inv_mass, self._iw,
                 ],
                 device=d,
             )  # fmt: skip

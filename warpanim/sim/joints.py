@@ -29,7 +29,10 @@ class BallJoints:
         frame_parent, frame_child: (J, 4) joint frames (xyzw quaternions) in each body's frame;
             default identity.
         lower, upper: (J, 3) rotation limits (rad) per axis of the parent's joint frame;
-            default unlimited (+-pi, which a rotation vector never leaves).
+            default unlimited (+-pi: bounds within 1e-3 of +-pi are no limit).
+        friction: (J,) Coulomb joint friction torque (N m): the relative angular velocity
+            is stopped by an angular impulse of at most ``friction * dt`` per step, so a
+            limb whose gravity torque is below it stays put; default 0.
     """
 
     def __init__(
@@ -42,6 +45,7 @@ class BallJoints:
         frame_child=None,
         lower=None,
         upper=None,
+        friction=None,
     ):
         p = np.asarray(parent)
         c = np.asarray(child)
@@ -61,6 +65,12 @@ class BallJoints:
         self.frame_child = self._quats("frame_child", frame_child, n, ident)
         self.lower = self._rows("lower", lower, n, 3, np.full((n, 3), -np.pi))
         self.upper = self._rows("upper", upper, n, 3, np.full((n, 3), np.pi))
+        f = np.zeros(n) if friction is None else np.asarray(friction, dtype=np.float64)
+        if f.ndim == 0:
+            f = np.full(n, float(f))
+        if f.shape != (n,) or not np.all(np.isfinite(f)) or np.any(f < 0):
+            raise ValidationError(f"BallJoints: friction must be {n} finite values >= 0 (N m), got {f!r}")
+        self.friction = f
         bad = np.flatnonzero(self.lower > self.upper)
         if bad.size:
             raise ValidationError(f"BallJoints: joint {bad[0] // 3} has lower > upper on axis {bad[0] % 3}")
@@ -139,4 +149,5 @@ class BallJoints:
             "frame_c": wp.array(self.frame_child.astype(f), dtype=wp.quat, device=device),
             "lower": wp.array(self.lower.astype(f), dtype=wp.vec3, device=device),
             "upper": wp.array(self.upper.astype(f), dtype=wp.vec3, device=device),
+            "friction": wp.array(self.friction.astype(f), dtype=float, device=device),
         }

@@ -231,6 +231,7 @@ def ragdoll_from_skel(
     planes=None,
     iterations: int = 40,
     joint_damping: float = 4.0,
+    joint_friction: float = 0.03,
     device=None,
 ) -> Ragdoll:
     """One box body per joint of ``skeleton``, ball joints between parents and children.
@@ -247,7 +248,11 @@ def ragdoll_from_skel(
             after the joints' bodies.
         planes: ground planes for the contact solver (default the ground y = 0).
         iterations: Gauss-Seidel sweeps of joints and contacts per step.
-        joint_damping: joint friction rate (1/s, :class:`JointDamping`); 0 turns it off.
+        joint_damping: viscous joint damping rate (1/s, :class:`JointDamping`); 0 turns it off.
+        joint_friction: Coulomb joint friction as a fraction of each child box's largest
+            gravity torque about its joint, ``m_c g |r_c|`` (``BallJoints(friction=)``): a
+            hanging limb comes to rest within about ``asin(joint_friction)`` of plumb
+            instead of swinging on; 0 turns it off.
     """
     from .contact import ContactSolver
 
@@ -282,7 +287,11 @@ def ragdoll_from_skel(
         lower[n], upper[n] = _joint_limits(skeleton, int(j), L[j, :3, :3])
     # joint j's origin in its parent's body frame, and in its own (minus the box centres)
     origin_in_parent = np.einsum("nba,nb->na", W[par, :3, :3], W[kids, :3, 3] - W[par, :3, 3])
-    joints = BallJoints(par, kids, origin_in_parent - centre[par], -centre[kids], lower=lower, upper=upper)
+    joint_friction = check_scalar("joint_friction", joint_friction, nonnegative=True)
+    mass = density * 8.0 * half[kids].prod(axis=1)
+    torque = joint_friction * mass * 9.81 * np.linalg.norm(centre[kids], axis=1)
+    joints = BallJoints(par, kids, origin_in_parent - centre[par], -centre[kids], lower=lower, upper=upper,
+                        friction=torque)  # fmt: skip
     kw = {} if planes is None else {"planes": planes}
     # warm-started joints and contacts: the joints' point rows are solved as one exact
     # block per sweep (kernels/joint_block.py), which is what keeps warm starting stable on

@@ -1,0 +1,163 @@
+"""Warm-started joints on ragdoll-shaped trees (CPU): a root with many children, small
+boxes on long anchor levers. Before the joints' point rows were solved as one exact block
+per sweep, warm starting (the ContactSolver default) diverged on these in free space:
+anchor gaps grew from 1e-8 to > 0.1 m within ~10 frames at dt = 1/240. Also: the ragdoll
+scene comes to rest on the stairs (no residual jitter) and the forest test of BallJoints."""
+
+import numpy as np
+import pytest
+
+import warpanim as wa
+from warpanim.sim.body_forces import BodyGravity
+from warpanim.sim.contact import ContactSolver
+from warpanim.sim.joints import BallJoints
+from warpanim.sim.ragdoll import ragdoll_from_skel
+from warpanim.sim.rigid import RigidBodyBuilder, RigidBodySolver
+
+FPS, SUBSTEPS = 30, 8  # dt = 1/240, the ragdolls' step
+
+
+def _star(
+    height=1.0, children=13, grandchildren=9, lever=0.5, half=0.1, spin=0.0, seed=0, ground=True, limits=True, **solver
+):
+    """The wasp's shape built in code: a 0.3 m root box with ``children`` boxes (0.2 m
+    cubes) whose centres sit ``lever`` m from their joint on the root, and
+    ``grandchildren`` of them carrying one more box the same way (22 joints by default).
+    Limits like the course's: one free, one limited and one locked axis per joint.
+    ``spin``: random body angular velocities (rad/s) to start from; ``ground``: the plane
+    y = 0, else free space (siblings may still collide with each other)."""
+    rng = np.random.default_rng(seed)
+    b = RigidBodyBuilder()
+    b.add_box((0.15, 0.15, 0.15), density=300.0, x=(0.0, height, 0.0))
+    k = np.arange(children) + 0.5
+    phi, th = np.arccos(1 - 2 * k / children), np.pi * (1 + 5**0.5) * k
+    dirs = np.stack([np.cos(th) * np.sin(phi), np.cos(phi), np.sin(th) * np.sin(phi)], 1)
+    par, kid, ap, ac = [], [], [], []
+    root = np.array([0.0, height, 0.0])
+    for i, d in enumerate(dirs):
+        joint = root + 0.15 * d
+        x = joint + lever * d
+        c = b.add_box((half, half, half), density=300.0, x=x)
+        par.append(0), kid.append(c), ap.append(joint - root), ac.append(joint - x)
+        if i < grandchildren:
+            joint2, x2 = x + half * d, x + (half + lever) * d
+            g = b.add_box((half, half, half), density=300.0, x=x2)
+            par.append(c), kid.append(g), ap.append(joint2 - x), ac.append(joint2 - x2)
+    n = len(par)
+    lower, upper = np.tile([-np.pi, -0.5, 0.0], (n, 1)), np.tile([np.pi, 0.5, 0.0], (n, 1))
+    if not limits:
+        lower, upper = np.full((n, 3), -np.pi), np.full((n, 3), np.pi)
+    m = 300.0 * (2 * half) ** 3
+    joints = BallJoints(par, kid, ap, ac, lower=lower, upper=upper, friction=0.03 * m * 9.81 * lever)  # as ragdolls
+    solver = {"iterations": 40, **solver, **({} if ground else {"planes": []})}
+    cs = ContactSolver(joints=joints, **solver)
+    system = b.build(solver=RigidBodySolver("split", stages=[cs]), device="cpu")
+    system.solver_stage = cs
+    if spin:
+        _spin(system, rng.normal(scale=spin, size=(b.count, 3)))
+    return system, cs
+
+
+def _spin(system, w):
+    """Set body angular velocities ``w`` (world, rad/s) and ``L = R I0 R^T w``."""
+    R = system.rotations()
+    Iw = np.einsum("nab,nb,ncb->nac", R, system.model.inertia_host, R)
+    system.state.body_w.assign(w.astype(np.float32))
+    system.state.body_L.assign(np.einsum("nab,nb->na", Iw, w).astype(np.float32))
+
+
+def _run(system, cs, seconds):
+    gaps, speeds = [], []
+    for _ in range(int(seconds * FPS)):
+        system.advance(1 / FPS, SUBSTEPS)
+        gaps.append(cs.joint_error(system.state).max())
+        speeds.append(np.linalg.norm(system.state.body_v.numpy(), axis=1).max())
+    return np.array(gaps), np.array(speeds)
+
+
+def test_warm_started_star_ragdoll_holds_its_joints_in_free_space():
+    system, cs = _star(spin=2.0, ground=False)
+    assert cs.warm == 1.0 and cs.joints.count == 22 and cs.direct == 1
+    m = system.model.mass_host[:, None]
+    x0 = (m * system.positions()).sum(0) / m.sum()
+    gaps, _ = _run(system, cs, 2.0)
+    assert np.all(np.isfinite(gaps))
+    assert gaps.max() < 2e-3  # 2 s of tumbling from random spins: within 2 mm
+    assert gaps[-30:].max() < 1e-4
+    # free space, no gravity, internal impulses only: the centre of mass stays put
+    assert np.abs((m * system.positions()).sum(0) / m.sum() - x0).max() < 1e-4
+
+
+def test_warm_started_star_ragdoll_falls_onto_the_ground_and_rests():
+    system, cs = _star(height=1.6)
+    system.add_force(BodyGravity())
+    gaps, speeds = _run(system, cs, 4.0)
+    fall = int(np.sqrt(2 * 0.05 / 9.81) * FPS)  # before the lowest box reaches the ground
+    assert gaps[:fall].max() < 1e-4
+    assert gaps.max() < 1e-2  # through the impact
+    assert gaps[-30:].max() < 1e-3
+    assert speeds[-30:].max() < 5e-3  # at rest over the last second (m/s)
+    assert system.positions()[:, 1].min() > 0.09  # boxes of half extent 0.1 on y = 0
+
+
+def test_warm_started_wasp_ragdoll_holds_its_joints_free_and_falling(cse169):
+    sk = wa.read_skel(cse169 / "wasp.skel", device="cpu")
+    P = np.eye(4)
+    P[1, 3] = 2.0
+    rd = ragdoll_from_skel(sk, placement=P, device="cpu")
+    assert rd.solver.warm == 1.0 and rd.solver.direct == 1
+    w = np.random.default_rng(1).normal(scale=1.0, size=(rd.num_joints, 3))
+    _spin(rd.system, w)  # spin every box (inconsistent with the joints: projected)
+    gaps, _ = _run(rd.system, rd.solver, 1.0)  # no gravity
+    assert gaps.max() < 2e-3 and gaps[-10:].max() < 1e-4
+    rd.system.add_force(BodyGravity())
+    gaps, speeds = _run(rd.system, rd.solver, 4.0)
+    assert gaps.max() < 2e-2 and gaps[-30:].max() < 1e-3
+    assert speeds[-30:].max() < 5e-3
+
+
+def test_ragdoll_scene_comes_to_rest_on_the_stairs(cse169):
+    from warpanim.scene import load_scene_module
+
+    mod = load_scene_module("ragdoll")
+    sc = mod.build(mod.Config(device="cpu", frames=330))
+    rd, J = sc.ragdoll, sc.skel.num_joints
+    v, w, g = [], [], []
+    for f in range(1, 330):
+        sc.advance(f)
+        if f >= 300:  # 11th second (the scene is 10 s; it lands at the foot near frame 260)
+            v.append(np.linalg.norm(rd.system.state.body_v.numpy()[:J], axis=1).max())
+            w.append(np.linalg.norm(rd.system.state.body_w.numpy()[:J], axis=1).max())
+            g.append(rd.anchor_gaps().max())
+    assert max(v) < 0.01  # m/s (it was ~0.05-0.1 m/s of jitter with cold-started joints)
+    assert max(w) < 0.05  # rad/s (was ~1)
+    assert max(g) < 1e-3  # m (was ~1e-2)
+
+
+def test_joint_forest_detection():
+    J = BallJoints([-1, 0, 0], [0, 1, 2], np.zeros((3, 3)), np.zeros((3, 3)))
+    assert J.is_forest()
+    assert not BallJoints([0, 1, 2], [1, 2, 0], np.zeros((3, 3)), np.zeros((3, 3))).is_forest()  # a loop
+    assert not BallJoints([-1, -1], [0, 0], np.zeros((2, 3)), np.zeros((2, 3))).is_forest()  # pinned twice
+    assert BallJoints([-1, -1], [0, 1], np.zeros((2, 3)), np.zeros((2, 3))).is_forest()  # two pinned trees
+
+
+@pytest.mark.parametrize("block", [0, 64])
+def test_pendulum_chain_matches_with_and_without_the_joint_block(block):
+    """The direct block and per-joint Gauss-Seidel solve the same equations: a 3-link
+    chain pinned to the world, few links (GS converges), agrees to a millimetre."""
+    out = []
+    for blk in (0, block):
+        b = RigidBodyBuilder()
+        for i in range(3):
+            b.add_box((0.2, 0.05, 0.05), density=500.0, x=(0.2 + 0.4 * i, 1.0, 0.0))
+        J = BallJoints([-1, 0, 1], [0, 1, 2], [(0, 1, 0), (0.2, 0, 0), (0.2, 0, 0)], [(-0.2, 0, 0)] * 3)
+        cs = ContactSolver(joints=J, planes=[], iterations=40, joint_block=blk)
+        s = b.build(solver=RigidBodySolver("split", stages=[cs]), device="cpu")
+        s.add_force(BodyGravity())
+        assert cs.direct == (1 if blk else 0)
+        for _ in range(15):
+            s.advance(1 / FPS, SUBSTEPS)
+        assert cs.joint_error(s.state).max() < 5e-3
+        out.append(s.positions())
+    np.testing.assert_allclose(out[0], out[1], atol=2e-3)
