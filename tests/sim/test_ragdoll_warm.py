@@ -161,3 +161,35 @@ def test_pendulum_chain_matches_with_and_without_the_joint_block(block):
         assert cs.joint_error(s.state).max() < 5e-3
         out.append(s.positions())
     np.testing.assert_allclose(out[0], out[1], atol=2e-3)
+
+
+@pytest.mark.parametrize("ratio", [1.1, 0.9])
+def test_joint_friction_holds_a_tilted_pendulum_below_its_gravity_torque(ratio):
+    """Coulomb joint friction (closed form): a box hanging from a world ball joint, tilted by
+    th0 = 0.4 rad and released at rest, stays put when the friction torque tau exceeds
+    ``m g d sin(th0)`` (d: pivot to centre); below it, it swings down and sticks where the
+    work of gravity equals friction's, ``m g d (cos th1 - cos th0) = tau (th0 - th1)``."""
+    th0, d, m = 0.4, 0.5, 300.0 * 0.1 * 0.1 * 1.0
+    b = RigidBodyBuilder()
+    x = np.array([d * np.sin(th0), 2.0 - d * np.cos(th0), 0.0])
+    q = (0.0, 0.0, np.sin(th0 / 2), np.cos(th0 / 2))  # body +y along the rod, tilted about z
+    b.add_box((0.05, 0.5, 0.05), density=300.0, x=x, q=q)
+    tau = ratio * m * 9.81 * d * np.sin(th0)
+    J = BallJoints([-1], [0], [(0.0, 2.0, 0.0)], [(0.0, d, 0.0)], friction=[tau])
+    cs = ContactSolver(joints=J, planes=[], iterations=40)
+    s = b.build(solver=RigidBodySolver("split", stages=[cs]), device="cpu")
+    s.add_force(BodyGravity())
+    _run(s, cs, 1.5)
+    x1 = s.positions()[0]
+    th1 = np.arctan2(x1[0], 2.0 - x1[1])
+    assert cs.joint_error(s.state).max() < 1e-4
+    assert np.linalg.norm(s.state.body_v.numpy()) < 1e-4  # stuck, either way
+    if ratio > 1:
+        assert abs(th1 - th0) < 1e-4
+    else:
+        lo, hi = 0.0, 0.999 * th0  # bisection on the work balance: < 0 at lo, > 0 at hi
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            w = m * 9.81 * d * (np.cos(mid) - np.cos(th0)) - tau * (th0 - mid)
+            lo, hi = (mid, hi) if w < 0 else (lo, mid)
+        np.testing.assert_allclose(th0 - th1, th0 - lo, rtol=0.05)
