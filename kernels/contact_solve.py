@@ -250,11 +250,14 @@ def solve_contact(
     mu: wp.array(dtype=float),
     jn: wp.array(dtype=float),
     jt: wp.array(dtype=wp.vec3),
+    rolling: float,
+    jr: wp.array(dtype=wp.vec2),
     body_v: wp.array(dtype=wp.vec3),
     body_w: wp.array(dtype=wp.vec3),
     inv_mass: wp.array(dtype=float),
+    inv_I: wp.array(dtype=wp.mat33),
 ):
-    """Friction rows, then the normal row, of one contact. Rows of ``rxa`` are ``r_a x d``
+    """Friction rows, rolling-resistance rows (``rolling > 0``), then the normal row, of one contact. Rows of ``rxa`` are ``r_a x d``
     and rows of ``ia`` are ``I_a^-1 (r_a x d)`` for ``d = n, u, v`` (from the prepare pass),
     so a row's point velocity is ``(v_a - v_b).d + w_a.(r_a x d) - w_b.(r_b x d)`` and its
     impulse ``lambda`` changes ``w_a`` by ``lambda I_a^-1 (r_a x d)``: no matrix products here."""
@@ -301,6 +304,32 @@ def solve_contact(
     wa = wa + IA[1] * du + IA[2] * dw
     vb = vb - P * imb
     wb = wb - IB[1] * du - IB[2] * dw
+    # rolling resistance: two angular rows on the tangential part of w_a - w_b, the
+    # accumulated couple kept in the disk |j_r| <= rolling * j_n (rolling: a length, m)
+    if rolling > 0.0:
+        Ia = inv_I[a]
+        Ib = wp.mat33(0.0)
+        if b >= 0:
+            Ib = inv_I[b]
+        wr = wa - wb
+        kr_u = wp.dot(u, (Ia + Ib) * u)
+        kr_v = wp.dot(v, (Ia + Ib) * v)
+        r_old = jr[c]
+        ru = r_old[0]
+        rv = r_old[1]
+        if kr_u > 0.0:
+            ru = ru - wp.dot(wr, u) / kr_u
+        if kr_v > 0.0:
+            rv = rv - wp.dot(wr, v) / kr_v
+        rlim = rolling * jn[c]
+        rl = wp.sqrt(ru * ru + rv * rv)
+        if rl > rlim:
+            ru = ru * (rlim / rl)
+            rv = rv * (rlim / rl)
+        jr[c] = wp.vec2(ru, rv)
+        Lr = u * (ru - r_old[0]) + v * (rv - r_old[1])
+        wa = wa + Ia * Lr
+        wb = wb - Ib * Lr
     # normal
     vn = wp.dot(va - vb, n) + wp.dot(wa, RA[0]) - wp.dot(wb, RB[0])
     j_old = jn[c]
@@ -588,6 +617,8 @@ def solve_rows(
     mu: wp.array(dtype=float),
     jn: wp.array(dtype=float),
     jt: wp.array(dtype=wp.vec3),
+    rolling: float,
+    jr: wp.array(dtype=wp.vec2),
     n_joints: int,
     parent: wp.array(dtype=wp.int32),
     child: wp.array(dtype=wp.int32),
@@ -619,6 +650,9 @@ def solve_rows(
     the earlier ones to zero relative velocity, and only their impulse (``j_lam``) is
     warm-started next step: a position correction is a one-off push, and carrying it
     over re-applies it to bodies that are already consistent."""
+    if rolling > 0.0:
+        for c in range(count):
+            jr[c] = wp.vec2(0.0)
     for it in range(iterations):
         use_bias = int(0)
         if it >= iterations - bias_iterations:
@@ -635,8 +669,8 @@ def solve_rows(
             )  # fmt: skip
         for c in range(count):
             solve_contact(
-                c, body_a, body_b, normal, t1, rxa, rxb, ia, ib, mass_n, mass_t, target, mu, jn, jt,
-                body_v, body_w, inv_mass,
+                c, body_a, body_b, normal, t1, rxa, rxb, ia, ib, mass_n, mass_t, target, mu, jn, jt, rolling, jr,
+                body_v, body_w, inv_mass, inv_I,
             )  # fmt: skip
     if bias_iterations >= iterations:
         for j in range(n_joints):  # no unbiased sweep: carry the whole impulse

@@ -193,3 +193,33 @@ def test_joint_friction_holds_a_tilted_pendulum_below_its_gravity_torque(ratio):
             w = m * 9.81 * d * (np.cos(mid) - np.cos(th0)) - tau * (th0 - mid)
             lo, hi = (mid, hi) if w < 0 else (lo, mid)
         np.testing.assert_allclose(th0 - th1, th0 - lo, rtol=0.05)
+
+
+def _rolling_sphere(mu_r, v0=1.0, r=0.1, seconds=4.0):
+    b = RigidBodyBuilder()
+    b.add_sphere(r, density=1000.0, x=(0.0, r, 0.0), v=(v0, 0.0, 0.0), w=(0.0, 0.0, -v0 / r), friction=0.8)
+    cs = ContactSolver(rolling_resistance=mu_r)
+    s = b.build(solver=RigidBodySolver("split", stages=[cs]), device="cpu")
+    s.add_force(BodyGravity())
+    x, v = [], []
+    for _ in range(int(seconds * FPS)):
+        s.advance(1 / FPS, SUBSTEPS)
+        x.append(s.positions()[0, 0])
+        v.append(s.state.body_v.numpy()[0, 0])
+    return np.array(x), np.array(v)
+
+
+def test_rolling_resistance_stops_a_rolling_sphere_at_the_closed_form_distance():
+    """A solid sphere rolling without slip at v0 under a rolling-resistance couple
+    ``mu_r N`` decelerates at ``a = mu_r g / (r (1 + 2/5))`` and stops after
+    ``v0^2 / (2 a)``; without it, it rolls on at v0."""
+    r, v0, mu_r = 0.1, 1.0, 0.005
+    x, v = _rolling_sphere(mu_r, v0, r)
+    a = mu_r * 9.81 / (r * 1.4)
+    np.testing.assert_allclose(x[-1], v0**2 / (2 * a), rtol=0.03)
+    t = np.arange(1, len(v) + 1) / FPS
+    early = t < 0.8 * v0 / a
+    np.testing.assert_allclose(v[early], v0 - a * t[early], atol=0.02)
+    assert abs(v[-1]) < 1e-3
+    x0, v0s = _rolling_sphere(0.0, v0, r, seconds=1.0)
+    np.testing.assert_allclose(v0s, v0, atol=2e-3)  # rolls on without it

@@ -50,6 +50,16 @@ class ContactSolver(VelocityStage):
         plane_friction, plane_restitution: the planes' Coulomb mu and e (combined with a
             body's as ``sqrt(mu_a mu_b)`` and ``max(e_a, e_b)``, as between bodies).
         warm_start: scale of last step's impulses used as the start (0 turns it off).
+        rolling_resistance: rolling-resistance length (m): each contact resists the bodies'
+            relative rolling (the tangential part of ``w_a - w_b``) with a couple of at most
+            ``rolling_resistance * j_n``; a rolling solid sphere then decelerates at
+            ``rolling_resistance g / (1.4 r)``. Default 0 (spheres and capsules roll on).
+        joint_bias_iterations: the last sweeps that drive the joints' anchors to their
+            Baumgarte bias (default a quarter); only the earlier sweeps' impulse is warm-started.
+        joint_block: solve the joints' point rows as one exact block (dense Cholesky,
+            :mod:`warpanim.kernels.joint_block`) when there are at most this many joints and
+            they form a forest; else per joint. The block is what keeps warm-started
+            skeletons (a root with many children, long anchor levers) stable.
         collide: ``False`` solves only the joints.
         broad: ``"grid"`` (``wp.HashGrid``) or ``"brute"`` (O(N^2) reference).
     """
@@ -73,6 +83,7 @@ class ContactSolver(VelocityStage):
         broad: str = "grid",
         joint_bias_iterations: int | None = None,
         joint_block: int = 64,
+        rolling_resistance: float = 0.0,
     ):
         if joints is not None and not isinstance(joints, BallJoints):
             raise ValidationError(f"ContactSolver: joints must be BallJoints, got {type(joints).__name__}")
@@ -91,6 +102,7 @@ class ContactSolver(VelocityStage):
         self.plane_restitution = check_scalar("plane_restitution", plane_restitution, nonnegative=True)
         self.warm = check_scalar("warm_start", warm_start, nonnegative=True)
         self.collide = bool(collide)
+        self.rolling = check_scalar("rolling_resistance", rolling_resistance, nonnegative=True)
         self.joint_block = int(check_scalar("joint_block", joint_block, nonnegative=True))
         self.joints = joints
         self.collider = Collider(planes=planes, margin=margin, broad=broad)
@@ -187,6 +199,7 @@ class ContactSolver(VelocityStage):
                 ("mu", float),
                 ("jn", float),
                 ("jt", wp.vec3),
+                ("jr", wp.vec2),
             )
         }
 
@@ -278,7 +291,7 @@ class ContactSolver(VelocityStage):
                 1,
                 inputs=[
                     self.iterations, count, c.body_a, c.body_b, c.normal, w["t1"], w["rxa"], w["rxb"], w["ia"],
-                    w["ib"], w["mass_n"], w["mass_t"], w["target"], w["mu"], w["jn"], w["jt"],
+                    w["ib"], w["mass_n"], w["mass_t"], w["target"], w["mu"], w["jn"], w["jt"], self.rolling, w["jr"],
                     self.n_joints, j["parent"], j["child"], jw["rp"], jw["rc"], jw["kinv"], jw["bias"], jw["axes"],
                     jw["lim_target"], jw["lim_mass"], jw["lim_side"], f("joint_impulse"), jw["lam_lim"],
                     jw["lam_b"], self.bias_iterations, self.direct, self._jL, self._jx, jw["akinv"], jw["fmax"], f("joint_friction_impulse"), state.body_v, state.body_w, model.body_inv_mass, self._iw,
