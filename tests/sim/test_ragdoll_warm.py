@@ -142,12 +142,11 @@ def test_joint_forest_detection():
     assert BallJoints([-1, -1], [0, 1], np.zeros((2, 3)), np.zeros((2, 3))).is_forest()  # two pinned trees
 
 
-@pytest.mark.parametrize("block", [0, 64])
-def test_pendulum_chain_matches_with_and_without_the_joint_block(block):
+def test_pendulum_chain_matches_with_and_without_the_joint_block():
     """The direct block and per-joint Gauss-Seidel solve the same equations: a 3-link
     chain pinned to the world, few links (GS converges), agrees to a millimetre."""
     out = []
-    for blk in (0, block):
+    for blk in (0, 64):
         b = RigidBodyBuilder()
         for i in range(3):
             b.add_box((0.2, 0.05, 0.05), density=500.0, x=(0.2 + 0.4 * i, 1.0, 0.0))
