@@ -28,6 +28,7 @@ import warp as wp
 
 from ..errors import ValidationError
 from ..kernels import contact_solve as K
+from ..kernels import joint_block as KB
 from ..validate import check_scalar
 from .collide import GROUND, Collider
 from .joints import BallJoints
@@ -49,6 +50,16 @@ class ContactSolver(VelocityStage):
         plane_friction, plane_restitution: the planes' Coulomb mu and e (combined with a
             body's as ``sqrt(mu_a mu_b)`` and ``max(e_a, e_b)``, as between bodies).
         warm_start: scale of last step's impulses used as the start (0 turns it off).
+        rolling_resistance: rolling-resistance length (m): each contact resists the bodies'
+            relative rolling (the tangential part of ``w_a - w_b``) with a couple of at most
+            ``rolling_resistance * j_n``; a rolling solid sphere then decelerates at
+            ``rolling_resistance g / (1.4 r)``. Default 0 (spheres and capsules roll on).
+        joint_bias_iterations: the last sweeps that drive the joints' anchors to their
+            Baumgarte bias (default a quarter); only the earlier sweeps' impulse is warm-started.
+        joint_block: solve the joints' point rows as one exact block (dense Cholesky,
+            :mod:`warpanim.kernels.joint_block`) when there are at most this many joints and
+            they form a forest; else per joint. The block is what keeps warm-started
+            skeletons (a root with many children, long anchor levers) stable.
         collide: ``False`` solves only the joints.
         broad: ``"grid"`` (``wp.HashGrid``) or ``"brute"`` (O(N^2) reference).
     """
@@ -70,10 +81,19 @@ class ContactSolver(VelocityStage):
         warm_start: float = 1.0,
         collide: bool = True,
         broad: str = "grid",
+        joint_bias_iterations: int | None = None,
+        joint_block: int = 64,
+        rolling_resistance: float = 0.0,
     ):
         if joints is not None and not isinstance(joints, BallJoints):
             raise ValidationError(f"ContactSolver: joints must be BallJoints, got {type(joints).__name__}")
         self.iterations = int(check_scalar("iterations", iterations, positive=True))
+        nb = max(1, self.iterations // 4) if joint_bias_iterations is None else joint_bias_iterations
+        self.bias_iterations = int(check_scalar("joint_bias_iterations", nb, nonnegative=True))
+        if self.bias_iterations > self.iterations:
+            raise ValidationError(
+                f"ContactSolver: joint_bias_iterations ({self.bias_iterations}) exceeds iterations ({self.iterations})"
+            )
         self.beta = check_scalar("beta", beta, nonnegative=True)
         self.slop = check_scalar("slop", slop, nonnegative=True)
         self.max_bias = check_scalar("max_bias", max_bias, nonnegative=True)
@@ -82,6 +102,8 @@ class ContactSolver(VelocityStage):
         self.plane_restitution = check_scalar("plane_restitution", plane_restitution, nonnegative=True)
         self.warm = check_scalar("warm_start", warm_start, nonnegative=True)
         self.collide = bool(collide)
+        self.rolling = check_scalar("rolling_resistance", rolling_resistance, nonnegative=True)
+        self.joint_block = int(check_scalar("joint_block", joint_block, nonnegative=True))
         self.joints = joints
         self.collider = Collider(planes=planes, margin=margin, broad=broad)
         self.count = 0
@@ -117,8 +139,14 @@ class ContactSolver(VelocityStage):
                 "frame_c": wp.zeros(1, dtype=wp.quat, device=d),
                 "lower": z3,
                 "upper": z3,
+                "friction": wp.zeros(1, dtype=float, device=d),
             }
+        self.direct = 1 if J is not None and 0 < J.count <= self.joint_block and J.is_forest() else 0
+        nb3 = 3 * nj if self.direct else 1
+        self._jL = wp.zeros((nb3, nb3), dtype=wp.float64, device=d)
+        self._jx = wp.zeros(nb3, dtype=wp.float64, device=d)
         state.add(self.prefix + "joint_impulse", wp.zeros(nj, dtype=wp.vec3, device=d))
+        state.add(self.prefix + "joint_friction_impulse", wp.zeros(nj, dtype=wp.vec3, device=d))
         self._jw = {
             k: wp.zeros(nj, dtype=t, device=d)
             for k, t in (
@@ -131,6 +159,9 @@ class ContactSolver(VelocityStage):
                 ("lim_mass", wp.vec3),
                 ("lim_side", wp.vec3),
                 ("lam_lim", wp.vec3),
+                ("lam_b", wp.vec3),
+                ("akinv", wp.mat33),
+                ("fmax", float),
             )
         }
 
@@ -168,6 +199,7 @@ class ContactSolver(VelocityStage):
                 ("mu", float),
                 ("jn", float),
                 ("jt", wp.vec3),
+                ("jr", wp.vec2),
             )
         }
 
@@ -181,6 +213,7 @@ class ContactSolver(VelocityStage):
             K.apply_warm_start,
             K.prepare_joints,
             K.apply_joint_warm_start,
+            KB.factor_joint_block,
             K.solve_rows,
         ]
 
@@ -206,18 +239,26 @@ class ContactSolver(VelocityStage):
                 inputs=[
                     j["parent"], j["child"], j["anchor_p"], j["anchor_c"], j["frame_p"], j["frame_c"],
                     j["lower"], j["upper"], state.body_x, state.body_q, model.body_inv_mass, self._iw,
-                    dt, self.beta, self.warm,
+                    j["friction"], dt, self.beta, self.warm,
                 ],
                 outputs=[
                     jw["rp"], jw["rc"], jw["kinv"], jw["bias"], jw["axes"], jw["lim_target"], jw["lim_mass"],
-                    jw["lim_side"], f("joint_impulse"), jw["lam_lim"],
+                    jw["lim_side"], f("joint_impulse"), jw["lam_lim"], jw["lam_b"], jw["akinv"], jw["fmax"], f("joint_friction_impulse"),
                 ],
                 device=d,
             )  # fmt: skip
+            if self.direct:
+                wp.launch(
+                    KB.factor_joint_block,
+                    1,
+                    inputs=[self.n_joints, j["parent"], j["child"], jw["rp"], jw["rc"], model.body_inv_mass, self._iw,
+                            self._jL],
+                    device=d,
+                )  # fmt: skip
             wp.launch(
                 K.apply_joint_warm_start,
                 1,
-                inputs=[j["parent"], j["child"], jw["rp"], jw["rc"], f("joint_impulse"), state.body_v, state.body_w,
+                inputs=[j["parent"], j["child"], jw["rp"], jw["rc"], f("joint_impulse"), f("joint_friction_impulse"), state.body_v, state.body_w,
                         model.body_inv_mass, self._iw],
                 device=d,
             )  # fmt: skip
@@ -250,10 +291,10 @@ class ContactSolver(VelocityStage):
                 1,
                 inputs=[
                     self.iterations, count, c.body_a, c.body_b, c.normal, w["t1"], w["rxa"], w["rxb"], w["ia"],
-                    w["ib"], w["mass_n"], w["mass_t"], w["target"], w["mu"], w["jn"], w["jt"],
+                    w["ib"], w["mass_n"], w["mass_t"], w["target"], w["mu"], w["jn"], w["jt"], self.rolling, w["jr"],
                     self.n_joints, j["parent"], j["child"], jw["rp"], jw["rc"], jw["kinv"], jw["bias"], jw["axes"],
                     jw["lim_target"], jw["lim_mass"], jw["lim_side"], f("joint_impulse"), jw["lam_lim"],
-                    state.body_v, state.body_w, model.body_inv_mass, self._iw,
+                    jw["lam_b"], self.bias_iterations, self.direct, self._jL, self._jx, jw["akinv"], jw["fmax"], f("joint_friction_impulse"), state.body_v, state.body_w, model.body_inv_mass, self._iw,
                 ],
                 device=d,
             )  # fmt: skip
