@@ -52,3 +52,16 @@ def cse169():
     if COURSE_DATA is None:
         pytest.skip(COURSE_DATA_MISSING)
     return COURSE_DATA
+
+
+@pytest.fixture(scope="session")
+def course_format(tmp_path_factory):
+    """Course-format files the tests write themselves (tests/course_fixtures.py), present in
+    every clone: ``{"skel", "skin", "morph_a", "morph_b"}`` of the built-in hexapod, and
+    ``"boxes"``, a small ``.skel`` with boxes, limits and an out-of-range pose."""
+    from .course_fixtures import write_boxes_skel, write_hexapod_files
+
+    folder = tmp_path_factory.mktemp("course_format")
+    files = write_hexapod_files(folder)
+    files["boxes"] = write_boxes_skel(folder)
+    return files
