@@ -9,7 +9,19 @@ from warpanim.errors import ValidationError
 from warpanim.io.cse169 import read_skel
 from warpanim.rig.skeleton import DOF, Joint, Skeleton, free_dofs, hinge_dof
 
-from .reference import fk_ball_skeleton
+from ..course_fixtures import BOXES
+from .reference import box_bounds, fk_ball_skeleton
+
+# test.skel's boxes as the file lists them (depth-first joint order)
+_LEG = ((-0.05, -0.3, -0.05), (0.05, 0.0, 0.05))
+TEST_SKEL_BOXES = {
+    "root": ((-0.2, -0.3, -0.15), (0.2, 0.3, 0.15)),
+    "head": ((-0.1, 0.0, -0.1), (0.1, 0.2, 0.1)),
+    "hip_l": _LEG,
+    "knee_l": _LEG,
+    "hip_r": _LEG,
+    "knee_r": _LEG,
+}
 
 
 def _random_pose(skel, rng, n):
@@ -18,16 +30,33 @@ def _random_pose(skel, rng, n):
     return rng.uniform(lo, hi, (n, skel.num_dofs))
 
 
-def test_wasp_fk_matches_numpy_at_the_file_pose_and_random_poses(cse169):
-    skel = read_skel(cse169 / "wasp.skel")
-    assert skel.num_joints == 23 and skel.num_dofs == 3 + 3 * 23
+def _fixed(skel):
+    """Joints without DOFs (the .skel's ``joint``: the hexapod's feet)."""
+    return set(np.flatnonzero(np.diff(skel.dof_start) == 0).tolist())
+
+
+@pytest.fixture(params=["hexapod", "wasp"])
+def course_skel(request):
+    """A .skel read from a file: the hexapod's (written by the tests) or the course's wasp."""
+    if request.param == "hexapod":
+        skel = read_skel(request.getfixturevalue("course_format")["skel"])
+        assert skel.num_joints == 21 and skel.num_dofs == 3 + 3 * 15 and len(_fixed(skel)) == 6  # 6 fixed feet
+    else:
+        skel = read_skel(request.getfixturevalue("cse169") / "wasp.skel")
+        assert skel.num_joints == 23 and skel.num_dofs == 3 + 3 * 23
+    return skel
+
+
+def test_fk_matches_numpy_at_the_file_pose_and_random_poses(course_skel):
+    skel = course_skel
+    J = skel.num_joints
     rng = np.random.default_rng(0)
     poses = np.vstack([skel.pose_dofs(), _random_pose(skel, rng, 16)])
     poses[1:, :3] = rng.uniform(-2, 2, (16, 3))  # root translation too
     world = skel.fk(poses)
-    assert world.shape == (17, 23, 4, 4)
+    assert world.shape == (17, J, 4, 4)
     for n in range(17):
-        ref = fk_ball_skeleton(skel.parents, skel.offsets, poses[n])
+        ref = fk_ball_skeleton(skel.parents, skel.offsets, poses[n], fixed=_fixed(skel))
         np.testing.assert_allclose(world[n], ref, atol=2e-6)
 
 
@@ -70,20 +99,56 @@ def test_hinge_translation_and_free_joints_compose_translation_after_rotation():
     np.testing.assert_allclose(w[2, :3, 3], expect, atol=1e-6)
 
 
-def test_batched_fk_of_many_instances_equals_one_at_a_time(cse169):
-    skel = read_skel(cse169 / "wasp.skel")
+def test_batched_fk_of_many_instances_equals_one_at_a_time(course_skel):
+    skel = course_skel
     poses = _random_pose(skel, np.random.default_rng(4), 200)
     all_at_once = skel.fk(poses)
     for n in (0, 77, 199):
         np.testing.assert_array_equal(all_at_once[n], skel.fk(poses[n])[0])
 
 
-def test_bounds_enclose_every_joint(cse169):
-    skel = read_skel(cse169 / "wasp.skel")
+@pytest.fixture(params=["boxes", "test"])
+def boxed(request):
+    """``(skeleton, {joint: (boxmin, boxmax)} as the file lists them)``: the tests' boxes.skel
+    (asymmetric boxes, a default one, a fixed joint) or the course's test.skel."""
+    if request.param == "boxes":
+        return read_skel(request.getfixturevalue("course_format")["boxes"]), BOXES
+    return read_skel(request.getfixturevalue("cse169") / "test.skel"), TEST_SKEL_BOXES
+
+
+def test_boxmin_and_boxmax_parse_and_bounds_match_float64_fk_of_the_box_corners(boxed):
+    skel, boxes = boxed
+    assert skel.joint_names == list(boxes)
+    np.testing.assert_array_equal(skel.boxes, np.array([boxes[j] for j in skel.joint_names]))
+    rng = np.random.default_rng(9)
+    poses = np.vstack([skel.pose_dofs(), _random_pose(skel, rng, 6)])
+    poses[1:, :3] = rng.uniform(-1, 1, (6, 3))
+    lo, hi = skel.bounds(poses)
+    assert lo.shape == hi.shape == (7, 3)
+    for n in range(7):
+        W = fk_ball_skeleton(skel.parents, skel.offsets, poses[n], fixed=_fixed(skel))
+        ref_lo, ref_hi = box_bounds(W, [boxes[j] for j in skel.joint_names])
+        np.testing.assert_allclose(lo[n], ref_lo, atol=2e-6)
+        np.testing.assert_allclose(hi[n], ref_hi, atol=2e-6)
+        p = W[:, :3, 3]  # every joint lies inside (each box here contains its joint's origin)
+        assert np.all(p >= lo[n] - 1e-6) and np.all(p <= hi[n] + 1e-6)
+
+
+def test_limits_and_out_of_range_poses_of_a_written_skel_are_clamped(course_format):
+    skel = read_skel(course_format["boxes"])
+    assert skel.dof_names[:6] == [f"pelvis.{d}" for d in ("tx", "ty", "tz", "rx", "ry", "rz")]
+    assert _fixed(skel) == {skel.joint_names.index("toe")}
+    t, s_ = skel.dof_index("thigh.rx"), skel.dof_index("shin.rx")
+    assert (skel.dof_min[t], skel.dof_max[t]) == (-1.5, 0.5) and np.isinf(skel.dof_min[t + 1])
+    np.testing.assert_array_equal(skel.dof_min[s_ : s_ + 3], [0, 0, 0])
+    np.testing.assert_array_equal(skel.dof_max[s_ : s_ + 3], [2.4, 0, 0])
     d = skel.pose_dofs()
-    lo, hi = skel.bounds(d)
-    p = skel.joint_positions(d)[0]
-    assert np.all(p >= lo[0] - 1e-6) and np.all(p <= hi[0] + 1e-6)
+    np.testing.assert_allclose(d[3:6], [0.1, -0.2, 0.3])  # the root's pose, unlimited
+    np.testing.assert_allclose(d[t : t + 3], [-1.5, 0, 0])  # file: pose -2.5 0 0, limit -1.5 0.5
+    np.testing.assert_allclose(d[s_ : s_ + 3], [0.8, 0, 0])  # file: pose 0.8 0.7 -0.3, y and z locked
+    w = skel.fk(d)[0]
+    np.testing.assert_allclose(w, fk_ball_skeleton(skel.parents, skel.offsets, d, fixed=_fixed(skel)), atol=2e-6)
+    np.testing.assert_allclose(w[0, :3, 3], [0.1, 0.9, -0.2], atol=1e-7)
 
 
 def test_unnamed_and_repeated_joints_get_unique_names_and_keep_the_originals(tmp_path):
@@ -108,15 +173,15 @@ def test_bad_skeleton_arrays_are_refused():
         s.fk(np.array([[0.0] * 6, [0, 0, 0, 0, np.nan, 0]]))
 
 
-def test_the_fk_pass_writes_local_matrices_equal_to_the_course_equations(cse169):
-    skel = read_skel(cse169 / "wasp.skel")
+def test_the_fk_pass_writes_local_matrices_equal_to_the_course_equations(course_skel):
+    skel = course_skel
     rng = np.random.default_rng(5)
     poses = _random_pose(skel, rng, 6)
     poses[:, :3] = rng.uniform(-2, 2, (6, 3))
     local = skel.fk_local(poses)
-    assert local.shape == (6, 23, 4, 4)
+    assert local.shape == (6, skel.num_joints, 4, 4)
     for n in range(6):
-        W = fk_ball_skeleton(skel.parents, skel.offsets, poses[n])
+        W = fk_ball_skeleton(skel.parents, skel.offsets, poses[n], fixed=_fixed(skel))
         ref = np.array([W[j] if p < 0 else np.linalg.inv(W[p]) @ W[j] for j, p in enumerate(skel.parents)])
         np.testing.assert_allclose(local[n], ref, atol=2e-6)
 
@@ -132,8 +197,8 @@ def _end_effector(dofs: wp.array2d(dtype=float), skel: K.SkeletonModel, j: int, 
     out[n] = K.rigid_matrix(K.joint_world(skel, dofs, n, j))
 
 
-def test_joint_world_func_evaluates_one_chain_inside_another_kernel_as_the_fk_pass_does(cse169):
-    skel = read_skel(cse169 / "wasp.skel")
+def test_joint_world_func_evaluates_one_chain_inside_another_kernel_as_the_fk_pass_does(course_skel):
+    skel = course_skel
     poses = _random_pose(skel, np.random.default_rng(6), 8)
     d = skel.as_dof_array(poses)
     world = skel.fk(poses)
