@@ -34,9 +34,27 @@ def _usd_skinned(path, times, with_blend_shapes=False):
     return np.array(out)
 
 
-def test_usdskel_skinning_of_the_wasp_matches_warpanim_at_several_poses(cse169, tmp_path):
-    skel = read_skel(cse169 / "wasp.skel")
-    skin = read_skin(cse169 / "wasp.skin", skel)
+def _rig(request, kind, morphs=0):
+    """``(skel, skin)`` from course-format files: the hexapod's, written by the tests (every
+    clone), or the course's wasp / head (skipped without ../shared); ``morphs`` targets added."""
+    if kind == "hexapod":
+        f = request.getfixturevalue("course_format")
+        skel_path, skin_path, morph_paths = f["skel"], f["skin"], [f["morph_a"], f["morph_b"]]
+    else:
+        d = request.getfixturevalue("cse169")
+        skel_path = d / f"{kind}.skel"
+        skin_path = d / ("head_tex.skin" if kind == "head" else f"{kind}.skin")
+        morph_paths = [d / "head1.morph", d / "head2.morph"]
+    skel = read_skel(skel_path)
+    skin = read_skin(skin_path, skel)
+    for m in morph_paths[:morphs]:
+        skin.add_morph(read_morph(m, skin))
+    return skel, skin
+
+
+@pytest.mark.parametrize("kind", ["hexapod", "wasp"])
+def test_usdskel_skinning_matches_warpanim_at_several_poses(request, tmp_path, kind):
+    skel, skin = _rig(request, kind)
     rng = np.random.default_rng(0)
     poses = np.vstack([skel.pose_dofs(), rng.uniform(-1.2, 1.2, (5, skel.num_dofs))])
     path = write_usd_skel(tmp_path / "wasp.usdc", skel, skin, animation=poses)
@@ -44,13 +62,12 @@ def test_usdskel_skinning_of_the_wasp_matches_warpanim_at_several_poses(cse169, 
     ours, _ = skin.deform(skel.fk(poses))
     size = np.linalg.norm(skin.rest_points.max(0) - skin.rest_points.min(0))
     assert np.abs(ours - ref).max() / size < 1e-5
+    assert np.abs(ref[1:] - skin.rest_points).max() / size > 0.05  # the poses really moved it
 
 
-def test_usdskel_blend_shapes_then_skinning_match_warpanim(cse169, tmp_path):
-    skel = read_skel(cse169 / "head.skel")
-    skin = read_skin(cse169 / "head_tex.skin", skel)
-    skin.add_morph(read_morph(cse169 / "head1.morph", skin))
-    skin.add_morph(read_morph(cse169 / "head2.morph", skin))
+@pytest.mark.parametrize("kind", ["hexapod", "head"])
+def test_usdskel_blend_shapes_then_skinning_match_warpanim(request, tmp_path, kind):
+    skel, skin = _rig(request, kind, morphs=2)
     weights = np.array([[0, 0], [1, 0], [0, 1], [0.5, 0.5], [1, 1]])
     poses = np.tile(skel.pose_dofs(), (5, 1))
     poses[:, 3:6] = np.random.default_rng(1).uniform(-0.6, 0.6, (5, 3))  # turn the head too
@@ -62,10 +79,9 @@ def test_usdskel_blend_shapes_then_skinning_match_warpanim(cse169, tmp_path):
     assert np.abs(ref[1] - ref[0]).max() > 0.01  # the morph really moved the face
 
 
-def test_round_trip_course_files_to_usd_and_back_gives_the_same_rig(cse169, tmp_path):
-    skel = read_skel(cse169 / "head.skel")
-    skin = read_skin(cse169 / "head_tex.skin", skel)
-    skin.add_morph(read_morph(cse169 / "head1.morph", skin))
+@pytest.mark.parametrize("kind", ["hexapod", "head"])
+def test_round_trip_course_files_to_usd_and_back_gives_the_same_rig(request, tmp_path, kind):
+    skel, skin = _rig(request, kind, morphs=1)
     path = write_usd_skel(tmp_path / "head.usdc", skel, skin)
     skel2, skin2 = read_usd_skel(path, device="cpu")
     assert skel2.joint_names == skel.joint_names and skel2.num_dofs == skel.num_dofs
@@ -79,22 +95,23 @@ def test_round_trip_course_files_to_usd_and_back_gives_the_same_rig(cse169, tmp_
     np.testing.assert_allclose(p2, p1, atol=1e-6)
     np.testing.assert_allclose(n2, n1, atol=1e-5)
     np.testing.assert_allclose(skin2.texcoords, skin.texcoords, atol=1e-7)
-    assert (tmp_path / "head.bmp").exists()  # texture copied beside the file
+    assert np.abs(p1 - skin.rest_points).max() > 0.05  # posed and morphed, not the rest mesh
+    if kind == "head":
+        assert (tmp_path / "head.bmp").exists()  # texture copied beside the file
 
 
-def test_wasp_round_trip_keeps_joint_matrices_and_skinned_points(cse169, tmp_path):
-    skel = read_skel(cse169 / "wasp.skel")
-    skin = read_skin(cse169 / "wasp.skin", skel)
+@pytest.mark.parametrize("kind", ["hexapod", "wasp"])
+def test_round_trip_keeps_joint_matrices_and_skinned_points(request, tmp_path, kind):
+    skel, skin = _rig(request, kind)
     skel2, skin2 = read_usd_skel(write_usd_skel(tmp_path / "w.usdc", skel, skin), device="cpu")
     d = skel.pose_dofs()
     np.testing.assert_array_equal(skel2.fk(d), skel.fk(d))
     np.testing.assert_allclose(skin2.deform(skel2.fk(d))[0], skin.deform(skel.fk(d))[0], atol=1e-6)
 
 
-def test_usd_file_follows_the_usdskel_and_blender_conventions(cse169, tmp_path):
-    skel = read_skel(cse169 / "head.skel")
-    skin = read_skin(cse169 / "head_tex.skin", skel)
-    skin.add_morph(read_morph(cse169 / "head1.morph", skin))
+@pytest.mark.parametrize("kind", ["hexapod", "head"])
+def test_usd_file_follows_the_usdskel_and_blender_conventions(request, tmp_path, kind):
+    skel, skin = _rig(request, kind, morphs=1)
     stage = Usd.Stage.Open(str(write_usd_skel(tmp_path / "h.usda", skel, skin, baked=True)))
     assert UsdGeom.GetStageUpAxis(stage) == "Y" and UsdGeom.GetStageMetersPerUnit(stage) == 1.0
     sk = UsdSkel.Skeleton(stage.GetPrimAtPath("/World/Character/Skeleton"))
@@ -111,7 +128,7 @@ def test_usd_file_follows_the_usdskel_and_blender_conventions(cse169, tmp_path):
     assert geom_bind.HasAuthoredValue()  # UsdSkel needs it authored; the mesh is bound in the skeleton's space
     np.testing.assert_array_equal(np.array(geom_bind.Get()), np.eye(4))
     assert UsdGeom.PrimvarsAPI(mesh).GetPrimvar("st").HasValue()
-    shape = UsdSkel.BlendShape(stage.GetPrimAtPath("/World/Character/Mesh/head1"))
+    shape = UsdSkel.BlendShape(stage.GetPrimAtPath(f"/World/Character/Mesh/{skin.morphs[0].name}"))
     assert shape.GetInbetweens() == []
     assert len(shape.GetPointIndicesAttr().Get()) == skin.morphs[0].num_entries
     baked = UsdGeom.Mesh(stage.GetPrimAtPath("/World/CharacterBaked"))
