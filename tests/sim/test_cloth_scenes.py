@@ -16,19 +16,33 @@ def _run(name, tmp_path, **cfg):
 
 
 def test_flag_writes_a_mesh_with_topology_once_and_time_sampled_points_normals(tmp_path):
-    sc, stage = _run("flag", tmp_path, frames=12, nx=12, ny=8)
+    sc, stage = _run("flag", tmp_path, frames=24, nx=12, ny=8)
     mesh = UsdGeom.Mesh(stage.GetPrimAtPath("/World/Flag"))
     assert mesh.GetFaceVertexIndicesAttr().GetNumTimeSamples() == 0  # topology once
-    assert mesh.GetPointsAttr().GetNumTimeSamples() == 12
-    assert mesh.GetNormalsAttr().GetNumTimeSamples() == 12
+    assert mesh.GetPointsAttr().GetNumTimeSamples() == 24
+    assert mesh.GetNormalsAttr().GetNumTimeSamples() == 24
     assert mesh.GetSubdivisionSchemeAttr().Get() == "none"
     st = UsdGeom.PrimvarsAPI(mesh).GetPrimvar("st")
     assert st.HasValue() and len(st.Get()) == 12 * 8
-    n = np.asarray(mesh.GetNormalsAttr().Get(11))
+    n = np.asarray(mesh.GetNormalsAttr().Get(23))
     np.testing.assert_allclose(np.linalg.norm(n, axis=1), 1.0, atol=1e-5)
-    # the pole side follows the swaying pole; the free edge flies downwind
-    p = np.asarray(mesh.GetPointsAttr().Get(11))
-    assert p[:, 0].max() > -0.8 + 1.0
+    # the pole side follows the swaying pole
+    p0, p = np.asarray(mesh.GetPointsAttr().Get(0)), np.asarray(mesh.GetPointsAttr().Get(23))
+    pole = sc.pole_side
+    np.testing.assert_allclose(p[pole], sc._targets(23 * sc.frame_dt), atol=1e-5)
+    # the free edge flies downwind: after 1 s it is still held out near its rest x (without
+    # wind it swings back past the pole, to x = -0.83) and pushed along the wind's +z
+    free = np.isclose(sc.mesh.points[:, 0], 0.7)
+    np.testing.assert_allclose(p0[free], sc.mesh.points[free], atol=1e-6)  # frame 0 is the rest grid
+    assert p[free, 0].mean() > p0[free, 0].mean() - 0.2  # measured 0.62 (rest 0.70)
+    assert p[free, 2].mean() > p0[free, 2].mean() + 0.2  # measured +0.43
+
+
+def test_without_wind_the_flag_falls_back_to_the_pole(tmp_path):
+    sc, stage = _run("flag", tmp_path, frames=24, nx=12, ny=8, wind=0.0, gust=0.0)
+    p = np.asarray(UsdGeom.Mesh(stage.GetPrimAtPath("/World/Flag")).GetPointsAttr().Get(23))
+    free = np.isclose(sc.mesh.points[:, 0], 0.7)
+    assert p[free, 0].mean() < 0.0  # measured -0.83: the free edge swung back past the pole
 
 
 @pytest.mark.parametrize("integrator, stiffness", [("symplectic", 800.0), ("implicit", 20000.0)])
