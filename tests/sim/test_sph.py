@@ -273,6 +273,12 @@ def test_boundary_particles_and_the_contact_guard_keep_the_fluid_out_of_an_obsta
     # splash particles are too sparse to build pressure: the mesh contact guards them
     s.add_constraint(wa.MeshCollider(ball.vertices + c, ball.faces, thickness=0.0, friction=0.0))
     n = math.ceil((1 / 60) / fluid.max_step())
+    # the obstacle's boundary particles cover the ball at about their spacing
+    from scipy.spatial import cKDTree
+
+    assert np.abs(np.linalg.norm(obstacle - c, axis=1) - 0.12).max() < 0.12 * 0.005
+    assert 0.8 * ball.area / (d / 2) ** 2 < len(obstacle) < 1.2 * ball.area / (d / 2) ** 2
+    assert cKDTree(obstacle).query(ball.vertices + c)[0].max() < 0.65 * d
     for _ in range(30):
         s.advance(1 / 60, n)
         r = np.linalg.norm(s.positions() - c, axis=1)
@@ -281,6 +287,13 @@ def test_boundary_particles_and_the_contact_guard_keep_the_fluid_out_of_an_obsta
     assert np.median(rho) < 1030  # the fluid around the obstacle is not crushed
     p = s.positions()
     assert p.min() >= 0.0 and p[:, 0].max() <= 0.6 and p[:, 2].max() <= 0.32
+    # the boundary particles are in the density sum: the fluid next to the ball reads rest
+    # density with them (measured 1000.7) and ~15% low at the same positions without them (852)
+    near = np.linalg.norm(p - c, axis=1) < 0.12 + d
+    assert near.sum() > 50 and abs(np.median(rho[near]) / 1000 - 1) < 0.02
+    s2, without = make_fluid(p, d, boundary=wall, boundary_spacing=d / 2, device="cpu")
+    without.update_density(s2.model, s2.state)
+    assert np.median(rho[near] - without.rho.numpy()[near]) > 0.08 * 1000
 
 
 COLUMN_D, COLUMN_H, COLUMN_W, COLUMN_DT = 0.04, 0.6, 0.32, 2e-3
@@ -359,11 +372,44 @@ def test_dfsph_resting_column_reaches_hydrostatic_pressure_with_density_error_be
     assert np.abs(s.velocities()).max() < 0.3
 
 
-def test_pcisph_delta_is_positive_and_scales_with_one_over_dt_squared():
-    from warpanim.sim.pcisph import pcisph_delta
+def _pcisph_c_float64(spacing, h, rho0):
+    """``C = delta dt^2`` (Solenthaler & Pajarola 2009, eq. 8) summed over a full lattice
+    neighbourhood in float64, written from the kernels' definitions: m from the poly6
+    density sum, grad poly6 for the density, grad spiky for the pressure."""
+    r = math.ceil(h / spacing)
+    poly6 = lambda q: 315 / (64 * math.pi * h**9) * (h * h - q * q) ** 3  # noqa: E731
+    offs = [np.array([i, j, k]) * spacing for i in range(-r, r + 1) for j in range(-r, r + 1) for k in range(-r, r + 1)]
+    m = rho0 / sum(poly6(np.linalg.norm(o)) for o in offs if np.linalg.norm(o) < h)
+    sum_rho, sum_p, dots = np.zeros(3), np.zeros(3), 0.0
+    for o in offs:
+        q = np.linalg.norm(o)
+        if 0 < q < h:
+            g_rho = -945 / (32 * math.pi * h**9) * (h * h - q * q) ** 2 * o
+            g_p = -45 / (math.pi * h**6) * (h - q) ** 2 * o / q
+            sum_rho, sum_p, dots = sum_rho + g_rho, sum_p + g_p, dots + g_rho @ g_p
+    beta_over_dt2 = 2 * (m / rho0) ** 2
+    return -1 / (beta_over_dt2 * (-(sum_rho @ sum_p) - dots))
 
-    a, b = pcisph_delta(0.04, 0.08, 1000.0, 1e-3), pcisph_delta(0.04, 0.08, 1000.0, 2e-3)
-    assert a > 0 and a / b == pytest.approx(4.0, rel=1e-9)
+
+def test_pcisph_delta_equals_its_closed_form_and_scales_with_one_over_dt_squared():
+    from warpanim.sim.pcisph import PCISPHFluid, pcisph_delta
+
+    for spacing, h in ((0.04, 0.08), (0.04, 0.1), (0.02, 0.05)):
+        C = _pcisph_c_float64(spacing, h, 1000.0)
+        for dt in (1e-3, 2e-3, 5e-4):
+            assert pcisph_delta(spacing, h, 1000.0, dt) == pytest.approx(C / dt**2, rel=1e-9)
+    # the solver uses it for its own step
+    assert PCISPHFluid(0.08, 0.04, 2e-3).delta == pytest.approx(_pcisph_c_float64(0.04, 0.08, 1000.0) / 4e-6, rel=1e-9)
+    # for a fine lattice (h >> d) the sums become integrals: C -> h^5 / (2 d^3 K), with
+    # K = 945 * 45 * int_0^1 x^3 (1 - x^2)^2 (1 - x)^2 dx / (8 pi) and the integral 19/2520;
+    # at h = 2d the lattice is 26% above it (measured), and it converges as h/d grows
+    K = 945 * 45 * (19 / 2520) / (8 * math.pi)
+    ratios = []
+    for k in (2, 4, 8):
+        d = 0.01
+        ratios.append(pcisph_delta(d, k * d, 1000.0, 1.0) * 2 * d**3 * K / (k * d) ** 5)
+    assert ratios[0] == pytest.approx(1.2636, abs=1e-3)
+    assert ratios[0] > ratios[1] > ratios[2] > 1 and ratios[2] < 1.002
 
 
 def test_nozzle_emits_whole_layers_on_schedule_and_removal_frees_their_slots():
