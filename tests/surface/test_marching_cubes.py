@@ -67,12 +67,23 @@ def test_area_and_volume_errors_fall_with_resolution():
     assert errs[2][0] < 0.005  # 64 cells across the diameter: area within 0.5% of 4 pi r^2
 
 
-def test_counts_match_scikit_image_on_the_same_field():
+def test_vertices_match_scikit_image_on_the_same_field():
+    from scipy.spatial import cKDTree
     from skimage import measure
 
-    (p, _, t), f = _sphere(48)
-    v, faces, _, _ = measure.marching_cubes(f, 0.0)
+    cells = 48
+    (p, _, t), f = _sphere(cells)
+    v, faces, _, _ = measure.marching_cubes(f, 0.0)  # grid units, origin at node (0, 0, 0)
     assert (len(p), len(t)) == (len(v), len(faces))
+    x, _ = _grid(f.shape[0])
+    ours = (p.astype(np.float64) + (0.013, -0.007, 0.011) - x[0]) / (x[1] - x[0])  # back to grid units
+    dist, match = cKDTree(v).query(ours)
+    assert len(np.unique(match)) == len(v)  # one to one: every edge crossing once, welded alike
+    assert dist.max() * (x[1] - x[0]) < 1e-5  # world units (measured 3e-7: float32 interpolation)
+    # the triangulations of a cell may differ (their case tables), the surface may not
+    a, vol = _area_volume(p.astype(np.float64), t)
+    a2, vol2 = _area_volume((v - ours.mean(0)) * (x[1] - x[0]), faces)
+    assert abs(a / a2 - 1) < 1e-5 and abs(abs(vol) / abs(vol2) - 1) < 1e-5  # measured 5e-8, 1e-7
 
 
 def test_ambiguous_cells_of_a_noise_field_still_give_a_closed_surface():
