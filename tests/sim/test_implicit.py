@@ -78,14 +78,19 @@ def test_stiff_cloth_is_stable_implicitly_at_twenty_times_the_step_that_blows_up
 def test_implicit_and_symplectic_agree_at_small_steps():
     a, sa = _stiff_cloth("symplectic")
     b, sb = _stiff_cloth("implicit")
+    x0 = a.positions().astype(np.float64)
+    np.testing.assert_array_equal(b.positions(), x0)
     h = 0.5 * wa.stability_limit(a, sa)[0]
     n = int(0.2 / h)
     for _ in range(n // 20):
         a.advance(20 * h, 20)
         b.advance(20 * h, 20)
-    pa, pb = a.positions(), b.positions()
-    travel = np.abs(pa - a.positions()[0]).max()  # scale of the motion
-    assert np.abs(pa - pb).max() < 0.02 * max(travel, 0.1)  # first-order schemes: O(h) apart
+    pa, pb = a.positions().astype(np.float64), b.positions().astype(np.float64)
+    travel = np.linalg.norm(pa - x0, axis=1).max()  # how far the cloth moved from its start
+    assert travel > 0.05  # measured 0.11 m in 0.2 s: a real motion to compare
+    assert np.abs(pa - pb).max() < 0.02 * travel  # first-order schemes: O(h) apart (measured 1%)
+    ca, cb = pa.mean(0) - x0.mean(0), pb.mean(0) - x0.mean(0)  # the centroids' motion
+    assert np.linalg.norm(ca) > 0.05 and np.linalg.norm(ca - cb) < 1e-3 * np.linalg.norm(ca)  # measured 2e-4
 
 
 def test_implicit_integrator_refuses_bad_input():
