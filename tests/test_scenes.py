@@ -7,12 +7,37 @@ from warpanim.errors import ConfigError
 from warpanim.scene import apply_overrides, load_scene_module, run_scene, scene_names
 
 
-@pytest.mark.parametrize("name", ["fountain", "orbits"])
-def test_each_shipped_scene_runs_a_few_frames(tmp_path, name):
+@pytest.mark.parametrize(
+    "name, prim, count",
+    [
+        ("fountain", "/World/Fountain", lambda cfg, f: round(cfg.rate * f / cfg.fps)),  # 2500/s: 104 a frame
+        ("orbits", "/World/Bodies", lambda cfg, f: cfg.bodies + 2),  # the disk, the star and the planet
+    ],
+    ids=["fountain", "orbits"],
+)
+def test_each_shipped_scene_runs_a_few_frames(tmp_path, name, prim, count):
+    from pxr import Usd, UsdGeom
+
     mod = load_scene_module(name)
     cfg = apply_overrides(mod.Config(device="cpu"), ["frames=4"])
-    path = run_scene(mod.build(cfg), tmp_path / f"{name}.usdc")
-    assert path.exists()
+    stage = Usd.Stage.Open(str(run_scene(mod.build(cfg), tmp_path / f"{name}.usdc")))
+    assert (stage.GetStartTimeCode(), stage.GetEndTimeCode(), stage.GetTimeCodesPerSecond()) == (0, 3, cfg.fps)
+    pts = UsdGeom.Points(stage.GetPrimAtPath(prim))
+    assert pts.GetPointsAttr().GetTimeSamples() == [0, 1, 2, 3]
+    frames = []
+    for f in range(4):
+        x, ids = np.asarray(pts.GetPointsAttr().Get(f)), np.asarray(pts.GetIdsAttr().Get(f))
+        v = np.asarray(pts.GetVelocitiesAttr().Get(f))
+        assert len(x) == len(ids) == len(v) == count(cfg, f) and len(np.unique(ids)) == len(ids)
+        assert np.all(np.isfinite(x)) and np.all(np.isfinite(v))
+        frames.append((x.astype(np.float64), ids, v.astype(np.float64)))
+    for (x0, i0, v0), (x1, i1, v1) in zip(frames[1:], frames[2:]):  # every particle moves, as its velocity says
+        _, a, b = np.intersect1d(i0, i1, return_indices=True)
+        assert len(a) == len(i0)  # nobody lost
+        step = np.linalg.norm(x1[b] - x0[a], axis=1)
+        dt = getattr(cfg, "time_scale", 1.0) / cfg.fps  # simulated seconds a frame (orbits runs 2x)
+        speed = 0.5 * np.linalg.norm(v0[a] + v1[b], axis=1) * dt
+        assert step.min() > 1e-4 and np.median(np.abs(step / speed - 1)) < 0.05
 
 
 def test_fountain_gust_pushes_droplets_downwind():
