@@ -32,10 +32,20 @@ def test_validators_flag_a_known_error_so_a_clean_report_means_something(tmp_pat
     assert "MismatchedPropertyType" in names
 
 
-def test_every_export_kind_passes_usd_validation(tmp_path, cse169):
+def test_every_export_kind_passes_usd_validation(tmp_path):
+    from tests.conftest import COURSE_DATA
+    from warpanim.rig.creatures import creature
+
     files = check.export(tmp_path)
-    # wasp, head, crowd (skel, baked), ragdoll, particles, cloth, hair, marching cubes, bodies (xforms, instancer)
-    assert len(files) == 11
+    # wasp, head, crowd (skel, baked), ragdoll (course files: not in a user's clone), then
+    # particles, cloth, hair, marching cubes, bodies (xforms, instancer)
+    assert len(files) == (11 if COURSE_DATA is not None else 6)
+    # a skinned character with blend shapes in every clone: the hexapod with a target
+    c = creature("hexapod", device="cpu")
+    c.skin.add_morph(_lift_morph(c.skin))
+    poses = np.tile(c.skeleton.pose_dofs(), (4, 1))
+    poses[:, 4] = np.linspace(-0.5, 0.5, 4)
+    files.append(c.write_usd(tmp_path / "hexapod.usdc", animation=poses))
     for f in files:
         assert [e for e in check.validate(f) if e["type"] == "Error"] == [], f
 
@@ -58,6 +68,14 @@ def _usd_skinned(path, root, times):
         world = np.array(UsdGeom.XformCache(t).GetLocalToWorldTransform(mesh))
         out[t] = np.asarray(pts, dtype=np.float64) @ world[:3, :3] + world[3, :3]
     return out
+
+
+def _lift_morph(skin):
+    """A blend-shape target lifting every vertex in front of z = 0 by 5 cm."""
+    from warpanim.rig.morph import Morph
+
+    idx = np.flatnonzero(skin.rest_points[:, 2] > 0)
+    return Morph("lift", skin.num_vertices, idx, np.tile([0.0, 0.05, 0.0], (len(idx), 1)))
 
 
 def test_expected_points_are_what_warpanim_simulated_and_what_usdskel_skins(tmp_path):
