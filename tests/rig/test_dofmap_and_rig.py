@@ -102,9 +102,21 @@ def test_expressions_chain_add_and_multiply_in_driver_order():
     np.testing.assert_allclose(pr, [[9.0, 5.5], [2.0, 6.0]], atol=1e-6)
 
 
-def test_rig_without_dofmap_takes_dofs_then_morph_weights(cse169):
-    skel = read_skel(cse169 / "wasp.skel")
-    skin = read_skin(cse169 / "wasp.skin", skel)
+@pytest.fixture(params=["hexapod", "wasp"])
+def skinned(request):
+    """``(skel, skin, prefix of the joints a driver flaps)``: the hexapod's course-format files
+    (written by the tests, every clone) or the course's wasp (skipped without ../shared)."""
+    if request.param == "hexapod":
+        f = request.getfixturevalue("course_format")
+        skel = read_skel(f["skel"])
+        return skel, read_skin(f["skin"], skel), "hip"
+    d = request.getfixturevalue("cse169")
+    skel = read_skel(d / "wasp.skel")
+    return skel, read_skin(d / "wasp.skin", skel), "wing"
+
+
+def test_rig_without_dofmap_takes_dofs_then_morph_weights(skinned):
+    skel, skin, _ = skinned
     rig = Rig(skel, skin)
     assert rig.num_inputs == skel.num_dofs
     poses = np.random.default_rng(2).uniform(-1, 1, (50, skel.num_dofs))
@@ -114,13 +126,13 @@ def test_rig_without_dofmap_takes_dofs_then_morph_weights(cse169):
     assert p.shape == (50, skin.num_vertices, 3)
 
 
-def test_identity_map_with_an_extra_driver_matches_direct_skinning(cse169):
-    skel = read_skel(cse169 / "wasp.skel")
-    skin = read_skin(cse169 / "wasp.skin", skel)
+def test_identity_map_with_an_extra_driver_matches_direct_skinning(skinned):
+    skel, skin, flapping = skinned
     idx = np.arange(0, skin.num_vertices, 4)
     skin.add_morph(Morph("bulge", skin.num_vertices, idx, np.full((len(idx), 3), 0.01)))
     dm = DofMap.identity(skel, morphs=["bulge"], extra_inputs=["flap"])
-    wings = [n for n in skel.dof_names if n.startswith("wing") and n.endswith(".rz")]
+    wings = [n for n in skel.dof_names if n.startswith(flapping) and n.endswith(".rz")]
+    assert len(wings) >= 4
     dm.drive(wings, "flap", gain=0.5, mode="add")
     rig = Rig(skel, skin, dm)
     x = np.random.default_rng(5).uniform(-1, 1, (6, rig.num_inputs))
@@ -133,7 +145,7 @@ def test_identity_map_with_an_extra_driver_matches_direct_skinning(cse169):
     np.testing.assert_allclose(n, m, atol=1e-5)
 
 
-def test_bad_dofmap_and_rig_inputs_are_refused(cse169):
+def test_bad_dofmap_and_rig_inputs_are_refused(course_format):
     hand = _hand()
     with pytest.raises(ValidationError, match="unknown output 'nose.rx'"):
         DofMap(hand, ["a"]).drive("nose.rx", "a")
@@ -146,6 +158,6 @@ def test_bad_dofmap_and_rig_inputs_are_refused(cse169):
     rig = Rig(hand)
     with pytest.raises(ValidationError, match=r"inputs\[0, 2\]: not finite"):
         rig.evaluate([[0, 0, np.nan] + [0] * (hand.num_dofs - 3)])
-    other = read_skel(cse169 / "tube.skel")
+    other = read_skel(course_format["boxes"])
     with pytest.raises(ValidationError, match="different skeleton"):
         Rig(hand, dofmap=DofMap(other, ["a"]))
