@@ -58,10 +58,12 @@ def cse169():
 def course_format(tmp_path_factory):
     """Course-format files the tests write themselves (tests/course_fixtures.py), present in
     every clone: ``{"skel", "skin", "morph_a", "morph_b"}`` of the built-in hexapod, and
-    ``"boxes"``, a small ``.skel`` with boxes, limits and an out-of-range pose."""
-    from .course_fixtures import write_boxes_skel, write_hexapod_files
+    ``"boxes"``, a small ``.skel`` with boxes, limits and an out-of-range pose, and ``"chain"``,
+    a limited five-link chain."""
+    from .course_fixtures import write_boxes_skel, write_chain_skel, write_hexapod_files
 
     folder = tmp_path_factory.mktemp("course_format")
     files = write_hexapod_files(folder)
     files["boxes"] = write_boxes_skel(folder)
+    files["chain"] = write_chain_skel(folder)
     return files

@@ -53,6 +53,22 @@ BOXES = {  # joint: (boxmin, boxmax); spine has none: the format's default
 }
 
 
+# A limited chain in the course's layout (a ball root, ball links, a fixed end), unlike
+# chain.skel in its lengths, uneven limits and an offset end marker.
+CHAIN_SKEL = "".join(
+    [
+        "balljoint link_1 {\n  offset 0 0 0\n  rotxlimit -1.2 1.4\n  rotylimit -1.57 1.57\n  rotzlimit -1.0 1.3\n",
+        *(
+            f"  balljoint link_{k} {{\n  offset 0 {length} 0\n  rotxlimit -1.4 1.2\n  rotylimit -1.0 1.0\n"
+            "  rotzlimit -1.3 1.1\n"
+            for k, length in ((2, 0.9), (3, 0.8), (4, 0.7), (5, 0.6))
+        ),
+        "  joint end { offset 0 0.5 0 }\n",
+        "}\n" * 5,
+    ]
+)
+
+
 def _morph_text(idx, pos, nrm) -> str:
     rows = lambda a: "\n".join(f"  {i} " + " ".join(repr(float(c)) for c in v) for i, v in zip(idx, a))  # noqa: E731
     return f"positions {len(idx)} {{\n{rows(pos)}\n}}\nnormals {len(idx)} {{\n{rows(nrm)}\n}}\n"
@@ -90,6 +106,12 @@ def write_hexapod_files(folder) -> dict:
 def write_boxes_skel(folder) -> Path:
     path = Path(folder) / "boxes.skel"
     path.write_bytes(BOXES_SKEL.encode())
+    return path
+
+
+def write_chain_skel(folder) -> Path:
+    path = Path(folder) / "chain.skel"
+    path.write_text(CHAIN_SKEL)
     return path
 
 

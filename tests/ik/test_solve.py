@@ -39,9 +39,17 @@ def test_every_solver_puts_the_tip_on_reachable_random_targets_by_float64_fk(met
     assert (res.iterations >= 1).all() and (res.iterations <= 500).all()
 
 
+@pytest.fixture(params=["written", "course"])
+def chain_skel(request):
+    """A limited chain read from a .skel: one the tests write (every clone) or the course's."""
+    if request.param == "written":
+        return wa.read_skel(request.getfixturevalue("course_format")["chain"], device="cpu")
+    return wa.read_skel(request.getfixturevalue("cse169") / "chain.skel", device="cpu")
+
+
 @pytest.mark.parametrize("method", METHODS)
-def test_every_solver_reaches_targets_on_the_course_chain_within_its_limits(method, cse169):
-    skel = wa.read_skel(cse169 / "chain.skel", device="cpu")
+def test_every_solver_reaches_targets_on_a_course_format_chain_within_its_limits(method, chain_skel):
+    skel = chain_skel
     tip = skel.num_joints - 1
     q, targets = _random_targets(skel, tip, 32, seed=2, scale=0.6)
     res = solve(skel, np.zeros((32, skel.num_dofs)), tip, targets, method, max_iterations=1000, tolerance=5e-3)
@@ -52,11 +60,15 @@ def test_every_solver_reaches_targets_on_the_course_chain_within_its_limits(meth
     assert (res.dofs >= skel.dof_min - 1e-6).all() and (res.dofs <= skel.dof_max + 1e-6).all()
 
 
-@pytest.mark.parametrize("method", ["dls", "ccd"])
-def test_six_wasp_feet_reach_their_goals_at_once(method, cse169):
-    skel = wa.read_skel(cse169 / "wasp.skel", device="cpu")
+@pytest.fixture(params=["hexapod", "wasp"])
+def six_feet(request):
+    """``(skel, six foot goals)``: the hexapod read from its course-format file (every clone),
+    its fixed foot joints; or the course's wasp, the far end of each knee's box."""
+    if request.param == "hexapod":
+        skel = wa.read_skel(request.getfixturevalue("course_format")["skel"], device="cpu")
+        return skel, [Goal(j) for j, n in enumerate(skel.joint_names) if n.startswith("foot")]
+    skel = wa.read_skel(request.getfixturevalue("cse169") / "wasp.skel", device="cpu")
     knees = [i for i, n in enumerate(skel.joint_names) if n.startswith("knee")]
-    assert len(knees) == 6
     # the foot: the far end of the knee's box along its longest side
     feet = []
     for j in knees:
@@ -65,6 +77,13 @@ def test_six_wasp_feet_reach_their_goals_at_once(method, cse169):
         off = (lo + hi) / 2
         off[k] = hi[k] if abs(hi[k]) > abs(lo[k]) else lo[k]
         feet.append(Goal(j, offset=tuple(off)))
+    return skel, feet
+
+
+@pytest.mark.parametrize("method", ["dls", "ccd"])
+def test_six_feet_reach_their_goals_at_once(method, six_feet):
+    skel, feet = six_feet
+    assert len(feet) == 6
     pose = skel.pose_dofs()
     rng = np.random.default_rng(3)
     n = 16
@@ -125,8 +144,8 @@ def test_jacobian_columns_match_finite_differences_of_float64_fk_for_every_dof_k
     np.testing.assert_allclose(J[:, 0:3, 0], np.tile([math.sqrt(2.0), 0, 0], (8, 1)), atol=1e-6)
 
 
-def test_course_chain_jacobian_matches_finite_differences(cse169):
-    skel = wa.read_skel(cse169 / "chain.skel", device="cpu")
+def test_course_format_chain_jacobian_matches_finite_differences(chain_skel):
+    skel = chain_skel
     solver = IKSolver(skel, [Goal(skel.num_joints - 1, orientation=True)], "pseudo_inverse")
     q = np.random.default_rng(5).uniform(-1, 1, (4, skel.num_dofs))
     J = solver.jacobian(q)
