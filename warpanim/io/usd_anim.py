@@ -27,10 +27,17 @@ def sample_clip(clip, fps: float) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _euler_xyz(R: np.ndarray) -> np.ndarray:
-    """(x, y, z) with ``R = Rz(z) Ry(y) Rx(x)``; R is ``[T, 3, 3]``."""
+    """(x, y, z) with ``R = Rz(z) Ry(y) Rx(x)``; R is ``[T, 3, 3]``.
+
+    Robust at ±90° pitch (gimbal lock): there only ``z ∓ x`` is defined, so
+    ``x = 0`` and z comes from the first two rows of the second column, which
+    reproduces ``R`` exactly (no roll or yaw lost).
+    """
     y = -np.arcsin(np.clip(R[:, 2, 0], -1.0, 1.0))
-    x = np.arctan2(R[:, 2, 1], R[:, 2, 2])
-    z = np.arctan2(R[:, 1, 0], R[:, 0, 0])
+    cy = np.hypot(R[:, 2, 1], R[:, 2, 2])
+    lock = cy < 1e-6
+    x = np.where(lock, 0.0, np.arctan2(R[:, 2, 1], R[:, 2, 2]))
+    z = np.where(lock, np.arctan2(-R[:, 0, 1], R[:, 1, 1]), np.arctan2(R[:, 1, 0], R[:, 0, 0]))
     return np.stack([x, y, z], axis=1)
 
 
@@ -62,16 +69,25 @@ def dofs_from_locals(skeleton, locals_: np.ndarray) -> np.ndarray:
 
 
 def read_usd_anim(path, skeleton, root: str | None = None):
-    """The first ``UsdSkelAnimation`` in ``path`` as a baked clip of ``skeleton``'s DOFs.
+    """The ``UsdSkelAnimation`` of ``skeleton`` in ``path`` as a clip of its DOFs.
 
-    With ``root`` (a SkelRoot path, instanced or not): the animation that root binds
-    (``skel:animationSource``), else the first one under it.
+    A skeleton from :func:`warpanim.io.usd_skel_read.read_usd_skins` (it carries
+    ``skeleton.usd``) gets a :class:`~warpanim.io.usd_skel_anim.UsdSkelClip`: the
+    animation its Skeleton binds (else the first one), any joint subset, sparse
+    samples interpolated as UsdSkel does. Otherwise (a skeleton warpanim wrote):
+    the first ``UsdSkelAnimation`` (with ``root``, a SkelRoot path, instanced or
+    not: the animation that root binds, ``skel:animationSource``, else the first
+    one under it) as a baked clip.
     """
     from ..anim.clip import BakedClip  # on use: warpanim.anim is not needed to write clips
 
     stage = Usd.Stage.Open(str(path))
     if stage is None:
         raise ValidationError(f"{path}: USD could not open it")
+    if getattr(skeleton, "usd", None) is not None:
+        from .usd_skel_anim import read_skel_clip
+
+        return read_skel_clip(stage, skeleton, str(path))
     prim = None
     if root is not None:
         rp = stage.GetPrimAtPath(root)

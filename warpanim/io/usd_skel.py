@@ -91,8 +91,38 @@ def write_usd_skel(
 
 
 # -- import --------------------------------------------------------------------------
-def read_usd_skel(path, *, device=None, root: str | None = None) -> tuple[Skeleton, Skin | None]:
-    """Rebuild ``(skeleton, skin_or_None)`` from a file :func:`write_usd_skel` wrote.
+def _read_foreign(stage, path, device, root, mesh):
+    from .usd_skel_read import _build_skeleton, read_usd_skins
+
+    try:
+        found = read_usd_skins(path, device=device)
+    except ValidationError:
+        found = []
+    if mesh is not None:
+        found = [b for b in found if b.mesh_path == str(mesh)]
+        if not found:
+            raise ValidationError(f"{path}: {mesh} is not a skinned Mesh under a SkelRoot")
+    if root is not None:
+        found = [b for b in found if b.mesh_path.startswith(root.rstrip("/") + "/")]
+    if found:
+        return found[0].skeleton, found[0].skin
+    prim = next(
+        (
+            p
+            for p in stage.Traverse(Usd.TraverseInstanceProxies())
+            if p.IsA(UsdSkel.Skeleton) and (root is None or str(p.GetPath()).startswith(root.rstrip("/") + "/"))
+        ),
+        None,
+    )
+    if prim is None:
+        raise ValidationError(f"{path}: no UsdSkel Skeleton prim")
+    return _build_skeleton(stage, UsdSkel.Cache().GetSkelQuery(UsdSkel.Skeleton(prim)), device, str(path)), None
+
+
+def read_usd_skel(
+    path, *, device=None, root: str | None = None, mesh: str | None = None
+) -> tuple[Skeleton, Skin | None]:
+    """Rebuild ``(skeleton, skin_or_None)`` from a UsdSkel file.
 
     Args:
         path: a USD file holding a UsdSkel Skeleton (and optionally a bound Mesh).
@@ -100,15 +130,25 @@ def read_usd_skel(path, *, device=None, root: str | None = None) -> tuple[Skelet
             if present, else the CPU).
         root: a SkelRoot path, to pick one character of several (instance
             proxies included); default: the first Skeleton in the file.
+        mesh: a skinned Mesh's path, to pick that mesh (and the skeleton it binds).
 
-    The DOF structure comes from the ``warpanim:joints`` custom data; a
-    Skeleton without it (from another tool) imports each joint as a ball
-    joint whose offset is its rest translation (rest rotations are not kept).
-    The skin's blend shapes come back as morphs, in binding order.
+    A file warpanim wrote (``warpanim:joints`` custom data) gets its DOF
+    structure back. Any other file is read by UsdSkel's rules with
+    :func:`warpanim.io.usd_skel_read.read_usd_skins` (the first skinned mesh,
+    or ``mesh``, or the first under ``root``); its skeleton's joints are
+    ``rest, rx, ry, rz, tx, ty, tz`` from the rest transform and ``skin.deform``
+    gives Y-up metres in the stage frame. A skeleton bound by no mesh comes
+    back as ``(skeleton, None)``. Blend shapes come back as morphs, in binding order.
     """
     stage = Usd.Stage.Open(str(path))
     if stage is None:
         raise ValidationError(f"{path}: USD could not open it")
+    is_ours = any(
+        p.IsA(UsdSkel.Skeleton) and p.GetCustomDataByKey("warpanim:joints")
+        for p in stage.Traverse(Usd.TraverseInstanceProxies())
+    )
+    if not is_ours or mesh is not None:
+        return _read_foreign(stage, path, device, root, mesh)
     scope = [
         p
         for p in stage.Traverse(Usd.TraverseInstanceProxies())

@@ -1,0 +1,228 @@
+"""Reading UsdSkel characters other tools wrote, checked against UsdSkel's own skinning.
+
+Every case authors its stage with usd-core, reads it with warpanim
+(``read_usd_skins`` / ``read_usd_skel`` + ``read_usd_anim``), plays it with
+warpanim's FK and skinning kernels, and compares the points with
+``SkinningQuery.ComputeSkinnedPoints`` given the skeleton query's skinning
+transforms, taken to the stage by the skeleton's local-to-world, the up axis
+and metersPerUnit: max error under 1e-5 of the model size at several times.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+pytest.importorskip("pxr")
+from pxr import Gf, Usd, UsdGeom, UsdSkel, Vt  # noqa: E402
+
+from warpanim.io.usd_anim import read_usd_anim  # noqa: E402
+from warpanim.io.usd_skel import read_usd_skel  # noqa: E402
+from warpanim.io.usd_skel_read import read_usd_skins, stage_frame  # noqa: E402
+
+TIMES = (0.0, 3.0, 6.5, 10.0, 14.25)  # time codes, some between samples
+FPS = 24.0
+
+
+# -- authoring -----------------------------------------------------------------------
+def _m(rot_deg=(0, 0, 0), t=(0, 0, 0), s=1.0) -> Gf.Matrix4d:
+    r = Gf.Rotation(Gf.Vec3d(1, 0, 0), rot_deg[0]) * Gf.Rotation(Gf.Vec3d(0, 1, 0), rot_deg[1])
+    r = r * Gf.Rotation(Gf.Vec3d(0, 0, 1), rot_deg[2])
+    m = Gf.Matrix4d().SetScale(s) * Gf.Matrix4d().SetRotate(r)
+    return m.SetTranslateOnly(Gf.Vec3d(*t))
+
+
+def _q(rot_deg) -> Gf.Quatf:
+    return Gf.Quatf(_m(rot_deg).ExtractRotationQuat())
+
+
+def _grid(nx=4, ny=6, size=(1.0, 3.0), quads=True, ngon=False):
+    """A tube-ish sheet of quads (or one n-gon cap) along +Y: points, counts, indices."""
+    xs = np.linspace(-size[0] / 2, size[0] / 2, nx)
+    ys = np.linspace(0, size[1], ny)
+    pts = np.array([(x, y, 0.1 * x * x) for y in ys for x in xs])
+    counts, idx = [], []
+    for j in range(ny - 1):
+        for i in range(nx - 1):
+            a = j * nx + i
+            if quads:
+                counts.append(4)
+                idx += [a, a + 1, a + nx + 1, a + nx]
+            else:
+                counts += [3, 3]
+                idx += [a, a + 1, a + nx + 1, a, a + nx + 1, a + nx]
+    if ngon:  # a pentagon fan over the first row, plus the top row as one n-gon
+        counts.append(nx)
+        idx += list(range((ny - 1) * nx, ny * nx))[::-1]
+    return pts, counts, idx
+
+
+class Char:
+    """A SkelRoot with one Skeleton, meshes and an animation, authored through UsdSkel's API."""
+
+    def __init__(self, path, up="Y", mpu=1.0):
+        self.path = str(path)
+        self.stage = Usd.Stage.CreateNew(self.path)
+        UsdGeom.SetStageUpAxis(self.stage, UsdGeom.Tokens.z if up == "Z" else UsdGeom.Tokens.y)
+        UsdGeom.SetStageMetersPerUnit(self.stage, mpu)
+        self.stage.SetTimeCodesPerSecond(FPS)
+        self.stage.SetStartTimeCode(0)
+        self.stage.SetEndTimeCode(14)
+
+    def root(self, path="/Char", xform=None):
+        r = UsdSkel.Root.Define(self.stage, path)
+        if xform is not None:
+            UsdGeom.Xformable(r).AddTransformOp().Set(xform)
+        return r
+
+    def skeleton(self, path, joints, rest, xform=None, bind=None):
+        sk = UsdSkel.Skeleton.Define(self.stage, path)
+        sk.CreateJointsAttr(joints)
+        rest = Vt.Matrix4dArray(rest)
+        sk.CreateRestTransformsAttr(rest)
+        if bind is None:  # world binds = rest composed down the chain
+            topo = UsdSkel.Topology(joints)
+            bind = UsdSkel.ConcatJointTransforms(topo, rest)
+        sk.CreateBindTransformsAttr(Vt.Matrix4dArray(bind))
+        if xform is not None:
+            UsdGeom.Xformable(sk).AddTransformOp().Set(xform)
+        return sk
+
+    def mesh(self, path, skel, pts, counts, idx, ji, jw, k, *, joints=None, gbt=None, constant=False, normals=None):
+        m = UsdGeom.Mesh.Define(self.stage, path)
+        m.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(np.asarray(pts, np.float32)))
+        m.CreateFaceVertexCountsAttr(counts)
+        m.CreateFaceVertexIndicesAttr(idx)
+        if normals is not None:
+            m.CreateNormalsAttr(Vt.Vec3fArray.FromNumpy(np.asarray(normals[0], np.float32)))
+            m.SetNormalsInterpolation(normals[1])
+        b = UsdSkel.BindingAPI.Apply(m.GetPrim())
+        if skel is not None:
+            b.CreateSkeletonRel().SetTargets([skel.GetPath()])
+        interp = UsdGeom.Tokens.constant if constant else UsdGeom.Tokens.vertex
+        b.CreateJointIndicesPrimvar(constant, k).Set(Vt.IntArray([int(x) for x in np.ravel(ji)]))
+        b.CreateJointWeightsPrimvar(constant, k).Set(Vt.FloatArray([float(x) for x in np.ravel(jw)]))
+        assert b.GetJointIndicesPrimvar().GetInterpolation() == interp
+        if joints is not None:
+            b.CreateJointsAttr(joints)
+        if gbt is not None:
+            b.CreateGeomBindTransformAttr(gbt)
+        return m
+
+    def anim(self, path, skel, joints, keys):
+        """``keys``: {time: (translations, rotations_deg, scales)}, any None left out."""
+        a = UsdSkel.Animation.Define(self.stage, path)
+        a.CreateJointsAttr(joints)
+        ta, ra, sa = a.CreateTranslationsAttr(), a.CreateRotationsAttr(), a.CreateScalesAttr()
+        for t, (tr, rot, sc) in keys.items():
+            if tr is not None:
+                ta.Set(Vt.Vec3fArray([Gf.Vec3f(*v) for v in tr]), t)
+            if rot is not None:
+                ra.Set(Vt.QuatfArray([_q(r) for r in rot]), t)
+            sa.Set(Vt.Vec3hArray([Gf.Vec3h(*v) for v in (sc or [(1, 1, 1)] * len(joints))]), t)
+        UsdSkel.BindingAPI.Apply(skel.GetPrim()).CreateAnimationSourceRel().SetTargets([a.GetPath()])
+        return a
+
+    def save(self):
+        self.stage.GetRootLayer().Save()
+        return self.path
+
+
+def usdskel_points(path, mesh_path, tc) -> np.ndarray:
+    """UsdSkel's skinned points of ``mesh_path`` at time code ``tc``, in warpanim's stage frame."""
+    stage = Usd.Stage.Open(path)
+    cache = UsdSkel.Cache()
+    prim = stage.GetPrimAtPath(mesh_path)
+    root = UsdSkel.Root.Find(prim)
+    cache.Populate(root, Usd.TraverseInstanceProxies())
+    for binding in cache.ComputeSkelBindings(root, Usd.TraverseInstanceProxies()):
+        for sq in binding.GetSkinningTargets():
+            if sq.GetPrim().GetPath() != prim.GetPath():
+                continue
+            skq = cache.GetSkelQuery(binding.GetSkeleton())
+            xf = skq.ComputeSkinningTransforms(tc)
+            pts = UsdGeom.Mesh(prim).GetPointsAttr().Get(tc)
+            pts = Vt.Vec3fArray(pts)
+            assert sq.ComputeSkinnedPoints(xf, pts, tc)
+            world = UsdGeom.Xformable(binding.GetSkeleton().GetPrim()).ComputeLocalToWorldTransform(tc)
+            p = np.array(pts, dtype=np.float64)
+            w = stage_frame(stage) @ np.array(world).T
+            return p @ w[:3, :3].T + w[:3, 3]
+    raise AssertionError(f"{mesh_path} not skinned")
+
+
+def max_error(path, binding=None, times=TIMES, mesh=None) -> tuple[float, float]:
+    """Max distance between warpanim and UsdSkel over ``times``, and the model size (stage frame)."""
+    if binding is None:
+        binding = next(b for b in read_usd_skins(path, device="cpu") if mesh is None or b.mesh_path == mesh)
+    clip = read_usd_anim(path, binding.skeleton)
+    dofs = clip.evaluate(np.asarray(times) / FPS)
+    pts, _ = binding.skin.deform(binding.skeleton.fk(dofs))
+    err, size = 0.0, 0.0
+    for n, tc in enumerate(times):
+        ref = usdskel_points(path, binding.mesh_path, tc)
+        size = max(size, float(np.ptp(ref, axis=0).max()))
+        err = max(err, float(np.abs(pts[n] - ref[binding.point_index]).max()))
+    return err, size
+
+
+def _chain(n=3, length=1.0):
+    joints = ["Hips"] + ["/".join(["Hips"] + [f"J{i}" for i in range(1, k + 1)]) for k in range(1, n)]
+    return joints
+
+
+def _weights(pts, n, length):
+    """Each point between two consecutive joints of a +Y chain, linear weights (k=2)."""
+    y = np.clip(pts[:, 1] / length, 0, n - 1 - 1e-9)
+    a = np.floor(y).astype(int)
+    f = y - a
+    ji = np.stack([a, np.minimum(a + 1, n - 1)], 1)
+    jw = np.stack([1 - f, f], 1)
+    return ji, jw
+
+
+def _standard(tmp_path, name="c.usda", up="Y", mpu=1.0, root_xf=None, skel_xf=None, **mesh_kw):
+    """Three-joint chain with rest rotations, quads, animated rotations and translations."""
+    c = Char(tmp_path / name, up, mpu)
+    c.root("/Char", root_xf)
+    joints = _chain(3)
+    rest = [_m((0, 0, 10), (0.2, 0, 0.1)), _m((15, 0, -10), (0, 1.0, 0)), _m((0, 30, 5), (0, 1.0, 0))]
+    sk = c.skeleton("/Char/Skel", joints, rest, skel_xf)
+    pts, counts, idx = _grid(ny=7, size=(1.0, 3.0), ngon=mesh_kw.pop("ngon", False))
+    ji, jw = _weights(pts, 3, 1.0)
+    c.mesh("/Char/Body", sk, pts, counts, idx, ji, jw, 2, **mesh_kw)
+    keys = {
+        0: ([(0.2, 0, 0.1), (0, 1, 0), (0, 1, 0)], [(0, 0, 10), (15, 0, -10), (0, 30, 5)], None),
+        5: ([(0.4, 0.1, 0.1), (0, 1.2, 0), (0, 1, 0)], [(20, 10, 10), (40, -20, -10), (0, 60, 45)], None),
+        12: ([(0.1, 0.3, 0.0), (0, 1, 0.3), (0, 0.8, 0)], [(-30, 50, 0), (80, 0, 10), (10, -70, 5)], None),
+    }
+    c.anim("/Char/Skel/Anim", sk, joints, keys)
+    return c.save()
+
+
+# -- cases ---------------------------------------------------------------------------
+def test_quads_with_rest_rotations_match_usdskel(tmp_path):
+    err, size = max_error(_standard(tmp_path))
+    assert err < 1e-5 * size, (err, size)
+
+
+def test_ngons_are_fan_triangulated_with_a_face_map(tmp_path):
+    path = _standard(tmp_path, ngon=True)
+    (b,) = read_usd_skins(path, device="cpu")
+    stage = Usd.Stage.Open(path)
+    counts = np.asarray(UsdGeom.Mesh(stage.GetPrimAtPath("/Char/Body")).GetFaceVertexCountsAttr().Get())
+    assert len(b.skin.triangles) == int((counts - 2).sum())
+    assert np.array_equal(np.bincount(b.face_index), counts - 2)
+    err, size = max_error(path, b)
+    assert err < 1e-5 * size
+
+
+def test_rest_pose_dofs_give_usdskel_rest_pose(tmp_path):
+    path = _standard(tmp_path)
+    skel, skin = read_usd_skel(path, device="cpu")
+    stage = Usd.Stage.Open(path)
+    cache = UsdSkel.Cache()
+    q = cache.GetSkelQuery(UsdSkel.Skeleton(stage.GetPrimAtPath("/Char/Skel")))
+    ref = np.array([np.array(m).T for m in q.ComputeJointSkelTransforms(Usd.TimeCode.Default(), True)])
+    got = skel.fk(skel.pose_dofs())[0]
+    assert np.abs(got - ref).max() < 1e-5

@@ -1,0 +1,207 @@
+"""A UsdSkelAnimation played as UsdSkel plays it, on a skeleton from :func:`read_usd_skins`.
+
+:class:`UsdSkelClip` keeps the animation's own time samples (any joint
+subset; joints it does not name stay at rest; samples need not be one per time
+code) and interpolates them as USD does between samples: translations and
+scales linearly, rotations by ``GfSlerp`` (shortest arc), values held before
+the first and after the last sample. ``evaluate(times)`` then turns the local
+transforms into the skeleton's DOFs (``rest`` locked, ``rx ry rz`` relative to
+the rest rotation by a gimbal-safe ``Rz Ry Rx`` decomposition, ``tx ty tz`` from
+the rest translation, metres in the stage frame), so ``skeleton.fk`` of the
+result reproduces UsdSkel's joint transforms at any time, not only on samples.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+from pxr import Usd, UsdSkel
+
+from ..errors import ValidationError
+from .usd_anim import _euler_xyz
+
+__all__ = ["UsdSkelClip", "read_skel_clip"]
+
+_DOFS_PER_JOINT = 7  # rest, rx, ry, rz, tx, ty, tz (see usd_skel_read)
+
+
+def _samples(attr, width: int):
+    """``(times [S], values [S, n, width])`` of an array attribute; its default as one sample."""
+    times = list(attr.GetTimeSamples())
+    if times:
+        vals = [np.asarray(attr.Get(t), dtype=np.float64).reshape(-1, width) for t in times]
+        return np.asarray(times, dtype=np.float64), vals
+    v = attr.Get()
+    if v is None or len(v) == 0:
+        return None, None
+    return np.zeros(1), [np.asarray(v, dtype=np.float64).reshape(-1, width)]
+
+
+def _bracket(times: np.ndarray, tc: np.ndarray):
+    i = np.clip(np.searchsorted(times, tc, side="right") - 1, 0, len(times) - 1)
+    j = np.minimum(i + 1, len(times) - 1)
+    span = times[j] - times[i]
+    u = np.where(span > 0, (tc - times[i]) / np.where(span > 0, span, 1.0), 0.0)
+    return i, j, np.clip(u, 0.0, 1.0)
+
+
+def _slerp(q0: np.ndarray, q1: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """GfSlerp of ``(i, j, k, real)`` quaternions ``[T, n, 4]`` by ``u [T]`` (shortest arc)."""
+    d = np.sum(q0 * q1, axis=-1, keepdims=True)
+    q1 = np.where(d < 0, -q1, q1)
+    d = np.abs(d)
+    th = np.arccos(np.clip(d, -1.0, 1.0))
+    sn = np.sin(th)
+    u = u[:, None, None]
+    small = (1.0 - d) <= 1e-5
+    a = np.where(small, 1.0 - u, np.sin((1.0 - u) * th) / np.where(small, 1.0, sn))
+    b = np.where(small, u, np.sin(u * th) / np.where(small, 1.0, sn))
+    q = a * q0 + b * q1
+    return q / np.linalg.norm(q, axis=-1, keepdims=True)
+
+
+def _quat_matrix(q: np.ndarray) -> np.ndarray:
+    x, y, z, w = (q[..., k] for k in range(4))
+    return np.stack(
+        [
+            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
+            np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
+            np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
+        ],
+        -2,
+    )
+
+
+class UsdSkelClip:
+    """A UsdSkelAnimation's samples as a clip of a read skeleton's DOFs.
+
+    Attributes:
+        name: the animation prim's name; ``fps`` the stage's time codes per second.
+        joints: skeleton joint index of each animated joint (the animation's order).
+    """
+
+    def __init__(self, skeleton, name, fps, joints, translations, rotations, scales):
+        self.skeleton, self.name, self.fps = skeleton, name, float(fps)
+        self.joints = np.asarray(joints, dtype=np.int64)
+        self._t, self._r, self._s = translations, rotations, scales
+        ts = [a[0] for a in (translations, rotations, scales) if a[0] is not None]
+        allt = np.concatenate(ts) if ts else np.zeros(1)
+        self._range = (float(allt.min()) / self.fps, float(allt.max()) / self.fps)
+
+    @property
+    def num_channels(self) -> int:
+        return self.skeleton.num_dofs
+
+    @property
+    def range(self) -> tuple[float, float]:
+        return self._range
+
+    def _lerp(self, samples, tc, rest):
+        times, vals = samples
+        if times is None:
+            return np.broadcast_to(rest, (len(tc),) + rest.shape)
+        i, j, u = _bracket(times, tc)
+        v = np.asarray(vals)  # [S, n, k]
+        return v[i] * (1 - u)[:, None, None] + v[j] * u[:, None, None]
+
+    def local_rigid(self, times) -> tuple[np.ndarray, np.ndarray]:
+        """Animated joints' ``(rotations [T, n, 3, 3], translations [T, n, 3])`` in file units."""
+        tc = np.asarray(times, dtype=np.float64).reshape(-1) * self.fps
+        n = len(self.joints)
+        times_r, vals_r = self._r
+        if times_r is None:
+            R = np.broadcast_to(self._rest_r, (len(tc), n, 3, 3))
+        else:
+            q = np.asarray(vals_r)
+            i, j, u = _bracket(times_r, tc)
+            R = _quat_matrix(_slerp(q[i], q[j], u))
+        t = self._lerp(self._t, tc, self._rest_t)
+        return R, t
+
+    def evaluate(self, times) -> np.ndarray:
+        """DOF values ``[T, num_dofs]`` at ``times`` (s); joints the animation does not name stay at rest."""
+        t = np.asarray(times, dtype=np.float64).reshape(-1)
+        if not np.all(np.isfinite(t)):
+            raise ValidationError(f"{self.name}: times are not finite")
+        sk, info = self.skeleton, self.skeleton.usd
+        out = np.tile(sk.pose_dofs(), (len(t), 1))
+        if len(self.joints) == 0:
+            return out
+        R, tr = self.local_rigid(t)
+        P = info.prefix[self.joints]  # [n, 4, 4]
+        R = P[None, :, :3, :3] @ R
+        tr = np.einsum("nab,tnb->tna", P[:, :3, :3], tr * info.scale) + P[None, :, :3, 3]
+        rel = np.swapaxes(info.rest_rotation[self.joints], -1, -2)[None] @ R
+        e = _euler_xyz(rel.reshape(-1, 3, 3)).reshape(len(t), -1, 3)
+        if len(t) > 1:
+            e = np.unwrap(e, axis=0)
+        base = sk.dof_start[self.joints]
+        for k in range(3):
+            out[:, base + 1 + k] = e[..., k]
+            out[:, base + 4 + k] = tr[..., k] - info.rest_translation[self.joints][None, :, k]
+        return out
+
+    def bake(self, fps: float | None = None):
+        """A :class:`~warpanim.anim.clip.BakedClip` sampled at ``fps`` (default the stage's) over the range."""
+        from ..anim.clip import BakedClip
+        from .usd_anim import sample_clip
+
+        fps = self.fps if fps is None else float(fps)
+        times, vals = sample_clip(self, fps)
+        return BakedClip(vals, fps, times[0], name=self.name)
+
+
+def read_skel_clip(stage, skeleton, source: str) -> UsdSkelClip:
+    """The animation bound to ``skeleton.usd.path`` (``skel:animationSource``), else the first
+    SkelAnimation of the stage; a rest-pose clip (with a warning) when there is none."""
+    info = skeleton.usd
+    if skeleton.num_dofs != _DOFS_PER_JOINT * skeleton.num_joints:
+        raise ValidationError(f"{source}: {info.path}: not a skeleton read by read_usd_skins")
+    skel_prim = stage.GetPrimAtPath(info.path)
+    prim = None
+    if skel_prim and skel_prim.HasAPI(UsdSkel.BindingAPI):
+        targets = UsdSkel.BindingAPI(skel_prim).GetAnimationSourceRel().GetForwardedTargets()
+        if targets and stage.GetPrimAtPath(targets[0]).IsA(UsdSkel.Animation):
+            prim = stage.GetPrimAtPath(targets[0])
+    if prim is None:
+        prim = next((p for p in stage.Traverse(Usd.TraverseInstanceProxies()) if p.IsA(UsdSkel.Animation)), None)
+    fps = stage.GetTimeCodesPerSecond() or 24.0
+    empty = (None, None)
+    if prim is None:
+        warnings.warn(f"{source}: {info.path}: no SkelAnimation; the clip holds the rest pose", stacklevel=3)
+        return UsdSkelClip(skeleton, "rest", fps, [], empty, empty, empty)
+    anim = UsdSkel.Animation(prim)
+    tokens = [str(x) for x in (anim.GetJointsAttr().Get() or [])]
+    lookup = {p: i for i, p in enumerate(info.joint_paths)}
+    missing = [x for x in tokens if x not in lookup]
+    if missing:
+        warnings.warn(f"{prim.GetPath()}: joints {missing[:3]} are not in {info.path}; ignored", stacklevel=3)
+    keep = [k for k, x in enumerate(tokens) if x in lookup]
+    joints = [lookup[tokens[k]] for k in keep]
+
+    def pick(samples, width):
+        times, vals = samples
+        if times is None:
+            return empty
+        bad = [v.shape[0] for v in vals if v.shape[0] != len(tokens)]
+        if bad:
+            raise ValidationError(f"{source}: {prim.GetPath()}: {bad[0]} values for {len(tokens)} joints")
+        return times, [v[keep] for v in vals]
+
+    tr = pick(_samples(anim.GetTranslationsAttr(), 3), 3)
+    ro = pick(_samples(anim.GetRotationsAttr(), 4), 4)
+    sc = pick(_samples(anim.GetScalesAttr(), 3), 3)
+    if sc[0] is not None and any(np.abs(v - 1.0).max(initial=0) > 1e-6 for v in sc[1]):
+        warnings.warn(f"{prim.GetPath()}: joint scales are not supported (played as scale 1)", stacklevel=3)
+    clip = UsdSkelClip(skeleton, prim.GetName(), fps, joints, tr, ro, sc)
+    # file-unit rest locals of the animated joints, for components the animation leaves out
+    inv = np.linalg.inv(info.prefix[joints]) if joints else np.zeros((0, 4, 4))
+    clip._rest_r = np.einsum("nab,nbc->nac", inv[:, :3, :3], info.rest_rotation[joints]) if joints else inv[:, :3, :3]
+    rest_t = (
+        np.einsum("nab,nb->na", inv[:, :3, :3], info.rest_translation[joints]) + inv[:, :3, 3]
+        if joints
+        else inv[:, :3, 3]
+    )
+    clip._rest_t = rest_t / info.scale
+    return clip
