@@ -226,3 +226,136 @@ def test_rest_pose_dofs_give_usdskel_rest_pose(tmp_path):
     ref = np.array([np.array(m).T for m in q.ComputeJointSkelTransforms(Usd.TimeCode.Default(), True)])
     got = skel.fk(skel.pose_dofs())[0]
     assert np.abs(got - ref).max() < 1e-5
+
+
+def test_skeleton_and_root_transforms_with_scale_half_match_usdskel(tmp_path):
+    root_xf = _m((0, 25, 0), (1.0, 0.5, -2.0), 0.5)
+    skel_xf = _m((10, 0, 0), (0.0, 0.3, 0.0))
+    err, size = max_error(_standard(tmp_path, root_xf=root_xf, skel_xf=skel_xf))
+    assert err < 1e-5 * size, (err, size)
+
+
+@pytest.mark.parametrize(("up", "mpu"), [("Z", 1.0), ("Y", 0.01), ("Z", 0.01)])
+def test_z_up_and_centimetre_stages_come_out_y_up_in_metres(tmp_path, up, mpu):
+    path = _standard(tmp_path, up=up, mpu=mpu)
+    err, size = max_error(path)
+    assert err < 1e-5 * size, (err, size)
+    (b,) = read_usd_skins(path, device="cpu")
+    ref, _ = read_usd_skins(_standard(tmp_path, name="y.usda"), device="cpu")[0].skin.deform(
+        read_usd_skins(_standard(tmp_path, name="y2.usda"), device="cpu")[0].skeleton.fk(
+            read_usd_skins(_standard(tmp_path, name="y3.usda"), device="cpu")[0].skeleton.pose_dofs()
+        )
+    )
+    got, _ = b.skin.deform(b.skeleton.fk(b.skeleton.pose_dofs()))
+    # the Y-up metre version of the same numbers: rotate Z-up to Y-up, scale by mpu
+    rot = np.array([[1, 0, 0], [0, 0, 1], [0, -1, 0]]) if up == "Z" else np.eye(3)
+    assert np.abs(got - mpu * ref @ rot.T).max() < 1e-6
+
+
+def test_geom_bind_transform_is_applied(tmp_path):
+    err, size = max_error(_standard(tmp_path, gbt=_m((0, 0, 30), (0.3, -0.2, 0.1), 1.5)))
+    assert err < 1e-5 * size, (err, size)
+
+
+def test_face_varying_normals_are_carried_per_corner(tmp_path):
+    pts, counts, idx = _grid(ny=7, size=(1.0, 3.0))
+    rng = np.random.default_rng(3)
+    fv = rng.normal(size=(len(idx), 3))
+    fv /= np.linalg.norm(fv, axis=1, keepdims=True)
+    path = _standard(tmp_path, normals=(fv, UsdGeom.Tokens.faceVarying))
+    (b,) = read_usd_skins(path, device="cpu")
+    assert b.skin.num_vertices == len(idx)  # every corner its own normal
+    # each triangle corner carries the authored normal of its face corner (rest pose: rotation only)
+    tri_corner_normals = b.skin.rest_normals[b.skin.triangles]
+    from warpanim.io.usd_skel_read import _triangulate
+
+    corners, _ = _triangulate(np.asarray(counts), False)
+    assert np.abs(tri_corner_normals - fv[corners]).max() < 1e-6
+    err, size = max_error(path, b)
+    assert err < 1e-5 * size
+
+
+def test_uniform_normals_split_vertices_per_face(tmp_path):
+    pts, counts, idx = _grid(ny=7, size=(1.0, 3.0))
+    un = np.tile([[0.0, 0.0, 1.0]], (len(counts), 1)) * np.arange(1, len(counts) + 1)[:, None]
+    un /= np.linalg.norm(un, axis=1, keepdims=True)
+    un[::2] = [1.0, 0.0, 0.0]
+    path = _standard(tmp_path, normals=(un, UsdGeom.Tokens.uniform))
+    (b,) = read_usd_skins(path, device="cpu")
+    from warpanim.io.usd_skel_read import _triangulate
+
+    corners, face = _triangulate(np.asarray(counts), False)
+    assert np.abs(b.skin.rest_normals[b.skin.triangles] - un[face][:, None, :]).max() < 1e-6
+
+
+def test_two_meshes_share_one_skeleton(tmp_path):
+    c = Char(tmp_path / "two.usda")
+    c.root()
+    joints = _chain(3)
+    rest = [_m((0, 0, 10), (0.2, 0, 0.1)), _m((15, 0, -10), (0, 1.0, 0)), _m((0, 30, 5), (0, 1.0, 0))]
+    sk = c.skeleton("/Char/Skel", joints, rest)
+    for name, dx in (("A", 0.0), ("B", 2.0)):
+        pts, counts, idx = _grid(ny=7, size=(1.0, 3.0))
+        ji, jw = _weights(pts, 3, 1.0)
+        c.mesh(f"/Char/{name}", sk, pts + [dx, 0, 0], counts, idx, ji, jw, 2)
+    tr = [(0.2, 0, 0.1), (0, 1, 0), (0, 1, 0)]
+    keys = {
+        0: (tr, [(0, 0, 10), (15, 0, -10), (0, 30, 5)], None),
+        10: (tr, [(0, 0, 60), (15, 40, -10), (0, 0, 5)], None),
+    }
+    c.anim("/Char/Skel/Anim", sk, joints, keys)
+    path = c.save()
+    bs = read_usd_skins(path, device="cpu")
+    assert [b.mesh_path for b in bs] == ["/Char/A", "/Char/B"]
+    assert bs[0].skeleton is bs[1].skeleton
+    for b in bs:
+        err, size = max_error(path, b)
+        assert err < 1e-5 * size, (b.mesh_path, err)
+    skel, skin = read_usd_skel(path, device="cpu", mesh="/Char/B")
+    assert np.allclose(skin.rest_points, bs[1].skin.rest_points)
+
+
+def _two_skeletons(tmp_path):
+    """Two characters; the second skeleton is authored first, and bindings are inherited from the root."""
+    c = Char(tmp_path / "twoskel.usda")
+    joints = _chain(3)
+    for name, dx, bend in (("Second", 3.0, 70), ("First", 0.0, -40)):
+        c.root(f"/{name}")
+        rest = [_m((0, 0, 0), (dx, 0, 0)), _m((0, 0, 0), (0, 1.0, 0)), _m((0, 0, 0), (0, 1.0, 0))]
+        sk = c.skeleton(f"/{name}/Skel", joints, rest)
+        UsdSkel.BindingAPI.Apply(c.stage.GetPrimAtPath(f"/{name}")).CreateSkeletonRel().SetTargets([sk.GetPath()])
+        pts, counts, idx = _grid(ny=7, size=(1.0, 3.0))
+        ji, jw = _weights(pts, 3, 1.0)
+        UsdGeom.Xform.Define(c.stage, f"/{name}/Geo")  # UsdSkel prunes non-imageable prims
+        c.mesh(f"/{name}/Geo/Body", None, pts + [dx, 0, 0], counts, idx, ji, jw, 2)
+        tr = [(dx, 0, 0), (0, 1, 0), (0, 1, 0)]
+        c.anim(f"/{name}/Anim", sk, joints, {0: (tr, [(0, 0, 0)] * 3, None), 12: (tr, [(0, 0, bend)] * 3, None)})
+    return c.save()
+
+
+def test_each_mesh_gets_the_skeleton_it_binds_through_inherited_bindings(tmp_path):
+    path = _two_skeletons(tmp_path)
+    bs = read_usd_skins(path, device="cpu")
+    assert {b.mesh_path: b.skeleton_path for b in bs} == {
+        "/Second/Geo/Body": "/Second/Skel",
+        "/First/Geo/Body": "/First/Skel",
+    }
+    for b in bs:
+        err, size = max_error(path, b)
+        assert err < 1e-5 * size, (b.mesh_path, err)
+
+
+def test_an_animation_usdskel_ignores_plays_the_rest_pose_with_a_warning(tmp_path):
+    c = Char(tmp_path / "notr.usda")
+    c.root()
+    joints = _chain(3)
+    rest = [_m((0, 0, 10), (0.2, 0, 0.1)), _m((15, 0, -10), (0, 1.0, 0)), _m((0, 30, 5), (0, 1.0, 0))]
+    sk = c.skeleton("/Char/Skel", joints, rest)
+    pts, counts, idx = _grid(ny=7, size=(1.0, 3.0))
+    ji, jw = _weights(pts, 3, 1.0)
+    c.mesh("/Char/Body", sk, pts, counts, idx, ji, jw, 2)
+    c.anim("/Char/Skel/Anim", sk, joints, {0: (None, [(0, 0, 60)] * 3, None)})  # no translations
+    path = c.save()
+    with pytest.warns(UserWarning, match="UsdSkel ignores it"):
+        err, size = max_error(path)
+    assert err < 1e-5 * size

@@ -172,6 +172,12 @@ def read_skel_clip(stage, skeleton, source: str) -> UsdSkelClip:
         warnings.warn(f"{source}: {info.path}: no SkelAnimation; the clip holds the rest pose", stacklevel=3)
         return UsdSkelClip(skeleton, "rest", fps, [], empty, empty, empty)
     anim = UsdSkel.Animation(prim)
+    if not UsdSkel.Cache().GetAnimQuery(prim).ComputeJointLocalTransforms(Usd.TimeCode.EarliestTime()):
+        warnings.warn(
+            f"{prim.GetPath()}: lacks translations, rotations or scales, so UsdSkel ignores it; the clip holds the rest pose",
+            stacklevel=3,
+        )
+        return UsdSkelClip(skeleton, "rest", fps, [], empty, empty, empty)
     tokens = [str(x) for x in (anim.GetJointsAttr().Get() or [])]
     lookup = {p: i for i, p in enumerate(info.joint_paths)}
     missing = [x for x in tokens if x not in lookup]
