@@ -359,3 +359,124 @@ def test_an_animation_usdskel_ignores_plays_the_rest_pose_with_a_warning(tmp_pat
     with pytest.warns(UserWarning, match="UsdSkel ignores it"):
         err, size = max_error(path)
     assert err < 1e-5 * size
+
+
+def _star(tmp_path, name, *, mesh_joints=None, anim_joints=None, keys=None, constant=False, leaf="Mid"):
+    """Hips with two arms of two joints each whose leaves share one name (``Mid``)."""
+    c = Char(tmp_path / name)
+    c.root()
+    joints = ["Hips", "Hips/L", f"Hips/L/{leaf}", "Hips/R", f"Hips/R/{leaf}"]
+    rest = [
+        _m((0, 0, 0), (0, 1, 0)),
+        _m((0, 0, 90), (0.3, 0, 0)),
+        _m((10, 0, 0), (0, 1, 0)),
+        _m((0, 0, -90), (-0.3, 0, 0)),
+        _m((-10, 0, 0), (0, 1, 0)),
+    ]
+    sk = c.skeleton("/Char/Skel", joints, rest)
+    pts, counts, idx = _grid(nx=9, ny=4, size=(3.0, 0.6))
+    pts = pts + [0, 0.7, 0]
+    side = np.where(pts[:, 0] > 0, 1, 3)
+    far = np.clip((np.abs(pts[:, 0]) - 0.3) / 1.0, 0, 1)
+    ji = np.stack([side, side + 1], 1)
+    jw = np.stack([1 - far, far], 1)
+    order = None
+    if mesh_joints is not None:  # the mesh names its own joint order
+        order = [joints[j] for j in mesh_joints]
+        inv = {j: k for k, j in enumerate(mesh_joints)}
+        ji = np.vectorize(inv.__getitem__)(ji)
+    if constant:
+        c.mesh("/Char/Body", sk, pts, counts, idx, [1, 2], [0.3, 0.7], 2, joints=order, constant=True)
+    else:
+        c.mesh("/Char/Body", sk, pts, counts, idx, ji, jw, 2, joints=order)
+    aj = [joints[j] for j in (anim_joints or range(5))]
+    c.anim("/Char/Skel/Anim", sk, aj, keys)
+    return c.save()
+
+
+def _star_keys(n, pitch=60):
+    rots = [(0, 0, 0), (0, 0, 90), (10, 0, 0), (0, 0, -90), (-10, 0, 0)][:n]
+    tr = [(0, 1, 0), (0.3, 0, 0), (0, 1, 0), (-0.3, 0, 0), (0, 1, 0)][:n]
+    bent = [(0, 30, 0), (0, pitch, 90), (40, 0, 20), (30, 0, -90), (-10, 45, 0)][:n]
+    return {0: (tr, rots, None), 8: (tr, bent, None), 14: ([(x, y + 0.2, z) for x, y, z in tr], rots, None)}
+
+
+def test_repeated_leaf_names_are_read_and_played(tmp_path):
+    path = _star(tmp_path, "leaf.usda", keys=_star_keys(5))
+    skel, _ = read_usd_skel(path, device="cpu")
+    assert skel.original_names.count("Mid") == 2
+    err, size = max_error(path)
+    assert err < 1e-5 * size, (err, size)
+
+
+def test_mesh_joint_order_subset_is_remapped(tmp_path):
+    path = _star(tmp_path, "subset.usda", mesh_joints=[4, 3, 2, 1], keys=_star_keys(5))
+    err, size = max_error(path)
+    assert err < 1e-5 * size, (err, size)
+
+
+def test_animation_of_a_joint_subset_leaves_the_rest_at_rest(tmp_path):
+    keys = _star_keys(5)
+    sub = [3, 1, 0]  # out of order, arms' leaves unanimated
+    keys = {t: ([v[0][j] for j in sub], [v[1][j] for j in sub], None) for t, v in keys.items()}
+    path = _star(tmp_path, "animsub.usda", anim_joints=sub, keys=keys)
+    err, size = max_error(path)
+    assert err < 1e-5 * size, (err, size)
+
+
+def test_constant_rigid_influences_are_expanded_to_every_point(tmp_path):
+    path = _star(tmp_path, "rigid.usda", constant=True, keys=_star_keys(5))
+    (b,) = read_usd_skins(path, device="cpu")
+    assert np.allclose(b.skin.joint_weights[:, :2], [0.3, 0.7], atol=1e-6)
+    err, size = max_error(path, b)
+    assert err < 1e-5 * size, (err, size)
+
+
+def test_a_90_degree_pitch_keeps_roll_and_yaw(tmp_path):
+    path = _star(tmp_path, "pitch.usda", keys=_star_keys(5, pitch=90))
+    err, size = max_error(path, times=(0.0, 8.0, 9.0))
+    assert err < 1e-5 * size, (err, size)
+    # exactly on the gimbal-locked sample too, for every joint
+    (b,) = read_usd_skins(path, device="cpu")
+    clip = read_usd_anim(path, b.skeleton)
+    stage = Usd.Stage.Open(path)
+    cache = UsdSkel.Cache()
+    cache.Populate(UsdSkel.Root(stage.GetPrimAtPath("/Char")), Usd.TraverseInstanceProxies())
+    q = cache.GetSkelQuery(UsdSkel.Skeleton(stage.GetPrimAtPath("/Char/Skel")))
+    ref = np.array([np.array(m).T for m in q.ComputeJointSkelTransforms(8.0)])
+    got = b.skeleton.fk(clip.evaluate([8.0 / FPS]))[0]
+    assert np.abs(got - ref).max() < 1e-5
+
+
+def test_sparse_samples_interpolate_as_usdskel(tmp_path):
+    """Translations and rotations keyed at different, uneven time codes; slerp between."""
+    c = Char(tmp_path / "sparse.usda")
+    c.root()
+    joints = _chain(3)
+    rest = [_m((0, 0, 0), (0, 0, 0)), _m((0, 0, 0), (0, 1.0, 0)), _m((0, 0, 0), (0, 1.0, 0))]
+    sk = c.skeleton("/Char/Skel", joints, rest)
+    pts, counts, idx = _grid(ny=7, size=(1.0, 3.0))
+    ji, jw = _weights(pts, 3, 1.0)
+    c.mesh("/Char/Body", sk, pts, counts, idx, ji, jw, 2)
+    a = UsdSkel.Animation.Define(c.stage, "/Char/Skel/Anim")
+    a.CreateJointsAttr(joints)
+    for t, tr in ((2.0, [(0, 0, 0), (0, 1, 0), (0, 1, 0)]), (11.0, [(0.5, 0.2, 0), (0, 1.5, 0), (0, 0.7, 0.2)])):
+        a.CreateTranslationsAttr().Set(Vt.Vec3fArray([Gf.Vec3f(*v) for v in tr]), t)
+    for t, rot in ((0.0, [(0, 0, 0)] * 3), (4.5, [(0, 0, 170), (80, 0, 0), (0, 100, 0)]), (13.0, [(0, 0, -170)] * 3)):
+        a.CreateRotationsAttr().Set(Vt.QuatfArray([_q(r) for r in rot]), t)
+    a.CreateScalesAttr().Set(Vt.Vec3hArray([Gf.Vec3h(1, 1, 1)] * 3))
+    UsdSkel.BindingAPI.Apply(sk.GetPrim()).CreateAnimationSourceRel().SetTargets([a.GetPath()])
+    path = c.save()
+    err, size = max_error(path, times=(-1.0, 1.0, 3.3, 4.5, 7.0, 9.25, 12.0, 16.0))
+    assert err < 1e-5 * size, (err, size)
+    clip = read_usd_anim(path, read_usd_skins(path, device="cpu")[0].skeleton)
+    assert clip.range == (0.0, 13.0 / FPS)
+
+
+def test_keyed_joint_scale_warns_naming_the_animation(tmp_path):
+    keys = _star_keys(5)
+    keys[8] = (keys[8][0], keys[8][1], [(1, 1, 1), (1, 2, 0.5), (1, 1, 1), (1, 1, 1), (1, 1, 1)])
+    path = _star(tmp_path, "scale.usda", keys=keys)
+    (b,) = read_usd_skins(path, device="cpu")
+    with pytest.warns(UserWarning, match="/Char/Skel/Anim: joint scales are not supported"):
+        read_usd_anim(path, b.skeleton)
