@@ -480,3 +480,20 @@ def test_keyed_joint_scale_warns_naming_the_animation(tmp_path):
     (b,) = read_usd_skins(path, device="cpu")
     with pytest.warns(UserWarning, match="/Char/Skel/Anim: joint scales are not supported"):
         read_usd_anim(path, b.skeleton)
+
+
+def test_dual_quaternion_skinning_matches_usdskel(tmp_path):
+    path = _standard(tmp_path)
+    stage = Usd.Stage.Open(path)
+    UsdSkel.BindingAPI(stage.GetPrimAtPath("/Char/Body")).CreateSkinningMethodAttr("dualQuaternion")
+    stage.GetRootLayer().Save()
+    (b,) = read_usd_skins(path, device="cpu")
+    assert b.skin.skinning_method == "dualQuaternion"
+    err, size = max_error(path, b)
+    assert err < 1e-5 * size, (err, size)
+    # and it is not linear blending: the same file skinned linearly differs visibly
+    lin = read_usd_skins(_standard(tmp_path, name="lin.usda"), device="cpu")[0]
+    dofs = read_usd_anim(path, b.skeleton).evaluate([12.0 / FPS])
+    p_dq, _ = b.skin.deform(b.skeleton.fk(dofs))
+    p_lin, _ = lin.skin.deform(lin.skeleton.fk(dofs))
+    assert np.abs(p_dq - p_lin).max() > 1e-3 * size

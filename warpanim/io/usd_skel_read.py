@@ -298,12 +298,21 @@ def _read_mesh(stage, sq, skeleton, device, source) -> UsdSkinBinding:
         _warn(prim.GetPath(), f"{int(zero.sum())} points have no joint weight; bound rigidly to joint 0")
         jw[zero, 0] = 1.0
     ji, jw = ji[point_index], jw[point_index]
-    method = str(sq.GetSkinningMethod())
-    if method != "classicLinear":
+    method = str(sq.GetSkinningMethod() or "classicLinear")
+    if method not in ("classicLinear", "dualQuaternion"):
         _warn(prim.GetPath(), f"skinningMethod {method!r} is not supported; skinned as classicLinear")
+        method = "classicLinear"
     bind = info.world_rigid @ _scale_conj(info.bind, info.scale)
     skin = Skin(
-        skeleton, points, (ji, jw), triangles, bind, normals=normals, texcoords=tex, source=f"{source}:{prim.GetPath()}"
+        skeleton,
+        points,
+        (ji, jw),
+        triangles,
+        bind,
+        normals=normals,
+        texcoords=tex,
+        source=f"{source}:{prim.GetPath()}",
+        skinning_method=method,
     )
     if sq.HasBlendShapes():
         _read_blend_shapes(stage, sq, skin, point_index, len(pts), gb[:3, :3])

@@ -93,6 +93,9 @@ class Skin:
         bind_matrices: ``[J, 4, 4]`` world matrices at bind time (column vectors).
         normals: ``[V, 3]`` (default: area-weighted from the triangles).
         texcoords: ``[V, 2]``; materials: ``[{name, texture, first_triangle}]``.
+        skinning_method: ``"classicLinear"`` (the blend above) or
+            ``"dualQuaternion"`` (:mod:`warpanim.kernels.skin_dq`, UsdSkel's
+            dual-quaternion blend; rigid joint transforms).
     """
 
     def __init__(
@@ -107,7 +110,13 @@ class Skin:
         materials=None,
         source=None,
         width=None,
+        skinning_method: str = "classicLinear",
     ):
+        if skinning_method not in ("classicLinear", "dualQuaternion"):
+            raise ValidationError(
+                f"skinning_method: expected 'classicLinear' or 'dualQuaternion', got {skinning_method!r}"
+            )
+        self.skinning_method = skinning_method
         self.skeleton = skeleton
         self.device = skeleton.device
         self.source = source
@@ -203,12 +212,23 @@ class Skin:
         n = mats.shape[0]
         block = 1 if self.device.is_cuda else 32
         blocks = (self.num_vertices + block - 1) // block
-        kernel = K.skin_kernel(self.influence_width, normals is not None, self.num_morphs > 0)
+        if self.skinning_method == "dualQuaternion":
+            from ..kernels import skin_dq as KD
+
+            J = mats.shape[1]
+            real = wp.empty((n, J), dtype=wp.quat, device=self.device)
+            dual = wp.empty((n, J), dtype=wp.quat, device=self.device)
+            wp.launch(KD.dual_quaternions, (n, J), inputs=[mats], outputs=[real, dual], device=self.device)
+            kernel = KD.skin_dq_kernel(self.influence_width, normals is not None, self.num_morphs > 0)
+            head = [real, dual]
+        else:
+            kernel = K.skin_kernel(self.influence_width, normals is not None, self.num_morphs > 0)
+            head = [mats]
         wp.launch(
             kernel,
             n * blocks,
             inputs=[
-                mats,
+                *head,
                 d["points"],
                 d["normals"],
                 d["joint_index"],
