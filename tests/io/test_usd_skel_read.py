@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 pytest.importorskip("pxr")
-from pxr import Gf, Usd, UsdGeom, UsdSkel, Vt  # noqa: E402
+from pxr import Gf, Sdf, Usd, UsdGeom, UsdSkel, Vt  # noqa: E402
 
 from warpanim.io.usd_anim import read_usd_anim  # noqa: E402
 from warpanim.io.usd_skel import read_usd_skel  # noqa: E402
@@ -497,3 +497,60 @@ def test_dual_quaternion_skinning_matches_usdskel(tmp_path):
     p_dq, _ = b.skin.deform(b.skeleton.fk(dofs))
     p_lin, _ = lin.skin.deform(lin.skeleton.fk(dofs))
     assert np.abs(p_dq - p_lin).max() > 1e-3 * size
+
+
+def baked_points(path, mesh_path, times) -> np.ndarray:
+    """``UsdSkel.BakeSkinning`` on a copy of the stage: the mesh's world points per time, stage frame."""
+    stage = Usd.Stage.Open(path)
+    layer = Sdf.Layer.CreateAnonymous(".usda")
+    layer.TransferContent(stage.GetRootLayer())
+    copy = Usd.Stage.Open(layer)
+    assert UsdSkel.BakeSkinning(copy.Traverse(), Gf.Interval(min(times), max(times)))
+    mesh = UsdGeom.Mesh(copy.GetPrimAtPath(mesh_path))
+    out = []
+    for tc in times:
+        p = np.array(mesh.GetPointsAttr().Get(tc), dtype=np.float64)
+        w = stage_frame(copy) @ np.array(mesh.ComputeLocalToWorldTransform(tc)).T
+        out.append(p @ w[:3, :3].T + w[:3, 3])
+    return np.array(out)
+
+
+def test_blend_shapes_with_inbetweens_normal_offsets_and_animated_weights_match_bake_skinning(tmp_path):
+    path = _standard(tmp_path)
+    stage = Usd.Stage.Open(path)
+    mesh = stage.GetPrimAtPath("/Char/Body")
+    n = len(UsdGeom.Mesh(mesh).GetPointsAttr().Get())
+    rng = np.random.default_rng(5)
+    names = ["Smile", "Bulge"]
+    for k, name in enumerate(names):
+        shape = UsdSkel.BlendShape.Define(stage, f"/Char/Body/{name}")
+        idx = np.arange(0, n, 2 + k)  # sparse point indices
+        shape.CreatePointIndicesAttr(Vt.IntArray([int(i) for i in idx]))
+        shape.CreateOffsetsAttr(Vt.Vec3fArray.FromNumpy(rng.normal(0, 0.2, (len(idx), 3)).astype(np.float32)))
+        shape.CreateNormalOffsetsAttr(Vt.Vec3fArray.FromNumpy(rng.normal(0, 0.1, (len(idx), 3)).astype(np.float32)))
+        if k == 0:  # two inbetweens, authored out of order
+            for w in (0.7, 0.3):
+                ib = shape.CreateInbetween(f"ib{int(w * 10)}")
+                ib.SetWeight(w)
+                ib.SetOffsets(Vt.Vec3fArray.FromNumpy(rng.normal(0, 0.3, (len(idx), 3)).astype(np.float32)))
+    b = UsdSkel.BindingAPI(mesh)
+    b.CreateBlendShapesAttr(names)
+    b.CreateBlendShapeTargetsRel().SetTargets([Sdf.Path(f"/Char/Body/{x}") for x in names])
+    anim = UsdSkel.Animation(stage.GetPrimAtPath("/Char/Skel/Anim"))
+    anim.CreateBlendShapesAttr(["Bulge", "Smile"])  # the animation's own order
+    for t, w in ((0, (0.0, 0.0)), (6, (0.5, 0.2)), (12, (1.0, 0.9))):
+        anim.CreateBlendShapeWeightsAttr().Set(Vt.FloatArray(list(w)), t)
+    stage.GetRootLayer().Save()
+
+    (bd,) = read_usd_skins(path, device="cpu")
+    assert bd.skin.num_morphs == 4  # Smile: two inbetweens and the target; Bulge
+    clip = read_usd_anim(path, bd.skeleton)
+    times = (0.0, 3.0, 5.0, 9.0, 12.0)
+    sec = np.asarray(times) / FPS
+    pts, _ = bd.skin.deform(bd.skeleton.fk(clip.evaluate(sec)), bd.morph_weights(clip, sec))
+    ref = baked_points(path, "/Char/Body", times)
+    size = float(np.ptp(ref[0], axis=0).max())
+    err = float(np.abs(pts - ref[:, bd.point_index]).max())
+    assert err < 1e-5 * size, (err, size)
+    # the inbetweens matter: without them (target only) the error is visible
+    assert np.abs(bd.morph_weights(clip, sec)[:, :2]).max() > 0.2

@@ -81,11 +81,15 @@ class UsdSkelClip:
         joints: skeleton joint index of each animated joint (the animation's order).
     """
 
-    def __init__(self, skeleton, name, fps, joints, translations, rotations, scales):
+    def __init__(
+        self, skeleton, name, fps, joints, translations, rotations, scales, blend_shapes=(), weights=(None, None)
+    ):
         self.skeleton, self.name, self.fps = skeleton, name, float(fps)
+        self.blend_shapes = list(blend_shapes)
+        self._w = weights
         self.joints = np.asarray(joints, dtype=np.int64)
         self._t, self._r, self._s = translations, rotations, scales
-        ts = [a[0] for a in (translations, rotations, scales) if a[0] is not None]
+        ts = [a[0] for a in (translations, rotations, scales, weights) if a[0] is not None]
         allt = np.concatenate(ts) if ts else np.zeros(1)
         self._range = (float(allt.min()) / self.fps, float(allt.max()) / self.fps)
 
@@ -104,6 +108,13 @@ class UsdSkelClip:
         i, j, u = _bracket(times, tc)
         v = np.asarray(vals)  # [S, n, k]
         return v[i] * (1 - u)[:, None, None] + v[j] * u[:, None, None]
+
+    def blend_shape_weights(self, times) -> np.ndarray:
+        """Blend-shape weights ``[T, len(blend_shapes)]`` at ``times`` (s), linear between samples."""
+        tc = np.asarray(times, dtype=np.float64).reshape(-1) * self.fps
+        if self._w[0] is None:
+            return np.zeros((len(tc), len(self.blend_shapes)))
+        return self._lerp(self._w, tc, None)[:, :, 0]
 
     def local_rigid(self, times) -> tuple[np.ndarray, np.ndarray]:
         """Animated joints' ``(rotations [T, n, 3, 3], translations [T, n, 3])`` in file units."""
@@ -200,7 +211,11 @@ def read_skel_clip(stage, skeleton, source: str) -> UsdSkelClip:
     sc = pick(_samples(anim.GetScalesAttr(), 3), 3)
     if sc[0] is not None and any(np.abs(v - 1.0).max(initial=0) > 1e-6 for v in sc[1]):
         warnings.warn(f"{prim.GetPath()}: joint scales are not supported (played as scale 1)", stacklevel=3)
-    clip = UsdSkelClip(skeleton, prim.GetName(), fps, joints, tr, ro, sc)
+    bs = [str(x) for x in (anim.GetBlendShapesAttr().Get() or [])]
+    bw = _samples(anim.GetBlendShapeWeightsAttr(), 1) if bs else (None, None)
+    if bw[0] is not None and any(v.shape[0] != len(bs) for v in bw[1]):
+        raise ValidationError(f"{source}: {prim.GetPath()}: blendShapeWeights do not match its {len(bs)} blendShapes")
+    clip = UsdSkelClip(skeleton, prim.GetName(), fps, joints, tr, ro, sc, bs, bw)
     # file-unit rest locals of the animated joints, for components the animation leaves out
     inv = np.linalg.inv(info.prefix[joints]) if joints else np.zeros((0, 4, 4))
     clip._rest_r = np.einsum("nab,nbc->nac", inv[:, :3, :3], info.rest_rotation[joints]) if joints else inv[:, :3, :3]

@@ -79,6 +79,21 @@ class UsdSkinBinding:
     face_index: np.ndarray  # [T] -> mesh face
     skinning_method: str
     stage_to_skeleton: np.ndarray  # [4, 4]: stage-frame metres -> skeleton space (file units)
+    blend_shapes: list  # skel:blendShapes names, the channels of blend-shape weights
+    knots: list  # per blend shape [(weight, morph index)]: inbetweens and target (sub_shape_weights)
+
+    def morph_weights(self, clip, times) -> np.ndarray:
+        """The skin's morph weights ``[T, M]`` at ``times`` (s) from ``clip``'s blend-shape weights
+        (matched by name; blend shapes the animation does not name stay at 0)."""
+        t = np.asarray(times, dtype=np.float64).reshape(-1)
+        ch = np.zeros((len(t), len(self.blend_shapes)))
+        names = list(getattr(clip, "blend_shapes", []))
+        if names:
+            w = clip.blend_shape_weights(t)
+            for c, n in enumerate(self.blend_shapes):
+                if n in names:
+                    ch[:, c] = w[:, names.index(n)]
+        return sub_shape_weights(self.knots, ch)
 
     def to_skeleton_space(self, points) -> np.ndarray:
         """Stage-frame points ``[..., 3]`` (m, Y-up) in the skeleton's own space and units."""
@@ -314,8 +329,7 @@ def _read_mesh(stage, sq, skeleton, device, source) -> UsdSkinBinding:
         source=f"{source}:{prim.GetPath()}",
         skinning_method=method,
     )
-    if sq.HasBlendShapes():
-        _read_blend_shapes(stage, sq, skin, point_index, len(pts), gb[:3, :3])
+    knots = _read_blend_shapes(stage, sq, skin, point_index, len(pts), gb[:3, :3]) if sq.HasBlendShapes() else []
     return UsdSkinBinding(
         str(prim.GetPath()),
         info.path,
@@ -325,30 +339,79 @@ def _read_mesh(stage, sq, skeleton, device, source) -> UsdSkinBinding:
         face_index,
         method,
         info.stage_to_skeleton,
+        [str(t) for t in sq.GetBlendShapeOrder()] if knots else [],
+        knots,
     )
 
 
-def _read_blend_shapes(stage, sq, skin, point_index, num_points, lin) -> None:
-    """Blend-shape offsets (mesh space -> the skin's, through ``lin``: geomBind's linear part) as morphs."""
+def _read_blend_shapes(stage, sq, skin, point_index, num_points, lin) -> list:
+    """Every sub-shape (inbetweens, then the full target) of the mesh's blend shapes as a morph.
+
+    Offsets go from the mesh's space to the skin's through ``lin`` (geomBind's
+    linear part, metres, stage frame); normal offsets through its inverse
+    transpose. Returns, per blend shape of ``skel:blendShapes``, the sorted
+    ``[(weight, morph index), ...]`` knots (the null shape at weight 0 has no morph).
+    """
     nlin = np.linalg.inv(lin).T
     where = np.full(num_points, -1, dtype=np.int64)
-    for rel_target in UsdSkel.BindingAPI(sq.GetPrim()).GetBlendShapeTargetsRel().GetForwardedTargets():
-        shape = UsdSkel.BlendShape(stage.GetPrimAtPath(rel_target))
-        off = shape.GetOffsetsAttr().Get()
-        noff = shape.GetNormalOffsetsAttr().Get()
+    names = [str(t) for t in sq.GetBlendShapeOrder()]
+    targets = UsdSkel.BindingAPI(sq.GetPrim()).GetBlendShapeTargetsRel().GetForwardedTargets()
+    if len(targets) != len(names):
+        _warn(
+            sq.GetPrim().GetPath(), f"{len(names)} skel:blendShapes but {len(targets)} targets; blend shapes not read"
+        )
+        return []
+    knots = []
+    for name, target in zip(names, targets):
+        shape = UsdSkel.BlendShape(stage.GetPrimAtPath(target))
         pi = shape.GetPointIndicesAttr().Get()
         pi = np.arange(num_points) if pi is None or len(pi) == 0 else np.asarray(pi, dtype=np.int64)
-        off = np.zeros((len(pi), 3)) if off is None else np.asarray(off, dtype=np.float64)
-        if shape.GetInbetweens():
-            _warn(shape.GetPrim().GetPath(), "blend-shape inbetweens are not supported (only the full target)")
-        # expand to the skin's split vertices
         where[:] = -1
         where[pi] = np.arange(len(pi))
         sel = where[point_index]
         keep = np.flatnonzero(sel >= 0)
-        d = off[sel[keep]] @ lin.T
-        dn = None if noff is None or len(noff) != len(pi) else np.asarray(noff, dtype=np.float64)[sel[keep]] @ nlin.T
-        skin.add_morph(Morph(shape.GetPrim().GetName(), skin.num_vertices, keep, d, dn))
+        subs = [
+            (float(ib.GetWeight()), ib.GetOffsets(), ib.GetNormalOffsets(), ib.GetAttr().GetName())
+            for ib in shape.GetInbetweens()
+        ]
+        subs.append((1.0, shape.GetOffsetsAttr().Get(), shape.GetNormalOffsetsAttr().Get(), name))
+        entry = []
+        for w, off, noff, label in sorted(subs, key=lambda x: x[0]):
+            off = np.zeros((len(pi), 3)) if off is None or len(off) == 0 else np.asarray(off, dtype=np.float64)
+            if len(off) != len(pi):
+                raise ValidationError(f"{shape.GetPrim().GetPath()}: {len(off)} offsets for {len(pi)} points ({label})")
+            d = off[sel[keep]] @ lin.T
+            dn = None
+            if noff is not None and len(noff) == len(pi):
+                dn = np.asarray(noff, dtype=np.float64)[sel[keep]] @ nlin.T
+            entry.append((w, skin.add_morph(Morph(str(label), skin.num_vertices, keep, d, dn))))
+        knots.append(entry)
+    return knots
+
+
+def sub_shape_weights(knots, weights) -> np.ndarray:
+    """Morph weights ``[T, M]`` from blend-shape weights ``[T, C]`` (``skel:blendShapes`` order).
+
+    As ``UsdSkelBlendShapeQuery::ComputeSubShapeWeights``: a weight between two
+    adjacent knots of ``(0: the null shape, inbetween weights..., 1: the
+    target)`` splits linearly between them; outside, the nearest pair extrapolates.
+    """
+    w = np.atleast_2d(np.asarray(weights, dtype=np.float64))
+    M = sum(len(k) for k in knots)
+    out = np.zeros((w.shape[0], M))
+    for c, entry in enumerate(knots):
+        xs = np.array([0.0] + [k[0] for k in entry])
+        ids = [-1] + [k[1] for k in entry]
+        x = w[:, c]
+        seg = np.clip(np.searchsorted(xs, x, side="right") - 1, 0, len(xs) - 2)
+        a, b = xs[seg], xs[seg + 1]
+        u = (x - a) / (b - a)
+        for s in range(len(xs) - 1):
+            on = seg == s
+            if ids[s] >= 0:
+                out[on, ids[s]] += 1 - u[on]
+            out[on, ids[s + 1]] += u[on]
+    return out
 
 
 def read_usd_skins(path, *, device=None) -> list[UsdSkinBinding]:
@@ -375,6 +438,9 @@ def read_usd_skins(path, *, device=None) -> list[UsdSkinBinding]:
             skel_prim = binding.GetSkeleton().GetPrim()
             skel_query = cache.GetSkelQuery(binding.GetSkeleton())
             key = str(skel_prim.GetPath())
+            if not skel_query.GetJointOrder():
+                _warn(key, "a skeleton without joints (blend shapes only) is not read")
+                continue
             if key not in skeletons:
                 sk = _build_skeleton(stage, skel_query, device, str(path))
                 skeletons[key] = sk
