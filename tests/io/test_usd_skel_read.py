@@ -554,3 +554,50 @@ def test_blend_shapes_with_inbetweens_normal_offsets_and_animated_weights_match_
     assert err < 1e-5 * size, (err, size)
     # the inbetweens matter: without them (target only) the error is visible
     assert np.abs(bd.morph_weights(clip, sec)[:, :2]).max() > 0.2
+
+
+def test_instanced_characters_are_each_read_in_place(tmp_path):
+    proto = _standard(tmp_path, name="proto.usda")
+    c = Char(tmp_path / "crowd.usda")
+    for k, xf in enumerate((_m((0, 0, 0), (-2, 0, 0)), _m((0, 90, 0), (3, 0, 1), 0.5))):
+        UsdGeom.Xform.Define(c.stage, "/World")
+        x = c.stage.DefinePrim(f"/World/C{k}")  # typed by the reference: a SkelRoot
+        x.GetReferences().AddReference(proto, "/Char")
+        UsdGeom.Xformable(x).AddTransformOp().Set(xf)
+        x.SetInstanceable(True)
+    path = c.save()
+    bs = read_usd_skins(path, device="cpu")
+    assert [b.mesh_path for b in bs] == ["/World/C0/Body", "/World/C1/Body"]
+    assert bs[0].skeleton is not bs[1].skeleton
+    for b in bs:
+        err, size = max_error(path, b)
+        assert err < 1e-5 * size, (b.mesh_path, err)
+
+
+def test_a_skeleton_no_mesh_binds_reads_as_skeleton_alone(tmp_path):
+    c = Char(tmp_path / "bare.usda")
+    c.root()
+    rest = [_m((0, 0, 10), (0.2, 0, 0.1)), _m((15, 0, -10), (0, 1.0, 0)), _m((0, 30, 5), (0, 1.0, 0))]
+    c.skeleton("/Char/Skel", _chain(3), rest)
+    path = c.save()
+    skel, skin = read_usd_skel(path, device="cpu")
+    assert skin is None
+    topo = UsdSkel.Topology(_chain(3))
+    ref = np.array([np.array(m).T for m in UsdSkel.ConcatJointTransforms(topo, Vt.Matrix4dArray(rest))])
+    assert np.abs(skel.fk(skel.pose_dofs())[0] - ref).max() < 1e-5
+
+
+def test_a_blend_shape_only_skeleton_is_skipped_with_a_warning(tmp_path):
+    path = _standard(tmp_path)
+    stage = Usd.Stage.Open(path)
+    UsdSkel.Root.Define(stage, "/Face")
+    UsdSkel.Skeleton.Define(stage, "/Face/Skel")
+    m = UsdGeom.Mesh.Define(stage, "/Face/Mesh")
+    m.CreatePointsAttr([(0, 0, 0), (1, 0, 0), (0, 1, 0)])
+    m.CreateFaceVertexCountsAttr([3])
+    m.CreateFaceVertexIndicesAttr([0, 1, 2])
+    UsdSkel.BindingAPI.Apply(m.GetPrim()).CreateSkeletonRel().SetTargets(["/Face/Skel"])
+    stage.GetRootLayer().Save()
+    with pytest.warns(UserWarning, match="/Face/Skel: a skeleton without joints"):
+        bs = read_usd_skins(path, device="cpu")
+    assert [b.mesh_path for b in bs] == ["/Char/Body"]

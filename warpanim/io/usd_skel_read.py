@@ -152,8 +152,9 @@ def _axis_angle(R: np.ndarray):
     return (tuple(q[:3] / sn) if sn > 1e-12 else (1.0, 0.0, 0.0)), float(ang)
 
 
-def _build_skeleton(stage, skel_query, device, source) -> Skeleton:
-    skel_prim = skel_query.GetPrim()
+def _build_skeleton(stage, skel_query, device, source, skel_prim=None) -> Skeleton:
+    """The warpanim skeleton of ``skel_prim`` (the instance proxy; the query may be the prototype's)."""
+    skel_prim = skel_query.GetPrim() if skel_prim is None else skel_prim
     tokens = [str(t) for t in skel_query.GetJointOrder()]
     if not tokens:
         raise ValidationError(f"{source}: {skel_prim.GetPath()} has no joints (a blend-shape-only skeleton)")
@@ -442,7 +443,7 @@ def read_usd_skins(path, *, device=None) -> list[UsdSkinBinding]:
                 _warn(key, "a skeleton without joints (blend shapes only) is not read")
                 continue
             if key not in skeletons:
-                sk = _build_skeleton(stage, skel_query, device, str(path))
+                sk = _build_skeleton(stage, skel_query, device, str(path), skel_prim)
                 skeletons[key] = sk
             for sq in binding.GetSkinningTargets():
                 if not sq.GetPrim().IsA(UsdGeom.Mesh):
