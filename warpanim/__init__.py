@@ -136,13 +136,22 @@ def write_usd_skel(
     )
 
 
-def read_usd_skel(path, *, device=None, root: str | None = None):
+def read_usd_skel(path, *, device=None, root: str | None = None, mesh: str | None = None):
     """``(skeleton, skin or None)`` rebuilt from a UsdSkel file on ``device``; ``root`` picks a
-    SkelRoot when the file holds several characters. See
+    SkelRoot when the file holds several characters, ``mesh`` a skinned mesh by path. See
     :func:`warpanim.io.usd_skel.read_usd_skel` (imported on use)."""
     from .io.usd_skel import read_usd_skel as impl
 
-    return impl(path, device=device, root=root)
+    return impl(path, device=device, root=root, mesh=mesh)
+
+
+def read_usd_skins(path, *, device=None):
+    """Every skinned mesh of a UsdSkel file with the skeleton it binds (UsdSkel's rules), as
+    :class:`warpanim.io.usd_skel_read.UsdSkinBinding` s. See
+    :func:`warpanim.io.usd_skel_read.read_usd_skins` (imported on use)."""
+    from .io.usd_skel_read import read_usd_skins as impl
+
+    return impl(path, device=device)
 
 
 __all__ = [
@@ -251,6 +260,7 @@ __all__ = [
     "read_skel",
     "read_skin",
     "read_usd_skel",
+    "read_usd_skins",
     "write_usd_skel",
 ]
 
