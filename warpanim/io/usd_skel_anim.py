@@ -137,20 +137,27 @@ class UsdSkelClip:
             raise ValidationError(f"{self.name}: times are not finite")
         sk, info = self.skeleton, self.skeleton.usd
         out = np.tile(sk.pose_dofs(), (len(t), 1))
-        if len(self.joints) == 0:
+        if len(self.joints) == 0 and not (info.animated_placement and self._stage is not None):
             return out
-        R, tr = self.local_rigid(t)
-        P = info.prefix[self.joints]  # [n, 4, 4]
-        R = P[None, :, :3, :3] @ R
-        tr = np.einsum("nab,tnb->tna", P[:, :3, :3], tr * info.scale) + P[None, :, :3, 3]
-        rel = np.swapaxes(info.rest_rotation[self.joints], -1, -2)[None] @ R
-        e = _euler_xyz(rel.reshape(-1, 3, 3)).reshape(len(t), -1, 3)
+        J = sk.num_joints
+        R = np.repeat(self._rest_r_all[None], len(t), axis=0)
+        tr = np.repeat(self._rest_t_all[None], len(t), axis=0)
+        if len(self.joints):
+            R[:, self.joints], tr[:, self.joints] = self.local_rigid(t)
+        P = np.repeat(info.prefix[None], len(t), axis=0)  # [T, J, 4, 4]
+        if info.animated_placement and self._stage is not None:
+            roots = np.flatnonzero(sk.parents < 0)
+            P[:, roots] = info.placement(self._stage, t * self.fps)[:, None]
+        R = P[..., :3, :3] @ R
+        tr = np.einsum("tjab,tjb->tja", P[..., :3, :3], tr * info.scale) + P[..., :3, 3]
+        rel = np.swapaxes(info.rest_rotation, -1, -2)[None] @ R
+        e = _euler_xyz(rel.reshape(-1, 3, 3)).reshape(len(t), J, 3)
         if len(t) > 1:
             e = np.unwrap(e, axis=0)
-        base = sk.dof_start[self.joints]
+        base = sk.dof_start[:-1]
         for k in range(3):
             out[:, base + 1 + k] = e[..., k]
-            out[:, base + 4 + k] = tr[..., k] - info.rest_translation[self.joints][None, :, k]
+            out[:, base + 4 + k] = tr[..., k] - info.rest_translation[None, :, k]
         return out
 
     def bake(self, fps: float | None = None):
@@ -181,14 +188,14 @@ def read_skel_clip(stage, skeleton, source: str) -> UsdSkelClip:
     empty = (None, None)
     if prim is None:
         warnings.warn(f"{source}: {info.path}: no SkelAnimation; the clip holds the rest pose", stacklevel=3)
-        return UsdSkelClip(skeleton, "rest", fps, [], empty, empty, empty)
+        return _with_rest(UsdSkelClip(skeleton, "rest", fps, [], empty, empty, empty), stage)
     anim = UsdSkel.Animation(prim)
     if not UsdSkel.Cache().GetAnimQuery(prim).ComputeJointLocalTransforms(Usd.TimeCode.EarliestTime()):
         warnings.warn(
             f"{prim.GetPath()}: lacks translations, rotations or scales, so UsdSkel ignores it; the clip holds the rest pose",
             stacklevel=3,
         )
-        return UsdSkelClip(skeleton, "rest", fps, [], empty, empty, empty)
+        return _with_rest(UsdSkelClip(skeleton, "rest", fps, [], empty, empty, empty), stage)
     tokens = [str(x) for x in (anim.GetJointsAttr().Get() or [])]
     lookup = {p: i for i, p in enumerate(info.joint_paths)}
     missing = [x for x in tokens if x not in lookup]
@@ -216,13 +223,16 @@ def read_skel_clip(stage, skeleton, source: str) -> UsdSkelClip:
     if bw[0] is not None and any(v.shape[0] != len(bs) for v in bw[1]):
         raise ValidationError(f"{source}: {prim.GetPath()}: blendShapeWeights do not match its {len(bs)} blendShapes")
     clip = UsdSkelClip(skeleton, prim.GetName(), fps, joints, tr, ro, sc, bs, bw)
-    # file-unit rest locals of the animated joints, for components the animation leaves out
-    inv = np.linalg.inv(info.prefix[joints]) if joints else np.zeros((0, 4, 4))
-    clip._rest_r = np.einsum("nab,nbc->nac", inv[:, :3, :3], info.rest_rotation[joints]) if joints else inv[:, :3, :3]
-    rest_t = (
-        np.einsum("nab,nb->na", inv[:, :3, :3], info.rest_translation[joints]) + inv[:, :3, 3]
-        if joints
-        else inv[:, :3, 3]
-    )
-    clip._rest_t = rest_t / info.scale
+    return _with_rest(clip, stage)
+
+
+def _with_rest(clip: UsdSkelClip, stage) -> UsdSkelClip:
+    """File-unit rest locals of every joint (for joints and components the animation leaves out)."""
+    info = clip.skeleton.usd
+    inv = np.linalg.inv(info.prefix)
+    clip._rest_r_all = inv[:, :3, :3] @ info.rest_rotation
+    clip._rest_t_all = (np.einsum("nab,nb->na", inv[:, :3, :3], info.rest_translation) + inv[:, :3, 3]) / info.scale
+    clip._rest_r = clip._rest_r_all[clip.joints]
+    clip._rest_t = clip._rest_t_all[clip.joints]
+    clip._stage = stage
     return clip

@@ -65,6 +65,23 @@ class UsdSkelInfo:
     fps: float
     world_rigid: np.ndarray  # [4, 4] G: the rigid part of stage_frame * skeleton-to-world
     bind: np.ndarray  # [J, 4, 4] skel-space bind transforms (file units)
+    animated_placement: bool = False  # the skeleton's (or an ancestor's) transform is time-sampled
+
+    def placement(self, stage, time_codes) -> np.ndarray:
+        """The rigid stage placement ``G`` ``[T, 4, 4]`` of the skeleton at ``time_codes`` (warns
+        if its uniform scale differs from the one read at the first time)."""
+        xf = UsdGeom.Xformable(stage.GetPrimAtPath(self.path))
+        frame = stage_frame(stage)
+        out = np.repeat(np.eye(4)[None], len(time_codes), axis=0)
+        varied = False
+        for k, tc in enumerate(time_codes):
+            w = frame @ from_usd_matrix(xf.ComputeLocalToWorldTransform(Usd.TimeCode(float(tc))))
+            r, t, sv = _rigid(w)
+            varied |= bool(np.abs(sv - self.scale).max() > 1e-6 * self.scale)
+            out[k, :3, :3], out[k, :3, 3] = r, t
+        if varied:
+            _warn(self.path, "an animated scale of the skeleton's placement is not supported (held at its first value)")
+        return out
 
 
 @dataclass
@@ -160,16 +177,18 @@ def _build_skeleton(stage, skel_query, device, source, skel_prim=None) -> Skelet
         raise ValidationError(f"{source}: {skel_prim.GetPath()} has no joints (a blend-shape-only skeleton)")
     parents = np.asarray(skel_query.GetTopology().GetParentIndices(), dtype=np.int64)
     xf = UsdGeom.Xformable(skel_prim)
-    if xf.TransformMightBeTimeVarying():
-        _warn(skel_prim.GetPath(), "an animated skeleton prim transform is read at its default time only")
-    world = stage_frame(stage) @ from_usd_matrix(xf.ComputeLocalToWorldTransform(Usd.TimeCode.Default()))
+    animated, p = False, skel_prim
+    while p and not p.IsPseudoRoot():
+        animated |= bool(p.IsA(UsdGeom.Xformable) and UsdGeom.Xformable(p).TransformMightBeTimeVarying())
+        p = p.GetParent()
+    world = stage_frame(stage) @ from_usd_matrix(xf.ComputeLocalToWorldTransform(Usd.TimeCode.EarliestTime()))
     rw, tw, sw = _rigid(world)
     if np.ptp(sw) > 1e-6 * np.abs(sw).max():
         _warn(skel_prim.GetPath(), f"non-uniform scale {tuple(sw)} of the skeleton's transform is not supported")
     s = float(np.mean(sw))
     g = np.eye(4)
     g[:3, :3], g[:3, 3] = rw, tw
-    rest = skel_query.ComputeJointLocalTransforms(Usd.TimeCode.Default(), True)
+    rest = skel_query.ComputeJointLocalTransforms(Usd.TimeCode.EarliestTime(), True)
     if rest is None or len(rest) != len(tokens):
         raise ValidationError(f"{source}: {skel_prim.GetPath()} has no usable restTransforms or bindTransforms")
     locals_ = _scale_conj(from_usd_matrices(rest), s)
@@ -203,6 +222,7 @@ def _build_skeleton(stage, skel_query, device, source, skel_prim=None) -> Skelet
         stage.GetTimeCodesPerSecond() or 24.0,
         g,
         from_usd_matrices(skel_query.GetJointWorldBindTransforms()),
+        animated,
     )
     return skeleton
 
