@@ -601,3 +601,32 @@ def test_a_blend_shape_only_skeleton_is_skipped_with_a_warning(tmp_path):
     with pytest.warns(UserWarning, match="/Face/Skel: a skeleton without joints"):
         bs = read_usd_skins(path, device="cpu")
     assert [b.mesh_path for b in bs] == ["/Char/Body"]
+
+
+def test_a_file_that_is_not_usd_is_refused_naming_it(tmp_path):
+    from warpanim.errors import WarpanimError
+
+    bad = tmp_path / "bad.usda"
+    bad.write_text('#usda 1.0\ndef Mesh "M" {\n  int[] faceVertexCounts = [3\n')
+    with pytest.raises(WarpanimError, match=r"bad.usda: USD could not open it: .*bad.usda:4:1: parse error"):
+        read_usd_skins(bad, device="cpu")
+    plain = tmp_path / "plain.usda"
+    s = Usd.Stage.CreateNew(str(plain))
+    UsdGeom.Mesh.Define(s, "/M")
+    s.GetRootLayer().Save()
+    with pytest.raises(WarpanimError, match="plain.usda: no skinned Mesh under a SkelRoot"):
+        read_usd_skins(plain, device="cpu")
+
+
+def test_out_of_range_face_indices_are_refused_naming_the_mesh(tmp_path):
+    from warpanim.errors import WarpanimError
+
+    path = _standard(tmp_path)
+    stage = Usd.Stage.Open(path)
+    m = UsdGeom.Mesh(stage.GetPrimAtPath("/Char/Body"))
+    idx = list(m.GetFaceVertexIndicesAttr().Get())
+    idx[5] = 10_000
+    m.GetFaceVertexIndicesAttr().Set(idx)
+    stage.GetRootLayer().Save()
+    with pytest.raises(WarpanimError, match="/Char/Body: faceVertexIndices"):
+        read_usd_skins(path, device="cpu")

@@ -36,6 +36,7 @@ where a faceVarying or uniform normal or ``st`` differs between corners;
 
 from __future__ import annotations
 
+import re
 import warnings
 from dataclasses import dataclass
 
@@ -443,7 +444,12 @@ def read_usd_skins(path, *, device=None) -> list[UsdSkinBinding]:
     file (joint paths, stage frame) that :func:`warpanim.io.usd_anim.read_usd_anim` uses.
     Raises :class:`ValidationError` naming the file when nothing is skinned.
     """
-    stage = Usd.Stage.Open(str(path))
+    try:
+        stage = Usd.Stage.Open(str(path))
+    except Exception as e:  # pxr.Tf.ErrorException: the parser's message names the line
+        m = re.search(r"(\S+:\d+:\d+: parse error[^\n']*)", str(e))
+        why = m.group(1) if m else str(e).strip().splitlines()[-1]
+        raise ValidationError(f"{path}: USD could not open it: {why}") from None
     if stage is None:
         raise ValidationError(f"{path}: USD could not open it")
     cache = UsdSkel.Cache()
