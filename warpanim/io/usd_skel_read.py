@@ -141,14 +141,15 @@ def _warn(prim, feature: str) -> None:
 
 
 def _rigid(m: np.ndarray):
-    """Rotation, translation and scale ``(R, t, sv)`` of a column-vector affine matrix (polar)."""
-    u, sv, vt = np.linalg.svd(m[:3, :3])
-    r = u @ vt
-    if np.linalg.det(r) < 0:
-        u[:, -1] *= -1
-        sv[-1] *= -1
-        r = u @ vt
-    return r, m[:3, 3].copy(), sv
+    """Rotation, translation and scale ``(R, t, sv)`` of column-vector affine matrices ``[..., 4, 4]`` (polar)."""
+    if m.ndim == 2:
+        r, t, sv = _rigid(m[None])
+        return r[0], t[0], sv[0]
+    u, sv, vt = np.linalg.svd(m[..., :3, :3])
+    flip = np.linalg.det(u @ vt) < 0
+    u[flip, :, -1] *= -1
+    sv[flip, -1] *= -1
+    return u @ vt, m[..., :3, 3].copy(), sv
 
 
 def _scale_conj(m: np.ndarray, s: float) -> np.ndarray:
@@ -159,15 +160,15 @@ def _scale_conj(m: np.ndarray, s: float) -> np.ndarray:
 
 
 def _axis_angle(R: np.ndarray):
-    """Axis and angle of one rotation matrix (axis x for the identity)."""
+    """Axes ``[J, 3]`` and angles ``[J]`` of rotation matrices ``[J, 3, 3]`` (axis x for the identity)."""
     from .usd_math import quaternions
 
     q = quaternions(R)
-    if q[3] < 0:
-        q = -q
-    sn = np.linalg.norm(q[:3])
-    ang = 2.0 * np.arctan2(sn, q[3])
-    return (tuple(q[:3] / sn) if sn > 1e-12 else (1.0, 0.0, 0.0)), float(ang)
+    q = np.where(q[:, 3:] < 0, -q, q)
+    sn = np.linalg.norm(q[:, :3], axis=1)
+    ang = 2.0 * np.arctan2(sn, q[:, 3])
+    axis = np.where(sn[:, None] > 1e-12, q[:, :3] / np.where(sn > 1e-12, sn, 1.0)[:, None], [1.0, 0.0, 0.0])
+    return axis, ang
 
 
 def _build_skeleton(stage, skel_query, device, source, skel_prim=None) -> Skeleton:
@@ -196,18 +197,16 @@ def _build_skeleton(stage, skel_query, device, source, skel_prim=None) -> Skelet
     prefix = np.repeat(np.eye(4)[None], len(tokens), axis=0)
     prefix[parents < 0] = g
     locals_ = prefix @ locals_
-    joints, rot, trans, scaled = [], [], [], False
-    for j, tok in enumerate(tokens):
-        r, t, sv = _rigid(locals_[j])
-        scaled |= bool(np.any(np.abs(sv - 1.0) > 1e-5))
-        axis, ang = _axis_angle(r)
-        ax = [tuple(r[:, k]) for k in range(3)]
-        dofs = [DOF("rest", ang, ang, ang, axis=axis, kind="rotate")]
-        dofs += [DOF(n, 0.0, axis=ax[k], kind="rotate") for k, n in enumerate(("rx", "ry", "rz"))]
+    rot, trans, sv = _rigid(locals_)
+    scaled = bool(np.any(np.abs(sv - 1.0) > 1e-5))
+    axes, angles = _axis_angle(rot)
+    joints = []
+    for j, tok in enumerate(tokens):  # once per joint at import (the DOF objects), never per frame
+        ang = float(angles[j])
+        dofs = [DOF("rest", ang, ang, ang, axis=tuple(axes[j]), kind="rotate")]
+        dofs += [DOF(n, 0.0, axis=tuple(rot[j][:, k]), kind="rotate") for k, n in enumerate(("rx", "ry", "rz"))]
         dofs += [DOF(n, 0.0) for n in ("tx", "ty", "tz")]
-        joints.append(Joint(tok.rsplit("/", 1)[-1], int(parents[j]), tuple(t), dofs))
-        rot.append(r)
-        trans.append(t)
+        joints.append(Joint(tok.rsplit("/", 1)[-1], int(parents[j]), tuple(trans[j]), dofs))
     if scaled:
         _warn(skel_prim.GetPath(), "joint rest scales are not supported (skinned as scale 1)")
     skeleton = Skeleton(joints, device=device, source=source)
@@ -293,9 +292,12 @@ def _read_mesh(stage, sq, skeleton, device, source) -> UsdSkinBinding:
     if st_c is not None and st_c.shape[1] != 2:
         st_c = None
     cols = [fvi[:, None].astype(np.float64)] + [a for a in (nrm_c, st_c) if a is not None]
-    key = np.concatenate(cols, axis=1)
-    uniq, inverse = np.unique(key, axis=0, return_inverse=True)
-    inverse = inverse.reshape(-1)
+    if len(cols) == 1:  # nothing per corner: the skin's vertices are the mesh's points
+        uniq = np.arange(len(pts), dtype=np.float64)[:, None]
+        inverse = fvi
+    else:  # split a point where its corners carry different normals or st
+        uniq, inverse = np.unique(np.concatenate(cols, axis=1), axis=0, return_inverse=True)
+        inverse = inverse.reshape(-1)
     point_index = uniq[:, 0].astype(np.int64)
     triangles = inverse[corners]
     # geomBindTransform, skeleton units -> metres
