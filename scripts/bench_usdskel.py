@@ -5,9 +5,10 @@ quad-grid mesh with 4 influences per point, every joint animated at every
 frame), then:
 
 - warpanim: ``read_usd_skins`` + ``read_usd_anim`` + evaluate every frame's DOFs
-  + FK + skin every frame (in chunks of 50 frames);
+  + FK + skin every frame's points (in chunks of 50 frames; one CPU core);
 - peer: ``UsdSkel.BakeSkinning`` of the same file over the same frames (on an
-  in-memory copy), the reference skinning that the tests compare against.
+  in-memory copy), the reference skinning that the tests compare against
+  (multithreaded: it uses every core).
 
     .venv/bin/python scripts/bench.py usdskel_load        # 100 joints, 10k points, 100 frames
     .venv/bin/python scripts/bench.py usdskel_load_large  # the 1,000 joints, 100k points, 1,000 frames
@@ -102,10 +103,16 @@ def _ours(path: str, frames: int, device):
     (b,) = read_usd_skins(path, device=device)
     clip = read_usd_anim(path, b.skeleton)
     times = np.arange(frames) / clip.fps
+    import warp as wp
+
     last = None
-    for s in range(0, frames, 50):
+    sk, skin = b.skeleton, b.skin
+    for s in range(0, frames, 50):  # points only, as BakeSkinning does for a mesh without normals
         dofs = clip.evaluate(times[s : s + 50])
-        last, _ = b.skin.deform(b.skeleton.fk(dofs))
+        mats = skin.skinning_matrices(sk.fk_device(sk.as_dof_array(dofs)))
+        pts = wp.empty((len(dofs), skin.num_vertices), dtype=wp.vec3, device=sk.device)
+        skin.deform_device(mats, skin.morph_weight_array(None, len(dofs)), pts)
+        last = pts.numpy()
     return b, last
 
 

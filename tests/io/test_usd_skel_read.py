@@ -630,3 +630,15 @@ def test_out_of_range_face_indices_are_refused_naming_the_mesh(tmp_path):
     stage.GetRootLayer().Save()
     with pytest.raises(WarpanimError, match="/Char/Body: faceVertexIndices"):
         read_usd_skins(path, device="cpu")
+
+
+def test_time_sampled_points_under_skinning_warn_naming_the_mesh(tmp_path):
+    path = _standard(tmp_path)
+    stage = Usd.Stage.Open(path)
+    pa = UsdGeom.Mesh(stage.GetPrimAtPath("/Char/Body")).GetPointsAttr()
+    p = np.array(pa.Get())
+    pa.Set(Vt.Vec3fArray.FromNumpy(p.astype(np.float32)), 0)
+    pa.Set(Vt.Vec3fArray.FromNumpy((p * 1.1).astype(np.float32)), 10)
+    stage.GetRootLayer().Save()
+    with pytest.warns(UserWarning, match="/Char/Body: time-sampled points"):
+        read_usd_skins(path, device="cpu")

@@ -267,8 +267,10 @@ def _read_mesh(stage, sq, skeleton, device, source) -> UsdSkinBinding:
     prim = sq.GetPrim()
     mesh = UsdGeom.Mesh(prim)
     info = skeleton.usd
-    t0 = Usd.TimeCode.Default()
+    t0 = Usd.TimeCode.EarliestTime()
     pts = np.asarray(mesh.GetPointsAttr().Get(t0), dtype=np.float64)
+    if mesh.GetPointsAttr().ValueMightBeTimeVarying():
+        _warn(prim.GetPath(), "time-sampled points under skinning are read at their first sample only")
     counts = np.asarray(mesh.GetFaceVertexCountsAttr().Get(), dtype=np.int64)
     fvi = np.asarray(mesh.GetFaceVertexIndicesAttr().Get(), dtype=np.int64)
     if len(fvi) != counts.sum() or fvi.min() < 0 or fvi.max() >= len(pts):
