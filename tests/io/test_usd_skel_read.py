@@ -478,8 +478,23 @@ def test_keyed_joint_scale_warns_naming_the_animation(tmp_path):
     keys[8] = (keys[8][0], keys[8][1], [(1, 1, 1), (1, 2, 0.5), (1, 1, 1), (1, 1, 1), (1, 1, 1)])
     path = _star(tmp_path, "scale.usda", keys=keys)
     (b,) = read_usd_skins(path, device="cpu")
-    with pytest.warns(UserWarning, match="/Char/Skel/Anim: joint scales are not supported"):
-        read_usd_anim(path, b.skeleton)
+    with pytest.warns(UserWarning, match="/Char/Skel/Anim: joint scales are not supported by DOFs"):
+        clip = read_usd_anim(path, b.skeleton)
+    # the clip's own joint matrices keep the scales: exact UsdSkel skinning through skin.deform
+    times = (0.0, 5.0, 8.0, 11.0)
+    pts, _ = b.skin.deform(clip.world_matrices(np.asarray(times) / FPS))
+    for n, tc in enumerate(times):
+        ref = usdskel_points(path, b.mesh_path, tc)
+        size = float(np.ptp(ref, axis=0).max())
+        assert np.abs(pts[n] - ref[b.point_index]).max() < 1e-5 * size, tc
+
+
+def test_world_matrices_equal_fk_of_the_dofs_without_scales(tmp_path):
+    path = _standard(tmp_path, root_xf=_m((0, 25, 0), (1.0, 0.5, -2.0), 0.5), up="Z", mpu=0.01)
+    (b,) = read_usd_skins(path, device="cpu")
+    clip = read_usd_anim(path, b.skeleton)
+    t = np.array([0.0, 4.0, 9.5]) / FPS
+    assert np.abs(clip.world_matrices(t) - b.skeleton.fk(clip.evaluate(t))).max() < 1e-5
 
 
 def test_dual_quaternion_skinning_matches_usdskel(tmp_path):

@@ -130,16 +130,9 @@ class UsdSkelClip:
         t = self._lerp(self._t, tc, self._rest_t)
         return R, t
 
-    def evaluate(self, times) -> np.ndarray:
-        """DOF values ``[T, num_dofs]`` at ``times`` (s); joints the animation does not name stay at rest."""
-        t = np.asarray(times, dtype=np.float64).reshape(-1)
-        if not np.all(np.isfinite(t)):
-            raise ValidationError(f"{self.name}: times are not finite")
+    def _stage_locals(self, t: np.ndarray):
+        """Every joint's stage-frame local ``(rotation, translation (m), linear part with scale)``."""
         sk, info = self.skeleton, self.skeleton.usd
-        out = np.tile(sk.pose_dofs(), (len(t), 1))
-        if len(self.joints) == 0 and not (info.animated_placement and self._stage is not None):
-            return out
-        J = sk.num_joints
         R = np.repeat(self._rest_r_all[None], len(t), axis=0)
         tr = np.repeat(self._rest_t_all[None], len(t), axis=0)
         if len(self.joints):
@@ -148,8 +141,30 @@ class UsdSkelClip:
         if info.animated_placement and self._stage is not None:
             roots = np.flatnonzero(sk.parents < 0)
             P[:, roots] = info.placement(self._stage, t * self.fps)[:, None]
+        lin = np.repeat(self._rest_lin_all[None], len(t), axis=0)
+        if len(self.joints):
+            sc = self._lerp(self._s, t * self.fps, np.ones((len(self.joints), 3)))
+            lin[:, self.joints] = R[:, self.joints] * sc[:, :, None, :]
         R = P[..., :3, :3] @ R
+        lin = P[..., :3, :3] @ lin
         tr = np.einsum("tjab,tjb->tja", P[..., :3, :3], tr * info.scale) + P[..., :3, 3]
+        return R, tr, lin
+
+    def evaluate(self, times) -> np.ndarray:
+        """DOF values ``[T, num_dofs]`` at ``times`` (s); joints the animation does not name stay at rest.
+
+        Joint scales are not DOFs (played as 1, with the warning given on reading);
+        :meth:`world_matrices` keeps them.
+        """
+        t = np.asarray(times, dtype=np.float64).reshape(-1)
+        if not np.all(np.isfinite(t)):
+            raise ValidationError(f"{self.name}: times are not finite")
+        sk, info = self.skeleton, self.skeleton.usd
+        out = np.tile(sk.pose_dofs(), (len(t), 1))
+        if len(self.joints) == 0 and not (info.animated_placement and self._stage is not None):
+            return out
+        J = sk.num_joints
+        R, tr, _ = self._stage_locals(t)
         rel = np.swapaxes(info.rest_rotation, -1, -2)[None] @ R
         e = _euler_xyz(rel.reshape(-1, 3, 3)).reshape(len(t), J, 3)
         if len(t) > 1:
@@ -159,6 +174,24 @@ class UsdSkelClip:
             out[:, base + 1 + k] = e[..., k]
             out[:, base + 4 + k] = tr[..., k] - info.rest_translation[None, :, k]
         return out
+
+    def world_matrices(self, times) -> np.ndarray:
+        """Stage-frame joint matrices ``[T, J, 4, 4]`` (float64, column vectors) at ``times`` (s),
+        joint scales included: ``skin.deform(clip.world_matrices(t))`` is UsdSkel's skinning
+        even for scaled joints, which the DOFs cannot express. Composed level by level of the tree."""
+        t = np.asarray(times, dtype=np.float64).reshape(-1)
+        sk = self.skeleton
+        _, tr, lin = self._stage_locals(t)
+        L = np.zeros((len(t), sk.num_joints, 4, 4))
+        L[..., :3, :3], L[..., :3, 3], L[..., 3, 3] = lin, tr, 1.0
+        depth = np.zeros(sk.num_joints, dtype=np.int64)
+        for j, p in enumerate(sk.parents):  # once per call, over the joint list (not per frame)
+            depth[j] = 0 if p < 0 else depth[p] + 1
+        W = L.copy()
+        for d in range(1, int(depth.max()) + 1):
+            idx = np.flatnonzero(depth == d)
+            W[:, idx] = W[:, sk.parents[idx]] @ L[:, idx]
+        return W
 
     def bake(self, fps: float | None = None):
         """A :class:`~warpanim.anim.clip.BakedClip` sampled at ``fps`` (default the stage's) over the range."""
@@ -217,7 +250,11 @@ def read_skel_clip(stage, skeleton, source: str) -> UsdSkelClip:
     ro = pick(_samples(anim.GetRotationsAttr(), 4), 4)
     sc = pick(_samples(anim.GetScalesAttr(), 3), 3)
     if sc[0] is not None and any(np.abs(v - 1.0).max(initial=0) > 1e-6 for v in sc[1]):
-        warnings.warn(f"{prim.GetPath()}: joint scales are not supported (played as scale 1)", stacklevel=3)
+        warnings.warn(
+            f"{prim.GetPath()}: joint scales are not supported by DOFs (evaluate plays them as scale 1; "
+            "world_matrices keeps them)",
+            stacklevel=3,
+        )
     bs = [str(x) for x in (anim.GetBlendShapesAttr().Get() or [])]
     bw = _samples(anim.GetBlendShapeWeightsAttr(), 1) if bs else (None, None)
     if bw[0] is not None and any(v.shape[0] != len(bs) for v in bw[1]):
@@ -232,6 +269,7 @@ def _with_rest(clip: UsdSkelClip, stage) -> UsdSkelClip:
     inv = np.linalg.inv(info.prefix)
     clip._rest_r_all = inv[:, :3, :3] @ info.rest_rotation
     clip._rest_t_all = (np.einsum("nab,nb->na", inv[:, :3, :3], info.rest_translation) + inv[:, :3, 3]) / info.scale
+    clip._rest_lin_all = inv[:, :3, :3] @ info.rest_linear
     clip._rest_r = clip._rest_r_all[clip.joints]
     clip._rest_t = clip._rest_t_all[clip.joints]
     clip._stage = stage

@@ -67,6 +67,7 @@ class UsdSkelInfo:
     world_rigid: np.ndarray  # [4, 4] G: the rigid part of stage_frame * skeleton-to-world
     bind: np.ndarray  # [J, 4, 4] skel-space bind transforms (file units)
     animated_placement: bool = False  # the skeleton's (or an ancestor's) transform is time-sampled
+    rest_linear: np.ndarray | None = None  # [J, 3, 3] stage-frame rest locals' linear parts (scale kept)
 
     def placement(self, stage, time_codes) -> np.ndarray:
         """The rigid stage placement ``G`` ``[T, 4, 4]`` of the skeleton at ``time_codes`` (warns
@@ -223,6 +224,7 @@ def _build_skeleton(stage, skel_query, device, source, skel_prim=None) -> Skelet
         g,
         from_usd_matrices(skel_query.GetJointWorldBindTransforms()),
         animated,
+        locals_[:, :3, :3].copy(),
     )
     return skeleton
 
