@@ -657,3 +657,18 @@ def test_time_sampled_points_under_skinning_warn_naming_the_mesh(tmp_path):
     stage.GetRootLayer().Save()
     with pytest.warns(UserWarning, match="/Char/Body: time-sampled points"):
         read_usd_skins(path, device="cpu")
+
+
+def test_a_read_character_written_by_warpanim_reads_back_the_same(tmp_path):
+    from warpanim.io.usd_skel import write_usd_skel
+
+    path = _standard(tmp_path, up="Z", mpu=0.01, root_xf=_m((0, 25, 0), (1.0, 0.5, -2.0), 0.5))
+    (b,) = read_usd_skins(path, device="cpu")
+    dofs = read_usd_anim(path, b.skeleton).evaluate(np.arange(15) / FPS)
+    out = write_usd_skel(tmp_path / "out.usda", b.skeleton, b.skin, animation=dofs, fps=FPS)
+    sk2, skin2 = read_usd_skel(out, device="cpu")
+    dofs2 = read_usd_anim(out, sk2).evaluate(np.arange(15) / FPS)
+    p1, _ = b.skin.deform(b.skeleton.fk(dofs))
+    p2, _ = skin2.deform(sk2.fk(dofs2))
+    size = float(np.ptp(p1[0], axis=0).max())
+    assert np.abs(p1 - p2).max() < 1e-5 * size

@@ -53,6 +53,13 @@ def dofs_from_locals(skeleton, locals_: np.ndarray) -> np.ndarray:
         names = [skeleton.dofs[k].name for k in rot]
         if names == ["rx", "ry", "rz"]:
             out[:, rot] = _euler_xyz(R)
+        elif names == ["rest", "rx", "ry", "rz"]:  # a joint read from UsdSkel: R = R_rest Rz Ry Rx
+            d0 = skeleton.dofs[rot[0]]
+            ax = np.asarray(d0.axis)
+            K = np.array([[0, -ax[2], ax[1]], [ax[2], 0, -ax[0]], [-ax[1], ax[0], 0]])
+            R0 = np.eye(3) + np.sin(d0.value) * K + (1 - np.cos(d0.value)) * K @ K
+            out[:, rot[0]] = d0.value
+            out[:, rot[1:]] = _euler_xyz(R0.T[None] @ R)
         elif len(rot) == 1:
             ax = np.asarray(skeleton.dofs[rot[0]].axis)
             # R = exp(theta [ax]x): sin from the skew part, cos from the trace
@@ -63,7 +70,7 @@ def dofs_from_locals(skeleton, locals_: np.ndarray) -> np.ndarray:
         for k in range(a, b):
             if skeleton.dofs[k].kind == "translate":
                 out[:, k] = t @ np.asarray(skeleton.dofs[k].axis)
-    rotating = np.array([d.kind == "rotate" for d in skeleton.dofs])
+    rotating = np.array([d.kind == "rotate" and d.min < d.max for d in skeleton.dofs])
     out[:, rotating] = np.unwrap(out[:, rotating], axis=0)
     return out
 
