@@ -126,3 +126,39 @@ def test_blender_keyed_bone_scale_warns_naming_the_animation(tmp_path):
     (b,) = read_usd_skins(path, device="cpu")
     with pytest.warns(UserWarning, match="joint scales are not supported"):
         read_usd_anim(path, b.skeleton)
+
+
+def test_blender_export_through_warpanim_back_into_blender_gives_the_same_meshes(tmp_path):
+    """Blender export -> warpanim read -> warpanim export -> Blender import: Blender's evaluated
+    mesh equals warpanim's skinned points (and so UsdSkel's on the original file)."""
+    import json
+
+    from warpanim.io.usd_anim import read_usd_anim
+    from warpanim.io.usd_skel import write_usd_skel
+    from warpanim.io.usd_skel_read import read_usd_skins
+
+    path = _export(tmp_path)
+    (b,) = read_usd_skins(path, device="cpu")
+    clip = read_usd_anim(path, b.skeleton)
+    frames = list(range(1, 13))
+    dofs = clip.evaluate(np.asarray(frames) / 24.0)
+    out = write_usd_skel(tmp_path / "warpanim.usda", b.skeleton, b.skin, animation=dofs, fps=24.0, start=1)
+    ours, _ = b.skin.deform(b.skeleton.fk(dofs))
+    dump = tmp_path / "dump.npz"
+    check = [1, 6, 9, 12]
+    r = subprocess.run(
+        [str(BPY), str(ROOT / "scripts" / "dcc" / "blender_dump.py"), str(dump), json.dumps(check), str(out)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert r.returncode == 0, r.stdout + r.stderr
+    got = np.load(dump)
+    from_blender = np.array([[1.0, 0, 0], [0, 0, 1.0], [0, -1.0, 0]])  # Blender Z-up -> warpanim Y-up
+    keys = [k for k in got.files if k.endswith(f"@{check[0]}") and got[k].shape == ours[0].shape]
+    assert keys, got.files
+    obj = keys[0].rsplit("@", 1)[0]
+    size = float(np.ptp(ours[0], axis=0).max())
+    for f in check:
+        err = np.abs(got[f"{obj}@{f}"] @ from_blender.T - ours[frames.index(f)]).max()
+        assert err < 1e-5 * size, (f, err, size)
