@@ -672,3 +672,16 @@ def test_a_read_character_written_by_warpanim_reads_back_the_same(tmp_path):
     p2, _ = skin2.deform(sk2.fk(dofs2))
     size = float(np.ptp(p1[0], axis=0).max())
     assert np.abs(p1 - p2).max() < 1e-5 * size
+
+
+def test_render_places_skinned_meshes_by_their_skeleton_and_stands_z_up_stages_upright(tmp_path):
+    from warpanim.render.stage_geometry import MeshGeom, frame_geometry
+
+    # the skeleton moved away from the mesh's own transform, on a Z-up stage in metres
+    path = _standard(tmp_path, up="Z", skel_xf=_m((0, 0, 30), (2.0, 1.0, 0.5)))
+    stage = Usd.Stage.Open(path)
+    UsdGeom.Xformable(stage.GetPrimAtPath("/Char/Body")).AddTranslateOp().Set((50.0, 0, 0))  # UsdSkel ignores it
+    stage.GetRootLayer().Save()
+    (g,) = [m for m in frame_geometry(Usd.Stage.Open(path), 6.0) if isinstance(m, MeshGeom)]
+    ref = usdskel_points(path, "/Char/Body", 6.0)  # stage frame: Y-up
+    assert np.abs(g.points - ref).max() < 1e-5 * np.ptp(ref, axis=0).max()

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -60,16 +61,22 @@ def open_stage(path) -> Usd.Stage:
     return stage
 
 
-def skinned_points(stage: Usd.Stage, prim: Usd.Prim, time: Usd.TimeCode, cache: UsdSkel.Cache):
-    """Points of a UsdSkel-bound mesh as USD evaluates them (blend shapes, then LBS), or None."""
+def skinned_points(stage: Usd.Stage, prim: Usd.Prim, time: Usd.TimeCode, cache: UsdSkel.Cache, skel_out=None):
+    """Points of a UsdSkel-bound mesh as USD evaluates them (blend shapes, then LBS), or None.
+
+    They are in the skeleton's space: ``skel_out`` (a list) receives the Skeleton prim, whose
+    local-to-world transform places them.
+    """
     root = UsdSkel.Root.Find(prim)
     if not root:
         return None
     cache.Populate(root, Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate))
     skin_q = cache.GetSkinningQuery(prim)
     skel = UsdSkel.BindingAPI(prim).GetInheritedSkeleton()
-    if not skin_q or not skel:
+    if not skin_q or not skel or not skin_q.HasJointInfluences():
         return None
+    if skel_out is not None:
+        skel_out.append(skel.GetPrim())
     skel_q = cache.GetSkelQuery(skel)
     pts = UsdGeom.Mesh(prim).GetPointsAttr().Get(time)
     b = UsdSkel.BindingAPI(prim)
@@ -98,6 +105,7 @@ def frame_geometry(stage: Usd.Stage, time: float):
     """
     t = Usd.TimeCode(time)
     xf = UsdGeom.XformCache(t)
+    up = _up_rotation(stage)
     out = []
     prims = list(stage.Traverse(Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate)))
     baked = {
@@ -114,12 +122,12 @@ def frame_geometry(stage: Usd.Stage, time: float):
             w = np.full(len(p), 0.02) if w is None or len(w) != len(p) else np.asarray(w, dtype=np.float64)
             v = g.GetVelocitiesAttr().Get(t)
             v = np.asarray(v, dtype=np.float64).reshape(-1, 3) if v is not None and len(v) == len(p) else None
-            p, v = _to_world(xf, prim, p, v)
+            p, v = _to_world(xf, prim, p, v, up)
             out.append(PointsGeom(str(prim.GetPath()), p, w, v))
         elif prim.IsA(UsdGeom.BasisCurves):
             g = UsdGeom.BasisCurves(prim)
             p = np.asarray(g.GetPointsAttr().Get(t) or [], dtype=np.float64).reshape(-1, 3)
-            p, _ = _to_world(xf, prim, p, None)
+            p, _ = _to_world(xf, prim, p, None, up)
             col = g.GetDisplayColorAttr().Get(t)
             out.append(
                 CurvesGeom(
@@ -135,9 +143,14 @@ def frame_geometry(stage: Usd.Stage, time: float):
             g = UsdGeom.Mesh(prim)
             p = None
             if prim.HasAPI(UsdSkel.BindingAPI):
-                p = skinned_points(stage, prim, t, skel_cache)
-                if p is not None:  # skel-space points; the mesh sits at its SkelRoot's transform
-                    p, _ = _to_world(xf, prim, p, None)
+                where = []
+                try:
+                    p = skinned_points(stage, prim, t, skel_cache, where)
+                except Exception as e:  # pxr.Tf.ErrorException from a rig UsdSkel cannot evaluate
+                    warnings.warn(f"{prim.GetPath()}: UsdSkel could not skin it ({e}); drawn unskinned", stacklevel=2)
+                    p = None
+                if p is not None:  # skel-space points, placed by the skeleton's transform
+                    p, _ = _to_world(xf, where[0] if where else prim, p, None, up)
                     tris = triangulate(
                         g.GetFaceVertexCountsAttr().Get(t) or [], g.GetFaceVertexIndicesAttr().Get(t) or []
                     )
@@ -145,7 +158,7 @@ def frame_geometry(stage: Usd.Stage, time: float):
                     continue
             p = np.asarray(g.GetPointsAttr().Get(t) or [], dtype=np.float64).reshape(-1, 3)
             tris = triangulate(g.GetFaceVertexCountsAttr().Get(t) or [], g.GetFaceVertexIndicesAttr().Get(t) or [])
-            p, _ = _to_world(xf, prim, p, None)
+            p, _ = _to_world(xf, prim, p, None, up)
             out.append(
                 MeshGeom(str(prim.GetPath()), p, tris, _color(g, t), animated=g.GetPointsAttr().GetNumTimeSamples() > 1)
             )
@@ -157,8 +170,18 @@ def _color(mesh, t):
     return tuple(col[0]) if col else (0.78, 0.62, 0.45)
 
 
-def _to_world(xf, prim, p, v):
+def _up_rotation(stage) -> np.ndarray:
+    """``[4, 4]`` turning a Z-up stage Y-up (``(x, y, z) -> (x, z, -y)``); identity for Y-up."""
+    m = np.eye(4)
+    if UsdGeom.GetStageUpAxis(stage) == UsdGeom.Tokens.z:
+        m[:3, :3] = [[1, 0, 0], [0, 0, 1], [0, -1, 0]]
+    return m
+
+
+def _to_world(xf, prim, p, v, up=None):
     m = from_usd_matrix(xf.GetLocalToWorldTransform(prim))
+    if up is not None:
+        m = up @ m
     if np.allclose(m, np.eye(4)):
         return p, v
     return transform_points(m, p), None if v is None else transform_vectors(m, v)
