@@ -685,3 +685,14 @@ def test_render_places_skinned_meshes_by_their_skeleton_and_stands_z_up_stages_u
     (g,) = [m for m in frame_geometry(Usd.Stage.Open(path), 6.0) if isinstance(m, MeshGeom)]
     ref = usdskel_points(path, "/Char/Body", 6.0)  # stage frame: Y-up
     assert np.abs(g.points - ref).max() < 1e-5 * np.ptp(ref, axis=0).max()
+
+
+def test_an_unbound_animation_is_not_played_as_usdskel_does(tmp_path):
+    path = _standard(tmp_path)
+    stage = Usd.Stage.Open(path)
+    UsdSkel.BindingAPI(stage.GetPrimAtPath("/Char/Skel")).GetAnimationSourceRel().ClearTargets(True)
+    stage.GetRootLayer().Save()
+    (b,) = read_usd_skins(path, device="cpu")
+    with pytest.warns(UserWarning, match="unbound /Char/Skel/Anim ignored"):
+        err, size = max_error(path, b)
+    assert err < 1e-5 * size

@@ -210,17 +210,26 @@ def read_skel_clip(stage, skeleton, source: str) -> UsdSkelClip:
     if skeleton.num_dofs != _DOFS_PER_JOINT * skeleton.num_joints:
         raise ValidationError(f"{source}: {info.path}: not a skeleton read by read_usd_skins")
     skel_prim = stage.GetPrimAtPath(info.path)
-    prim = None
-    if skel_prim and skel_prim.HasAPI(UsdSkel.BindingAPI):
-        targets = UsdSkel.BindingAPI(skel_prim).GetAnimationSourceRel().GetForwardedTargets()
-        if targets and stage.GetPrimAtPath(targets[0]).IsA(UsdSkel.Animation):
-            prim = stage.GetPrimAtPath(targets[0])
-    if prim is None:
-        prim = next((p for p in stage.Traverse(Usd.TraverseInstanceProxies()) if p.IsA(UsdSkel.Animation)), None)
+    if not skel_prim:
+        raise ValidationError(f"{source}: no Skeleton at {info.path}")
+    prim = None  # the animation UsdSkel itself binds to this skeleton
+    root = UsdSkel.Root.Find(skel_prim)
+    if root:
+        cache = UsdSkel.Cache()
+        cache.Populate(root, Usd.TraverseInstanceProxies())
+        aq = cache.GetSkelQuery(UsdSkel.Skeleton(skel_prim)).GetAnimQuery()
+        prim = aq.GetPrim() if aq else None
+        if prim is not None and skel_prim.IsInstanceProxy():  # the query answers with the prototype's prim
+            targets = UsdSkel.BindingAPI(skel_prim).GetAnimationSourceRel().GetForwardedTargets()
+            prim = stage.GetPrimAtPath(targets[0]) if targets else prim
     fps = stage.GetTimeCodesPerSecond() or 24.0
     empty = (None, None)
-    if prim is None:
-        warnings.warn(f"{source}: {info.path}: no SkelAnimation; the clip holds the rest pose", stacklevel=3)
+    if prim is None or not prim.IsValid():
+        other = next((p for p in stage.Traverse(Usd.TraverseInstanceProxies()) if p.IsA(UsdSkel.Animation)), None)
+        extra = f" (unbound {other.GetPath()} ignored, as UsdSkel ignores it)" if other is not None else ""
+        warnings.warn(
+            f"{source}: {info.path}: no bound SkelAnimation; the clip holds the rest pose{extra}", stacklevel=3
+        )
         return _with_rest(UsdSkelClip(skeleton, "rest", fps, [], empty, empty, empty), stage)
     anim = UsdSkel.Animation(prim)
     if not UsdSkel.Cache().GetAnimQuery(prim).ComputeJointLocalTransforms(Usd.TimeCode.EarliestTime()):
