@@ -118,14 +118,21 @@ def test_blender_export_plays_as_usdskel_skins_it(tmp_path):
         assert np.abs(pts[n] - ref[b.point_index]).max() < 1e-5 * size, tc
 
 
-def test_blender_keyed_bone_scale_warns_naming_the_animation(tmp_path):
+def test_blender_keyed_bone_scale_warns_and_world_matrices_keep_it(tmp_path):
     from warpanim.io.usd_anim import read_usd_anim
     from warpanim.io.usd_skel_read import read_usd_skins
 
     path = _export(tmp_path, scale_key=True)
     (b,) = read_usd_skins(path, device="cpu")
     with pytest.warns(UserWarning, match="joint scales are not supported"):
-        read_usd_anim(path, b.skeleton)
+        clip = read_usd_anim(path, b.skeleton)
+    from .test_usd_skel_read import usdskel_points
+
+    times = (1.0, 4.0, 6.0, 10.0)
+    pts, _ = b.skin.deform(clip.world_matrices(np.asarray(times) / 24.0))  # scales kept
+    for n, tc in enumerate(times):
+        ref = usdskel_points(path, b.mesh_path, tc)
+        assert np.abs(pts[n] - ref[b.point_index]).max() < 1e-5 * float(np.ptp(ref, axis=0).max()), tc
 
 
 def test_blender_export_through_warpanim_back_into_blender_gives_the_same_meshes(tmp_path):
