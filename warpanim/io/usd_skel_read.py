@@ -23,10 +23,18 @@ own space and units (what ``SkinningQuery.ComputeSkinnedPoints`` returns).
 
 Rest transforms. A joint's local transform is ``L = T(t_rest + t) R_rest
 Rz Ry Rx``: the DOFs are ``rest`` (a rotation locked at the rest rotation's
-angle about its axis, so ``pose_dofs()`` is the rest pose), then ``rx ry rz``
-about the rest frame's axes, then ``tx ty tz`` along the parent's axes
-(metres, from rest). Joint scales (rest or animated) are not supported:
-each gets one warning naming the prim.
+angle about its axis, so ``pose_dofs()`` is the rest pose; warpanim's FK
+kernel is unchanged), then ``rx ry rz`` about the rest frame's axes, then
+``tx ty tz`` along the parent's axes (metres, from rest). Joint scales (rest
+or animated) are not DOFs: they get one warning naming the prim, and
+:meth:`~warpanim.io.usd_skel_anim.UsdSkelClip.world_matrices` keeps them
+(``skin.deform(clip.world_matrices(t))`` is then exact).
+
+Skinning. ``skel:skinningMethod`` picks the skin's kernel (``classicLinear``
+or ``dualQuaternion``, :mod:`warpanim.kernels.skin_dq`). Blend shapes become
+one morph per sub-shape (inbetweens and the target, normal offsets kept);
+:meth:`UsdSkinBinding.morph_weights` turns a clip's blend-shape weights into
+the morph weights as UsdSkel does (:func:`sub_shape_weights`).
 
 Topology. Polygons are fan-triangulated (``UsdSkinBinding.face_index`` maps
 each triangle to its face; left-handed meshes are rewound). Vertices are split
@@ -49,7 +57,7 @@ from ..rig.skeleton import DOF, Joint, Skeleton
 from ..rig.skin import Skin
 from .usd_math import from_usd_matrices, from_usd_matrix
 
-__all__ = ["UsdSkelInfo", "UsdSkinBinding", "read_usd_skins", "stage_frame"]
+__all__ = ["UsdSkelInfo", "UsdSkinBinding", "read_usd_skins", "stage_frame", "sub_shape_weights"]
 
 
 @dataclass
