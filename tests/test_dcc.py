@@ -36,10 +36,12 @@ def test_every_export_kind_passes_usd_validation(tmp_path):
     from tests.conftest import COURSE_DATA
     from warpanim.rig.creatures import creature
 
+    blender = check.blender_python() is not None
     files = check.export(tmp_path)
-    # wasp, head, crowd (skel, baked), ragdoll (course files: not in a user's clone), then
-    # particles, cloth, hair, marching cubes, bodies (xforms, instancer)
-    assert len(files) == (11 if COURSE_DATA is not None else 6)
+    # wasp, head, crowd (skel, baked), ragdoll (course files: not in a user's clone), a
+    # Blender-authored character (where bpy is installed), then particles, cloth, hair,
+    # marching cubes, bodies (xforms, instancer)
+    assert len(files) == (11 if COURSE_DATA is not None else 6) + blender
     # a skinned character with blend shapes in every clone: the hexapod with a target
     c = creature("hexapod", device="cpu")
     c.skin.add_morph(_lift_morph(c.skin))

@@ -38,7 +38,8 @@ def export(out_dir: Path) -> list[Path]:
     cache, a cloth mesh cache, hair curves, a marching-cubes mesh whose topology
     changes every frame, a rigid body as an Xform with time-sampled translate/orient
     (tumble), bodies through a PointInstancer, and the ragdoll hand-over (a skinned
-    character driven first by a clip, then by bodies) (the export kinds that exist so far)."""
+    character driven first by a clip, then by bodies), and, where Blender is installed, a
+    character authored in Blender and re-exported by warpanim (the export kinds that exist so far)."""
     import warpanim as wa
     from warpanim.io.course_data import course_data_dir
     from warpanim.scene import load_scene_module, run_scene
@@ -84,6 +85,8 @@ def export(out_dir: Path) -> list[Path]:
         files.append(
             run_scene(mod.build(mod.Config(frames=30, switch_time=0.3, device="cpu")), out_dir / "ragdoll.usdc")
         )
+    if blender_python() is not None:
+        files.append(_blender_authored(out_dir))
     mod = load_scene_module("fountain")
     files.append(run_scene(mod.build(mod.Config(frames=24, device="cpu")), out_dir / "particles.usdc"))
     mod = load_scene_module("flag")
@@ -100,6 +103,34 @@ def export(out_dir: Path) -> list[Path]:
     files.append(run_scene(mod.build(mod.Config(frames=90, device="cpu")), out_dir / "rigid_xforms.usdc"))
     files.append(_body_instancer(out_dir / "rigid_instancer.usdc"))
     return files
+
+
+def blender_python() -> Path | None:
+    """The bpy Python of ``.venv-dcc`` (scripts/dcc-check installs it), or None."""
+    py = Path(__file__).resolve().parents[2] / ".venv-dcc" / "bin" / "python"
+    return py if py.exists() else None
+
+
+def _blender_authored(out_dir: Path) -> Path:
+    """A character authored in Blender: Blender's default USD export of a skinned armature
+    (scripts/dcc/blender_armature.py: Z-up, SkelRoot scaled 0.5, rest rolls, quads and
+    n-gons, faceVarying normals, keyed bones), read by warpanim (``read_usd_skins``,
+    ``read_usd_anim``) and written back by warpanim; the check then imports that in Blender."""
+    import subprocess
+
+    from warpanim.io.usd_anim import read_usd_anim
+    from warpanim.io.usd_skel import write_usd_skel
+    from warpanim.io.usd_skel_read import read_usd_skins
+
+    src = out_dir / "blender_authored_source.usda"
+    script = Path(__file__).resolve().parent / "blender_armature.py"
+    r = subprocess.run([str(blender_python()), str(script), "--", str(src), "0"], capture_output=True, text=True)
+    if r.returncode != 0 or not src.exists():
+        raise RuntimeError(f"Blender's export failed:\n{r.stdout[-2000:]}{r.stderr[-2000:]}")
+    (b,) = read_usd_skins(src, device="cpu")
+    clip = read_usd_anim(src, b.skeleton)
+    dofs = clip.evaluate(np.arange(1, 13) / 24.0)
+    return write_usd_skel(out_dir / "blender_authored.usdc", b.skeleton, b.skin, animation=dofs, fps=24.0, start=1)
 
 
 def _body_instancer(path: Path) -> Path:
