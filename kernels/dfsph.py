@@ -18,17 +18,17 @@ sum_b psi_b k_i grad W_ib]``: the symmetric pressure form with
 
 import warp as wp
 
-from .sph_common import Periodic, min_image, spiky_grad
+from .sph_common import Periodic, kernel_grad, min_image
 
 wp.set_module_options({"enable_backward": False})
 
 
 @wp.func
-def grad_w(d: wp.vec3, r2: float, h: float):
+def grad_w(d: wp.vec3, r2: float, h: float, kind: int):
     """The pressure kernel's gradient with respect to x_i for ``d = x_i - x_j``: spiky
     (Müller 2003 eq. 21), whose gradient stays strong at short range (poly6's
     vanishes there, and particles tunnelled through one-layer boundaries)."""
-    return spiky_grad(d, wp.sqrt(r2), h)
+    return kernel_grad(d, wp.sqrt(r2), h, kind)
 
 
 @wp.kernel
@@ -40,31 +40,36 @@ def dfsph_factor(
     alive: wp.array(dtype=wp.int32),
     bgrid: wp.uint64,
     xb: wp.array(dtype=wp.vec3),
+    vb: wp.array(dtype=wp.vec3),
     psi: wp.array(dtype=float),
     use_boundary: int,
     h: float,
     floor: float,
     per: Periodic,
+    kind: int,
     denom: wp.array(dtype=float),
     gb: wp.array(dtype=wp.vec3),
+    gvb: wp.array(dtype=float),
 ):
     """``D_i`` (see the module docstring), at least ``floor``: a particle with few
     neighbours (a splash) would otherwise get an unbounded correction. Also
     ``gb_i = sum_b psi_b grad W_ib``: positions stay fixed through both solves, so
-    the iterations reuse it instead of querying the boundary grid again."""
+    the iterations reuse it instead of querying the boundary grid again, with
+    ``gvb_i = sum_b psi_b v_b . grad W_ib`` for moving boundary particles."""
     i = wp.tid()
     if alive[i] == 0:
         return
     xi = x[i]
     g = wp.vec3(0.0)
     gbi = wp.vec3(0.0)
+    gv = float(0.0)
     sq = float(0.0)
     c = int(0)
     c_end = count[i]
     while c < c_end:
         j = nbr[i, c]
         d = min_image(xi - x[j], per)
-        gj = mass[j] * grad_w(d, wp.length_sq(d), h)
+        gj = mass[j] * grad_w(d, wp.length_sq(d), h, kind)
         g += gj
         sq += wp.dot(gj, gj)
         c += 1
@@ -73,9 +78,12 @@ def dfsph_factor(
         b = int(0)
         while wp.hash_grid_query_next(q, b):
             d = xi - xb[b]
-            gbi += psi[b] * grad_w(d, wp.length_sq(d), h)
+            gw = psi[b] * grad_w(d, wp.length_sq(d), h, kind)
+            gbi += gw
+            gv += wp.dot(vb[b], gw)
     g += gbi
     gb[i] = gbi
+    gvb[i] = gv
     denom[i] = wp.max(wp.dot(g, g) + sq, floor)
 
 
@@ -88,6 +96,7 @@ def dfsph_source(
     mass: wp.array(dtype=float),
     alive: wp.array(dtype=wp.int32),
     gb: wp.array(dtype=wp.vec3),
+    gvb: wp.array(dtype=float),
     rho: wp.array(dtype=float),
     denom: wp.array(dtype=float),
     h: float,
@@ -96,13 +105,14 @@ def dfsph_source(
     density_mode: int,
     min_neighbors: int,
     per: Periodic,
+    kind: int,
     k: wp.array(dtype=float),
     err_sum: wp.array(dtype=float),
     slot: int,
     done: wp.array(dtype=wp.int32),
 ):
-    """``drho/dt_i = sum_j m_j (v_i - v_j) . grad W_ij + v_i . gb_i`` (the boundary term
-    ``sum_b psi_b v_i . grad W_ib`` with ``gb`` from :func:`dfsph_factor`).
+    """``drho/dt_i = sum_j m_j (v_i - v_j) . grad W_ij + v_i . gb_i - gvb_i`` (the boundary
+    term ``sum_b psi_b (v_i - v_b) . grad W_ib`` with ``gb``, ``gvb`` from :func:`dfsph_factor`).
 
     Divergence mode: ``s = max(drho/dt, 0)`` (0 for particles with fewer than
     ``min_neighbors`` neighbours, at the free surface) and ``k = s / (dt D)``.
@@ -123,9 +133,9 @@ def dfsph_source(
     while c < c_end:
         j = nbr[i, c]
         d = min_image(xi - x[j], per)
-        s += mass[j] * wp.dot(vi - v[j], grad_w(d, wp.length_sq(d), h))
+        s += mass[j] * wp.dot(vi - v[j], grad_w(d, wp.length_sq(d), h, kind))
         c += 1
-    s += wp.dot(vi, gb[i])
+    s += wp.dot(vi, gb[i]) - gvb[i]
     if density_mode != 0:
         e = wp.max(rho[i] + dt * s - rho0, 0.0)
         k[i] = 0.5 * e / (dt * dt * denom[i])
@@ -150,6 +160,7 @@ def dfsph_correct(
     h: float,
     dt: float,
     per: Periodic,
+    kind: int,
     v: wp.array(dtype=wp.vec3),
     k_total: wp.array(dtype=float),
     done: wp.array(dtype=wp.int32),
@@ -167,7 +178,7 @@ def dfsph_correct(
     while c < c_end:
         j = nbr[i, c]
         d = min_image(xi - x[j], per)
-        acc += (mass[j] * (ki + k[j])) * grad_w(d, wp.length_sq(d), h)
+        acc += (mass[j] * (ki + k[j])) * grad_w(d, wp.length_sq(d), h, kind)
         c += 1
     v[i] = v[i] - dt * (acc + ki * gb[i])
     k_total[i] = k_total[i] + ki
@@ -202,13 +213,20 @@ def force_from_velocity(
 
 
 @wp.kernel
-def pressure_from_k(rho: wp.array(dtype=float), k_density: wp.array(dtype=float), p: wp.array(dtype=float)):
-    """``p = rho^2 sum k`` over the constant-density solve (k is p / rho^2 in the symmetric
-    pressure form). The divergence solve's k is left out, as SPlisHSPlasH does: it
-    corrects only positive divergence, so it rectifies velocity noise, and adding it
-    read a resting column's pressure gradient about 6% high (measured)."""
+def pressure_from_k(
+    rho: wp.array(dtype=float),
+    k_density: wp.array(dtype=float),
+    k_div: wp.array(dtype=float),
+    div_weight: float,
+    p: wp.array(dtype=float),
+):
+    """``p = rho^2 (sum k_density + div_weight sum k_div)`` (k is p / rho^2 in the symmetric
+    pressure form): the pressure whose force the step applied. With Akinci boundaries that
+    hold (``psi_b = rho0 / sum W``), a resting column's density solve alone reads the
+    hydrostatic gradient 13% low and both solves 3% low (measured, cubic spline, 2 s):
+    the divergence solve carries part of the weight, so both count (div_weight = 1)."""
     i = wp.tid()
-    p[i] = rho[i] * rho[i] * k_density[i]
+    p[i] = rho[i] * rho[i] * (k_density[i] + div_weight * k_div[i])
 
 
 @wp.kernel

@@ -2,7 +2,7 @@
 
 import warp as wp
 
-from .sph_common import Periodic, boundary_density_sum, density_sum, min_image, spiky_grad
+from .sph_common import Periodic, boundary_density_sum, density_sum, kernel_grad, min_image
 
 wp.set_module_options({"enable_backward": False})
 
@@ -49,6 +49,7 @@ def pcisph_correct(
     per: Periodic,
     slot: int,
     done: wp.array(dtype=wp.int32),
+    kind: int,
 ):
     """Predicted density (fluid and boundary), its compression ``max(rho* - rho0, 0)`` and the
     pressure update ``p += delta * err`` (Solenthaler & Pajarola 2009, eq. 8)."""
@@ -56,9 +57,9 @@ def pcisph_correct(
     if alive[i] == 0 or done[0] != 0:
         return
     xi = xp[i]
-    s = density_sum(i, xi, nbr, count, xp, mass, h, per)
+    s = density_sum(i, xi, nbr, count, xp, mass, h, per, kind)
     if use_boundary != 0:
-        s += boundary_density_sum(bgrid, xb, psi, xi, h)
+        s += boundary_density_sum(bgrid, xb, psi, xi, h, kind)
     rho[i] = s
     e = wp.max(s - rho0, 0.0)
     p[i] = p[i] + delta * e
@@ -82,9 +83,10 @@ def pcisph_pressure_force(
     fp: wp.array(dtype=wp.vec3),
     per: Periodic,
     done: wp.array(dtype=wp.int32),
+    kind: int,
 ):
     """``f_p,i = -m_i [sum_j m_j (p_i + p_j) / rho0^2 grad W + sum_b psi_b p_i / rho0^2 grad W]``
-    at the predicted positions (spiky gradient)."""
+    at the predicted positions (the fluid's pressure kernel)."""
     i = wp.tid()
     if alive[i] == 0 or done[0] != 0:
         return
@@ -99,14 +101,14 @@ def pcisph_pressure_force(
         d = min_image(xi - xp[j], per)
         r2 = wp.length_sq(d)
         if r2 < h2 and r2 > 1.0e-24:
-            acc = acc - (mass[j] * (pi + p[j] / (rho0 * rho0))) * spiky_grad(d, wp.sqrt(r2), h)
+            acc = acc - (mass[j] * (pi + p[j] / (rho0 * rho0))) * kernel_grad(d, wp.sqrt(r2), h, kind)
         c += 1
     if use_boundary != 0:
         q = wp.hash_grid_query(bgrid, xi, h)
         b = int(0)
         while wp.hash_grid_query_next(q, b):
             d = xi - xb[b]
-            acc = acc - (psi[b] * pi) * spiky_grad(d, wp.length(d), h)
+            acc = acc - (psi[b] * pi) * kernel_grad(d, wp.length(d), h, kind)
     fp[i] = mass[i] * acc
 
 

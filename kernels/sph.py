@@ -4,7 +4,16 @@ all over the Verlet lists of :mod:`warpanim.kernels.neighbors`."""
 
 import warp as wp
 
-from .sph_common import PI, Periodic, boundary_density_sum, cohesion_spline, density_sum, min_image, poly6, spiky_grad
+from .sph_common import (
+    PI,
+    Periodic,
+    boundary_density_sum,
+    cohesion_spline,
+    density_sum,
+    kernel_grad,
+    kernel_w,
+    min_image,
+)
 
 wp.set_module_options({"enable_backward": False})
 
@@ -19,9 +28,10 @@ def splat_field(
     h: float,
     origin: wp.vec3,
     spacing: float,
+    kind: int,
     field: wp.array3d(dtype=float),
 ):
-    """The SPH colour field ``c(x) = sum_j m_j / rho_j W_poly6(x - x_j)`` at each grid node
+    """The SPH colour field ``c(x) = sum_j m_j / rho_j W(x - x_j)`` (the fluid's kernel) at each grid node
     (about 1 inside the fluid, 0 outside; the surface is its 0.5 level)."""
     a, b, c = wp.tid()
     pos = origin + wp.vec3(float(a), float(b), float(c)) * spacing
@@ -30,7 +40,7 @@ def splat_field(
     j = int(0)
     while wp.hash_grid_query_next(q, j):
         if alive[j] != 0:
-            s += mass[j] / rho[j] * poly6(wp.length_sq(pos - x[j]), h)
+            s += mass[j] / rho[j] * kernel_w(wp.length_sq(pos - x[j]), h, kind)
     field[a, b, c] = s
 
 
@@ -48,14 +58,15 @@ def density_pressure_list(
     p: wp.array(dtype=float),
     p_over_rho2: wp.array(dtype=float),
     per: Periodic,
+    kind: int,
 ):
-    """``rho_i = sum_j m_j W_poly6`` over the Verlet list (self term added explicitly) and the
+    """``rho_i = sum_j m_j W`` over the Verlet list (self term added explicitly) and the
     Tait pressure ``B ((rho/rho0)^7 - 1)``, clamped at 0 (no tension at the free surface);
     also ``p / rho^2`` for the force pass."""
     i = wp.tid()
     if alive[i] == 0:
         return
-    s = density_sum(i, x[i], nbr, count, x, mass, h, per)
+    s = density_sum(i, x[i], nbr, count, x, mass, h, per, kind)
     rho[i] = s
     r = s / rho0
     r2 = r * r
@@ -81,8 +92,10 @@ def pressure_viscosity_list(
     per: Periodic,
     cohesion: float,
     rho0: float,
+    kind: int,
 ):
-    """Symmetric pressure force ``-m_i sum_j m_j (p_i/rho_i^2 + p_j/rho_j^2) grad W_spiky``,
+    """Symmetric pressure force ``-m_i sum_j m_j (p_i/rho_i^2 + p_j/rho_j^2) grad W`` (the fluid's
+    pressure kernel: spiky, cubic or Wendland),
     Laplacian viscosity ``mu m_i sum_j m_j (v_j - v_i) / (rho_i rho_j) lap W_visc``
     (Müller 2003 eqs. 10 and 14, momentum-conserving forms) and Monaghan's artificial
     viscosity for approaching pairs, ``Pi_ij = -nu (v_ij . x_ij) / (|x_ij|^2 + 0.01 h^2)``
@@ -116,7 +129,7 @@ def pressure_viscosity_list(
             if vx < 0.0:
                 pij = pij - 2.0 * alpha_ch / (rhoi + rhoj) * vx / (r2 + 0.01 * h2)
             mj = mass[j]
-            acc = acc - (mj * pij * kg * hr * hr / r) * d - (mu * mj * (-kg) * hr / (rhoi * rhoj)) * vij
+            acc = acc - (mj * pij) * kernel_grad(d, r, h, kind) - (mu * mj * (-kg) * hr / (rhoi * rhoj)) * vij
             if cohesion > 0.0:  # surface tension: -gamma m_i m_j K_ij C(r) r_hat (Akinci 2013 eqs. 1, 4)
                 acc = acc - (cohesion * mj * 2.0 * rho0 / (rhoi + rhoj) * cohesion_spline(r, h) / r) * d
         c += 1
@@ -124,7 +137,9 @@ def pressure_viscosity_list(
 
 
 @wp.kernel
-def boundary_volume(grid: wp.uint64, xb: wp.array(dtype=wp.vec3), h: float, scale: float, psi: wp.array(dtype=float)):
+def boundary_volume(
+    grid: wp.uint64, xb: wp.array(dtype=wp.vec3), h: float, scale: float, kind: int, psi: wp.array(dtype=float)
+):
     """``psi_b = scale / sum_k W(x_b - x_k)`` over boundary neighbours k (Akinci 2012 eq. 4 with
     ``scale = gamma rho0``): a boundary particle's rest mass, corrected for uneven sampling."""
     b = wp.tid()
@@ -132,7 +147,7 @@ def boundary_volume(grid: wp.uint64, xb: wp.array(dtype=wp.vec3), h: float, scal
     q = wp.hash_grid_query(grid, xb[b], h)
     k = int(0)
     while wp.hash_grid_query_next(q, k):
-        s += poly6(wp.length_sq(xb[b] - xb[k]), h)
+        s += kernel_w(wp.length_sq(xb[b] - xb[k]), h, kind)
     psi[b] = scale / s
 
 
@@ -146,6 +161,7 @@ def boundary_density(
     h: float,
     rho0: float,
     stiffness: float,
+    kind: int,
     rho: wp.array(dtype=float),
     p: wp.array(dtype=float),
     p_over_rho2: wp.array(dtype=float),
@@ -154,7 +170,7 @@ def boundary_density(
     i = wp.tid()
     if alive[i] == 0:
         return
-    s = rho[i] + boundary_density_sum(grid, xb, psi, x[i], h)
+    s = rho[i] + boundary_density_sum(grid, xb, psi, x[i], h, kind)
     rho[i] = s
     r = s / rho0
     r2 = r * r
@@ -167,25 +183,47 @@ def boundary_density(
 def boundary_pressure(
     grid: wp.uint64,
     xb: wp.array(dtype=wp.vec3),
+    vb: wp.array(dtype=wp.vec3),
     psi: wp.array(dtype=float),
     x: wp.array(dtype=wp.vec3),
+    v: wp.array(dtype=wp.vec3),
     mass: wp.array(dtype=float),
     alive: wp.array(dtype=wp.int32),
+    rho: wp.array(dtype=float),
     p_over_rho2: wp.array(dtype=float),
     h: float,
+    nu_b: float,
+    kind: int,
     f: wp.array(dtype=wp.vec3),
 ):
-    """``f_i -= m_i sum_b psi_b (p_i / rho_i^2) grad W_spiky(x_i - x_b)`` (Akinci 2012 eq. 10)."""
+    """Akinci 2012's boundary forces on fluid particle i (SPlisHSPlasH's
+    ``computePressureAccels`` and ``ViscosityStandard``):
+
+    - pressure (eq. 10, the fluid's own pressure mirrored onto the wall):
+      ``f_i -= m_i sum_b psi_b (p_i / rho_i^2) grad W_ib``;
+    - friction: ``f_i += m_i 10 nu_b sum_b (psi_b / rho_i) (v_ib . x_ib) / (|x_ib|^2 + 0.01 h^2) grad W_ib``
+      with ``v_ib = v_i - v_b`` (nu_b kinematic, m^2/s; 10 = 2 (dim + 2)).
+    """
     i = wp.tid()
     if alive[i] == 0:
         return
     xi = x[i]
+    vi = v[i]
+    pi = p_over_rho2[i]
+    inv_rho = 1.0 / rho[i]
+    h2 = h * h
     acc = wp.vec3(0.0)
     q = wp.hash_grid_query(grid, xi, h)
     b = int(0)
     while wp.hash_grid_query_next(q, b):
         d = xi - xb[b]
-        acc = acc - (psi[b] * p_over_rho2[i]) * spiky_grad(d, wp.length(d), h)
+        r2 = wp.length_sq(d)
+        if r2 < h2:
+            g = kernel_grad(d, wp.sqrt(r2), h, kind)
+            coef = -psi[b] * pi
+            if nu_b > 0.0:
+                coef += 10.0 * nu_b * psi[b] * inv_rho * wp.dot(vi - vb[b], d) / (r2 + 0.01 * h2)
+            acc = acc + coef * g
     f[i] = f[i] + mass[i] * acc
 
 
@@ -202,6 +240,7 @@ def xsph_velocity(
     h: float,
     eps: float,
     per: Periodic,
+    kind: int,
     v_out: wp.array(dtype=wp.vec3),
 ):
     """``v_i + eps sum_j 2 m_j / (rho_i + rho_j) (v_j - v_i) W_poly6(x_ij)`` into ``v_out``
@@ -223,7 +262,7 @@ def xsph_velocity(
         j = nbr[i, c]
         r2 = wp.length_sq(min_image(xi - x[j], per))
         if r2 < h2:
-            acc += (2.0 * mass[j] / (rhoi + rho[j]) * poly6(r2, h)) * (v[j] - vi)
+            acc += (2.0 * mass[j] / (rhoi + rho[j]) * kernel_w(r2, h, kind)) * (v[j] - vi)
         c += 1
     v_out[i] = vi + eps * acc
 

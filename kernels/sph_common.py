@@ -8,6 +8,19 @@ With support radius h and r = |x_i - x_j| <= h:
   (of ``W = 15 / (pi h^6) (h - r)^3``)
 - viscosity Laplacian (eq. 22): ``lap W = 45 / (pi h^6) (h - r)``
   (of ``W = 15 / (2 pi h^3) (-r^3 / (2 h^3) + r^2 / h^2 + h / (2 r) - 1)``)
+
+and the kernels SPlisHSPlasH uses (Koschier et al. 2019, "Smoothed Particle
+Hydrodynamics Techniques for the Physics Based Simulation of Fluids and Solids",
+sec. 2; SPlisHSPlasH's ``SPHKernels.h``), with ``q = r / h``:
+
+- cubic spline (its default): ``W = 8 / (pi h^3) (6 q^3 - 6 q^2 + 1)`` for q <= 1/2,
+  ``16 / (pi h^3) (1 - q)^3`` for 1/2 < q <= 1
+- Wendland C2: ``W = 21 / (2 pi h^3) (1 - q)^4 (1 + 4 q)``
+
+A fluid picks its kernel pair by ``kind``: :data:`MULLER` (0: poly6 for W, spiky
+for grad W), :data:`CUBIC` (1) or :data:`WENDLAND` (2), where W and grad W are the
+same kernel's (Akinci 2012's boundary force needs a gradient that keeps pushing
+close in, which all three have; poly6's own gradient does not).
 """
 
 import warp as wp
@@ -15,6 +28,9 @@ import warp as wp
 wp.set_module_options({"enable_backward": False})
 
 PI = 3.141592653589793
+MULLER = wp.constant(0)
+CUBIC = wp.constant(1)
+WENDLAND = wp.constant(2)
 
 
 @wp.func
@@ -33,6 +49,76 @@ def spiky_grad(d: wp.vec3, r: float, h: float):
         return wp.vec3(0.0)
     q = h - r
     return (-45.0 / (PI * h * h * h * h * h * h) * q * q / r) * d
+
+
+@wp.func
+def cubic(r2: float, h: float):
+    """The cubic spline (SPlisHSPlasH's CubicKernel) at squared distance r2 (1/m^3)."""
+    r = wp.sqrt(r2)
+    q = r / h
+    if q >= 1.0:
+        return 0.0
+    k = 8.0 / (PI * h * h * h)
+    if q <= 0.5:
+        return k * (6.0 * q * q * q - 6.0 * q * q + 1.0)
+    a = 1.0 - q
+    return 2.0 * k * a * a * a
+
+
+@wp.func
+def cubic_grad(d: wp.vec3, r: float, h: float):
+    """Gradient of :func:`cubic` w.r.t. x_i for ``d = x_i - x_j`` (1/m^4)."""
+    q = r / h
+    if q >= 1.0 or r <= 1.0e-12:
+        return wp.vec3(0.0)
+    l = 48.0 / (PI * h * h * h)
+    g = float(0.0)
+    if q <= 0.5:
+        g = l * q * (3.0 * q - 2.0)
+    else:
+        a = 1.0 - q
+        g = -l * a * a
+    return (g / (r * h)) * d
+
+
+@wp.func
+def wendland(r2: float, h: float):
+    """Wendland C2 in 3D (1/m^3)."""
+    q = wp.sqrt(r2) / h
+    if q >= 1.0:
+        return 0.0
+    a = 1.0 - q
+    return 21.0 / (2.0 * PI * h * h * h) * a * a * a * a * (1.0 + 4.0 * q)
+
+
+@wp.func
+def wendland_grad(d: wp.vec3, r: float, h: float):
+    """Gradient of :func:`wendland` w.r.t. x_i: ``-210 / (pi h^4) q (1 - q)^3 r_hat``."""
+    q = r / h
+    if q >= 1.0 or r <= 1.0e-12:
+        return wp.vec3(0.0)
+    a = 1.0 - q
+    return (-210.0 / (PI * h * h * h * h) * q * a * a * a / r) * d
+
+
+@wp.func
+def kernel_w(r2: float, h: float, kind: int):
+    """The density kernel W of ``kind`` (poly6, cubic spline or Wendland C2)."""
+    if kind == CUBIC:
+        return cubic(r2, h)
+    if kind == WENDLAND:
+        return wendland(r2, h)
+    return poly6(r2, h)
+
+
+@wp.func
+def kernel_grad(d: wp.vec3, r: float, h: float, kind: int):
+    """The pressure kernel's gradient of ``kind`` (spiky, cubic spline or Wendland C2)."""
+    if kind == CUBIC:
+        return cubic_grad(d, r, h)
+    if kind == WENDLAND:
+        return wendland_grad(d, r, h)
+    return spiky_grad(d, r, h)
 
 
 @wp.func
@@ -105,6 +191,16 @@ def kernel_samples(
     lap[i] = visc_lap(r[i], h)
 
 
+@wp.kernel
+def kernel_pair_samples(
+    p: wp.array(dtype=wp.vec3), h: float, kind: int, w: wp.array(dtype=float), g: wp.array(dtype=wp.vec3)
+):
+    """W and grad W of ``kind`` at the offsets p (for tests: normalisation, finite differences)."""
+    i = wp.tid()
+    w[i] = kernel_w(wp.length_sq(p[i]), h, kind)
+    g[i] = kernel_grad(p[i], wp.length(p[i]), h, kind)
+
+
 @wp.func
 def density_sum(
     i: int,
@@ -115,30 +211,31 @@ def density_sum(
     mass: wp.array(dtype=float),
     h: float,
     per: Periodic,
+    kind: int,
 ):
-    """``sum_j m_j W_poly6(x_i - x_j)`` over i's Verlet list with the self term (Müller 2003
+    """``sum_j m_j W(x_i - x_j)`` over i's Verlet list with the self term (Müller 2003
     eq. 3): the one density sum every solver uses, at the positions ``x``."""
     h2 = h * h
-    s = mass[i] * poly6(0.0, h)
+    s = mass[i] * kernel_w(0.0, h, kind)
     c = int(0)
     c_end = count[i]
     while c < c_end:
         j = nbr[i, c]
         r2 = wp.length_sq(min_image(xi - x[j], per))
         if r2 < h2:
-            s += mass[j] * poly6(r2, h)
+            s += mass[j] * kernel_w(r2, h, kind)
         c += 1
     return s
 
 
 @wp.func
 def boundary_density_sum(
-    bgrid: wp.uint64, xb: wp.array(dtype=wp.vec3), psi: wp.array(dtype=float), xi: wp.vec3, h: float
+    bgrid: wp.uint64, xb: wp.array(dtype=wp.vec3), psi: wp.array(dtype=float), xi: wp.vec3, h: float, kind: int
 ):
-    """``sum_b psi_b W_poly6(x_i - x_b)`` over boundary particles (Akinci 2012 eq. 6)."""
+    """``sum_b psi_b W(x_i - x_b)`` over boundary particles (Akinci 2012 eq. 6)."""
     s = float(0.0)
     q = wp.hash_grid_query(bgrid, xi, h)
     b = int(0)
     while wp.hash_grid_query_next(q, b):
-        s += psi[b] * poly6(wp.length_sq(xi - xb[b]), h)
+        s += psi[b] * kernel_w(wp.length_sq(xi - xb[b]), h, kind)
     return s

@@ -237,21 +237,21 @@ def test_bad_sph_input_is_refused_or_warned():
     assert calibrated_mass(0.05, 0.1, 1000.0) > 0
 
 
-def test_calibrated_boundary_particles_give_rest_density_next_to_walls():
-    from warpanim.sim.sph import box_boundary
+def test_akinci_boundary_particles_give_rest_density_next_to_walls():
+    # (was: a gamma calibrated below 1 for walls at d/2, which then needed a contact guard;
+    # now Akinci's psi_b = rho0 / sum W with the walls at boundary_gap, where the fluid rests)
+    from warpanim.sim.sph import fluid_box_boundary
 
     d, W = 0.04, 0.32
     x = lattice((0, 0, 0), (W, 0.4, W), d)
-    s, fluid = make_fluid(
-        x, d, boundary=box_boundary((0, 0, 0), (W, 1.0, W), d / 2), boundary_spacing=d / 2, device="cpu"
-    )
+    s, fluid = make_fluid(x, d, boundary=fluid_box_boundary((0, 0, 0), (W, 1.0, W), d)[0], device="cpu")
     fluid.update_density(s.model, s.state)
     r = fluid.rho.numpy()
     y = x[:, 1]
     floor = (y < 0.03) & (np.abs(x[:, 0] - W / 2) < 0.1) & (np.abs(x[:, 2] - W / 2) < 0.1)
     wall = (x[:, 0] < 0.03) & (y > 0.1) & (y < 0.3) & (np.abs(x[:, 2] - W / 2) < 0.1)
     assert abs(np.median(r[floor]) / 1000 - 1) < 0.01 and abs(np.median(r[wall]) / 1000 - 1) < 0.01
-    assert 0.1 < fluid.gamma < 1.0  # a single Akinci layer at gamma = 1 would overshoot
+    assert fluid.gamma == 1.0  # uncalibrated Akinci volumes
 
 
 def test_boundary_particles_and_the_contact_guard_keep_the_fluid_out_of_an_obstacle_mesh():
@@ -283,80 +283,8 @@ def test_boundary_particles_and_the_contact_guard_keep_the_fluid_out_of_an_obsta
     assert p.min() >= 0.0 and p[:, 0].max() <= 0.6 and p[:, 2].max() <= 0.32
 
 
-COLUMN_D, COLUMN_H, COLUMN_W, COLUMN_DT = 0.04, 0.6, 0.32, 2e-3
-
-
-def _resting_column(solver):
-    """A 0.32 x 0.6 x 0.32 m water column in a walled box (boundary particles plus a Box
-    guard) for an incompressible ``solver`` class; returns ``(system, fluid)``."""
-    from warpanim.sim.sph import box_boundary
-
-    d, W = COLUMN_D, COLUMN_W
-    x = lattice((0, 0, 0), (W, COLUMN_H, W), d)
-    s = wa.ParticleSystem(x, mass=calibrated_mass(d, 2 * d, 1000.0), radius=0.5 * d, device="cpu")
-    s.add_force(wa.Gravity())
-    fluid = s.set_solver(
-        solver(
-            2 * d,
-            d,
-            COLUMN_DT,
-            viscosity=1.0,
-            boundary=box_boundary((0, 0, 0), (W, 1.0, W), d / 2),
-            boundary_spacing=d / 2,
-        )
-    )
-    s.add_constraint(wa.Box((0, 0, 0), (W, 2.0, W), friction=0.0))
-    return s, fluid
-
-
-def _pressure_fit(s, fluid):
-    """``(dp/dy, intercept)`` of the pressure over the column's core (Pa/m, Pa)."""
-    W = COLUMN_W
-    y, xz = s.positions()[:, 1], s.positions()[:, [0, 2]]
-    core = (np.abs(xz[:, 0] - W / 2) < 0.09) & (np.abs(xz[:, 1] - W / 2) < 0.09) & (y > 0.1) & (y < 0.45)
-    return np.linalg.lstsq(
-        np.stack([y[core], np.ones(core.sum())], 1), fluid.p.numpy()[core].astype(np.float64), rcond=None
-    )[0]
-
-
-def test_pcisph_resting_column_reaches_hydrostatic_pressure_with_density_error_below_tolerance():
-    from warpanim.sim.pcisph import PCISPHFluid
-
-    d, dt = COLUMN_D, COLUMN_DT
-    s, fluid = _resting_column(PCISPHFluid)
-    fits = []
-    for frame in range(50):
-        s.advance(10 * dt, 10)
-        assert fluid.density_error <= fluid.tolerance or fluid.iterations == fluid.max_iterations
-        if frame >= 40:  # a step's pressure depends on whether it took 3 or 4 passes: average the last 10
-            fits.append(_pressure_fit(s, fluid))
-    assert fluid.density_error < 1e-3  # average density error below 0.1%
-    y = s.positions()[:, 1]
-    slope, intercept = np.mean(fits, axis=0)
-    assert slope / (-1000.0 * 9.81) == pytest.approx(1.0, abs=0.05)  # dp/dy = -rho0 g: p = rho0 g depth
-    surface = -intercept / slope
-    height = len(y) * d**3 / COLUMN_W**2  # the column's volume over its base: where the surface must be
-    assert abs(surface - height) < 0.5 * d  # p vanishes at the free surface
-    assert np.abs(s.velocities()).max() < 0.3  # at rest
-
-
-def test_dfsph_resting_column_reaches_hydrostatic_pressure_with_density_error_below_tolerance():
-    from warpanim.sim.dfsph import DFSPHFluid
-
-    d = COLUMN_D
-    s, fluid = _resting_column(DFSPHFluid)
-    fits = []
-    steps = 1000
-    for k in range(steps):
-        s.step(COLUMN_DT)
-        assert fluid.density_error <= fluid.tolerance or fluid.iterations == fluid.max_iterations
-        if k >= steps // 2:  # DFSPH's per-step pressure is noisy: fit the second second's average
-            fits.append(_pressure_fit(s, fluid))
-    slope, intercept = np.mean(fits, axis=0)
-    assert slope / (-1000.0 * 9.81) == pytest.approx(1.0, abs=0.05)  # dp/dy = -rho0 g
-    assert abs(-intercept / slope - (s.positions()[:, 1].max() + 0.5 * d)) < 0.5 * d  # p vanishes at the surface
-    assert fluid.density_error < 1e-3 and fluid.divergence_error < 1e-3
-    assert np.abs(s.velocities()).max() < 0.3
+# The resting columns of PCISPH and DFSPH (which stood on boundary particles plus a Box guard)
+# moved to tests/sim/test_sph_boundary.py, where they stand on boundary particles alone.
 
 
 def test_pcisph_delta_is_positive_and_scales_with_one_over_dt_squared():

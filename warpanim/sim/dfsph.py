@@ -32,30 +32,25 @@ break with h = 2d it takes steps up to about ``0.3 d / v_max`` (1.5-2x PCISPH's)
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import warp as wp
 
 from ..kernels import dfsph as K
 from ..kernels import sph as SK
 from ..validate import check_scalar
+from . import sph_kernels as KS
 from .sph import SPHFluid, calibrated_mass
 
 
-def lattice_denominator(spacing: float, h: float, rho0: float) -> float:
-    """``sum_j |m grad W_ij|^2`` (spiky gradient) for a particle with a full lattice
+def lattice_denominator(spacing: float, h: float, rho0: float, kernel: str = "muller") -> float:
+    """``sum_j |m grad W_ij|^2`` (the fluid's pressure kernel) for a particle with a full lattice
     neighbourhood, where the other term of D, ``|sum_j m grad W_ij|^2``, is 0: DFSPH's D
     for an interior particle."""
-    m = calibrated_mass(spacing, h, rho0)
-    r = int(math.ceil(h / spacing))
-    o = np.arange(-r, r + 1) * spacing
-    X, Y, Z = np.meshgrid(o, o, o, indexing="ij")
-    d = np.stack([X.ravel(), Y.ravel(), Z.ravel()], 1)
-    r2 = (d * d).sum(1)
-    keep = (r2 > 0) & (r2 < h * h)
-    rr = np.sqrt(r2[keep])
-    g = (-45.0 / (math.pi * h**6) * (h - rr) ** 2 / rr)[:, None] * d[keep]  # spiky gradient
+    m = calibrated_mass(spacing, h, rho0, kernel)
+    d = KS.lattice_offsets(spacing, h)
+    rr = np.linalg.norm(d, axis=1)
+    keep = rr > 0
+    g = (KS.dw(kernel, rr[keep], h) / rr[keep])[:, None] * d[keep]
     return float(((m * g) ** 2).sum())
 
 
@@ -90,6 +85,8 @@ class DFSPHFluid(SPHFluid):
         boundary=None,
         boundary_spacing: float | None = None,
         periodic=None,
+        kernel: str = "muller",
+        boundary_viscosity: float = 0.0,
     ):
         super().__init__(
             h,
@@ -101,19 +98,22 @@ class DFSPHFluid(SPHFluid):
             boundary=boundary,
             boundary_spacing=boundary_spacing,
             periodic=periodic,
+            kernel=kernel,
+            boundary_viscosity=boundary_viscosity,
         )
         self.dt = check_scalar("dt", dt, positive=True)
         self.tolerance = check_scalar("tolerance", tolerance, positive=True)
         self.divergence_tolerance = check_scalar("divergence_tolerance", divergence_tolerance, positive=True)
         self.max_iterations, self.min_iterations = int(max_iterations), int(min_iterations)
         self.warm_start = bool(warm_start)
-        self.floor = 0.5 * lattice_denominator(spacing, h, rho0)  # D never below half an interior particle's
+        self.floor = 0.5 * lattice_denominator(spacing, h, rho0, kernel)  # D never below half an interior particle's
 
     def max_step(self) -> float:
         """The step this solver was built for (s)."""
         return self.dt
 
     check_every = 4  # passes between host looks at the convergence flag (uncaptured)
+    divergence_in_pressure = 1.0  # weight of the divergence solve's k in the reported p
 
     def bind(self, model, state) -> None:
         super().bind(model, state)
@@ -126,6 +126,7 @@ class DFSPHFluid(SPHFluid):
         self.k_div = wp.zeros(n, dtype=float, device=dev)
         self.vs = wp.zeros(n, dtype=wp.vec3, device=dev)
         self.gb = wp.zeros(n, dtype=wp.vec3, device=dev)
+        self.gvb = wp.zeros(n, dtype=float, device=dev)
         self._err = wp.zeros(self.max_iterations + 1, dtype=float, device=dev)
         self._done = wp.zeros(1, dtype=wp.int32, device=dev)
         self._report = wp.zeros(4, dtype=float, device=dev)  # density (passes, error), divergence (passes, error)
@@ -166,6 +167,7 @@ class DFSPHFluid(SPHFluid):
                     model.mass,
                     state.alive,
                     self.gb,
+                    self.gvb,
                     self.rho,
                     self.denom,
                     self.h,
@@ -174,6 +176,7 @@ class DFSPHFluid(SPHFluid):
                     int(density_mode),
                     20,
                     self.periodic,
+                    self.kind,
                 ],
                 outputs=[self.k, self._err, slot, done],
                 device=dev,
@@ -195,6 +198,7 @@ class DFSPHFluid(SPHFluid):
                     self.h,
                     dt,
                     self.periodic,
+                    self.kind,
                 ],
                 outputs=[v, k_total, done],
                 device=dev,
@@ -231,6 +235,7 @@ class DFSPHFluid(SPHFluid):
         dev, n, dt = model.device, model.count, self.dt
         self.update_density(model, state)
         nbr, count = getattr(state, self._f_nbr), getattr(state, self._f_count)
+        bgrid, xb, psi, ub = self._boundary_args()
         wp.launch(
             K.dfsph_factor,
             n,
@@ -240,12 +245,17 @@ class DFSPHFluid(SPHFluid):
                 state.x,
                 model.mass,
                 state.alive,
-                *self._boundary_args(),
+                bgrid,
+                xb,
+                self.vb if ub else self._no_xb,
+                psi,
+                ub,
                 self.h,
                 self.floor,
                 self.periodic,
+                self.kind,
             ],
-            outputs=[self.denom, self.gb],
+            outputs=[self.denom, self.gb, self.gvb],
             device=dev,
         )
         self._count_live(model, state)
@@ -254,6 +264,8 @@ class DFSPHFluid(SPHFluid):
         # 3. non-pressure forces (state.f has the system's forces) and viscosity -> v*
         self.p_over_rho2.zero_()
         self._pair_forces(model, state)
+        if self.nu_b > 0.0:  # boundary friction (p_over_rho2 = 0: no boundary pressure here)
+            self.boundary_forces(model, state)
         wp.launch(K.predict_velocity, n, inputs=[state.v, state.f, model.inv_mass, dt], outputs=[self.vs], device=dev)
         # 4. constant density
         self._solve(
@@ -277,7 +289,11 @@ class DFSPHFluid(SPHFluid):
             device=dev,
         )
         wp.launch(
-            K.pressure_from_k, n, inputs=[self.rho, getattr(state, self._f_k_total)], outputs=[self.p], device=dev
+            K.pressure_from_k,
+            n,
+            inputs=[self.rho, getattr(state, self._f_k_total), self.k_div, self.divergence_in_pressure],
+            outputs=[self.p],
+            device=dev,
         )
         self.integrate(model, state, self.dt)
 

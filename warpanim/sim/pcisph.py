@@ -23,29 +23,27 @@ without them near-wall densities read low and the column sinks unnoticed.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import warp as wp
 
 from ..kernels import pcisph as KP
 from ..kernels import sph as K
 from ..validate import check_scalar
+from . import sph_kernels as KS
 from .sph import SPHFluid, calibrated_mass
 
 
-def pcisph_delta(spacing: float, h: float, rho0: float, dt: float) -> float:
-    """PCISPH's pressure-correction factor for a particle with a full lattice neighbourhood."""
-    m = calibrated_mass(spacing, h, rho0)
-    r = int(math.ceil(h / spacing))
-    o = np.arange(-r, r + 1) * spacing
-    X, Y, Z = np.meshgrid(o, o, o, indexing="ij")
-    d = np.stack([X.ravel(), Y.ravel(), Z.ravel()], 1)
+def pcisph_delta(spacing: float, h: float, rho0: float, dt: float, kernel: str = "muller") -> float:
+    """PCISPH's pressure-correction factor for a particle with a full lattice neighbourhood
+    (Solenthaler & Pajarola 2009 eq. 8), with the density kernel's and the pressure
+    kernel's gradients of ``kernel``."""
+    m = calibrated_mass(spacing, h, rho0, kernel)
+    d = KS.lattice_offsets(spacing, h)
     rr = np.linalg.norm(d, axis=1)
-    keep = (rr > 0) & (rr < h)
+    keep = rr > 0
     d, rr = d[keep], rr[keep]
-    g_p = (-45.0 / (math.pi * h**6) * (h - rr) ** 2 / rr)[:, None] * d
-    g_rho = (-945.0 / (32.0 * math.pi * h**9) * (h * h - rr * rr) ** 2)[:, None] * d
+    g_p = (KS.dw(kernel, rr, h) / rr)[:, None] * d
+    g_rho = (KS.dw_density(kernel, rr, h) / rr)[:, None] * d
     beta = 2.0 * (dt * m / rho0) ** 2
     return -1.0 / (beta * (-(g_rho.sum(0) @ g_p.sum(0)) - (g_rho * g_p).sum()))
 
@@ -76,6 +74,8 @@ class PCISPHFluid(SPHFluid):
         boundary_spacing: float | None = None,
         periodic=None,
         cohesion: float = 0.0,
+        kernel: str = "muller",
+        boundary_viscosity: float = 0.0,
     ):
         super().__init__(
             h,
@@ -88,11 +88,13 @@ class PCISPHFluid(SPHFluid):
             boundary_spacing=boundary_spacing,
             periodic=periodic,
             cohesion=cohesion,
+            kernel=kernel,
+            boundary_viscosity=boundary_viscosity,
         )
         self.dt = check_scalar("dt", dt, positive=True)
         self.tolerance = check_scalar("tolerance", tolerance, positive=True)
         self.max_iterations, self.min_iterations = int(max_iterations), int(min_iterations)
-        self.delta = pcisph_delta(spacing, h, rho0, self.dt)
+        self.delta = pcisph_delta(spacing, h, rho0, self.dt, kernel)
 
     def max_step(self) -> float:
         """The step this solver was built for (s)."""
@@ -126,6 +128,8 @@ class PCISPHFluid(SPHFluid):
         self.update_density(model, state)
         self.p_over_rho2.zero_()  # viscosity only: pressures come from the solve below
         self._pair_forces(model, state)
+        if self.nu_b > 0.0:  # boundary friction (p_over_rho2 = 0: no boundary pressure here)
+            self.boundary_forces(model, state)
         self._count_live(model, state)
         wp.copy(self.f_other, state.f)
         self.fp.zero_()
@@ -160,14 +164,14 @@ class PCISPHFluid(SPHFluid):
                     self.rho0,
                     self.delta,
                 ],
-                outputs=[self.rho, self.p, self._err, self.periodic, it, self._done],
+                outputs=[self.rho, self.p, self._err, self.periodic, it, self._done, self.kind],
                 device=dev,
             )
             wp.launch(
                 KP.pcisph_pressure_force,
                 n,
                 inputs=[nbr, count, self.xp, model.mass, state.alive, bgrid, xb, psi, ub, self.p, self.h, self.rho0],
-                outputs=[self.fp, self.periodic, self._done],
+                outputs=[self.fp, self.periodic, self._done, self.kind],
                 device=dev,
             )
             wp.launch(

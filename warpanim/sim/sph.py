@@ -30,6 +30,7 @@ from ..kernels import neighbors as KN
 from ..kernels import sph as K
 from ..kernels import sph_common as KC
 from ..validate import as_float_array, check_scalar, check_vec3
+from . import sph_kernels as KS
 from .core import Constraint
 from .integrators import SymplecticEuler
 
@@ -74,46 +75,58 @@ def mesh_boundary(points, triangles, spacing: float, seed: int = 0) -> np.ndarra
     return np.asarray(pts)
 
 
-def boundary_gamma(spacing: float, h: float, boundary_spacing: float) -> float:
-    """The factor gamma in ``psi_b = gamma rho0 V_b`` that puts a lattice particle ``spacing / 2``
-    from a flat, evenly sampled wall at exactly rho0.
+def boundary_gap(spacing: float, h: float, kernel: str = "muller", boundary_spacing: float | None = None) -> float:
+    """Distance (m) from a flat wall of Akinci boundary particles (``psi_b = rho0 / sum_k W_bk``)
+    at which a fluid lattice layer of ``spacing`` reads exactly rho0: where the fluid rests.
 
-    A single boundary layer with gamma = 1 (Akinci 2012) adds ``rho0 ((h^2 - z^2)/h^2)^4`` at
-    distance z with the poly6 kernel, which overshoots the missing half-space (by about 40%
-    at z = d/2, h = 2d); this is calibrated once, like the particle mass.
+    An Akinci layer stands in for a full fluid layer *at the wall* (its volume is normalised
+    by its own in-plane sum), so the fluid settles a little more than one spacing away
+    (1.10 d for the cubic spline at h = 2d, 1.16 d for poly6). Start the fluid there (put the
+    boundary ``boundary_gap - spacing / 2`` outside the fluid's lattice box, see
+    :func:`fluid_box_boundary`): a fluid started at d/2 reads 50% over rho0 at the wall and the
+    pressure solve launches it.
     """
-    W = lambda r2: np.where(r2 < h * h, 315.0 / (64.0 * math.pi * h**9) * (h * h - r2) ** 3, 0.0)  # noqa: E731
-    r = int(math.ceil(h / spacing)) + 1
-    o = np.arange(-r, r + 1) * spacing
-    X, Y, Z = np.meshgrid(o, o, o, indexing="ij")
-    z0 = 0.5 * spacing
-    fluid = (Y >= 0) * 1.0  # fluid lattice above the wall; the probe sits at height z0
-    m = 1.0 / W(X**2 + Y**2 + Z**2).sum()  # mass that gives rho0 = 1 in the interior
-    rho_f = m * (W(X**2 + Y**2 + Z**2) * fluid).sum()
-    rb = int(math.ceil(h / boundary_spacing)) + 1
-    ob = np.arange(-rb, rb + 1) * boundary_spacing
-    BX, BZ = np.meshgrid(ob, ob, indexing="ij")
-    vb = 1.0 / W(BX**2 + BZ**2).sum()  # V_b of a boundary particle in the plane
-    rho_b = vb * W(BX**2 + z0**2 + BZ**2).sum()
-    return float((1.0 - rho_f) / rho_b)
+    bs = boundary_spacing or 0.5 * spacing
+    fluid = KS.lattice_offsets(spacing, 2.0 * h)
+    m = 1.0 / KS.w(kernel, np.linalg.norm(KS.lattice_offsets(spacing, h), axis=1), h).sum()
+    rho_f = m * KS.w(kernel, np.linalg.norm(fluid[fluid[:, 1] >= -1e-9 * spacing], axis=1), h).sum()
+    n = int(math.ceil(h / bs)) + 1
+    o = np.arange(-n, n + 1) * bs
+    BX, BZ = np.meshgrid(o, o, indexing="ij")
+    r2 = BX**2 + BZ**2
+    vb = 1.0 / KS.w(kernel, np.sqrt(r2), h).sum()
+    lo, hi = 0.0, h
+    for _ in range(60):  # the wall's share falls monotonically with distance: bisect
+        z = 0.5 * (lo + hi)
+        if rho_f + vb * KS.w(kernel, np.sqrt(r2 + z * z), h).sum() > 1.0:
+            lo = z
+        else:
+            hi = z
+    return 0.5 * (lo + hi)
 
 
-def calibrated_mass(spacing: float, h: float, rho0: float) -> float:
-    """Mass that gives an interior lattice particle exactly ``rho0`` (poly6 sum over its neighbours)."""
-    r = int(math.ceil(h / spacing))
-    o = np.arange(-r, r + 1) * spacing
-    X, Y, Z = np.meshgrid(o, o, o, indexing="ij")
-    r2 = X**2 + Y**2 + Z**2
-    w = np.where(r2 < h * h, 315.0 / (64.0 * math.pi * h**9) * (h * h - r2) ** 3, 0.0)
-    return rho0 / w.sum()
+def fluid_box_boundary(lo, hi, spacing: float, h: float | None = None, kernel: str = "muller", open_top: bool = True):
+    """Boundary particles (spacing / 2 apart) for a box whose fluid lattice fills ``lo..hi``
+    (:func:`lattice` puts its first layer spacing / 2 inside): the walls sit
+    :func:`boundary_gap` from the outermost fluid layers, where the fluid rests.
+    Returns ``(points, wall_lo, wall_hi)``: the boundary and the walls' corners (m)."""
+    h = 2.0 * spacing if h is None else h
+    off = boundary_gap(spacing, h, kernel) - 0.5 * spacing
+    wlo, whi = np.asarray(lo, float) - off, np.asarray(hi, float) + off
+    return box_boundary(wlo, whi, 0.5 * spacing, open_top), wlo, whi
+
+
+def calibrated_mass(spacing: float, h: float, rho0: float, kernel: str = "muller") -> float:
+    """Mass (kg) that gives an interior lattice particle exactly ``rho0``: ``rho0 / sum_j W_ij``
+    over its lattice neighbours with the fluid's density kernel (for the cubic spline at
+    h = 2d this is ``d^3 rho0`` to 3e-5; poly6 and Wendland C2 sum 1% and 3% off)."""
+    d = KS.lattice_offsets(spacing, h)
+    return rho0 / KS.w(kernel, np.linalg.norm(d, axis=1), h).sum()
 
 
 def neighbor_count(spacing: float, h: float) -> int:
     """Neighbours (self included) of an interior lattice particle within h."""
-    r = int(math.ceil(h / spacing))
-    o = np.arange(-r, r + 1) * spacing
-    X, Y, Z = np.meshgrid(o, o, o, indexing="ij")
-    return int(((X**2 + Y**2 + Z**2) < h * h).sum())
+    return len(KS.lattice_offsets(spacing, h))
 
 
 class SPHFluid(SymplecticEuler):
@@ -158,8 +171,13 @@ class SPHFluid(SymplecticEuler):
         boundary_spacing: float | None = None,
         periodic=None,
         cohesion: float = 0.0,
+        kernel: str = "muller",
+        boundary_viscosity: float = 0.0,
     ):
         self.h = check_scalar("h", h, positive=True)
+        self.kernel_name = kernel  # (self.kernel is the integrator's launch kernel)
+        self.kind = KS.kernel_kind(kernel)
+        self.nu_b = check_scalar("boundary_viscosity", boundary_viscosity, nonnegative=True)
         self.cohesion = check_scalar("cohesion", cohesion, nonnegative=True)
         self.rho0 = check_scalar("rho0", rho0, positive=True)
         self.max_speed = check_scalar("max_speed", max_speed, positive=True)
@@ -189,11 +207,7 @@ class SPHFluid(SymplecticEuler):
                 wp.vec3(*(1.0 / size)),
                 wp.vec3(*lo),
             )
-        self.gamma = 1.0
-        if self._boundary is not None:
-            if spacing is None:
-                raise ValidationError("SPHFluid: give spacing with boundary particles (to calibrate them)")
-            self.gamma = boundary_gamma(spacing, self.h, boundary_spacing or spacing)
+        self.gamma = 1.0  # Akinci 2012: psi_b = rho0 / sum_k W_bk, uncalibrated
         self.c = 10.0 * self.max_speed
         self.B = self.rho0 * self.c**2 / 7.0
         if spacing is not None:
@@ -235,7 +249,7 @@ class SPHFluid(SymplecticEuler):
         self._overflow = wp.zeros(1, dtype=wp.int32, device=dev)
         self._disp = wp.zeros(1, dtype=float, device=dev)
         self._live = wp.zeros(1, dtype=wp.int32, device=dev)
-        self.xb = None
+        self.xb = self.vb = None
         self._no_xb = wp.zeros(1, dtype=wp.vec3, device=dev)  # placeholders for kernels without boundary particles
         self._no_psi = wp.zeros(1, dtype=float, device=dev)
         if self._boundary is not None and len(self._boundary):
@@ -244,14 +258,32 @@ class SPHFluid(SymplecticEuler):
             bd = max(8, int(round(nb ** (1 / 3))))
             self.bgrid = wp.HashGrid(bd, bd, bd, device=dev)
             self.bgrid.build(self.xb, self.h)  # static: built once
+            self.vb = wp.zeros(nb, dtype=wp.vec3, device=dev)
             self.psi = wp.zeros(nb, dtype=float, device=dev)
             wp.launch(
                 K.boundary_volume,
                 nb,
-                inputs=[self.bgrid.id, self.xb, self.h, self.gamma * self.rho0],
+                inputs=[self.bgrid.id, self.xb, self.h, self.gamma * self.rho0, self.kind],
                 outputs=[self.psi],
                 device=dev,
             )
+
+    def move_boundary(self, positions, velocities=None) -> None:
+        """Move the boundary particles (a moving wall, a rigid body) to ``positions`` (m) with
+        ``velocities`` (m/s, default 0), each shaped like the boundary given at construction.
+        Their volumes psi_b are kept (a rigid motion does not change them); the boundary
+        grid is rebuilt. The velocities enter DFSPH's divergence and density sources
+        ``(v_i - v_b) . grad W_ib`` and the boundary friction."""
+        if self.xb is None:
+            raise ValidationError("SPHFluid.move_boundary: this fluid has no boundary particles")
+        nb = self.xb.shape[0]
+        x = as_float_array("boundary positions", positions, (nb, 3))
+        self.xb.assign(x.astype(np.float32))
+        if velocities is None:
+            self.vb.zero_()
+        else:
+            self.vb.assign(as_float_array("boundary velocities", velocities, (nb, 3)).astype(np.float32))
+        self.bgrid.build(self.xb, self.h)
 
     # the neighbour list of the state this solver was bound to (for queries and XSPH)
     nbr = property(lambda self: getattr(self._state, self._f_nbr))
@@ -300,14 +332,14 @@ class SPHFluid(SymplecticEuler):
             K.density_pressure_list,
             model.count,
             inputs=[nbr, count, state.x, model.mass, state.alive, self.h, self.rho0, self.B],
-            outputs=[self.rho, self.p, self.p_over_rho2, self.periodic],
+            outputs=[self.rho, self.p, self.p_over_rho2, self.periodic, self.kind],
             device=model.device,
         )
         if self.xb is not None:  # walls and obstacles add their share (Akinci 2012)
             wp.launch(
                 K.boundary_density,
                 model.count,
-                inputs=[self.bgrid.id, self.xb, self.psi, state.x, state.alive, self.h, self.rho0, self.B],
+                inputs=[self.bgrid.id, self.xb, self.psi, state.x, state.alive, self.h, self.rho0, self.B, self.kind],
                 outputs=[self.rho, self.p, self.p_over_rho2],
                 device=model.device,
             )
@@ -318,6 +350,32 @@ class SPHFluid(SymplecticEuler):
         if self.xb is not None:
             return [self.bgrid.id, self.xb, self.psi, 1]
         return [0, self._no_xb, self._no_psi, 0]
+
+    def boundary_forces(self, model, state) -> None:
+        """Akinci 2012's boundary pressure (from ``p_over_rho2``) and friction into ``state.f``."""
+        if self.xb is None:
+            return
+        wp.launch(
+            K.boundary_pressure,
+            model.count,
+            inputs=[
+                self.bgrid.id,
+                self.xb,
+                self.vb,
+                self.psi,
+                state.x,
+                state.v,
+                model.mass,
+                state.alive,
+                self.rho,
+                self.p_over_rho2,
+                self.h,
+                self.nu_b,
+                self.kind,
+                state.f,
+            ],
+            device=model.device,
+        )
 
     def _pair_forces(self, model, state) -> None:
         """Add the pressure (from ``p_over_rho2``), viscosity and cohesion forces over the
@@ -343,6 +401,7 @@ class SPHFluid(SymplecticEuler):
                 self.periodic,
                 self.cohesion,
                 self.rho0,
+                self.kind,
             ],
             device=model.device,
         )
@@ -355,23 +414,7 @@ class SPHFluid(SymplecticEuler):
         """WCSPH: densities, Tait pressures, and the pair and boundary forces into ``state.f``."""
         self.update_density(model, state)
         self._pair_forces(model, state)
-        if self.xb is not None:
-            wp.launch(
-                K.boundary_pressure,
-                model.count,
-                inputs=[
-                    self.bgrid.id,
-                    self.xb,
-                    self.psi,
-                    state.x,
-                    model.mass,
-                    state.alive,
-                    self.p_over_rho2,
-                    self.h,
-                    state.f,
-                ],
-                device=model.device,
-            )
+        self.boundary_forces(model, state)
 
     def step(self, model, state, dt: float) -> None:
         """One WCSPH step: the pressure and viscosity forces join the others in ``state.f``,
@@ -395,6 +438,7 @@ class SPHFluid(SymplecticEuler):
                 self.h,
                 wp.vec3(*map(float, origin)),
                 float(spacing),
+                self.kind,
             ],
             outputs=[field],
             device=model.device,
@@ -441,6 +485,7 @@ class XSPH(Constraint):
                 fl.h,
                 self.eps,
                 fl.periodic,
+                fl.kind,
             ],
             outputs=[self.v_out],
             device=model.device,
@@ -460,6 +505,8 @@ def make_fluid(
     boundary_spacing: float | None = None,
     periodic=None,
     cohesion: float = 0.0,
+    kernel: str = "muller",
+    boundary_viscosity: float = 0.0,
     device=None,
 ):
     """A particle system of fluid particles at ``positions`` (m) on a lattice of ``spacing``.
@@ -486,9 +533,11 @@ def make_fluid(
         boundary_spacing=boundary_spacing,
         periodic=periodic,
         cohesion=cohesion,
+        kernel=kernel,
+        boundary_viscosity=boundary_viscosity,
     )
     system = ParticleSystem(
-        x, mass=calibrated_mass(spacing, h, rho0), radius=0.5 * spacing, integrator=fluid, device=device
+        x, mass=calibrated_mass(spacing, h, rho0, kernel), radius=0.5 * spacing, integrator=fluid, device=device
     )
     if periodic is not None:
         from .constraints import PeriodicBox

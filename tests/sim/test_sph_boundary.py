@@ -1,0 +1,145 @@
+"""SPH that holds itself up: the field's kernels and Akinci 2012 boundaries with no contact guard."""
+
+import math
+
+import numpy as np
+import pytest
+import warp as wp
+
+import warpanim as wa
+from warpanim.errors import ValidationError
+from warpanim.kernels import sph_common as KC
+from warpanim.sim import sph_kernels as KS
+from warpanim.sim.dfsph import DFSPHFluid
+from warpanim.sim.pcisph import PCISPHFluid
+from warpanim.sim.sph import SPHFluid, boundary_gap, calibrated_mass, fluid_box_boundary, lattice
+
+H = 0.1
+G = 9.81
+
+
+def _device_kernel(kind: int, p: np.ndarray):
+    pw = wp.array(p, dtype=wp.vec3, device="cpu")
+    w = wp.zeros(len(p), dtype=float, device="cpu")
+    g = wp.zeros(len(p), dtype=wp.vec3, device="cpu")
+    wp.launch(KC.kernel_pair_samples, len(p), inputs=[pw, H, kind], outputs=[w, g], device="cpu")
+    return w.numpy().astype(np.float64), g.numpy().astype(np.float64)
+
+
+@pytest.mark.parametrize("name", ["muller", "cubic", "wendland"])
+def test_each_kernel_integrates_to_one_and_its_gradient_matches_finite_differences(name):
+    kind = KS.kernel_kind(name)
+    n = 20000
+    r = (np.arange(n) + 0.5) / n * H
+    shell = 4 * np.pi * r**2 * (H / n)
+    w, _ = _device_kernel(kind, np.stack([r, 0 * r, 0 * r], 1))
+    assert (w * shell).sum() == pytest.approx(1.0, abs=2e-4)  # the density kernel (poly6 for muller)
+    np.testing.assert_allclose(w, KS.w(name, r, H), rtol=1e-5, atol=1e-6 * w.max())  # device = float64 host
+    # the pressure kernel W_p: integrate W_p = -int_r^h dW_p/dr from the device gradient
+    _, g = _device_kernel(kind, np.stack([r, 0 * r, 0 * r], 1))
+    wp_r = np.cumsum(g[::-1, 0])[::-1] * -(H / n)
+    assert (wp_r * shell).sum() == pytest.approx(1.0, abs=2e-3)
+    # gradients at random offsets against central differences of the float64 pressure kernel
+    rng = np.random.default_rng(0)
+    p = rng.normal(0, 0.4 * H, (400, 3))
+    p = p[(np.linalg.norm(p, axis=1) > 0.05 * H) & (np.linalg.norm(p, axis=1) < 0.95 * H)]
+    _, g = _device_kernel(kind, p)
+    wfun = {"muller": lambda r: 15 / (np.pi * H**6) * np.maximum(H - r, 0) ** 3}.get(name, lambda r: KS.w(name, r, H))
+    eps = 1e-6
+    fd = np.stack(
+        [
+            (wfun(np.linalg.norm(p + eps * e, axis=1)) - wfun(np.linalg.norm(p - eps * e, axis=1))) / (2 * eps)
+            for e in np.eye(3)
+        ],
+        1,
+    )
+    np.testing.assert_allclose(g, fd, rtol=2e-4, atol=2e-4 * np.abs(fd).max())
+
+
+def test_an_unknown_kernel_is_refused():
+    with pytest.raises(ValidationError, match="'gauss' is not one of"):
+        SPHFluid(h=0.1, kernel="gauss")
+
+
+def test_fluid_rests_at_the_boundary_gap_from_an_akinci_wall():
+    # a lattice slab started boundary_gap above a one-layer Akinci floor reads rho0 at the floor
+    d, W = 0.04, 0.48
+    gap = boundary_gap(d, 2 * d, "cubic")
+    assert gap / d == pytest.approx(1.1005, abs=1e-3)  # a fixed multiple of d: no per-resolution tuning
+    x = lattice((0, 0, 0), (W, 0.32, W), d)
+    bnd, wlo, _ = fluid_box_boundary((0, 0, 0), (W, 0.32, W), d, kernel="cubic")
+    assert x[:, 1].min() - wlo[1] == pytest.approx(gap, rel=1e-9)
+    s = wa.ParticleSystem(x, mass=calibrated_mass(d, 2 * d, 1000.0, "cubic"), radius=0.5 * d, device="cpu")
+    fluid = s.set_solver(SPHFluid(2 * d, spacing=d, boundary=bnd, kernel="cubic"))
+    assert fluid.gamma == 1.0  # Akinci's psi_b = rho0 / sum_k W_bk, uncalibrated
+    fluid.update_density(s.model, s.state)
+    rho = fluid.rho.numpy()
+    floor = (x[:, 1] < d) & (np.abs(x[:, 0] - W / 2) < 0.1) & (np.abs(x[:, 2] - W / 2) < 0.1)
+    wall = (x[:, 0] < d) & (x[:, 1] > 0.1) & (x[:, 1] < 0.22) & (np.abs(x[:, 2] - W / 2) < 0.1)
+    interior = np.all(np.abs(x - [W / 2, 0.16, W / 2]) < [W / 2 - 2.5 * d, 0.16 - 2.5 * d, W / 2 - 2.5 * d], axis=1)
+    for sel in (floor, wall, interior):
+        assert sel.sum() > 4 and np.abs(rho[sel] / 1000.0 - 1).max() < 2e-3
+
+
+COL_D, COL_W, COL_H, COL_DT = 0.04, 0.32, 0.48, 2e-3
+
+
+def _column(solver: str, kernel: str = "cubic"):
+    """A 0.32 x 0.48 x 0.32 m water column standing on boundary particles alone (no contact)."""
+    d, W = COL_D, COL_W
+    x = lattice((0, 0, 0), (W, COL_H, W), d)
+    bnd, wlo, whi = fluid_box_boundary((0, 0, 0), (W, 1.0, W), d, kernel=kernel)
+    s = wa.ParticleSystem(x, mass=calibrated_mass(d, 2 * d, 1000.0, kernel), radius=0.5 * d, device="cpu")
+    s.add_force(wa.Gravity())
+    common = dict(viscosity=1.0, boundary=bnd, kernel=kernel)
+    if solver == "wcsph":
+        fluid = s.set_solver(SPHFluid(2 * d, spacing=d, max_speed=math.sqrt(2 * G * COL_H), **common))
+    else:
+        cls = PCISPHFluid if solver == "pcisph" else DFSPHFluid
+        fluid = s.set_solver(cls(2 * d, d, COL_DT, **common))
+    return s, fluid, wlo, whi
+
+
+@pytest.mark.parametrize("solver", ["wcsph", "pcisph", "dfsph"])
+def test_a_column_rests_on_boundary_particles_alone_with_hydrostatic_pressure(solver):
+    d, W = COL_D, COL_W
+    s, fluid, wlo, whi = _column(solver)
+    dt = fluid.max_step()
+    T, frame = 2.0, 0.05
+    n = math.ceil(frame / dt)
+    fits, errs = [], []
+    for k in range(round(T / frame)):
+        s.advance(n * dt, n)
+        x = s.positions()
+        assert x[:, 1].min() > wlo[1] + 0.5 * d  # nothing reaches, let alone passes, the floor
+        assert x[:, [0, 2]].min() > wlo[0] + 0.5 * d and x[:, [0, 2]].max() < whi[0] - 0.5 * d
+        if k * frame >= 1.0:  # the second second: time-average the per-step pressure noise
+            rho, p = fluid.rho.numpy().astype(np.float64), fluid.p.numpy().astype(np.float64)
+            top = np.sort(x[:, 1])[-16:].mean() + 0.5 * d  # the free surface: half a spacing above the top layer
+            depth = top - x[:, 1]
+            core = (np.abs(x[:, 0] - W / 2) < 1.6 * d) & (np.abs(x[:, 2] - W / 2) < 1.6 * d)
+            deep = core & (depth > 2 * fluid.h) & (x[:, 1] > wlo[1] + 2 * fluid.h)  # away from surface and floor
+            slope, p0 = np.polyfit(depth[deep], p[deep], 1)  # p = p0 + slope depth
+            fits.append((slope / (1000.0 * G), -p0 / slope))  # (dp/d depth / rho0 g, depth where p = 0)
+            e = rho[depth > fluid.h] / 1000.0 - 1  # the particles below the surface layer
+            errs.append((np.maximum(rho / 1000.0 - 1, 0).mean(), e.mean()))
+    (ratio, zero), (err, mean_err) = np.mean(fits, axis=0), np.mean(errs, axis=0)
+    tol = 1e-2 if solver == "wcsph" else fluid.tolerance  # WCSPH: c = 10 v_max keeps ~1%
+    if solver != "wcsph":
+        assert fluid.density_error <= fluid.tolerance  # the solver's own average compression
+    assert err < tol, err  # mean compression max(rho/rho0 - 1, 0) over all particles (the solvers' measure)
+    assert abs(mean_err) < 2 * tol, mean_err  # mean rho/rho0 - 1 below the surface layer
+    print(
+        solver,
+        "dp/dz / rho0 g",
+        ratio,
+        "p = 0 at depth",
+        zero,
+        "compression",
+        err,
+        "mean error below the surface",
+        mean_err,
+    )
+    assert ratio == pytest.approx(1.0, abs=0.05), ratio  # dp/d depth = rho0 g, within 5%
+    assert abs(zero) < fluid.h, zero  # and p vanishes at the free surface (within the support)
+    assert np.abs(s.velocities()).max() < 0.3  # at rest
