@@ -1,9 +1,14 @@
-"""Dam break: a column of water released in a box (WCSPH), with its surface.
+"""Dam break: a column of water released in a box, with its surface, as SPlisHSPlasH runs it.
 
 A 0.5 x 0.8 x 0.6 m column on a lattice of ``spacing`` collapses into a
-1.6 x 1.2 x 0.6 m box. Written as USD points and, each frame, a
-marching-cubes surface of the SPH colour field on a grid finer than the
-particle radius (a Mesh with time-sampled topology).
+1.6 x 1.2 x 0.6 m box whose walls are Akinci boundary particles alone (no contact
+guard; ``guard=true`` adds a ``Box``). DFSPH with the cubic spline is the default
+(``solver=wcsph|pcisph|dfsph``, ``kernel=cubic|wendland|muller``); the
+incompressible solvers step at ``0.3 d / v_max`` with ``v_max = sqrt(2 g H)``, so a
+finer spacing changes nothing else. The column starts :func:`boundary_gap` from the
+walls, where it rests. Written as USD points and, each frame, a marching-cubes
+surface of the SPH colour field on a grid finer than the particle radius (a Mesh
+with time-sampled topology).
 """
 
 from __future__ import annotations
@@ -14,11 +19,15 @@ import math
 import numpy as np
 
 import warpanim as wa
+from warpanim.errors import ConfigError
 from warpanim.scene import Scene, SceneConfig
-from warpanim.sim.sph import lattice, make_fluid
+from warpanim.sim.dfsph import DFSPHFluid
+from warpanim.sim.pcisph import PCISPHFluid
+from warpanim.sim.sph import SPHFluid, boundary_gap, box_boundary, calibrated_mass, cfl_substeps, lattice
 from warpanim.sim.surface import MarchingCubes
 
 BOX = (np.array([0.0, 0.0, 0.0]), np.array([1.6, 1.2, 0.6]))
+TANK_TOP = 2.4  # m: the lid of the boundary (the box's 1.2 m is the surface grid's height)
 
 
 @dataclasses.dataclass
@@ -27,7 +36,12 @@ class Config(SceneConfig):
     spacing: float = 0.04
     surface: bool = True
     viscosity: float = 0.01
-    cohesion: float = 0.0  # surface tension gamma (Akinci 2013); 0 = off
+    cohesion: float = 0.0  # surface tension gamma (Akinci 2013); 0 = off (WCSPH and PCISPH)
+    solver: str = "dfsph"
+    kernel: str = "cubic"
+    guard: bool = False  # also a contact Box at the walls (not needed)
+    width: float = 0.5  # the column's width a (x), m
+    height: float = 0.8  # and height (y), m
 
 
 class DamBreak(Scene):
@@ -36,17 +50,40 @@ class DamBreak(Scene):
     def __init__(self, cfg: Config):
         super().__init__(cfg)
         d = cfg.spacing
-        x = lattice(BOX[0], (0.5, 0.8, 0.6), d)
-        self.system, self.fluid = make_fluid(
-            x, d, max_speed=math.sqrt(2 * 9.81 * 0.8), viscosity=cfg.viscosity, cohesion=cfg.cohesion, device=cfg.device
+        h = 2.0 * d
+        a, height = float(cfg.width), float(cfg.height)
+        gap = boundary_gap(d, h, cfg.kernel)  # the fluid starts where it rests, gap from each wall
+        nz = int(math.floor((BOX[1][2] - BOX[0][2] - 2 * gap) / d + 1e-9)) + 1
+        x = lattice(BOX[0] + gap - 0.5 * d, (a, height, BOX[0][2] + gap + (nz - 0.5) * d), d)
+        self.height, self.width = height, a
+        self.max_speed = math.sqrt(2 * 9.81 * height)
+        # a closed tank 2.4 m high: the run-up in the far corners jets above 2 m
+        boundary = box_boundary(BOX[0], (BOX[1][0], TANK_TOP, BOX[1][2]), 0.5 * d, open_top=False)
+        self.system = wa.ParticleSystem(
+            x, mass=calibrated_mass(d, h, 1000.0, cfg.kernel), radius=0.5 * d, device=cfg.device
         )
+        common = dict(viscosity=cfg.viscosity, boundary=boundary, kernel=cfg.kernel)
+        step = 0.3 * d / self.max_speed  # the incompressible solvers' step (PCISPH: half)
+        if cfg.solver == "wcsph":
+            step = SPHFluid(h, 1000.0, self.max_speed).max_step()  # the CFL step
+        elif cfg.solver == "pcisph":
+            step *= 0.5
+        self.custom = custom = cfg.substeps != SceneConfig.substeps
+        self.substeps = cfg.substeps if custom else max(1, math.ceil(self.frame_dt / step))
+        self.steps = self.iterations = 0  # steps taken, and the density solve's passes (approx.)
+        self.dt = self.frame_dt / self.substeps
+        if cfg.solver == "wcsph":
+            fluid = SPHFluid(h, 1000.0, self.max_speed, spacing=d, cohesion=cfg.cohesion, **common)
+        elif cfg.solver == "pcisph":
+            fluid = PCISPHFluid(h, d, self.dt, max_speed=self.max_speed, cohesion=cfg.cohesion, **common)
+        elif cfg.solver == "dfsph":
+            fluid = DFSPHFluid(h, d, self.dt, max_speed=self.max_speed, **common)
+        else:
+            raise ConfigError(f"dam_break: --set solver={cfg.solver}: expected wcsph, pcisph or dfsph")
+        self.fluid = self.system.set_solver(fluid)
         self.system.add_force(wa.Gravity())
-        self.system.add_constraint(wa.Box(BOX[0], BOX[1], restitution=0.0, friction=0.05))
-        self.substeps = (
-            cfg.substeps
-            if cfg.substeps != SceneConfig.substeps
-            else max(1, math.ceil(self.frame_dt / self.fluid.max_step()))
-        )
+        if cfg.guard:
+            self.system.add_constraint(wa.Box(BOX[0], BOX[1], restitution=0.0, friction=0.05))
         g = 0.45 * d  # finer than the particle radius (d / 2)
         self.grid_spacing = g
         self.grid_origin = BOX[0] - 2 * g
@@ -63,7 +100,12 @@ class DamBreak(Scene):
             self.surface.prim.CreateDisplayColorAttr([(0.15, 0.45, 0.85)])
 
     def advance(self, frame: int) -> None:
+        if not self.custom:  # adaptive: the CFL condition on the fastest particle, each frame
+            self.substeps = cfl_substeps(self.system, self.fluid, self.frame_dt, min_speed=self.max_speed)
+            self.dt = self.frame_dt / self.substeps
         self.system.advance(self.frame_dt, self.substeps)
+        self.steps += self.substeps
+        self.iterations += self.substeps * getattr(self.fluid, "iterations", 0)
 
     def write(self, cache, frame: int) -> None:
         s = self.system

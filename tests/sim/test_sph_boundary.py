@@ -12,7 +12,7 @@ from warpanim.kernels import sph_common as KC
 from warpanim.sim import sph_kernels as KS
 from warpanim.sim.dfsph import DFSPHFluid
 from warpanim.sim.pcisph import PCISPHFluid
-from warpanim.sim.sph import SPHFluid, boundary_gap, calibrated_mass, fluid_box_boundary, lattice
+from warpanim.sim.sph import SPHFluid, boundary_gap, box_boundary, calibrated_mass, fluid_box_boundary, lattice
 
 H = 0.1
 G = 9.81
@@ -143,3 +143,64 @@ def test_a_column_rests_on_boundary_particles_alone_with_hydrostatic_pressure(so
     assert ratio == pytest.approx(1.0, abs=0.05), ratio  # dp/d depth = rho0 g, within 5%
     assert abs(zero) < fluid.h, zero  # and p vanishes at the free surface (within the support)
     assert np.abs(s.velocities()).max() < 0.3  # at rest
+
+
+def _energy(s):
+    m = s.model.mass_host.astype(np.float64)
+    x, v = s.positions().astype(np.float64), s.velocities().astype(np.float64)
+    return float((m * (0.5 * (v * v).sum(1) + G * x[:, 1])).sum())
+
+
+def test_a_closed_box_sloshed_by_a_moving_wall_keeps_every_particle_inside_without_contacts():
+    d, dt = 0.04, 2e-3
+    lo, hi = np.array([0.0, 0.0, 0.0]), np.array([0.48, 0.32, 0.24])
+    gap = boundary_gap(d, 2 * d, "cubic")
+    x = lattice(lo + gap - 0.5 * d, (0.4, 0.2, hi[2] - gap + 1e-9), d)
+    A, omega = 0.06, 2 * np.pi / 0.6  # the x = 0 wall swings 6 cm at 1.7 Hz, near the sloshing mode
+    x0 = -A - 2 * d  # the floor, lid and side walls reach past the moving wall's stroke
+    walls = box_boundary((x0, 0, 0), hi, d / 2, open_top=False)
+    static = walls[walls[:, 0] > x0 + 1e-6]
+    moving = walls[walls[:, 0] <= x0 + 1e-6]
+    s = wa.ParticleSystem(x, mass=calibrated_mass(d, 2 * d, 1000.0, "cubic"), radius=0.5 * d, device="cpu")
+    s.add_force(wa.Gravity())
+    fluid = s.set_solver(
+        DFSPHFluid(2 * d, d, dt, max_speed=1.5, viscosity=1.0, boundary=np.vstack([static, moving]), kernel="cubic")
+    )
+    ns = len(static)
+    xb = np.vstack([static, moving])
+    peak = 0.0
+    for k in range(int(1.2 / dt)):
+        t = k * dt
+        wall = A * np.sin(omega * t)
+        xb[ns:, 0] = wall
+        vb = np.zeros_like(xb)
+        vb[ns:, 0] = A * omega * np.cos(omega * t)
+        fluid.move_boundary(xb, vb)
+        s.step(dt)
+        p = s.positions()
+        assert p[:, 0].min() > wall and np.all(p[:, 1:] > lo[1:]) and np.all(p < hi), k
+        peak = max(peak, float(np.abs(s.velocities()).max()))
+    assert peak > 0.3  # it did slosh
+    assert fluid.density_error <= fluid.tolerance
+
+
+def test_a_dam_break_keeps_its_mass_and_its_energy_never_grows_after_the_impact():
+    import scenes.dam_break as D
+
+    sc = D.build(D.Config(frames=24, spacing=0.05, surface=False, device="cpu"))
+    s = sc.system
+    mass = s.model.mass_host.sum()
+    energies, impact = [], None
+    for f in range(24):
+        sc.advance(f)
+        x = s.positions()
+        assert s.alive_mask().all() and s.model.mass_host.sum() == mass  # no particle lost or added
+        assert x.min() > 0.0 and x[:, 0].max() < D.BOX[1][0] and x[:, 2].max() < D.BOX[1][2]  # no leaks
+        energies.append(_energy(s))
+        if impact is None and x[:, 0].max() > D.BOX[1][0] - 0.1:
+            impact = f
+    assert impact is not None and impact < 12  # the front reaches the far wall (about 0.4 s)
+    e = np.array(energies[impact:])
+    drop = energies[0] - e.min()
+    assert np.all(np.diff(e) < 0.01 * drop), np.diff(e).max() / drop  # never grows (by 1% of what it lost)
+    assert sc.steps > 24 and sc.iterations >= 2 * sc.steps  # the adaptive step, and DFSPH's passes

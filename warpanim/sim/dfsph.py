@@ -112,6 +112,11 @@ class DFSPHFluid(SPHFluid):
         """The step this solver was built for (s)."""
         return self.dt
 
+    def set_step(self, dt: float) -> None:
+        """Change the step (s), e.g. from the CFL condition (:func:`~warpanim.sim.sph.cfl_substeps`).
+        The warm start (k = p / rho^2) carries over unchanged."""
+        self.dt = check_scalar("dt", dt, positive=True)
+
     check_every = 4  # passes between host looks at the convergence flag (uncaptured)
     divergence_in_pressure = 1.0  # weight of the divergence solve's k in the reported p
 

@@ -100,6 +100,13 @@ class PCISPHFluid(SPHFluid):
         """The step this solver was built for (s)."""
         return self.dt
 
+    def set_step(self, dt: float) -> None:
+        """Change the step (s), e.g. from the CFL condition (:func:`~warpanim.sim.sph.cfl_substeps`);
+        delta scales with 1 / dt^2."""
+        dt = check_scalar("dt", dt, positive=True)
+        self.delta *= (self.dt / dt) ** 2
+        self.dt = dt
+
     check_every = 4  # passes between host looks at the convergence flag (uncaptured)
 
     def bind(self, model, state) -> None:

@@ -493,6 +493,25 @@ class XSPH(Constraint):
         wp.copy(state.v, self.v_out)
 
 
+def cfl_substeps(system, fluid, frame_dt: float, cfl: float = 0.3, min_speed: float | None = None) -> int:
+    """Substeps for the next ``frame_dt`` s from the CFL condition (one device read).
+
+    Incompressible solvers (PCISPH, DFSPH: they have ``set_step``) take
+    ``dt <= cfl (h / 2) / v`` with v the fastest live particle's speed (at least
+    ``min_speed``, default the solver's ``max_speed``), and are set to
+    ``frame_dt / n``; WCSPH keeps its acoustic CFL step :meth:`SPHFluid.max_step`.
+    SPlisHSPlasH adapts its step the same way (cfl 0.4 of the particle diameter)."""
+    if not hasattr(fluid, "set_step"):
+        return max(1, math.ceil(frame_dt / fluid.max_step()))
+    v = system.velocities()[system.alive_mask()]
+    vmax = max(
+        float(np.sqrt((v.astype(np.float64) ** 2).sum(1)).max()) if len(v) else 0.0, min_speed or fluid.max_speed
+    )
+    n = max(1, math.ceil(frame_dt / (cfl * 0.5 * fluid.h / vmax)))
+    fluid.set_step(frame_dt / n)
+    return n
+
+
 def make_fluid(
     positions,
     spacing: float,
