@@ -1,10 +1,10 @@
 """Divergence-free SPH kernels (Bender & Koschier 2015, 2017), on the Verlet lists and
 boundary particles of :mod:`warpanim.kernels.sph`.
 
-Densities are poly6 sums (Müller 2003 eq. 20), as for the other solvers, and the
-gradients are the spiky kernel's (eq. 21), as in PCISPH's pressure force: with
-poly6's gradient, which vanishes at short range, particles tunnelled through
-one-layer boundaries at larger steps.
+Densities and gradients are the fluid's kernel (``kind``): poly6 densities
+(Müller 2003 eq. 20) with the spiky gradient (eq. 21) for ``MULLER`` (poly6's own
+gradient vanishes at short range, and particles tunnelled through one-layer
+boundaries), or the cubic spline / Wendland C2 for both.
 
 For particle i, ``D_i = |sum_j m_j grad W_ij + sum_b psi_b grad W_ib|^2 +
 sum_j |m_j grad W_ij|^2`` (Bender & Koschier 2017 eq. 8, the denominator of the

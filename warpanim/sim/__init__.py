@@ -48,7 +48,19 @@ from .rigid import (
     point_acceleration,
     point_velocity,
 )
-from .sph import WCSPH, XSPH, SPHFluid, box_boundary, calibrated_mass, lattice, make_fluid, mesh_boundary
+from .sph import (
+    WCSPH,
+    XSPH,
+    SPHFluid,
+    boundary_gap,
+    box_boundary,
+    calibrated_mass,
+    cfl_substeps,
+    fluid_box_boundary,
+    lattice,
+    make_fluid,
+    mesh_boundary,
+)
 from .surface import MarchingCubes, marching_cubes
 
 __all__ = [
@@ -143,6 +155,9 @@ __all__ = [
     "XSPH",
     "box_boundary",
     "calibrated_mass",
+    "boundary_gap",
+    "cfl_substeps",
+    "fluid_box_boundary",
     "lattice",
     "make_fluid",
     "marching_cubes",

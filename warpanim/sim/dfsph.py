@@ -22,12 +22,16 @@ a fixed sequence of launches, with the host looking at the flag every
 (the warm start) is a field of the state, so a rewound state replays exactly.
 
 Both solves use the symmetric pressure form (see
-:mod:`warpanim.kernels.dfsph`), poly6 densities with spiky gradients, and a
+:mod:`warpanim.kernels.dfsph`), the fluid's kernel (``kernel=``: poly6 densities
+with spiky gradients, or the cubic spline or Wendland C2 for both), and a
 Jacobi relaxation of 0.5; the density solve starts from the previous step's
 solution where a particle is compressed now (SPlisHSPlasH's warm start).
-``p = rho^2 sum k`` over the density solve is the pressure (``self.p``).
-Walls are boundary particles plus a contact guard, as for PCISPH. On a dam
-break with h = 2d it takes steps up to about ``0.3 d / v_max`` (1.5-2x PCISPH's).
+``p = rho^2 (sum k_density + sum k_divergence)`` is the pressure (``self.p``).
+Walls are Akinci boundary particles (``psi_b = rho0 / sum W``), which hold the
+fluid with no contact guard (started :func:`~warpanim.sim.sph.boundary_gap` from
+them); moving ones (``move_boundary``) enter both sources through ``v_b``. On a
+dam break with h = 2d it takes steps up to about ``0.3 d / v_max`` (1.5-2x
+PCISPH's); :func:`~warpanim.sim.sph.cfl_substeps` adapts the step.
 """
 
 from __future__ import annotations

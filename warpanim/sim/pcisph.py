@@ -16,9 +16,11 @@ uncaptured, the host looks at the flag every ``check_every`` passes to stop earl
 
 ``delta = -1 / (beta (-sum grad W_rho . sum grad W_p - sum grad W_rho . grad W_p))`` with
 ``beta = 2 (dt m / rho0)^2``, evaluated once for a full lattice neighbourhood;
-``W_rho`` is poly6 (the density kernel) and ``W_p`` spiky (the pressure kernel).
-Walls must be boundary particles (:func:`~warpanim.sim.sph.box_boundary`):
-without them near-wall densities read low and the column sinks unnoticed.
+``W_rho`` is the density kernel (poly6 for ``kernel="muller"``) and ``W_p`` the
+pressure kernel (spiky); the cubic spline and Wendland C2 use one kernel for both.
+Walls are Akinci boundary particles (:func:`~warpanim.sim.sph.fluid_box_boundary`),
+in the predicted density and the pressure force; they hold a resting column
+with no contact guard.
 """
 
 from __future__ import annotations

@@ -14,7 +14,11 @@ the largest expected speed (``c = 10 v_max``, so density errors stay near
 Particles start on a lattice of spacing d with support ``h = 2 d``; the
 particle mass is calibrated so that an interior lattice particle has
 exactly the rest density (Warp's example_sph uses d = h and uncalibrated
-constants).
+constants). ``kernel=`` picks the smoothing kernels (:mod:`warpanim.sim.sph_kernels`):
+``"muller"`` (poly6 / spiky, the default), ``"cubic"`` (SPlisHSPlasH's default) or
+``"wendland"``. Walls and obstacles are Akinci 2012 boundary particles with
+``psi_b = rho0 / sum_k W_bk``; they hold the fluid with no contact guard when the
+fluid starts :func:`boundary_gap` from them (:func:`fluid_box_boundary`).
 """
 
 from __future__ import annotations
