@@ -185,7 +185,7 @@ def test_a_closed_box_sloshed_by_a_moving_wall_keeps_every_particle_inside_witho
 
 
 def test_a_dam_break_keeps_its_mass_and_its_energy_never_grows_after_the_impact():
-    import scenes.dam_break as D
+    import warpanim.scenes.dam_break as D
 
     sc = D.build(D.Config(frames=24, spacing=0.05, surface=False, device="cpu"))
     s = sc.system

@@ -1,0 +1,54 @@
+"""SPH benchmark cases (scripts/bench.py loads this file).
+
+dam_break_cost: the guard-free ``dam_break`` scene (Akinci boundaries alone, cubic
+spline) with DFSPH against WCSPH, cost per simulated second at two spacings, with
+DFSPH's adaptive (CFL) step and its density-solve passes per step. Both run the
+same scene, the same frames (the first 0.25 s after release, through the
+collapse), in this process.
+"""
+
+from __future__ import annotations
+
+import time
+
+import bench
+
+
+def _run(solver: str, spacing: float, device, frames: int = 6):
+    import warpanim.scenes.dam_break as D
+
+    sc = D.build(D.Config(frames=frames, spacing=spacing, surface=False, solver=solver, device=device))
+    sc.advance(0)  # compile and warm up on the first frame
+    steps0, its0 = sc.steps, sc.iterations
+    t = time.perf_counter()
+    for f in range(1, frames):
+        sc.advance(f)
+    sc.system.positions()  # sync
+    wall = time.perf_counter() - t
+    sim = (frames - 1) * sc.frame_dt
+    steps = sc.steps - steps0
+    return wall / sim, steps, (sc.iterations - its0) / max(steps, 1), sc.system.count
+
+
+@bench.case
+def dam_break_cost(device):
+    """Dam break (boundary particles alone): DFSPH vs WCSPH cost per simulated second at two spacings."""
+    rows = []
+    for d in (0.06, 0.045):
+        c_df, n_df, it_df, n = _run("dfsph", d, device)
+        c_wc, n_wc, _, _ = _run("wcsph", d, device)
+        note = (
+            f"{n} particles, d = {d * 100:.1f} cm; DFSPH {n_df} CFL steps ({it_df:.1f} density passes/step), "
+            f"WCSPH {n_wc} steps, over 5 frames"
+        )
+        rows.append(
+            bench.Row(
+                f"dam_break_per_sim_second_d{round(d * 1000)}mm",
+                "cost per simulated second: DFSPH vs WCSPH (ratio > 1: DFSPH cheaper)",
+                (c_df, c_df),
+                (c_wc, c_wc),
+                "warpanim WCSPH",
+                note=note,
+            )
+        )
+    return rows
