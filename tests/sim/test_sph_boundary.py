@@ -204,3 +204,34 @@ def test_a_dam_break_keeps_its_mass_and_its_energy_never_grows_after_the_impact(
     drop = energies[0] - e.min()
     assert np.all(np.diff(e) < 0.01 * drop), np.diff(e).max() / drop  # never grows (by 1% of what it lost)
     assert sc.steps > 24 and sc.iterations >= 2 * sc.steps  # the adaptive step, and DFSPH's passes
+
+
+def test_moving_boundaries_and_scene_options_refuse_bad_input_and_the_cfl_step_adapts():
+    from warpanim.errors import ConfigError
+    from warpanim.sim.sph import cfl_substeps
+
+    d = 0.04
+    x = lattice((0, 0, 0), (0.16, 0.16, 0.16), d)
+    bnd, _, _ = fluid_box_boundary((0, 0, 0), (0.16, 0.4, 0.16), d, kernel="cubic")
+    s = wa.ParticleSystem(x, mass=calibrated_mass(d, 2 * d, 1000.0, "cubic"), radius=0.5 * d, device="cpu")
+    fluid = s.set_solver(DFSPHFluid(2 * d, d, 2e-3, max_speed=1.0, boundary=bnd, kernel="cubic"))
+    with pytest.raises(ValidationError, match="boundary positions"):
+        fluid.move_boundary(bnd[:-1])
+    bad = bnd.copy()
+    bad[2, 0] = np.nan
+    with pytest.raises(ValidationError, match="not finite"):
+        fluid.move_boundary(bad)
+    with pytest.raises(ValidationError, match="no boundary particles"):
+        s2 = wa.ParticleSystem(x, device="cpu")
+        s2.set_solver(DFSPHFluid(2 * d, d, 2e-3)).move_boundary(bnd)
+    import warpanim.scenes.dam_break as D
+
+    with pytest.raises(ConfigError, match="solver=implicit"):
+        D.build(D.Config(frames=1, spacing=0.1, surface=False, solver="implicit", device="cpu"))
+    # CFL: 0.3 (h/2) / v_max per step; a faster particle asks for proportionally more substeps
+    assert cfl_substeps(s, fluid, 1 / 24) == math.ceil((1 / 24) / (0.3 * d / 1.0))
+    v = np.zeros_like(x)
+    v[0] = (0.0, -4.0, 0.0)
+    s.state.v.assign(v.astype(np.float32))
+    n = cfl_substeps(s, fluid, 1 / 24)
+    assert n == math.ceil((1 / 24) / (0.3 * d / 4.0)) and fluid.dt == pytest.approx(1 / 24 / n)
