@@ -49,6 +49,32 @@ MARTIN_MOYCE = np.array(
     ]
 )
 
+# the same case computed by MPS (Koshizuka & Oka 1996, "Moving-particle semi-implicit method
+# for fragmentation of incompressible fluid", Nucl. Sci. Eng. 123, 421-434), as digitised in
+# PySPH's db_exp_data.py: a published simulation, for context (it too runs ahead of the experiment)
+KOSHIZUKA_OKA_MPS = np.array(
+    [
+        [0.000, 1.002],
+        [0.227, 1.019],
+        [0.416, 1.091],
+        [0.591, 1.205],
+        [0.778, 1.351],
+        [0.958, 1.512],
+        [1.095, 1.637],
+        [1.226, 1.771],
+        [1.381, 1.931],
+        [1.536, 2.100],
+        [1.684, 2.268],
+        [1.858, 2.480],
+        [2.043, 2.707],
+        [2.278, 3.004],
+        [2.451, 3.251],
+        [2.604, 3.481],
+        [2.752, 3.700],
+        [2.943, 3.997],
+    ]
+)
+
 
 def run(a: float = 0.2, cells: int = 10, layers: int = 4, T_end: float = 3.4, kernel: str = "cubic", device="cpu"):
     """Run the dam break; returns ``(T, z/a)`` arrays at every step."""
@@ -85,10 +111,10 @@ def run(a: float = 0.2, cells: int = 10, layers: int = 4, T_end: float = 3.4, ke
     return np.array(out_T), np.array(out_z)
 
 
-def compare(T, z):
-    """Relative errors of the simulated front at the experiment's times within the run."""
-    keep = MARTIN_MOYCE[:, 0] <= T.max()
-    Te, ze = MARTIN_MOYCE[keep].T
+def compare(T, z, ref=MARTIN_MOYCE):
+    """Relative errors of the simulated front at the reference's times within the run."""
+    keep = ref[:, 0] <= T.max()
+    Te, ze = ref[keep].T
     zs = np.interp(Te, T, z)
     return Te, ze, zs, (zs - ze) / ze
 
@@ -124,7 +150,8 @@ def main(argv=None) -> int:
 
     fig, ax = plt.subplots(figsize=(6, 4))
     ax.plot(T, z, "-", label=f"warpanim DFSPH, a/d = {args.cells}, {args.kernel}")
-    ax.plot(*MARTIN_MOYCE.T, "o", label="Martin & Moyce 1952, n^2 = 2")
+    ax.plot(*MARTIN_MOYCE.T, "o", label="Martin & Moyce 1952, n^2 = 2 (experiment)")
+    ax.plot(*KOSHIZUKA_OKA_MPS.T, "x", label="Koshizuka & Oka 1996 (MPS simulation)")
     ax.set_xlim(0, T.max() * 1.05)
     ax.set_ylim(0, z.max() * 1.1)
     ax.set_xlabel("t sqrt(2 g / a)")
@@ -138,6 +165,8 @@ def main(argv=None) -> int:
     for Ti, zei, zsi, e in zip(Te, ze, zs, err):
         print(f"T = {Ti:.3f}: experiment z/a = {zei:.3f}, warpanim {zsi:.3f} ({100 * e:+.1f}%)")
     print(f"max |error| = {100 * np.abs(err).max():.1f}% over T <= {T.max():.2f}; wrote {csv_path}, {png}")
+    _, _, _, err_mps = compare(T, z, KOSHIZUKA_OKA_MPS[1:])
+    print(f"against Koshizuka & Oka's MPS simulation: max |difference| {100 * np.abs(err_mps).max():.1f}%")
     return 0
 
 
