@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import time
 
+import numpy as np
+
 import bench
 
 
@@ -52,3 +54,42 @@ def dam_break_cost(device):
             )
         )
     return rows
+
+
+@bench.case
+def sph_step_100k(device):
+    """One DFSPH step vs one WCSPH step of the guard-free dam break at about 100k particles."""
+    import warp as wp
+
+    import warpanim.scenes.dam_break as D
+
+    d = 0.0135  # 37 x 59 x 43 = 94k particles in the 0.5 x 0.8 x 0.6 m column
+    out = {}
+    for solver in ("dfsph", "wcsph"):
+        sc = D.build(D.Config(frames=1, spacing=d, surface=False, solver=solver, device=device))
+        s = sc.system
+        for _ in range(3):  # compile, first neighbour lists
+            s.step(sc.dt)
+        its = []
+
+        def one(s=s, sc=sc, its=its):
+            s.step(sc.dt)
+            its.append((getattr(sc.fluid, "iterations", 0), getattr(sc.fluid, "divergence_iterations", 0)))
+
+        out[solver] = (bench.timeit(one, repeat=3, sync=lambda: wp.synchronize_device(device)), sc.dt, s.count, its)
+    (t_d, dt_d, n, its), (t_w, dt_w, _, _) = out["dfsph"], out["wcsph"]
+    di, dv = np.mean(its, 0)
+    note = (
+        f"{n} particles (d = {d * 1000:.1f} mm); DFSPH dt {dt_d * 1e3:.2f} ms with {di:.1f} density + {dv:.1f} "
+        f"divergence passes/step; WCSPH dt {dt_w * 1e3:.3f} ms"
+    )
+    return [
+        bench.Row(
+            "sph_step_100k",
+            "DFSPH step vs WCSPH step, dam break at ~100k particles",
+            t_d,
+            t_w,
+            "warpanim WCSPH",
+            note=note,
+        )
+    ]
