@@ -157,6 +157,13 @@ class SPHFluid(SymplecticEuler):
         cohesion: surface tension gamma (m^4 / (kg s^2)), Akinci et al. 2013's
             cohesion force ``-gamma m_i m_j K_ij C(r) r_hat``; 0 (default) is off.
             Water at these resolutions wants about 0.5-5.
+        boundary: boundary particle positions (m), Akinci 2012 (walls: :func:`fluid_box_boundary`,
+            obstacles: :func:`mesh_boundary`); ``psi_b = rho0 / sum_k W_bk`` from their own
+            sums, so any even sampling works (``boundary_spacing`` is accepted and unused).
+        kernel: ``"muller"`` (poly6 / spiky, default), ``"cubic"`` (SPlisHSPlasH's default) or
+            ``"wendland"`` (Wendland C2); use the same name for :func:`calibrated_mass`.
+        boundary_viscosity: nu_b (m^2/s) of the friction against boundary particles
+            (SPlisHSPlasH's standard boundary viscosity); 0 (default) is frictionless.
     """
 
     graph_safe = False  # the HashGrid rebuild is not captured
