@@ -5,7 +5,7 @@ median and the ratio (peer time / warpanim time; > 1 means warpanim is faster).
 
     .venv/bin/python scripts/bench.py                 # every case
     .venv/bin/python scripts/bench.py particles_1m    # named cases
-    .venv/bin/python scripts/bench.py --device cuda:0 # warpanim on a GPU (peers stay on the CPU)
+    .venv/bin/python scripts/bench.py --device cuda:0 # warpanim on a GPU (Warp peers too; the rest stay on the CPU)
 
 Results go to bench/results.md (``--out`` to change), which the README links.
 """
@@ -1193,7 +1193,7 @@ def write_results(rows_by_case, path, device_name):
         "# warpanim benchmarks",
         "",
         f"Written by `scripts/bench.py`; last run {stamp}; host CPU: {platform.processor() or platform.machine()}, "
-        f"{os.cpu_count()} cores; peers run on the CPU in the same process.",
+        f"{os.cpu_count()} cores; peers run in the same process (Warp's own on the warpanim device, the rest on the CPU).",
         "Times are min / median over repeats, compile excluded. Ratio = peer median / warpanim median (> 1: warpanim is faster).",
         "",
         "| case | what | warpanim (min / median) | peer | peer (min / median) | ratio |",

@@ -4,7 +4,10 @@
     python scripts/gpu_check.py [--device cuda:0] [--out report.json]
 
 Each check builds identical inputs on both devices; results must agree to
-float32 tolerances (contacts and chaotic fluids get looser bounds).
+float32 tolerances (contacts and chaotic fluids get looser bounds). Each check
+also runs twice on the device: a run-to-run difference there is order
+dependence (floating-point atomic sums in a different order each launch),
+reported beside the CPU/GPU difference.
 """
 
 from __future__ import annotations
@@ -241,29 +244,41 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--device", default="cuda:0")
     ap.add_argument("--out", default=None)
+    ap.add_argument("checks", nargs="*", help=f"checks to run (default all): {', '.join(CHECKS)}")
     args = ap.parse_args()
     wp.init()
     dev = wp.get_device(args.device)
-    report = {"device": f"{dev.alias} ({dev.name})", "checks": {}}
+    report = {"device": f"{dev.alias} ({dev.name})", "warp": wp.config.version, "checks": {}}
     ok_all = True
-    for name, (fn, tol) in CHECKS.items():
+    for name in args.checks or CHECKS:
+        fn, tol = CHECKS[name]
         t = time.perf_counter()
         a = np.asarray(fn("cpu"), dtype=np.float64)
         b = np.asarray(fn(args.device), dtype=np.float64)
+        # a second run on the device from the same inputs: any difference is order dependence
+        # (floating-point atomics summing in a different order), not a CPU/GPU disagreement
+        b2 = np.asarray(fn(args.device), dtype=np.float64)
+        scale = max(1.0, float(np.abs(a).max())) if a.size else 1.0
         if a.shape != b.shape:
             err, ok = float("inf"), False
         else:
-            scale = max(1.0, float(np.abs(a).max()))
-            err = float(np.abs(a - b).max() / scale)
-            ok = err <= tol
+            err = float(np.abs(a - b).max() / scale) if a.size else 0.0
+            ok = err <= tol and bool(np.all(np.isfinite(b) == np.isfinite(a)))
+        rerun = float(np.abs(b - b2).max() / scale) if b.shape == b2.shape and b.size else float("inf")
         ok_all &= ok
         report["checks"][name] = {
             "max_relative_difference": err,
+            "device_rerun_difference": rerun,
             "tolerance": tol,
+            "size": int(a.size),
             "pass": bool(ok),
             "seconds": round(time.perf_counter() - t, 2),
         }
-        print(f"{'PASS' if ok else 'FAIL'} {name:20s} cpu vs {args.device}: {err:.2e} (tol {tol:g})", flush=True)
+        print(
+            f"{'PASS' if ok else 'FAIL'} {name:28s} cpu vs {args.device}: {err:.2e} (tol {tol:g}); "
+            f"{args.device} run-to-run: {rerun:.2e}",
+            flush=True,
+        )
     report["pass"] = bool(ok_all)
     if args.out:
         with open(args.out, "w") as fh:
