@@ -642,7 +642,13 @@ def _warp_cloth_module(name):
     bdir = os.path.join(os.path.dirname(warp.__file__), "examples", "benchmarks")
     if bdir not in sys.path:
         sys.path.insert(0, bdir)
-    return importlib.import_module(name)
+    # benchmark_cloth_warp calls wp.clear_kernel_cache() when imported, which would make
+    # every later process recompile every kernel (minutes on a GPU node): skip that call
+    clear, warp.clear_kernel_cache = warp.clear_kernel_cache, lambda *a, **k: None
+    try:
+        return importlib.import_module(name)
+    finally:
+        warp.clear_kernel_cache = clear
 
 
 def _warp_cloth_grid():
@@ -673,7 +679,7 @@ def cloth_vs_warp(device):
     import warpanim as wa
 
     bench_cloth = _warp_cloth_grid()
-    wp_cloth = _warp_cloth_module("benchmark_cloth_warp")  # note: importing it clears Warp's kernel cache
+    wp_cloth = _warp_cloth_module("benchmark_cloth_warp")
     np_cloth = _warp_cloth_module("benchmark_cloth_numpy")
     rows = []
     dt, substeps = 1.0 / 60.0, 16
