@@ -441,7 +441,9 @@ def gpu_crowd(device):
             Row(
                 "crowd_largest_under_16ms",
                 f"largest crowd of the sweep under 16 ms a frame: {best[0]:,} wasps"
-                + (f" (next size {seen[-1][0]:,} took {seen[-1][1][1] * 1e3:.1f} ms)" if seen[-1][0] != best[0] else ""),
+                + (
+                    f" (next size {seen[-1][0]:,} took {seen[-1][1][1] * 1e3:.1f} ms)" if seen[-1][0] != best[0] else ""
+                ),
                 best[1],
             )
         )
