@@ -5,7 +5,7 @@ median and the ratio (peer time / warpanim time; > 1 means warpanim is faster).
 
     .venv/bin/python scripts/bench.py                 # every case
     .venv/bin/python scripts/bench.py particles_1m    # named cases
-    .venv/bin/python scripts/bench.py --device cuda:0 # warpanim on a GPU (peers stay on the CPU)
+    .venv/bin/python scripts/bench.py --device cuda:0 # warpanim on a GPU (Warp peers too; the rest stay on the CPU)
 
 Results go to bench/results.md (``--out`` to change), which the README links.
 """
@@ -642,7 +642,13 @@ def _warp_cloth_module(name):
     bdir = os.path.join(os.path.dirname(warp.__file__), "examples", "benchmarks")
     if bdir not in sys.path:
         sys.path.insert(0, bdir)
-    return importlib.import_module(name)
+    # benchmark_cloth_warp calls wp.clear_kernel_cache() when imported, which would make
+    # every later process recompile every kernel (minutes on a GPU node): skip that call
+    clear, warp.clear_kernel_cache = warp.clear_kernel_cache, lambda *a, **k: None
+    try:
+        return importlib.import_module(name)
+    finally:
+        warp.clear_kernel_cache = clear
 
 
 def _warp_cloth_grid():
@@ -673,7 +679,7 @@ def cloth_vs_warp(device):
     import warpanim as wa
 
     bench_cloth = _warp_cloth_grid()
-    wp_cloth = _warp_cloth_module("benchmark_cloth_warp")  # note: importing it clears Warp's kernel cache
+    wp_cloth = _warp_cloth_module("benchmark_cloth_warp")
     np_cloth = _warp_cloth_module("benchmark_cloth_numpy")
     rows = []
     dt, substeps = 1.0 / 60.0, 16
@@ -1193,7 +1199,7 @@ def write_results(rows_by_case, path, device_name):
         "# warpanim benchmarks",
         "",
         f"Written by `scripts/bench.py`; last run {stamp}; host CPU: {platform.processor() or platform.machine()}, "
-        f"{os.cpu_count()} cores; peers run on the CPU in the same process.",
+        f"{os.cpu_count()} cores; peers run in the same process (Warp's own on the warpanim device, the rest on the CPU).",
         "Times are min / median over repeats, compile excluded. Ratio = peer median / warpanim median (> 1: warpanim is faster).",
         "",
         "| case | what | warpanim (min / median) | peer | peer (min / median) | ratio |",
