@@ -288,8 +288,10 @@ def test_boundary_particles_and_the_contact_guard_keep_the_fluid_out_of_an_obsta
     p = s.positions()
     assert p.min() >= 0.0 and p[:, 0].max() <= 0.6 and p[:, 2].max() <= 0.32
     # the boundary particles are in the density sum: the fluid next to the ball reads rest
-    # density with them (measured 1000.7) and ~15% low at the same positions without them (852)
-    near = np.linalg.norm(p - c, axis=1) < 0.12 + d
+    # density with them and ~15% low at the same positions without them. Akinci volumes at full
+    # strength hold the fluid about 1.1 d off the boundary layer, so "next to" is within 1.5 d
+    # (93 particles there, median 1000.3).
+    near = np.linalg.norm(p - c, axis=1) < 0.12 + 1.5 * d
     assert near.sum() > 50 and abs(np.median(rho[near]) / 1000 - 1) < 0.02
     s2, without = make_fluid(p, d, boundary=wall, boundary_spacing=d / 2, device="cpu")
     without.update_density(s2.model, s2.state)

@@ -126,3 +126,34 @@ def extent(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def extent_value(lo, hi, pad: float = 0.0) -> Vt.Vec3fArray:
     """A USD ``extent`` attribute value ``[lo - pad, hi + pad]``."""
     return Vt.Vec3fArray([Gf.Vec3f(*(float(c) - pad for c in lo)), Gf.Vec3f(*(float(c) + pad for c in hi))])
+
+
+def sample_clip(clip, fps: float) -> tuple[np.ndarray, np.ndarray]:
+    """Times and ``[T, C]`` values of ``clip`` at ``fps`` over its range (both ends included)."""
+    t0, t1 = clip.range
+    n = int(np.floor((t1 - t0) * fps + 1e-9)) + 1
+    times = t0 + np.arange(n) / fps
+    return times, clip.evaluate(times)
+
+
+def euler_xyz(R: np.ndarray) -> np.ndarray:
+    """(x, y, z) with ``R = Rz(z) Ry(y) Rx(x)``; R is ``[T, 3, 3]``.
+
+    Robust near ±90° pitch, not only at it: ``y`` comes from ``atan2`` (``asin``
+    amplifies float32 noise by ``1/cos y`` there), ``z`` from the first column,
+    and ``x`` from what is left, ``(Rz Ry)ᵀ R = Rx(x)``, so the three angles
+    reproduce ``R`` together even where ``x`` and ``z`` are individually
+    ill-conditioned (6e-8 against 2.4e-4 for float32 matrices within 1e-8..0.1
+    rad of the lock). At the lock itself only ``z ∓ x`` is defined: ``x = 0``.
+    """
+    y = np.arctan2(-R[:, 2, 0], np.hypot(R[:, 0, 0], R[:, 1, 0]))
+    lock = np.hypot(R[:, 0, 0], R[:, 1, 0]) < 1e-9
+    z = np.where(lock, np.arctan2(-R[:, 0, 1], R[:, 1, 1]), np.arctan2(R[:, 1, 0], R[:, 0, 0]))
+    cz, sz, cy, sy = np.cos(z), np.sin(z), np.cos(y), np.sin(y)
+    # rows 1 and 2 of (Rz Ry)^T = Ry^T Rz^T, applied to R's columns 1 and 2
+    r1 = np.stack([-sz, cz, np.zeros_like(z)], axis=1)
+    r2 = np.stack([cz * sy, sz * sy, cy], axis=1)
+    m21 = np.einsum("ti,ti->t", r2, R[:, :, 1])
+    m11 = np.einsum("ti,ti->t", r1, R[:, :, 1])
+    x = np.arctan2(m21, m11)
+    return np.stack([x, y, z], axis=1)

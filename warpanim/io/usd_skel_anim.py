@@ -19,7 +19,7 @@ import numpy as np
 from pxr import Usd, UsdSkel
 
 from ..errors import ValidationError
-from .usd_anim import _euler_xyz
+from .usd_math import euler_xyz as _euler_xyz
 
 __all__ = ["UsdSkelClip", "read_skel_clip"]
 
@@ -196,7 +196,7 @@ class UsdSkelClip:
     def bake(self, fps: float | None = None):
         """A :class:`~warpanim.anim.clip.BakedClip` sampled at ``fps`` (default the stage's) over the range."""
         from ..anim.clip import BakedClip
-        from .usd_anim import sample_clip
+        from .usd_math import sample_clip
 
         fps = self.fps if fps is None else float(fps)
         times, vals = sample_clip(self, fps)
