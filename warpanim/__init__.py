@@ -397,3 +397,8 @@ __all__ += [
     "grid_fluid",
     "make_grid_fluid",
 ]
+
+# -- batches and sweeps (issue 18, sweep branch): local process pool or Ray; `warpanim sweep` --
+from .batch import Manifest, sweep  # noqa: E402
+
+__all__ += ["Manifest", "sweep"]

@@ -1,7 +1,8 @@
 """The ``warpanim`` command: run scenes, render and inspect USD files.
 
 Exit status: 0 done; 1 the simulation went non-finite (the frames so far
-kept as ``NAME.partial.usdc``); 2 bad input of any kind (an argument, a
+kept as ``NAME.partial.usdc``), or for ``sweep``, any job failed (the manifest says
+why); 2 bad input of any kind (an argument, a
 ``--set`` value, an output path that cannot be written, a file that does not
 parse or that USD cannot read, an OS error), always one line on stderr naming
 what and where, checked before anything is simulated or written; 3 a bug in
@@ -93,7 +94,26 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--baked", action="store_true", help="also write a plain mesh with the skinned points")
 
     sub.add_parser("scenes", help="list the shipped scenes")
+    _add_sweep_parser(sub)
     return p
+
+
+def _add_sweep_parser(sub) -> None:
+    w = sub.add_parser("sweep", help="run every combination of scene settings, locally or on Ray")
+    w.add_argument("scene", help="scene name (see `warpanim scenes`) or path to a scene .py")
+    w.add_argument("--param", action="append", default=[], metavar="KEY=V1,V2|A:B:N", help="a setting to sweep")
+    w.add_argument("--seeds", type=_positive_int, help="also sweep seed=0..N-1")
+    w.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="a setting for every job")
+    w.add_argument("--out", required=True, help="output folder: one JOB.usdc per job and manifest.json")
+    w.add_argument("--backend", choices=("local", "ray"), default="local")
+    w.add_argument("--address", help="Ray cluster address (default: start a local Ray)")
+    w.add_argument("--gpus-per-job", type=float, default=0.0, metavar="X", help="Ray num_gpus per job")
+    w.add_argument("--workers", type=_positive_int, help="local processes (default: one per core)")
+    w.add_argument("--frames", type=_positive_int)
+    w.add_argument("--fps", type=_positive_float)
+    w.add_argument("--substeps", type=_positive_int)
+    w.add_argument("--device", type=_device)
+    w.add_argument("--no-progress", action="store_true")
 
 
 def cmd_run(args) -> int:
@@ -215,7 +235,47 @@ def cmd_scenes(args) -> int:
     return 0
 
 
-COMMANDS = {"run": cmd_run, "render": cmd_render, "info": cmd_info, "convert": cmd_convert, "scenes": cmd_scenes}
+def cmd_sweep(args) -> int:
+    """Exit status 1 when any job failed (each listed, the manifest says why), else 0."""
+    from .batch import sweep
+
+    if not args.param and args.seeds is None:
+        raise WarpanimError("sweep: give at least one --param KEY=V1,V2,... or --seeds N")
+    if args.address and args.backend != "ray":
+        raise WarpanimError("--address: only with --backend ray")
+    m = sweep(
+        args.scene,
+        args.param,
+        args.out,
+        seeds=args.seeds,
+        sets=args.set,
+        backend=args.backend,
+        address=args.address,
+        gpus_per_job=args.gpus_per_job,
+        workers=args.workers,
+        frames=args.frames,
+        fps=args.fps,
+        substeps=args.substeps,
+        device=args.device,
+        progress=not args.no_progress,
+    )
+    for j in m.failed:
+        sys.stderr.write(f"warpanim: job {j.id} failed: {j.error}\n")
+    print(
+        f"wrote {m.path} ({len(m.jobs)} jobs: {m.count('done')} done, {m.count('skipped')} already complete, "
+        f"{m.count('failed')} failed; {m.wall_s:.1f} s)"
+    )
+    return 1 if m.failed else 0
+
+
+COMMANDS = {
+    "sweep": cmd_sweep,
+    "run": cmd_run,
+    "render": cmd_render,
+    "info": cmd_info,
+    "convert": cmd_convert,
+    "scenes": cmd_scenes,
+}
 
 
 def _tf_line(exc) -> str:

@@ -1,0 +1,104 @@
+"""Where a sweep's jobs run: a local process pool (no extra dependency) or Ray (the ``ray`` extra).
+
+Both call ``on_result(job, result)`` as each job finishes, in the caller's
+process, with ``result`` either the worker's timings or ``{"error": ...}``.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+
+from ..errors import ConfigError
+from .worker import local_job, one_line
+
+
+def default_workers() -> int:
+    """One worker per core this process may use."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def run_local(scene_ref, jobs, overrides, on_result, workers=None) -> None:
+    """Run ``jobs`` in a bounded pool of ``workers`` spawned processes (default one per core).
+
+    Spawned, not forked: a forked child of a process that has touched CUDA
+    cannot use it. On Ctrl-C the queued jobs are cancelled and the pool shut down.
+    """
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+    from concurrent.futures.process import BrokenProcessPool
+
+    if not jobs:
+        return
+    n = min(workers or default_workers(), len(jobs))
+    pool = ProcessPoolExecutor(max_workers=n, mp_context=multiprocessing.get_context("spawn"))
+    try:
+        futures = {pool.submit(local_job, scene_ref, j.sets, overrides, j.output): j for j in jobs}
+        for fut in as_completed(futures):
+            try:
+                result = fut.result()
+            except BrokenProcessPool as exc:  # a worker died (killed, out of memory, a crash in C)
+                result = {"error": f"worker process died: {one_line(exc)}"}
+            on_result(futures[fut], result)
+    except BaseException:
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    pool.shutdown()
+
+
+def _ray_job(scene_ref, sets, overrides, output):
+    from .worker import execute
+
+    return execute(scene_ref, sets, overrides, output)
+
+
+def run_ray(scene_ref, jobs, overrides, on_result, address=None, gpus_per_job=0.0, retries=1) -> None:
+    """One Ray task per job (``num_gpus=gpus_per_job``, one CPU), each retried ``retries`` times on an error.
+
+    Connects to the cluster at ``address`` (``auto``, ``ray://host:10001``,
+    ``host:6379``), else uses the Ray this process already started, else
+    starts a local one (shut down at the end). A scene given as a file path
+    must exist at the same path on every node.
+    """
+    try:
+        import ray
+    except ImportError:
+        raise ConfigError("--backend ray needs Ray: pip install 'warpanim[ray]'") from None
+    if not jobs:
+        return
+    started = False
+    if address:
+        ray.init(address=address, ignore_reinit_error=True, log_to_driver=False)
+    elif not ray.is_initialized():
+        ray.init(include_dashboard=False, log_to_driver=False)
+        started = True
+    try:
+        task = ray.remote(_ray_job).options(
+            num_cpus=1, num_gpus=float(gpus_per_job), max_retries=int(retries), retry_exceptions=True
+        )
+        pending = {task.remote(scene_ref, j.sets, overrides, j.output): j for j in jobs}
+        try:
+            while pending:
+                ready, _ = ray.wait(list(pending), num_returns=1)
+                for ref in ready:
+                    job = pending.pop(ref)
+                    try:
+                        result = ray.get(ref)
+                        result["attempts"] = None  # Ray does not say which try succeeded
+                    except ray.exceptions.RayTaskError as exc:
+                        cause = getattr(exc, "cause", None)
+                        result = {"error": one_line(cause) if cause is not None else one_line(exc)}
+                        result["attempts"] = 1 + int(retries)
+                    except ray.exceptions.RayError as exc:  # a worker or node died
+                        result = {"error": f"{type(exc).__name__}: {' '.join(str(exc).split())[:500]}"}
+                        result["attempts"] = 1 + int(retries)
+                    on_result(job, result)
+        except BaseException:
+            for ref in pending:
+                ray.cancel(ref, force=True)
+            raise
+    finally:
+        if started:
+            ray.shutdown()
