@@ -1,0 +1,184 @@
+"""warpanim sweep: parameter grids, the local pool, resume after a kill, failures, Ray, the contact sheet."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import warpanim as wa
+from warpanim.batch import is_complete, parse_param
+from warpanim.cli import main
+from warpanim.errors import ConfigError
+
+SMALL = ["nx=6", "ny=4"]  # a 6 x 4 flag: each 3-frame job takes ~0.05 s once a worker has loaded its kernels
+
+
+def _points(path, time_code):
+    from pxr import Usd, UsdGeom
+
+    stage = Usd.Stage.Open(str(path))
+    return np.asarray(UsdGeom.Mesh(stage.GetPrimAtPath("/World/Flag")).GetPointsAttr().Get(time_code))
+
+
+def _direct_run(tmp_path, sets, frames=3):
+    """The same job as `warpanim run flag --set ... --frames N`, in this process."""
+    from warpanim.scene import apply_overrides, load_scene_module, run_scene
+
+    mod = load_scene_module("flag")
+    cfg = apply_overrides(mod.Config(device="cpu"), sets)
+    cfg.frames = frames
+    return run_scene(mod.build(cfg), tmp_path / "direct.usdc")
+
+
+def test_parse_param_lists_ranges_and_tuples():
+    assert parse_param("wind=2,4.5, 8") == ("wind", ["2", "4.5", "8"])
+    assert parse_param("wind=2:10:5") == ("wind", ["2", "4", "6", "8", "10"])
+    assert parse_param("gust=0:1:3") == ("gust", ["0", "0.5", "1"])
+    assert parse_param("center=0,1,2;3,4,5") == ("center", ["0,1,2", "3,4,5"])
+    assert parse_param(("wind", [2, 2.5, True])) == ("wind", ["2", "2.5", "true"])
+    for bad in ("wind", "wind=", "=1,2", "wind=1:2", "wind=1:2:0", "wind=a:b:3", "wind=1,,2", "wind=1,1", "w=1:nan:2"):
+        with pytest.raises(ConfigError, match="--param"):
+            parse_param(bad)
+
+
+def test_two_by_three_sweep_gives_six_outputs_and_a_correct_manifest(tmp_path):
+    out = tmp_path / "sweep"
+    m = wa.sweep("flag", {"wind": [2, 8], "gust": "0:3:3"}, out, sets=SMALL, frames=3, device="cpu", workers=2)
+    ids = [f"wind-{w}_gust-{g}" for w in (2, 8) for g in ("0", "1.5", "3")]
+    assert [j.id for j in m.jobs] == ids
+    assert sorted(p.name for p in out.glob("*.usdc")) == sorted(f"{i}.usdc" for i in ids)
+    data = json.loads((out / "manifest.json").read_text())
+    assert data["summary"] == {"done": 6, "skipped": 0, "failed": 0, "pending": 0}
+    assert [j["params"] for j in data["jobs"]] == [{"wind": w, "gust": g} for w in (2.0, 8.0) for g in (0.0, 1.5, 3.0)]
+    for j in data["jobs"]:
+        assert j["status"] == "done" and j["error"] is None and j["frames"] == 3 and j["attempts"] == 1
+        assert j["wall_s"] > 0 and 0 < j["first_frame_s"] <= j["wall_s"]
+        assert Path(j["output"]) == out / f"{j['id']}.usdc" and is_complete(j["output"], 3)
+    assert sum(j["worker_job"] == 0 for j in data["jobs"]) <= 2  # two workers, each with one first job
+    assert data["wall_s"] >= max(j["wall_s"] for j in data["jobs"])
+    # each output is exactly what `warpanim run flag --set ...` writes for that job
+    direct = _direct_run(tmp_path, [*SMALL, "wind=8", "gust=1.5"])
+    np.testing.assert_array_equal(_points(out / "wind-8_gust-1.5.usdc", 2), _points(direct, 2))
+    # and the parameters reached the jobs: the wind and the gusts each change the cloth
+    a, b, c = (_points(out / f"{i}.usdc", 2) for i in ("wind-2_gust-0", "wind-8_gust-0", "wind-2_gust-3"))
+    assert np.abs(a - b).max() > 1e-4 and np.abs(a - c).max() > 1e-4
+
+
+def test_killed_sweep_rerun_finishes_only_the_missing_jobs(tmp_path):
+    out = tmp_path / "sweep"
+    args = ["sweep", "flag", "--param", "wind=1,2,3,4,5,6", "--frames", "30", "--device", "cpu"]
+    args += ["--workers", "1", "--out", str(out), "--no-progress"]
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "warpanim.cli", *args],
+        start_new_session=True,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    deadline = time.monotonic() + 120
+    while len(list(out.glob("wind-*.usdc"))) < 2 and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.02)
+    os.killpg(proc.pid, signal.SIGKILL)  # the sweep and its worker, as a power cut would
+    proc.wait()
+    before = {p.name: p.stat().st_mtime_ns for p in out.glob("wind-*.usdc")}
+    assert 2 <= len(before) < 6, "the sweep was not stopped midway"
+    m = wa.sweep("flag", ["wind=1,2,3,4,5,6"], out, frames=30, device="cpu", workers=1)
+    assert m.ok and len(m.jobs) == 6
+    assert {j.id + ".usdc" for j in m.jobs if j.status == "skipped"} == set(before)
+    assert m.count("done") == 6 - len(before)
+    assert {p.name: p.stat().st_mtime_ns for p in out.glob("wind-*.usdc") if p.name in before} == before
+    assert all(is_complete(j.output, 30) for j in m.jobs)
+    assert not [p for p in out.iterdir() if p.name.startswith(".")]  # the killed worker's temp file is gone
+    # and the resumed files are the same as an uninterrupted run
+    direct = _direct_run(tmp_path, ["wind=6"], frames=30)
+    np.testing.assert_array_equal(_points(out / "wind-6.usdc", 29), _points(direct, 29))
+
+
+def test_a_failing_job_is_recorded_with_its_error_while_the_others_finish(tmp_path, capsys):
+    out = tmp_path / "sweep"
+    # max_substeps=1 is a valid setting, but the flag's springs need more substeps than that: build() raises
+    code = main(
+        ["sweep", "flag", "--param", "max_substeps=1,4096", "--param", "wind=2,4", "--frames", "3"]
+        + ["--device", "cpu", "--out", str(out), "--no-progress"]
+        + [a for s in SMALL for a in ("--set", s)]
+    )
+    assert code == 1
+    err = capsys.readouterr().err
+    m = wa.Manifest.load(out)
+    assert [j.status for j in m.jobs] == ["failed", "failed", "done", "done"]
+    for j in m.failed:
+        assert j.error.startswith("ConfigError: ") and "max_substeps=1" in j.error
+        assert f"job {j.id} failed" in err
+        assert not Path(j.output).exists()
+    assert sorted(p.name for p in out.glob("*.usdc")) == [
+        "max_substeps-4096_wind-2.usdc",
+        "max_substeps-4096_wind-4.usdc",
+    ]
+
+
+@pytest.mark.parametrize(
+    "params, message",
+    [
+        (["wnd=2,8"], "unknown setting"),
+        (["wind=2,x"], "wind=x: expected float"),
+        (["wind=2:8"], "start:stop:count"),
+        (["nx=2:5:3"], "nx=3.5: expected int"),
+        (["wind=1,2", "wind=3"], "given twice"),
+        (["frames=0,3"], "frames=0"),
+    ],
+)
+def test_bad_parameters_are_refused_before_any_job_starts(tmp_path, capsys, params, message):
+    out = tmp_path / "sweep"
+    argv = ["sweep", "flag", "--out", str(out), "--no-progress"] + [a for p in params for a in ("--param", p)]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("warpanim: error: --param") and message in err and err.count("\n") == 1
+    assert not out.exists()  # nothing written, not even the folder
+
+
+def test_sweep_arguments_are_checked(tmp_path, capsys):
+    assert main(["sweep", "flag", "--out", str(tmp_path / "a")]) == 2
+    assert "at least one --param" in capsys.readouterr().err
+    assert main(["sweep", "nosuch", "--param", "wind=1", "--out", str(tmp_path / "a")]) == 2
+    assert "unknown scene" in capsys.readouterr().err
+    (tmp_path / "file").write_text("x")
+    assert main(["sweep", "flag", "--param", "wind=1", "--out", str(tmp_path / "file")]) == 2
+    assert "is a file, not a folder" in capsys.readouterr().err
+    with pytest.raises(ConfigError, match="--seeds and --param seed"):
+        wa.sweep("flag", ["seed=1,2"], tmp_path / "b", seeds=2)
+
+
+def test_ray_backend_gives_the_same_results_as_the_local_pool(tmp_path):
+    ray = pytest.importorskip("ray", reason="the ray extra is not installed (pip install 'warpanim[ray]')")
+    params = {"wind": [3, 7]}
+    local = wa.sweep("flag", params, tmp_path / "local", seeds=2, sets=SMALL, frames=3, device="cpu", workers=2)
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    try:
+        remote = wa.sweep("flag", params, tmp_path / "ray", seeds=2, sets=SMALL, frames=3, device="cpu", backend="ray")
+        failing = wa.sweep(
+            "flag", ["max_substeps=1,4096"], tmp_path / "fail", sets=SMALL, frames=3, device="cpu", backend="ray"
+        )
+    finally:
+        ray.shutdown()
+    assert local.ok and remote.ok and remote.backend == "ray"
+    assert (
+        [j.id for j in remote.jobs]
+        == [j.id for j in local.jobs]
+        == ["wind-3_seed-0", "wind-3_seed-1", "wind-7_seed-0", "wind-7_seed-1"]
+    )
+    for a, b in zip(local.jobs, remote.jobs):
+        assert a.params == b.params and b.frames == 3
+        for t in (0, 1, 2):
+            np.testing.assert_array_equal(_points(a.output, t), _points(b.output, t))
+    # seeds change the gusts: the two seeds' flags differ
+    assert not np.array_equal(_points(local.jobs[0].output, 2), _points(local.jobs[1].output, 2))
+    # a failing task is retried once, then recorded as failed; the other finishes
+    assert [j.status for j in failing.jobs] == ["failed", "done"]
+    assert failing.jobs[0].attempts == 2 and "ConfigError" in failing.jobs[0].error
