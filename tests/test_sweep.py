@@ -182,3 +182,30 @@ def test_ray_backend_gives_the_same_results_as_the_local_pool(tmp_path):
     # a failing task is retried once, then recorded as failed; the other finishes
     assert [j.status for j in failing.jobs] == ["failed", "done"]
     assert failing.jobs[0].attempts == 2 and "ConfigError" in failing.jobs[0].error
+
+
+def test_contact_sheet_tiles_the_last_frame_of_each_job_in_manifest_order(tmp_path, capsys):
+    import imageio.v3 as iio
+
+    from warpanim.render.contact_sheet import LABEL_H
+    from warpanim.render.view import render_image
+
+    out = tmp_path / "sweep"
+    m = wa.sweep("flag", {"wind": [2, 8], "gust": [0, 3]}, out, sets=SMALL, frames=3, device="cpu", workers=2)
+    (out / "wind-8_gust-0.usdc").unlink()  # a job whose file is gone is left off, not an error
+    sheet = tmp_path / "sheet.png"
+    assert main(["render", str(out), "--grid", "--size", "64x48", "--columns", "2", "--out", str(sheet)]) == 0
+    img = iio.imread(sheet)
+    assert img.shape == (2 * 48, 2 * 64, 3)
+    kept = [j for j in m.jobs if j.id != "wind-8_gust-0"]
+    for k, job in enumerate(kept):
+        y, x = divmod(k, 2)
+        tile = img[y * 48 : (y + 1) * 48, x * 64 : (x + 1) * 64]
+        ref = iio.imread(render_image(job.output, tmp_path / f"{job.id}.png", frame=2, size=(64, 48)))
+        np.testing.assert_array_equal(tile[LABEL_H:], ref[LABEL_H:, :, :3])  # the picture, below its label
+        assert (tile[:LABEL_H] == 0).mean() > 0.5 and tile[:LABEL_H].max() > 200  # a black strip with text
+    assert img[48:, 64:].max() == 0  # the fourth cell is empty
+    assert main(["render", str(out), "--grid", "--out", str(tmp_path / "sheet.mp4")]) == 2
+    assert "--grid writes a .png" in capsys.readouterr().err
+    assert main(["render", str(tmp_path / "nothing"), "--grid", "--out", str(sheet)]) == 2
+    assert "not a folder" in capsys.readouterr().err

@@ -77,11 +77,14 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a scene setting")
     r.add_argument("--no-progress", action="store_true")
 
-    d = sub.add_parser("render", help="render a USD file to a PNG or an MP4")
-    d.add_argument("usd")
+    d = sub.add_parser("render", help="render a USD file to a PNG or an MP4 (--grid: a sweep's folder to one PNG)")
+    d.add_argument("usd", help="a USD file, or with --grid a sweep's output folder")
     d.add_argument("--out", required=True, help="OUT.png or OUT.mp4")
     d.add_argument("--frame", type=float, help="time code for a PNG (default: the last)")
-    d.add_argument("--size", default="960x540", help="WxH (default 960x540)")
+    d.add_argument("--size", default=None, help="WxH (default 960x540; with --grid each tile's, default 320x180)")
+    d.add_argument("--grid", action="store_true", help="a contact sheet: one frame of every job in the folder")
+    d.add_argument("--first", action="store_true", help="with --grid: the first frame (default: the last)")
+    d.add_argument("--columns", type=_positive_int, help="with --grid: tiles per row (default: about square)")
 
     i = sub.add_parser("info", help="list a USD file's prims, counts and time range")
     i.add_argument("usd")
@@ -150,9 +153,20 @@ def cmd_render(args) -> int:
     from .render.view import parse_size, render_image, render_video
 
     check_output(args.out, (".png", ".mp4"))
-    size = parse_size(args.size)
     if args.frame is not None and not math.isfinite(args.frame):
         raise WarpanimError(f"--frame {args.frame}: must be a finite time code")
+    if args.grid:  # a sweep's contact sheet (warpanim.render.contact_sheet)
+        from .render.contact_sheet import render_contact_sheet
+
+        if not args.out.lower().endswith(".png"):
+            raise WarpanimError(f"--out {args.out}: --grid writes a .png")
+        frame = args.frame if args.frame is not None else ("first" if args.first else "last")
+        tile = parse_size(args.size or "320x180")
+        print(f"wrote {render_contact_sheet(args.usd, args.out, frame=frame, tile=tile, columns=args.columns)}")
+        return 0
+    if args.first or args.columns:
+        raise WarpanimError("--first and --columns go with --grid")
+    size = parse_size(args.size or "960x540")
     open_stage(args.usd)  # a file USD cannot read is refused here, in one line
     out = args.out.lower()
     from .render.volume import has_volume, render_volume  # grid fluids: ray-marched densities, 2D slices
