@@ -90,12 +90,13 @@ def test_killed_sweep_rerun_finishes_only_the_missing_jobs(tmp_path):
     before = {p.name: p.stat().st_mtime_ns for p in out.glob("wind-*.usdc")}
     assert 2 <= len(before) < 6, "the sweep was not stopped midway"
     m = wa.sweep("flag", ["wind=1,2,3,4,5,6"], out, frames=30, device="cpu", workers=1)
-    assert m.ok and len(m.jobs) == 6
+    assert m.ok and len(m.jobs) == 6, [j.error for j in m.jobs]
     assert {j.id + ".usdc" for j in m.jobs if j.status == "skipped"} == set(before)
     assert m.count("done") == 6 - len(before)
     assert {p.name: p.stat().st_mtime_ns for p in out.glob("wind-*.usdc") if p.name in before} == before
     assert all(is_complete(j.output, 30) for j in m.jobs)
-    assert not [p for p in out.iterdir() if p.name.startswith(".")]  # the killed worker's temp file is gone
+    left = [p.name for p in out.iterdir() if p.name.startswith(".")]
+    assert not left, left  # the killed processes' temporaries are gone
     # and the resumed files are the same as an uninterrupted run
     direct = _direct_run(tmp_path, ["wind=6"], frames=30)
     np.testing.assert_array_equal(_points(out / "wind-6.usdc", 29), _points(direct, 29))
@@ -209,3 +210,29 @@ def test_contact_sheet_tiles_the_last_frame_of_each_job_in_manifest_order(tmp_pa
     assert "--grid writes a .png" in capsys.readouterr().err
     assert main(["render", str(tmp_path / "nothing"), "--grid", "--out", str(sheet)]) == 2
     assert "not a folder" in capsys.readouterr().err
+
+
+def test_capes_in_batches_match_the_whole_crowd_in_one_job_and_pins_follow_the_shoulders(tmp_path):
+    from pxr import Usd, UsdGeom
+
+    from warpanim.scene import apply_overrides, load_scene_module, run_scene
+
+    small = ["nx=3", "ny=4"]
+    m = wa.sweep("capes", {"first": [0, 2]}, tmp_path / "batches", sets=["count=2", *small], frames=3, device="cpu")
+    assert m.ok and [j.id for j in m.jobs] == ["first-0", "first-2"]
+    mod = load_scene_module("capes")
+    cfg = apply_overrides(mod.Config(device="cpu", frames=3), ["count=4", *small])
+    scene = mod.build(cfg)
+    whole = run_scene(scene, tmp_path / "whole.usdc")
+
+    def capes(path, t):
+        stage = Usd.Stage.Open(str(path))
+        return np.asarray(UsdGeom.Mesh(stage.GetPrimAtPath("/World/Capes")).GetPointsAttr().Get(t))
+
+    for t in (0, 2):
+        joined = np.concatenate([capes(j.output, t) for j in m.jobs])
+        np.testing.assert_allclose(joined, capes(whole, t), rtol=0, atol=1e-6)  # a cape is the same in any batch
+    x = capes(whole, 2)
+    np.testing.assert_allclose(x[scene.pinned], scene.shoulder_targets(2 / cfg.fps), rtol=0, atol=1e-5)
+    free = np.setdiff1d(np.arange(len(x)), scene.pinned)
+    assert np.isfinite(x).all() and np.abs(x[free] - capes(whole, 0)[free]).max() > 1e-3  # the capes moved

@@ -16,7 +16,7 @@ import time
 from pathlib import Path
 
 from ..errors import ValidationError
-from ..io.atomic import commit, temp_sibling
+from ..io.atomic import commit, remove_stale, temp_sibling
 
 STATUSES = ("done", "skipped", "failed", "pending")
 
@@ -88,6 +88,7 @@ class Manifest:
         """Write ``OUT/manifest.json`` atomically."""
         path = self.path
         path.parent.mkdir(parents=True, exist_ok=True)
+        remove_stale(path)  # a killed sweep's half-written temporary
         tmp = temp_sibling(path)
         tmp.write_text(json.dumps(self.to_dict(), indent=2) + "\n")
         commit(tmp, path)
