@@ -152,6 +152,9 @@ def test_sweep_arguments_are_checked(tmp_path, capsys):
     (tmp_path / "file").write_text("x")
     assert main(["sweep", "flag", "--param", "wind=1", "--out", str(tmp_path / "file")]) == 2
     assert "is a file, not a folder" in capsys.readouterr().err
+    assert main(["sweep", "flag", "--param", "wind=1", "--gpus-per-job", "1", "--out", str(tmp_path / "a")]) == 2
+    assert "only with --backend ray" in capsys.readouterr().err
+    assert not (tmp_path / "a").exists()
     with pytest.raises(ConfigError, match="--seeds and --param seed"):
         wa.sweep("flag", ["seed=1,2"], tmp_path / "b", seeds=2)
 

@@ -255,8 +255,6 @@ def cmd_sweep(args) -> int:
 
     if not args.param and args.seeds is None:
         raise WarpanimError("sweep: give at least one --param KEY=V1,V2,... or --seeds N")
-    if args.address and args.backend != "ray":
-        raise WarpanimError("--address: only with --backend ray")
     m = sweep(
         args.scene,
         args.param,

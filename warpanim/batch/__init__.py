@@ -91,6 +91,10 @@ def sweep(
         raise ConfigError(f"--gpus-per-job {gpus_per_job}: must be a number >= 0")
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
         raise ConfigError(f"--workers {workers!r}: must be an integer >= 1")
+    if backend == "local" and (gpus_per_job or address):
+        raise ConfigError("--gpus-per-job and --address: only with --backend ray (local jobs share this machine)")
+    if backend == "ray" and workers is not None:
+        raise ConfigError("--workers: only with --backend local (Ray runs as many jobs as the cluster has CPUs)")
     if isinstance(params, dict):
         params = list(params.items())
     elif isinstance(params, str):

@@ -21,11 +21,21 @@ def default_workers() -> int:
         return max(1, os.cpu_count() or 1)
 
 
+def _context():
+    """A fork server that has imported warpanim (and warp, usd-core) once, so each worker starts in
+    milliseconds; ``spawn`` where there is no fork server (not POSIX)."""
+    if "forkserver" not in multiprocessing.get_all_start_methods():
+        return multiprocessing.get_context("spawn")
+    ctx = multiprocessing.get_context("forkserver")
+    ctx.set_forkserver_preload(["warpanim", "warpanim.batch.worker", "pxr.Usd"])
+    return ctx
+
+
 def run_local(scene_ref, jobs, overrides, on_result, workers=None) -> None:
     """Run ``jobs`` in a bounded pool of ``workers`` spawned processes (default one per core).
 
-    Spawned, not forked: a forked child of a process that has touched CUDA
-    cannot use it. On Ctrl-C the queued jobs are cancelled and the pool shut down.
+    Started by a fork server, not forked from this process: a forked child of
+    a process that has touched CUDA cannot use it (the server never does). On Ctrl-C the queued jobs are cancelled and the pool shut down.
     """
     from concurrent.futures import ProcessPoolExecutor, as_completed
     from concurrent.futures.process import BrokenProcessPool
@@ -33,7 +43,7 @@ def run_local(scene_ref, jobs, overrides, on_result, workers=None) -> None:
     if not jobs:
         return
     n = min(workers or default_workers(), len(jobs))
-    pool = ProcessPoolExecutor(max_workers=n, mp_context=multiprocessing.get_context("spawn"))
+    pool = ProcessPoolExecutor(max_workers=n, mp_context=_context())
     try:
         futures = {pool.submit(local_job, scene_ref, j.sets, overrides, j.output): j for j in jobs}
         for fut in as_completed(futures):
