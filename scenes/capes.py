@@ -2,8 +2,8 @@
 
 Character ``i`` (a global index: ``first .. first + count - 1``) runs on its
 own circle (radius, speed, direction and phase drawn for that index from
-``seed``, whichever batch it is in) around its cell of a 40-wide grid
-``spacing`` m apart. Its cape, an ``nx`` x ``ny`` cloth grid of 0.5 m x 0.9 m,
+``seed``, whichever batch it is in) around its cell of a grid ``columns``
+wide and ``spacing`` m apart (by global index, so batches tile one crowd). Its cape, an ``nx`` x ``ny`` cloth grid of 0.5 m x 0.9 m,
 hangs from its shoulders: the top row is pinned to the shoulder line, which
 follows the body's position and heading (moving pins), under gravity,
 aerodynamic drag in still air (the running trails the cape) and the ground.
@@ -29,7 +29,6 @@ import warpanim as wa
 from warpanim.scene import Scene, SceneConfig
 from warpanim.sim.cloth import cloth_normals, stable_substeps
 
-COLUMNS = 40  # characters per row of the layout
 CAPE_W, CAPE_H = 0.5, 0.9  # m
 SHOULDER_Y, BACK_Z = 1.45, -0.14  # m, in the body frame (x right, y up, z forward)
 BODY = (0.44, 1.5, 0.24)  # box size (m)
@@ -44,6 +43,7 @@ class Config(SceneConfig):
     nx: int = dataclasses.field(default=6, metadata={"min": 2, "max": 64})
     ny: int = dataclasses.field(default=9, metadata={"min": 2, "max": 64})
     spacing: float = dataclasses.field(default=4.0, metadata={"min": 0.5})
+    columns: int = dataclasses.field(default=10, metadata={"min": 1})  # characters per row of the layout
     speed: float = dataclasses.field(default=3.0, metadata={"min": 0.0, "max": 12.0})  # mean running speed, m/s
 
 
@@ -64,7 +64,7 @@ class Capes(Scene):
         ids = np.arange(cfg.first, cfg.first + n)
         # per-character draws, the same for an index whichever batch holds it
         draw = np.random.default_rng(cfg.seed).uniform(size=(cfg.first + n, 4))[cfg.first :]
-        self.center = np.stack([(ids % COLUMNS) * cfg.spacing, np.zeros(n), (ids // COLUMNS) * cfg.spacing], 1)
+        self.center = np.stack([(ids % cfg.columns) * cfg.spacing, np.zeros(n), (ids // cfg.columns) * cfg.spacing], 1)
         self.radius = 0.25 * cfg.spacing * (0.6 + 0.4 * draw[:, 0])  # m
         speed = cfg.speed * (0.7 + 0.6 * draw[:, 1])
         self.omega = np.where(draw[:, 2] < 0.5, -1.0, 1.0) * speed / self.radius  # rad/s

@@ -27,7 +27,15 @@ def _run(backend, out, workers):
     import warpanim as wa
 
     t = time.perf_counter()
-    m = wa.sweep("flag", [f"wind=1:{JOBS}:{JOBS}"], out, frames=FRAMES, device="cpu", backend=backend, workers=workers)
+    m = wa.sweep(
+        "flag",
+        [f"wind=1:{JOBS}:{JOBS}"],
+        out,
+        frames=FRAMES,
+        device="cpu",
+        backend=backend,
+        workers=workers if backend == "local" else None,
+    )
     wall = time.perf_counter() - t
     assert m.ok and m.count("done") == JOBS, [j.error for j in m.failed]
     return m, wall
