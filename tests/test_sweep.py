@@ -102,6 +102,28 @@ def test_killed_sweep_rerun_finishes_only_the_missing_jobs(tmp_path):
     np.testing.assert_array_equal(_points(out / "wind-6.usdc", 29), _points(direct, 29))
 
 
+def test_sigterm_stops_a_sweep_with_one_line_and_the_manifest_says_what_is_left(tmp_path):
+    out = tmp_path / "sweep"
+    args = ["sweep", "flag", "--param", "wind=1,2,3,4,5,6", "--frames", "30", "--device", "cpu"]
+    args += ["--workers", "1", "--out", str(out), "--no-progress"]
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "warpanim.cli", *args], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True
+    )
+    deadline = time.monotonic() + 120
+    while not list(out.glob("wind-*.usdc")) and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGTERM)  # the sweep only: its worker finishes the job it has, the queue is dropped
+    err = proc.communicate(timeout=120)[1]
+    assert proc.returncode == 143, err
+    line = [ln for ln in err.splitlines() if ln.startswith("warpanim:")]
+    assert len(line) == 1 and "sweep interrupted by SIGTERM" in line[0] and "run the same command again" in line[0]
+    m = wa.Manifest.load(out)
+    assert m.count("pending") >= 1 and m.count("failed") == 0
+    assert all(is_complete(j.output, 30) for j in m.jobs if j.status == "done")
+    rerun = wa.sweep("flag", ["wind=1,2,3,4,5,6"], out, frames=30, device="cpu", workers=1)
+    assert rerun.ok and rerun.count("skipped") >= m.count("done")
+
+
 def test_a_failing_job_is_recorded_with_its_error_while_the_others_finish(tmp_path, capsys):
     out = tmp_path / "sweep"
     # max_substeps=1 is a valid setting, but the flag's springs need more substeps than that: build() raises

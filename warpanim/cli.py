@@ -255,7 +255,34 @@ def cmd_sweep(args) -> int:
 
     if not args.param and args.seeds is None:
         raise WarpanimError("sweep: give at least one --param KEY=V1,V2,... or --seeds N")
-    m = sweep(
+    try:
+        m = _sweep_call(sweep, args)
+    except KeyboardInterrupt as exc:  # the complete jobs stay; the same command finishes the rest
+        from pathlib import Path
+
+        from .batch import Manifest
+
+        signum = getattr(exc, "signum", 2)
+        done = "no job complete"
+        if (Path(args.out) / "manifest.json").is_file():
+            man = Manifest.load(args.out)
+            done = f"{man.count('done') + man.count('skipped')} of {len(man.jobs)} jobs complete in {args.out}"
+        sys.stderr.write(
+            f"warpanim: sweep interrupted by {'SIGTERM' if signum == 15 else 'SIGINT'}; {done}; "
+            "run the same command again to finish the rest\n"
+        )
+        return 128 + signum
+    for j in m.failed:
+        sys.stderr.write(f"warpanim: job {j.id} failed: {j.error}\n")
+    print(
+        f"wrote {m.path} ({len(m.jobs)} jobs: {m.count('done')} done, {m.count('skipped')} already complete, "
+        f"{m.count('failed')} failed; {m.wall_s:.1f} s)"
+    )
+    return 1 if m.failed else 0
+
+
+def _sweep_call(sweep, args):
+    return sweep(
         args.scene,
         args.param,
         args.out,
@@ -271,13 +298,6 @@ def cmd_sweep(args) -> int:
         device=args.device,
         progress=not args.no_progress,
     )
-    for j in m.failed:
-        sys.stderr.write(f"warpanim: job {j.id} failed: {j.error}\n")
-    print(
-        f"wrote {m.path} ({len(m.jobs)} jobs: {m.count('done')} done, {m.count('skipped')} already complete, "
-        f"{m.count('failed')} failed; {m.wall_s:.1f} s)"
-    )
-    return 1 if m.failed else 0
 
 
 COMMANDS = {
