@@ -67,8 +67,16 @@ def test_two_by_three_sweep_gives_six_outputs_and_a_correct_manifest(tmp_path):
     # each output is exactly what `warpanim run flag --set ...` writes for that job
     direct = _direct_run(tmp_path, [*SMALL, "wind=8", "gust=1.5"])
     np.testing.assert_array_equal(_points(out / "wind-8_gust-1.5.usdc", 2), _points(direct, 2))
+    direct_points = {i: _points(out / f"{i}.usdc", 2) for i in ("wind-2_gust-0", "wind-8_gust-0", "wind-2_gust-3")}
+    # a rerun skips every job; a changed setting makes every job run again
+    again = wa.sweep("flag", {"wind": [2, 8], "gust": "0:3:3"}, out, sets=SMALL, frames=3, device="cpu", workers=2)
+    assert again.count("skipped") == 6 and again["wind-2_gust-0"].wall_s == m["wind-2_gust-0"].wall_s
+    changed = wa.sweep("flag", {"wind": [2, 8], "gust": "0:3:3"}, out, sets=["nx=5", "ny=4"], frames=3, workers=2)
+    assert changed.count("done") == 6 and len(_points(out / "wind-2_gust-0.usdc", 2)) == 5 * 4
+    direct = _direct_run(tmp_path, [*SMALL, "wind=2", "gust=0"])
+    assert not is_complete(direct, 3, key=json.dumps({"x": 1})) and is_complete(direct, 3)
     # and the parameters reached the jobs: the wind and the gusts each change the cloth
-    a, b, c = (_points(out / f"{i}.usdc", 2) for i in ("wind-2_gust-0", "wind-8_gust-0", "wind-2_gust-3"))
+    a, b, c = direct_points.values()
     assert np.abs(a - b).max() > 1e-4 and np.abs(a - c).max() > 1e-4
 
 
@@ -85,8 +93,15 @@ def test_killed_sweep_rerun_finishes_only_the_missing_jobs(tmp_path):
     deadline = time.monotonic() + 120
     while len(list(out.glob("wind-*.usdc"))) < 2 and proc.poll() is None and time.monotonic() < deadline:
         time.sleep(0.02)
-    os.killpg(proc.pid, signal.SIGKILL)  # the sweep and its worker, as a power cut would
+    os.killpg(proc.pid, signal.SIGKILL)  # the sweep and its workers, as a power cut would
     proc.wait()
+    gone = time.monotonic() + 30
+    while time.monotonic() < gone:  # until the workers are dead and reaped (their temporaries are then stale)
+        try:
+            os.killpg(proc.pid, 0)
+        except ProcessLookupError:
+            break
+        time.sleep(0.02)
     before = {p.name: p.stat().st_mtime_ns for p in out.glob("wind-*.usdc")}
     assert 2 <= len(before) < 6, "the sweep was not stopped midway"
     m = wa.sweep("flag", ["wind=1,2,3,4,5,6"], out, frames=30, device="cpu", workers=1)

@@ -19,17 +19,19 @@ from pathlib import Path
 from ..errors import ConfigError
 from .manifest import JobRecord, Manifest, now_text
 from .params import Job, expand, parse_param, plan_jobs
+from .worker import job_key
 
 __all__ = ["Job", "JobRecord", "Manifest", "expand", "parse_param", "plan_jobs", "sweep"]
 
 BACKENDS = ("local", "ray")
 
 
-def is_complete(path, frames: int) -> bool:
-    """True when ``path`` is a finished cache of ``frames`` frames (0..frames-1), not a partial one.
+def is_complete(path, frames: int, key: str | None = None) -> bool:
+    """True when ``path`` is a finished cache of ``frames`` frames (0..frames-1), not a partial one,
+    made by the job ``key`` (:func:`~warpanim.batch.worker.job_key`; None: by any job).
 
     Outputs are written atomically, so a file at the path is a finished run;
-    the frame range guards against one left by a sweep with other ``--frames``."""
+    the key guards against one made with other settings (a changed ``--set``)."""
     path = Path(path)
     if not path.is_file():
         return False
@@ -39,6 +41,8 @@ def is_complete(path, frames: int) -> bool:
     if layer is None:
         return False
     data = dict(layer.customLayerData)
+    if key is not None and data.get("warpanim:sweep") != key:
+        return False
     return not data.get("warpanim:partial") and layer.endTimeCode == frames - 1
 
 
@@ -113,9 +117,10 @@ def sweep(
             previous = {}
     records = []
     todo = []
+    keys = {job.id: job_key(name, job.sets, overrides) for job in jobs}
     for job in jobs:
         rec = JobRecord(job.id, job.params, list(job.sets), job.output, job.frames)
-        if is_complete(job.output, job.frames):
+        if is_complete(job.output, job.frames, keys[job.id]):
             old = previous.get(job.id)
             rec.status = "skipped"
             if old is not None and old.status in ("done", "skipped") and old.sets == rec.sets:
@@ -158,9 +163,9 @@ def sweep(
     manifest.save()
     try:
         if backend == "local":
-            run_local(ref, todo, overrides, on_result, workers=workers)
+            run_local(ref, todo, overrides, on_result, workers=workers, keys=keys)
         else:
-            run_ray(ref, todo, overrides, on_result, address=address, gpus_per_job=gpus_per_job)
+            run_ray(ref, todo, overrides, on_result, address=address, gpus_per_job=gpus_per_job, keys=keys)
     finally:
         if bar is not None:
             bar.close()

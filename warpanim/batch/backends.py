@@ -31,7 +31,7 @@ def _context():
     return ctx
 
 
-def run_local(scene_ref, jobs, overrides, on_result, workers=None) -> None:
+def run_local(scene_ref, jobs, overrides, on_result, workers=None, keys=None) -> None:
     """Run ``jobs`` in a bounded pool of ``workers`` spawned processes (default one per core).
 
     Started by a fork server, not forked from this process: a forked child of
@@ -45,7 +45,8 @@ def run_local(scene_ref, jobs, overrides, on_result, workers=None) -> None:
     n = min(workers or default_workers(), len(jobs))
     pool = ProcessPoolExecutor(max_workers=n, mp_context=_context())
     try:
-        futures = {pool.submit(local_job, scene_ref, j.sets, overrides, j.output): j for j in jobs}
+        keys = keys or {}
+        futures = {pool.submit(local_job, scene_ref, j.sets, overrides, j.output, keys.get(j.id)): j for j in jobs}
         for fut in as_completed(futures):
             try:
                 result = fut.result()
@@ -58,13 +59,13 @@ def run_local(scene_ref, jobs, overrides, on_result, workers=None) -> None:
     pool.shutdown()
 
 
-def _ray_job(scene_ref, sets, overrides, output):
+def _ray_job(scene_ref, sets, overrides, output, key=None):
     from .worker import execute
 
-    return execute(scene_ref, sets, overrides, output)
+    return execute(scene_ref, sets, overrides, output, key)
 
 
-def run_ray(scene_ref, jobs, overrides, on_result, address=None, gpus_per_job=0.0, retries=1) -> None:
+def run_ray(scene_ref, jobs, overrides, on_result, address=None, gpus_per_job=0.0, retries=1, keys=None) -> None:
     """One Ray task per job (``num_gpus=gpus_per_job``, one CPU), each retried ``retries`` times on an error.
 
     Connects to the cluster at ``address`` (``auto``, ``ray://host:10001``,
@@ -88,7 +89,8 @@ def run_ray(scene_ref, jobs, overrides, on_result, address=None, gpus_per_job=0.
         task = ray.remote(_ray_job).options(
             num_cpus=1, num_gpus=float(gpus_per_job), max_retries=int(retries), retry_exceptions=True
         )
-        pending = {task.remote(scene_ref, j.sets, overrides, j.output): j for j in jobs}
+        keys = keys or {}
+        pending = {task.remote(scene_ref, j.sets, overrides, j.output, keys.get(j.id)): j for j in jobs}
         try:
             while pending:
                 ready, _ = ray.wait(list(pending), num_returns=1)

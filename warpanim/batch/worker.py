@@ -27,6 +27,30 @@ def process_age() -> float | None:
         return None
 
 
+def job_key(scene: str, sets, overrides: dict) -> str:
+    """What makes a job's output: the scene, its ``--set`` texts and the ``frames``/``fps``/``substeps``
+    flags (not the device). Stored in each output's ``customLayerData["warpanim:sweep"]``, so a rerun
+    skips a file only when it was made by the same job."""
+    import json
+
+    flags = {k: v for k, v in (overrides or {}).items() if v is not None and k != "device"}
+    return json.dumps({"scene": scene, "sets": list(sets), "flags": flags}, sort_keys=True)
+
+
+def _tag_output(scene, key: str) -> None:
+    """Have ``scene.define`` also record ``key`` in the file's layer metadata."""
+    define = scene.define
+
+    def tagged(cache):
+        define(cache)
+        layer = cache.stage.GetRootLayer()
+        data = dict(layer.customLayerData)
+        data["warpanim:sweep"] = key
+        layer.customLayerData = data
+
+    scene.define = tagged
+
+
 def one_line(exc: BaseException) -> str:
     """``Type: message`` on one line, with where a failed run's complete frames went (``NAME.partial.usdc``)."""
     text = " ".join(str(exc).split())
@@ -36,7 +60,7 @@ def one_line(exc: BaseException) -> str:
     return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
 
 
-def execute(scene_ref: str, sets, overrides: dict, output: str) -> dict:
+def execute(scene_ref: str, sets, overrides: dict, output: str, key: str | None = None) -> dict:
     """Run one job into ``output`` (atomically, via the USD cache); returns its timings. Raises on failure."""
     from ..scene import apply_overrides, check_config, check_substep_budget, load_scene_module, run_scene
     from .manifest import worker_name
@@ -48,12 +72,14 @@ def execute(scene_ref: str, sets, overrides: dict, output: str) -> dict:
     first = {}
     mod = load_scene_module(scene_ref)
     cfg = apply_overrides(mod.Config(), list(sets))
-    for key, val in (overrides or {}).items():
+    for name, val in (overrides or {}).items():
         if val is not None:
-            setattr(cfg, key, val)
+            setattr(cfg, name, val)
     check_config(cfg)
     scene = mod.build(cfg)
     check_substep_budget(scene)
+    if key is not None:
+        _tag_output(scene, key)
     run_scene(scene, output, on_first_step=lambda: first.setdefault("t", time.perf_counter() - t0))
     return {
         "wall_s": time.perf_counter() - t0,
@@ -65,12 +91,12 @@ def execute(scene_ref: str, sets, overrides: dict, output: str) -> dict:
     }
 
 
-def local_job(scene_ref: str, sets, overrides: dict, output: str) -> dict:
+def local_job(scene_ref: str, sets, overrides: dict, output: str, key: str | None = None) -> dict:
     """:func:`execute` for the local pool: a failure comes back as ``{"error": ...}`` (the pool keeps going)."""
     from .manifest import worker_name
 
     t0 = time.perf_counter()
     try:
-        return execute(scene_ref, sets, overrides, output)
+        return execute(scene_ref, sets, overrides, output, key)
     except Exception as exc:  # noqa: BLE001 - any job failure is recorded, never fatal to the sweep
         return {"error": one_line(exc), "wall_s": time.perf_counter() - t0, "worker": worker_name()}
