@@ -276,3 +276,57 @@ def test_capes_in_batches_match_the_whole_crowd_in_one_job_and_pins_follow_the_s
     np.testing.assert_allclose(x[scene.pinned], scene.shoulder_targets(2 / cfg.fps), rtol=0, atol=1e-5)
     free = np.setdiff1d(np.arange(len(x)), scene.pinned)
     assert np.isfinite(x).all() and np.abs(x[free] - capes(whole, 0)[free]).max() > 1e-3  # the capes moved
+
+
+CRASHING_SCENE = '''
+"""A scene whose build kills its own process (SIGKILL, as the kernel's out-of-memory killer does) when crash=true."""
+import dataclasses, os, signal
+import numpy as np
+from warpanim.scene import Scene, SceneConfig
+
+
+@dataclasses.dataclass
+class Config(SceneConfig):
+    frames: int = 2
+    crash: bool = False
+    value: float = 1.0
+
+
+class Dot(Scene):
+    name = "dot"
+
+    def define(self, cache):
+        self.track = cache.points("/World/Dot")
+
+    def advance(self, frame):
+        pass
+
+    def write(self, cache, frame):
+        self.track.write(frame, np.full((1, 3), self.cfg.value * frame, np.float32), widths=np.ones(1, np.float32))
+
+
+def build(cfg):
+    if cfg.crash:
+        os.kill(os.getpid(), signal.SIGKILL)
+    return Dot(cfg)
+'''
+
+
+def test_a_job_that_kills_its_worker_fails_alone_and_the_jobs_beside_it_finish(tmp_path):
+    scene = tmp_path / "crashing.py"
+    scene.write_text(CRASHING_SCENE)
+    m = wa.sweep(str(scene), {"crash": [False, True], "value": [1, 2, 3]}, tmp_path / "out", workers=2, device="cpu")
+    assert m.scene == "crashing"
+    status = {j.id: j.status for j in m.jobs}
+    assert status == {
+        f"crash-{c}_value-{v}": "failed" if c == "true" else "done" for c in ("false", "true") for v in (1, 2, 3)
+    }
+    for j in m.failed:
+        assert j.attempts == 2 and "worker process died" in j.error
+    from pxr import Usd, UsdGeom
+
+    for j in m.jobs:
+        if j.status == "done":
+            stage = Usd.Stage.Open(j.output)  # held: a prim of a released stage is invalid
+            pts = UsdGeom.Points(stage.GetPrimAtPath("/World/Dot")).GetPointsAttr().Get(1)
+            assert tuple(pts[0]) == (j.params["value"],) * 3

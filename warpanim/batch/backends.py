@@ -32,31 +32,47 @@ def _context():
 
 
 def run_local(scene_ref, jobs, overrides, on_result, workers=None, keys=None) -> None:
-    """Run ``jobs`` in a bounded pool of ``workers`` spawned processes (default one per core).
+    """Run ``jobs`` in a bounded pool of ``workers`` processes (default one per core).
 
     Started by a fork server, not forked from this process: a forked child of
-    a process that has touched CUDA cannot use it (the server never does). On Ctrl-C the queued jobs are cancelled and the pool shut down.
+    a process that has touched CUDA cannot use it (the server never does).
+    A worker that dies (killed, out of memory, a crash in C) breaks the pool
+    and every job in flight with it: those jobs then run again one at a time,
+    each in a fresh process, so only the one that kills its process is
+    recorded as failed. On Ctrl-C the queued jobs are cancelled and the pool shut down.
     """
+    if not jobs:
+        return
+    keys = keys or {}
+    broken = _pool_round(scene_ref, jobs, overrides, on_result, min(workers or default_workers(), len(jobs)), keys)
+    for job in broken:  # alone, so that a crash is its own
+        if _pool_round(scene_ref, [job], overrides, on_result, 1, keys, retry=True):
+            on_result(job, {"error": "the worker process died (killed, out of memory or a crash)", "attempts": 2})
+
+
+def _pool_round(scene_ref, jobs, overrides, on_result, n, keys, retry=False) -> list:
+    """One pool over ``jobs``; returns the jobs lost to a broken pool (not reported)."""
     from concurrent.futures import ProcessPoolExecutor, as_completed
     from concurrent.futures.process import BrokenProcessPool
 
-    if not jobs:
-        return
-    n = min(workers or default_workers(), len(jobs))
     pool = ProcessPoolExecutor(max_workers=n, mp_context=_context())
+    lost = []
     try:
-        keys = keys or {}
         futures = {pool.submit(local_job, scene_ref, j.sets, overrides, j.output, keys.get(j.id)): j for j in jobs}
         for fut in as_completed(futures):
             try:
                 result = fut.result()
-            except BrokenProcessPool as exc:  # a worker died (killed, out of memory, a crash in C)
-                result = {"error": f"worker process died: {one_line(exc)}"}
+            except BrokenProcessPool:
+                lost.append(futures[fut])
+                continue
+            if retry:
+                result["attempts"] = 2
             on_result(futures[fut], result)
     except BaseException:
         pool.shutdown(wait=False, cancel_futures=True)
         raise
     pool.shutdown()
+    return sorted(lost, key=jobs.index)
 
 
 def _ray_job(scene_ref, sets, overrides, output, key=None):
