@@ -1,7 +1,8 @@
 """The ``warpanim`` command: run scenes, render and inspect USD files.
 
 Exit status: 0 done; 1 the simulation went non-finite (the frames so far
-kept as ``NAME.partial.usdc``); 2 bad input of any kind (an argument, a
+kept as ``NAME.partial.usdc``), or for ``sweep``, any job failed (the manifest says
+why); 2 bad input of any kind (an argument, a
 ``--set`` value, an output path that cannot be written, a file that does not
 parse or that USD cannot read, an OS error), always one line on stderr naming
 what and where, checked before anything is simulated or written; 3 a bug in
@@ -76,11 +77,14 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a scene setting")
     r.add_argument("--no-progress", action="store_true")
 
-    d = sub.add_parser("render", help="render a USD file to a PNG or an MP4")
-    d.add_argument("usd")
+    d = sub.add_parser("render", help="render a USD file to a PNG or an MP4 (--grid: a sweep's folder to one PNG)")
+    d.add_argument("usd", help="a USD file, or with --grid a sweep's output folder")
     d.add_argument("--out", required=True, help="OUT.png or OUT.mp4")
     d.add_argument("--frame", type=float, help="time code for a PNG (default: the last)")
-    d.add_argument("--size", default="960x540", help="WxH (default 960x540)")
+    d.add_argument("--size", default=None, help="WxH (default 960x540; with --grid each tile's, default 320x180)")
+    d.add_argument("--grid", action="store_true", help="a contact sheet: one frame of every job in the folder")
+    d.add_argument("--first", action="store_true", help="with --grid: the first frame (default: the last)")
+    d.add_argument("--columns", type=_positive_int, help="with --grid: tiles per row (default: about square)")
 
     i = sub.add_parser("info", help="list a USD file's prims, counts and time range")
     i.add_argument("usd")
@@ -93,7 +97,26 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--baked", action="store_true", help="also write a plain mesh with the skinned points")
 
     sub.add_parser("scenes", help="list the shipped scenes")
+    _add_sweep_parser(sub)
     return p
+
+
+def _add_sweep_parser(sub) -> None:
+    w = sub.add_parser("sweep", help="run every combination of scene settings, locally or on Ray")
+    w.add_argument("scene", help="scene name (see `warpanim scenes`) or path to a scene .py")
+    w.add_argument("--param", action="append", default=[], metavar="KEY=V1,V2|A:B:N", help="a setting to sweep")
+    w.add_argument("--seeds", type=_positive_int, help="also sweep seed=0..N-1")
+    w.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="a setting for every job")
+    w.add_argument("--out", required=True, help="output folder: one JOB.usdc per job and manifest.json")
+    w.add_argument("--backend", choices=("local", "ray"), default="local")
+    w.add_argument("--address", help="Ray cluster address (default: start a local Ray)")
+    w.add_argument("--gpus-per-job", type=float, default=0.0, metavar="X", help="Ray num_gpus per job")
+    w.add_argument("--workers", type=_positive_int, help="local processes (default: one per core)")
+    w.add_argument("--frames", type=_positive_int)
+    w.add_argument("--fps", type=_positive_float)
+    w.add_argument("--substeps", type=_positive_int)
+    w.add_argument("--device", type=_device)
+    w.add_argument("--no-progress", action="store_true")
 
 
 def cmd_run(args) -> int:
@@ -130,9 +153,20 @@ def cmd_render(args) -> int:
     from .render.view import parse_size, render_image, render_video
 
     check_output(args.out, (".png", ".mp4"))
-    size = parse_size(args.size)
     if args.frame is not None and not math.isfinite(args.frame):
         raise WarpanimError(f"--frame {args.frame}: must be a finite time code")
+    if args.grid:  # a sweep's contact sheet (warpanim.render.contact_sheet)
+        from .render.contact_sheet import render_contact_sheet
+
+        if not args.out.lower().endswith(".png"):
+            raise WarpanimError(f"--out {args.out}: --grid writes a .png")
+        frame = args.frame if args.frame is not None else ("first" if args.first else "last")
+        tile = parse_size(args.size or "320x180")
+        print(f"wrote {render_contact_sheet(args.usd, args.out, frame=frame, tile=tile, columns=args.columns)}")
+        return 0
+    if args.first or args.columns:
+        raise WarpanimError("--first and --columns go with --grid")
+    size = parse_size(args.size or "960x540")
     open_stage(args.usd)  # a file USD cannot read is refused here, in one line
     out = args.out.lower()
     from .render.volume import has_volume, render_volume  # grid fluids: ray-marched densities, 2D slices
@@ -215,7 +249,65 @@ def cmd_scenes(args) -> int:
     return 0
 
 
-COMMANDS = {"run": cmd_run, "render": cmd_render, "info": cmd_info, "convert": cmd_convert, "scenes": cmd_scenes}
+def cmd_sweep(args) -> int:
+    """Exit status 1 when any job failed (each listed, the manifest says why), else 0."""
+    from .batch import sweep
+
+    if not args.param and args.seeds is None:
+        raise WarpanimError("sweep: give at least one --param KEY=V1,V2,... or --seeds N")
+    try:
+        m = _sweep_call(sweep, args)
+    except KeyboardInterrupt as exc:  # the complete jobs stay; the same command finishes the rest
+        from pathlib import Path
+
+        from .batch import Manifest
+
+        signum = getattr(exc, "signum", 2)
+        done = "no job complete"
+        if (Path(args.out) / "manifest.json").is_file():
+            man = Manifest.load(args.out)
+            done = f"{man.count('done') + man.count('skipped')} of {len(man.jobs)} jobs complete in {args.out}"
+        sys.stderr.write(
+            f"warpanim: sweep interrupted by {'SIGTERM' if signum == 15 else 'SIGINT'}; {done}; "
+            "run the same command again to finish the rest\n"
+        )
+        return 128 + signum
+    for j in m.failed:
+        sys.stderr.write(f"warpanim: job {j.id} failed: {j.error}\n")
+    print(
+        f"wrote {m.path} ({len(m.jobs)} jobs: {m.count('done')} done, {m.count('skipped')} already complete, "
+        f"{m.count('failed')} failed; {m.wall_s:.1f} s)"
+    )
+    return 1 if m.failed else 0
+
+
+def _sweep_call(sweep, args):
+    return sweep(
+        args.scene,
+        args.param,
+        args.out,
+        seeds=args.seeds,
+        sets=args.set,
+        backend=args.backend,
+        address=args.address,
+        gpus_per_job=args.gpus_per_job,
+        workers=args.workers,
+        frames=args.frames,
+        fps=args.fps,
+        substeps=args.substeps,
+        device=args.device,
+        progress=not args.no_progress,
+    )
+
+
+COMMANDS = {
+    "sweep": cmd_sweep,
+    "run": cmd_run,
+    "render": cmd_render,
+    "info": cmd_info,
+    "convert": cmd_convert,
+    "scenes": cmd_scenes,
+}
 
 
 def _tf_line(exc) -> str:
