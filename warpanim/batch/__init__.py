@@ -35,15 +35,15 @@ def is_complete(path, frames: int, key: str | None = None) -> bool:
     path = Path(path)
     if not path.is_file():
         return False
-    from pxr import Sdf
+    from ..io.info import layer_summary
 
-    layer = Sdf.Layer.OpenAsAnonymous(str(path))
-    if layer is None:
+    summary = layer_summary(path)
+    if summary is None:
         return False
-    data = dict(layer.customLayerData)
+    data, end = summary
     if key is not None and data.get("warpanim:sweep") != key:
         return False
-    return not data.get("warpanim:partial") and layer.endTimeCode == frames - 1
+    return not data.get("warpanim:partial") and end == frames - 1
 
 
 def _scene_ref(scene) -> tuple[object, str, str]:

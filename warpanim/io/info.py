@@ -74,3 +74,17 @@ def _describe(stage, path) -> str:
                 extra += f", faces {len(faces) if faces is not None else 0}"
         lines.append(f"  {prim.GetPath()}  [{kind}]{extra}")
     return "\n".join(lines)
+
+
+def layer_summary(path) -> tuple[dict, float] | None:
+    """``(customLayerData, endTimeCode)`` of the USD file at ``path``, read without composing
+    a stage; None when USD cannot open it (a sweep's resume check: warpanim.batch)."""
+    from pxr import Sdf
+
+    try:
+        layer = Sdf.Layer.OpenAsAnonymous(str(path))
+    except Tf.ErrorException:
+        return None
+    if layer is None:
+        return None
+    return dict(layer.customLayerData), float(layer.endTimeCode)
