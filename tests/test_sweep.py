@@ -299,7 +299,7 @@ class Dot(Scene):
         self.track = cache.points("/World/Dot")
 
     def advance(self, frame):
-        pass
+        pass  # nothing to simulate: write() derives the point from the frame and the swept value
 
     def write(self, cache, frame):
         self.track.write(frame, np.full((1, 3), self.cfg.value * frame, np.float32), widths=np.ones(1, np.float32))

@@ -33,6 +33,7 @@ import warp as wp
 from ..errors import ValidationError
 from ..ik.two_bone import TwoBoneIK
 from ..kernels import gait as K
+from ..rotations import euler_xyz, matrix_to_quat
 from .gait import Gait, preset
 from .terrain import Heightfield
 
@@ -137,56 +138,6 @@ def _yaw_matrix(yaw):
     m = np.zeros(np.shape(yaw) + (3, 3))
     m[..., 0, 0], m[..., 0, 2], m[..., 1, 1], m[..., 2, 0], m[..., 2, 2] = c, s, 1.0, -s, c
     return m
-
-
-def euler_xyz(m) -> np.ndarray:
-    """Angles ``[..., 3]`` (x, y, z) with ``m = Rz(z) Ry(y) Rx(x)`` (the course's ball joint order)."""
-    sy = np.clip(-m[..., 2, 0], -1, 1)
-    return np.stack([np.arctan2(m[..., 2, 1], m[..., 2, 2]), np.arcsin(sy), np.arctan2(m[..., 1, 0], m[..., 0, 0])], -1)
-
-
-def _quat(m):
-    """Unit quaternions ``[..., 4]`` (x, y, z, w) of rotation matrices (Shepperd's method)."""
-    m = np.asarray(m, float)
-    tr = m[..., 0, 0] + m[..., 1, 1] + m[..., 2, 2]
-    cands = np.stack(
-        [
-            np.stack(
-                [m[..., 2, 1] - m[..., 1, 2], m[..., 0, 2] - m[..., 2, 0], m[..., 1, 0] - m[..., 0, 1], 1 + tr], -1
-            ),
-            np.stack(
-                [
-                    1 + 2 * m[..., 0, 0] - tr,
-                    m[..., 0, 1] + m[..., 1, 0],
-                    m[..., 0, 2] + m[..., 2, 0],
-                    m[..., 2, 1] - m[..., 1, 2],
-                ],
-                -1,
-            ),
-            np.stack(
-                [
-                    m[..., 0, 1] + m[..., 1, 0],
-                    1 + 2 * m[..., 1, 1] - tr,
-                    m[..., 1, 2] + m[..., 2, 1],
-                    m[..., 0, 2] - m[..., 2, 0],
-                ],
-                -1,
-            ),
-            np.stack(
-                [
-                    m[..., 0, 2] + m[..., 2, 0],
-                    m[..., 1, 2] + m[..., 2, 1],
-                    1 + 2 * m[..., 2, 2] - tr,
-                    m[..., 1, 0] - m[..., 0, 1],
-                ],
-                -1,
-            ),
-        ],
-        -2,
-    )  # [..., 4 candidates, 4]; pick the best conditioned (largest diagonal term)
-    k = np.argmax(np.stack([tr, m[..., 0, 0], m[..., 1, 1], m[..., 2, 2]], -1), -1)
-    q = np.take_along_axis(cands, k[..., None, None], -2)[..., 0, :]
-    return q / np.linalg.norm(q, axis=-1, keepdims=True)
 
 
 class Walker:
@@ -435,7 +386,7 @@ class Walker:
 
     def _launch(self, dphase) -> None:
         N = self.count
-        q = _quat(self.rot)
+        q = matrix_to_quat(self.rot, positive_real=False)
         P = np.zeros((N, K.P_COUNT))
         P[:, K.P_POS : K.P_POS + 3] = self.pos
         P[:, K.P_QUAT : K.P_QUAT + 4] = q

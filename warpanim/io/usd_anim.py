@@ -15,7 +15,7 @@ import numpy as np
 from pxr import Usd, UsdSkel
 
 from ..errors import ValidationError
-from .usd_math import euler_xyz as _euler_xyz
+from ..rotations import euler_xyz as _euler_xyz
 from .usd_math import from_usd_matrices, joint_paths, sample_clip  # noqa: F401  (sample_clip: public here too)
 
 

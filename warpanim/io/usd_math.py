@@ -12,6 +12,8 @@ from __future__ import annotations
 import numpy as np
 from pxr import Gf, Vt
 
+from ..rotations import euler_xyz, matrix_to_quat, quat_to_matrix  # noqa: F401  (re-exported)
+
 
 # -- matrices ------------------------------------------------------------------------
 def to_usd_matrix(m) -> Gf.Matrix4d:
@@ -47,53 +49,6 @@ def transform_vectors(m: np.ndarray, vectors) -> np.ndarray:
     return np.asarray(vectors, dtype=np.float64).reshape(-1, 3) @ m[:3, :3].T
 
 
-# -- rotations -----------------------------------------------------------------------
-def quaternions(R: np.ndarray) -> np.ndarray:
-    """Unit quaternions ``[..., 4]`` as ``(i, j, k, real)`` of rotations ``[..., 3, 3]``.
-
-    Shepperd's method: branch on the largest of the trace and the diagonal.
-    """
-    R = np.asarray(R, dtype=np.float64)
-    shp = R.shape[:-2]
-    R = R.reshape(-1, 3, 3)
-    q = np.zeros((len(R), 4))
-    tr = np.trace(R, axis1=1, axis2=2)
-    d = np.stack([R[:, 0, 0], R[:, 1, 1], R[:, 2, 2]], 1)
-    case = np.argmax(np.concatenate([tr[:, None], d], 1), 1)
-    m = case == 0
-    s = np.sqrt(1.0 + tr[m]) * 2
-    q[m] = np.stack(
-        [(R[m, 2, 1] - R[m, 1, 2]) / s, (R[m, 0, 2] - R[m, 2, 0]) / s, (R[m, 1, 0] - R[m, 0, 1]) / s, 0.25 * s], 1
-    )
-    for axis in range(3):
-        m = case == axis + 1
-        i, j, k = axis, (axis + 1) % 3, (axis + 2) % 3
-        s = np.sqrt(1.0 + R[m, i, i] - R[m, j, j] - R[m, k, k]) * 2
-        v = np.zeros((m.sum(), 4))
-        v[:, i] = 0.25 * s
-        v[:, j] = (R[m, j, i] + R[m, i, j]) / s
-        v[:, k] = (R[m, k, i] + R[m, i, k]) / s
-        v[:, 3] = (R[m, k, j] - R[m, j, k]) / s
-        q[m] = v
-    return q.reshape(*shp, 4)
-
-
-def rotation_matrices(q: np.ndarray) -> np.ndarray:
-    """Rotations ``[..., 3, 3]`` of quaternions ``[..., 4]`` ``(i, j, k, real)`` (normalised first)."""
-    q = np.asarray(q, dtype=np.float64)
-    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
-    x, y, z, w = np.moveaxis(q, -1, 0)
-    return np.stack(
-        [
-            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
-            np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
-            np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
-        ],
-        -2,
-    )
-
-
-# -- joints --------------------------------------------------------------------------
 def joint_paths(skeleton) -> list[str]:
     """USD joint paths (``root/abdomen/tail_01``) from a skeleton's unique names and parents."""
     paths: list[str] = []
@@ -136,24 +91,12 @@ def sample_clip(clip, fps: float) -> tuple[np.ndarray, np.ndarray]:
     return times, clip.evaluate(times)
 
 
-def euler_xyz(R: np.ndarray) -> np.ndarray:
-    """(x, y, z) with ``R = Rz(z) Ry(y) Rx(x)``; R is ``[T, 3, 3]``.
+def quaternions(R: np.ndarray) -> np.ndarray:
+    """Unit quaternions ``[..., 4]`` as ``(i, j, k, real)`` of rotations ``[..., 3, 3]`` (Shepperd's
+    method; the sign Shepperd's branch gives, not forced to ``real >= 0``)."""
+    return matrix_to_quat(R, positive_real=False)
 
-    Robust near ±90° pitch, not only at it: ``y`` comes from ``atan2`` (``asin``
-    amplifies float32 noise by ``1/cos y`` there), ``z`` from the first column,
-    and ``x`` from what is left, ``(Rz Ry)ᵀ R = Rx(x)``, so the three angles
-    reproduce ``R`` together even where ``x`` and ``z`` are individually
-    ill-conditioned (6e-8 against 2.4e-4 for float32 matrices within 1e-8..0.1
-    rad of the lock). At the lock itself only ``z ∓ x`` is defined: ``x = 0``.
-    """
-    y = np.arctan2(-R[:, 2, 0], np.hypot(R[:, 0, 0], R[:, 1, 0]))
-    lock = np.hypot(R[:, 0, 0], R[:, 1, 0]) < 1e-9
-    z = np.where(lock, np.arctan2(-R[:, 0, 1], R[:, 1, 1]), np.arctan2(R[:, 1, 0], R[:, 0, 0]))
-    cz, sz, cy, sy = np.cos(z), np.sin(z), np.cos(y), np.sin(y)
-    # rows 1 and 2 of (Rz Ry)^T = Ry^T Rz^T, applied to R's columns 1 and 2
-    r1 = np.stack([-sz, cz, np.zeros_like(z)], axis=1)
-    r2 = np.stack([cz * sy, sz * sy, cy], axis=1)
-    m21 = np.einsum("ti,ti->t", r2, R[:, :, 1])
-    m11 = np.einsum("ti,ti->t", r1, R[:, :, 1])
-    x = np.arctan2(m21, m11)
-    return np.stack([x, y, z], axis=1)
+
+def rotation_matrices(q: np.ndarray) -> np.ndarray:
+    """Rotations ``[..., 3, 3]`` of quaternions ``[..., 4]`` ``(i, j, k, real)`` (normalised first)."""
+    return quat_to_matrix(q)

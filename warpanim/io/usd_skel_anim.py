@@ -19,7 +19,8 @@ import numpy as np
 from pxr import Usd, UsdSkel
 
 from ..errors import ValidationError
-from .usd_math import euler_xyz as _euler_xyz
+from ..rotations import euler_xyz as _euler_xyz
+from ..rotations import quat_to_matrix
 
 __all__ = ["UsdSkelClip", "read_skel_clip"]
 
@@ -59,18 +60,6 @@ def _slerp(q0: np.ndarray, q1: np.ndarray, u: np.ndarray) -> np.ndarray:
     b = np.where(small, u, np.sin(u * th) / np.where(small, 1.0, sn))
     q = a * q0 + b * q1
     return q / np.linalg.norm(q, axis=-1, keepdims=True)
-
-
-def _quat_matrix(q: np.ndarray) -> np.ndarray:
-    x, y, z, w = (q[..., k] for k in range(4))
-    return np.stack(
-        [
-            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
-            np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
-            np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
-        ],
-        -2,
-    )
 
 
 class UsdSkelClip:
@@ -126,7 +115,7 @@ class UsdSkelClip:
         else:
             q = np.asarray(vals_r)
             i, j, u = _bracket(times_r, tc)
-            R = _quat_matrix(_slerp(q[i], q[j], u))
+            R = quat_to_matrix(_slerp(q[i], q[j], u))
         t = self._lerp(self._t, tc, self._rest_t)
         return R, t
 

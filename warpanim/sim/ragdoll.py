@@ -36,7 +36,7 @@ def rotation_vector(R) -> np.ndarray:
     """Rotation vectors (axis * angle, rad, angle in [0, pi]) of rotation matrices ``[..., 3, 3]``."""
     R = np.asarray(R, dtype=np.float64)
     flat = R.reshape(-1, 3, 3)
-    q = np.stack([matrix_to_quat(r) for r in flat])  # w >= 0
+    q = matrix_to_quat(flat)  # w >= 0
     s = np.linalg.norm(q[:, :3], axis=1)
     angle = 2.0 * np.arctan2(s, q[:, 3])
     scale = np.where(s > 1e-12, angle / np.maximum(s, 1e-300), 2.0)  # small angles: 2 v
@@ -130,7 +130,7 @@ class Ragdoll:
         W = np.asarray(world, dtype=np.float64).reshape(self.num_joints, 4, 4)
         R = W[:, :3, :3]
         x = np.einsum("jab,jb->ja", R, self.box_center) + W[:, :3, 3]
-        q = np.stack([matrix_to_quat(r) for r in _orthonormal(R)])
+        q = matrix_to_quat(_orthonormal(R))
         return x, q
 
     def joint_world(self, x=None, q=None) -> np.ndarray:

@@ -60,6 +60,7 @@ from ..device import resolve_device
 from ..errors import ValidationError
 from ..kernels import rigid as K
 from ..kernels import rigid_shapes as S
+from ..rotations import matrix_to_quat, quat_multiply, quat_to_matrix  # noqa: F401  (public here too)
 from ..validate import as_float_array, check_scalar
 from . import mass as M
 from .core import Component, Model, Solver, State, System
@@ -81,47 +82,8 @@ VARIANTS = {"explicit": K.EXPLICIT, "split": K.SPLIT}
 
 
 # -- host math (float64, for tests and host tools) ------------------------------
-def quat_to_matrix(q) -> np.ndarray:
-    """Rotation matrix of the unit quaternion(s) ``q`` (xyzw), shape ``[..., 3, 3]``."""
-    q = np.asarray(q, dtype=np.float64)
-    x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    return np.stack(
-        [
-            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
-            np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
-            np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
-        ],
-        -2,
-    )
-
-
-def matrix_to_quat(R) -> np.ndarray:
-    """Unit quaternion (xyzw, ``w >= 0``) of the rotation matrix ``R``."""
-    R = np.asarray(R, dtype=np.float64)
-    t = np.trace(R)
-    if t > 0:
-        s = 2.0 * np.sqrt(t + 1.0)
-        q = [(R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s, 0.25 * s]
-    else:
-        k = int(np.argmax(np.diag(R)))
-        i, j = (k + 1) % 3, (k + 2) % 3
-        s = 2.0 * np.sqrt(1.0 + R[k, k] - R[i, i] - R[j, j])
-        q = [0.0] * 4
-        q[k] = 0.25 * s
-        q[i] = (R[i, k] + R[k, i]) / s
-        q[j] = (R[j, k] + R[k, j]) / s
-        q[3] = (R[j, i] - R[i, j]) / s
-    q = np.asarray(q)
-    return q if q[3] >= 0 else -q
-
-
-def quat_multiply(a, b) -> np.ndarray:
-    """Hamilton product ``a b`` (xyzw): rotate by ``b`` then by ``a``."""
-    a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
-    av, aw, bv, bw = a[..., :3], a[..., 3:], b[..., :3], b[..., 3:]
-    return np.concatenate([aw * bv + bw * av + np.cross(av, bv), aw * bw - (av * bv).sum(-1, keepdims=True)], -1)
-
-
+# quaternion <-> matrix and the Hamilton product live in warpanim.rotations (shared with the
+# walker and the UsdSkel reader); they stay importable from here.
 def point_velocity(v, w, r) -> np.ndarray:
     """Velocity of the point at world offset ``r`` (m) from the centre of mass:
     ``v + w x r`` (m/s); broadcasts over leading axes."""
