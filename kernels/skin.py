@@ -47,6 +47,32 @@ def skinning_matrices(
 _CACHE = {}
 
 
+@wp.func
+def blend_morphs(
+    v: int,
+    n: int,
+    p: wp.vec3,
+    q: wp.vec3,
+    morph_start: wp.array(dtype=wp.int32),
+    morph_target: wp.array(dtype=wp.int32),
+    morph_dpos: wp.array(dtype=wp.vec3),
+    morph_dnrm: wp.array(dtype=wp.vec3),
+    morph_weight: wp.array2d(dtype=float),
+    with_normals: bool,
+):
+    """Vertex ``v``'s point and normal with character ``n``'s blend shapes added (the course's
+    shape interpolation, ``v' = v + sum_i phi_i dv_i``; CSR of the sparse deltas by vertex)."""
+    e = int(morph_start[v])
+    e_end = morph_start[v + 1]
+    while e < e_end:
+        phi = morph_weight[n, morph_target[e]]
+        p = p + phi * morph_dpos[e]
+        if with_normals:
+            q = q + phi * morph_dnrm[e]
+        e += 1
+    return p, q
+
+
 def skin_kernel(width: int, with_normals: bool, with_morphs: bool = True):
     """The skinning kernel for influence width ``width`` (compiled once per combination)."""
     key = (width, with_normals, with_morphs)
@@ -81,14 +107,9 @@ def skin_kernel(width: int, with_normals: bool, with_morphs: bool = True):
             p = base_points[v]
             q = base_normals[v]
             if wp.static(with_morphs):
-                e = int(morph_start[v])
-                e_end = morph_start[v + 1]
-                while e < e_end:
-                    phi = morph_weight[n, morph_target[e]]
-                    p = p + phi * morph_dpos[e]
-                    if wp.static(with_normals):
-                        q = q + phi * morph_dnrm[e]
-                    e += 1
+                p, q = blend_morphs(
+                    v, n, p, q, morph_start, morph_target, morph_dpos, morph_dnrm, morph_weight, with_normals
+                )
             a = mat34()
             for k in range(wp.static(width)):
                 a = a + joint_weight[v, k] * mats[n, joint_index[v, k]]

@@ -14,7 +14,7 @@ not handled here.) Quaternions are Warp's ``(x, y, z, w)``.
 
 import warp as wp
 
-from .skin import mat34
+from .skin import blend_morphs, mat34
 
 wp.set_module_options({"enable_backward": False})
 
@@ -73,14 +73,9 @@ def skin_dq_kernel(width: int, with_normals: bool, with_morphs: bool = True):
             p = base_points[v]
             q = base_normals[v]
             if wp.static(with_morphs):
-                e = int(morph_start[v])
-                e_end = morph_start[v + 1]
-                while e < e_end:
-                    phi = morph_weight[n, morph_target[e]]
-                    p = p + phi * morph_dpos[e]
-                    if wp.static(with_normals):
-                        q = q + phi * morph_dnrm[e]
-                    e += 1
+                p, q = blend_morphs(
+                    v, n, p, q, morph_start, morph_target, morph_dpos, morph_dnrm, morph_weight, with_normals
+                )
             # pivot: the first influence of largest weight
             pivot = joint_index[v, 0]
             wmax = joint_weight[v, 0]
