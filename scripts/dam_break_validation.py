@@ -50,7 +50,9 @@ Akinci boundary friction (SPlisHSPlasH's boundary viscosity) on every wall, or o
 floor alone (``boundary_viscosity`` per boundary particle, nu_b = 1e-4 to 1e-3 m^2/s),
 fixes the early front (within 5-7% of the table to T = 3) but brakes the thin late tip
 (-29% to -48% by T = 9), as does a log-law wall function; a settled start behind a gate
-changes nothing. The experiment's tip is slowed early by something the frictionless
+changes nothing. SPlisHSPlasH itself, run on the same case (scripts/dam_break_splishsplash.py),
+misses too: its front lies -34% to +25% from the experiments and moves by 20-40% with the
+step and the spacing. The experiment's tip is slowed early by something the frictionless
 Akinci floor lacks and no constant friction reproduces (the dry bed's moving contact
 line and the tip's thinness against the capillary length, 2.7 mm, are the candidates).
 
