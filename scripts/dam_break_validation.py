@@ -57,7 +57,8 @@ Akinci floor lacks and no constant friction reproduces (the dry bed's moving con
 line and the tip's thinness against the capillary length, 2.7 mm, are the candidates).
 
 Writes ``bench/dam_break.csv`` (T, z/a, H/(2a)) and ``bench/dam_break.png`` (matplotlib,
-front and height) and prints the errors against each experiment.
+front and height; SPlisHSPlasH's curves too where ``bench/dam_break_splishsplash.csv`` is)
+and prints the errors against each experiment.
 
 Usage: ``python scripts/dam_break_validation.py [--a 0.05715] [--cells 14] [--layers 4] [--T 9.3]``.
 """
@@ -204,6 +205,10 @@ def main(argv=None) -> int:
     ax.plot(*MARTIN_MOYCE_SMALL.T, "s", mfc="none", label="Martin & Moyce 1952, Fig. 3, a = 1.125 in")
     ax.plot(*KOSHIZUKA_OKA_1996.T, "^", mfc="none", label="Koshizuka & Oka 1996, experiment")
     ax.plot(*KOSHIZUKA_OKA_MPS.T, "x", label="Koshizuka & Oka 1996, MPS simulation")
+    peer = Path(args.out) / "dam_break_splishsplash.csv"  # scripts/dam_break_splishsplash.py, if run
+    ref = np.loadtxt(peer, delimiter=",", skiprows=1) if peer.exists() else None
+    if ref is not None:
+        ax.plot(ref[:, 0], ref[:, 1], "--", lw=1, label="SPlisHSPlasH 2.19 DFSPH, same case (its defaults)")
     ax.set_xlim(0, T.max() * 1.02)
     ax.set_ylim(0, z.max() * 1.1)
     ax.set_xlabel("T = t sqrt(2 g / a)")
@@ -211,6 +216,8 @@ def main(argv=None) -> int:
     ax.legend(loc="upper left", fontsize=7)
     ax.grid(alpha=0.3)
     bx.plot(tau, H, "-", label="warpanim DFSPH")
+    if ref is not None:
+        bx.plot(ref[:, 0] / np.sqrt(2.0), ref[:, 2], "--", lw=1, label="SPlisHSPlasH 2.19 DFSPH")
     bx.plot(*TABLE_HEIGHT.T, "D", ms=4, label="Martin & Moyce 1952, Table (a = 2.25 in)")
     bx.set_xlim(0, min(tau.max(), 7.5))
     bx.set_ylim(0, 1.05)
