@@ -50,7 +50,6 @@ Usage: ``python scripts/dam_break_splishsplash.py [--cells 14] [--layers 4] [--d
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import math
 import os
@@ -76,8 +75,8 @@ def _reexec_with_system_gl() -> None:
         os.execve(sys.executable, [sys.executable, *sys.argv], env)
 
 
-def scene(a: float, d: float, layers: int, T_end: float, dt_max: float, box_obj: str) -> tuple[dict, float]:
-    """SPlisHSPlasH's scene (a JSON dict) and the walls' offset outside the fluid's lattice box."""
+def scene(a: float, d: float, layers: int, T_end: float, dt_max: float, box_obj: str) -> dict:
+    """SPlisHSPlasH's scene (a JSON dict): the walls ``boundary_gap - d/2`` outside the fluid's box."""
     r = 0.5 * d
     from warpanim.sim.sph import boundary_gap
 
@@ -102,7 +101,7 @@ def scene(a: float, d: float, layers: int, T_end: float, dt_max: float, box_obj:
     block = {"denseMode": 0, "start": [-r, -r, -zb], "end": [a + r + 1e-9, 2 * a + r + 1e-9, zb]}
     block.update(translation=[0, 0, 0], scale=[1, 1, 1])
     mat = {"id": "Fluid", "density0": 1000, "viscosityMethod": 1, "viscosity": 0.0, "vorticityMethod": 0}
-    return {"Configuration": cfg, "Materials": [mat], "RigidBodies": [walls], "FluidBlocks": [block]}, gap
+    return {"Configuration": cfg, "Materials": [mat], "RigidBodies": [walls], "FluidBlocks": [block]}
 
 
 def run(a: float = 0.05715, cells: int = 14, layers: int = 4, T_end: float = 9.3, dt_max: float = 2e-4):
@@ -117,7 +116,7 @@ def run(a: float = 0.05715, cells: int = 14, layers: int = 4, T_end: float = 9.3
         obj.write_text(
             "".join(f"v {x} {y} {z}\n" for x, y, z in _CUBE_V) + "".join(f"f {i} {j} {k}\n" for i, j, k in _CUBE_F)
         )
-        spec, _ = scene(a, d, layers, T_end, dt_max, str(obj))
+        spec = scene(a, d, layers, T_end, dt_max, str(obj))
         path = Path(tmp) / "dam_break.json"
         path.write_text(json.dumps(spec))
         rows = [(0.0, 1.0, 1.0)]
@@ -166,24 +165,16 @@ def main(argv=None) -> int:
     sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
     import dam_break_validation as v
 
-    from warpanim.io.atomic import commit, temp_sibling
-
     T, z, H = run(args.a, args.cells, args.layers, args.T, args.dt_max)
     os.makedirs(args.out, exist_ok=True)
-    out = Path(args.out) / "dam_break_splishsplash.csv"
-    tmp = temp_sibling(out)
-    with open(tmp, "w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(["T = t sqrt(2g/a)", "z/a (SPlisHSPlasH DFSPH)", "H/(2a) (SPlisHSPlasH DFSPH)"])
-        w.writerows([f"{Ti:.4f}", f"{zi:.4f}", f"{hi:.4f}"] for Ti, zi, hi in zip(T, z, H))
-    commit(tmp, out)
+    out = v.write_csv(Path(args.out) / "dam_break_splishsplash.csv", T, z, H, "SPlisHSPlasH DFSPH")
     what = "2D" if args.layers == 0 else f"{args.layers} layers"
     print(f"SPlisHSPlasH DFSPH, a/d = {args.cells}, {what}, dt <= {args.dt_max:g} s -> {out}")
     for name, ref in (("Martin & Moyce table", v.TABLE_FRONT), ("Martin & Moyce Fig. 3 (2.25 in)", v.MARTIN_MOYCE)):
         e = v.compare(T, z, ref)[3]
         print(f"  front vs {name}: {100 * e.min():+.1f}% .. {100 * e.max():+.1f}%")
-    keep = v.TABLE_HEIGHT[:, 0] <= 1.84
-    eh = np.interp(v.TABLE_HEIGHT[keep, 0], T / math.sqrt(2), H) / v.TABLE_HEIGHT[keep, 1] - 1
+    te, _, _, eh = v.compare(T / math.sqrt(2), H, v.TABLE_HEIGHT)
+    eh = eh[te <= 1.84]
     print(f"  height vs the table to tau = 1.84: {100 * eh.min():+.1f}% .. {100 * eh.max():+.1f}%")
     return 0
 

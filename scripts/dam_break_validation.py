@@ -169,6 +169,22 @@ def spread(ref=TABLE_FRONT) -> dict:
     return out
 
 
+def write_csv(path, T, z, H, who: str):
+    """Write ``T, z/a, H/(2a)`` (the run ``who``) to ``path`` atomically; returns the path."""
+    from pathlib import Path
+
+    from warpanim.io.atomic import commit, temp_sibling
+
+    path = Path(path)
+    tmp = temp_sibling(path)
+    with open(tmp, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["T = t sqrt(2g/a)", f"z/a ({who})", f"H/(2a) ({who})"])
+        w.writerows([f"{Ti:.4f}", f"{zi:.4f}", f"{hi:.4f}"] for Ti, zi, hi in zip(T, z, H))
+    commit(tmp, path)
+    return path
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--a", type=float, default=0.05715, help="column width (m); 2.25 in as the experiment")
@@ -185,14 +201,7 @@ def main(argv=None) -> int:
 
     from warpanim.io.atomic import commit, temp_sibling
 
-    csv_path = Path(args.out) / "dam_break.csv"
-    tmp = temp_sibling(csv_path)
-    with open(tmp, "w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(["T = t sqrt(2g/a)", "z/a (warpanim DFSPH)", "H/(2a) (warpanim DFSPH)"])
-        for Ti, zi, hi in zip(T, z, H):
-            w.writerow([f"{Ti:.4f}", f"{zi:.4f}", f"{hi:.4f}"])
-    commit(tmp, csv_path)
+    csv_path = write_csv(Path(args.out) / "dam_break.csv", T, z, H, "warpanim DFSPH")
     import matplotlib
 
     matplotlib.use("Agg")
