@@ -1292,6 +1292,7 @@ def main(argv=None):
         counts = [parallel.threads()]
     os.environ["WARPANIM_BENCH_THREADS_NOTE"] = f"; all cores = {parallel.usable_cores()} here"
     rows = {}
+    failed = []
     for name in args.cases or CASES:
         print(f"== {name}: {CASES[name].__doc__.splitlines()[0]}", flush=True)
         runs = []
@@ -1304,12 +1305,21 @@ def main(argv=None):
         except ImportError as exc:  # a peer library absent on this machine (e.g. a bare GPU node)
             print(f"   skipped: {exc}", flush=True)
             continue
+        except Exception as exc:  # one failing case must not lose the others' rows (a long GPU run)
+            import traceback
+
+            traceback.print_exc()
+            print(f"   FAILED: {type(exc).__name__}: {exc}", flush=True)
+            failed.append(name)
+            continue
         rows[name] = merge_thread_runs(runs[0], runs[-1]) if len(runs) > 1 and counts[0] == 1 else runs[-1]
         for r in rows[name]:
             peer = "" if r.peer is None else f"  peer {_fmt(r.peer[0])} / {_fmt(r.peer[1])}  ratio {r.ratio:.1f}x"
             print(f"   {r.name:28s} warpanim {_fmt(r.ours[0])} / {_fmt(r.ours[1])}{peer} {r.note}", flush=True)
     write_results(rows, Path(args.out), f"{dev.alias} ({dev.name})")
     print(f"wrote {args.out}")
+    if failed:
+        print(f"failed cases: {', '.join(failed)}", flush=True)
     if Path(args.out).resolve() == (ROOT / "bench" / "results.md").resolve():
         update_readme(Path(args.out))
 

@@ -563,3 +563,45 @@ if __name__ == "__main__":
         src = Path(sys.argv[2] if len(sys.argv) > 2 else OUT_DIR / "scaling.json")
         plot(src, src.with_suffix(".png"))
         print(f"wrote {src.with_suffix('.png')}")
+
+
+@bench.case
+def gpu_capes(device):
+    """Runners with cloth capes (the ``capes`` scene's model: pinned 6 x 9 capes, gravity, aerodynamics,
+    ground) per frame on the GPU, growing crowds to the largest under 16.7 ms a frame."""
+    _need_cuda(device)
+    from warpanim.scenes import capes
+
+    sizes = [4, 16] if SMALL else [1000, 2000, 5000, 10_000, 20_000, 50_000, 100_000]
+    budget = 1 / 60
+    seen, best = [], None
+    for n in sizes:
+        scene = capes.build(capes.Config(count=n, columns=max(1, int(n**0.5)), device=device))
+        frame = [0]
+
+        def step(scene=scene):
+            frame[0] += 1
+            scene.advance(frame[0])
+
+        t = bench.timeit(step, repeat=10, warmup=3, sync=_sync(device))
+        seen.append((n, t, scene.substeps))
+        print(f"   capes {n:>9,} runners: {t[1] * 1e3:.2f} ms/frame ({scene.substeps} substeps)", flush=True)
+        if t[1] <= budget:
+            best = (n, t)
+        else:
+            break
+        del scene, step
+    V = 6 * 9
+    rows = [
+        Row(
+            f"capes_{n // 1000}k_gpu" if n >= 1000 else f"capes_{n}_gpu",
+            f"{n:,} runners with capes per frame ({n * V:,} cloth particles, {sub} substeps of 1/24 s; "
+            "pin targets on the host, cloth on the device)",
+            t,
+            note=f"{n * V * sub / t[1] / 1e9:.2f} G particle-substeps/s",
+        )
+        for n, t, sub in seen
+    ]
+    if best:
+        rows.append(Row("capes_largest_under_16ms", f"largest capes crowd under 16.7 ms a frame: {best[0]:,}", best[1]))
+    return rows
