@@ -27,7 +27,7 @@ import numpy as np
 
 import warpanim as wa
 from warpanim.scene import Scene, SceneConfig
-from warpanim.sim.cloth import cloth_normals, stable_substeps
+from warpanim.sim.cloth.cloth import cloth_normals, stable_substeps
 
 CAPE_W, CAPE_H = 0.5, 0.9  # m
 SHOULDER_Y, BACK_Z = 1.45, -0.14  # m, in the body frame (x right, y up, z forward)

@@ -21,10 +21,10 @@ import numpy as np
 import warpanim as wa
 from warpanim.errors import ConfigError
 from warpanim.scene import Scene, SceneConfig
-from warpanim.sim.dfsph import DFSPHFluid
-from warpanim.sim.pcisph import PCISPHFluid
-from warpanim.sim.sph import SPHFluid, boundary_gap, box_boundary, calibrated_mass, cfl_substeps, lattice
-from warpanim.sim.surface import MarchingCubes
+from warpanim.sim.geometry.surface import MarchingCubes
+from warpanim.sim.sph.dfsph import DFSPHFluid
+from warpanim.sim.sph.fluid import SPHFluid, boundary_gap, box_boundary, calibrated_mass, cfl_substeps, lattice
+from warpanim.sim.sph.pcisph import PCISPHFluid
 
 BOX = (np.array([0.0, 0.0, 0.0]), np.array([1.6, 1.2, 0.6]))
 TANK_TOP = 2.4  # m: the lid of the boundary (the box's 1.2 m is the surface grid's height)
@@ -196,7 +196,7 @@ def martin_moyce_front(
     (water's is negligible at any spacing used here) and the solver's artificial viscosity
     (alpha = 0.2, proportional to h), the CFL step re-chosen every quarter unit of T. The
     spacing is the only length the numerics take: a finer run changes nothing else
-    (``tests/sim/test_sph_boundary.py`` checks the front converges). ``reach`` (m, default
+    (``tests/sim/sph/test_sph_boundary.py`` checks the front converges). ``reach`` (m, default
     16 a) is the tank's length from the back wall. Used by ``scripts/dam_break_validation.py``.
     """
     d = float(spacing)

@@ -16,7 +16,7 @@ import trimesh
 import warpanim as wa
 from warpanim.errors import ConfigError
 from warpanim.scene import Scene, SceneConfig
-from warpanim.sim.cloth import cloth_normals, stable_substeps
+from warpanim.sim.cloth.cloth import cloth_normals, stable_substeps
 
 
 @dataclasses.dataclass

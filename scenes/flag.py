@@ -15,7 +15,7 @@ import numpy as np
 
 import warpanim as wa
 from warpanim.scene import Scene, SceneConfig
-from warpanim.sim.cloth import cloth_normals, stable_substeps
+from warpanim.sim.cloth.cloth import cloth_normals, stable_substeps
 
 
 @dataclasses.dataclass

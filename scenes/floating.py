@@ -1,11 +1,11 @@
 """Floating: a light box dropped into a tank of water splashes, bobs and floats (two-way SPH-rigid coupling).
 
 The tank's walls are Akinci boundary particles; the box is a rigid body
-(:class:`~warpanim.sim.rigid.RigidBodySystem`, gravity, ``density`` kg/m^3) whose surface
-particles (:class:`~warpanim.sim.sph_rigid.RigidBoundary`) ride its pose and push the
+(:class:`~warpanim.sim.rigid.bodies.RigidBodySystem`, gravity, ``density`` kg/m^3) whose surface
+particles (:class:`~warpanim.sim.coupling.sph_rigid.RigidBoundary`) ride its pose and push the
 water, while the water's pressure on them is summed into its force and torque.
 DFSPH with the cubic spline, the CFL step each frame, the two systems stepped in
-lockstep (:func:`~warpanim.sim.body_forces.advance_together`, fluid first). Neither
+lockstep (:func:`~warpanim.sim.rigid.forces.advance_together`, fluid first). Neither
 has a contact guard. Written as USD points (the water) and the Xform
 ``/World/Box/Box`` with time-sampled translate and orient.
 """
@@ -20,11 +20,12 @@ import numpy as np
 import warpanim as wa
 from warpanim.errors import ConfigError
 from warpanim.scene import Scene, SceneConfig
-from warpanim.sim.body_forces import BodyGravity, advance_together
-from warpanim.sim.dfsph import DFSPHFluid
-from warpanim.sim.rigid import RigidBodyBuilder
-from warpanim.sim.sph import calibrated_mass, cfl_substeps, fluid_box_boundary, lattice
-from warpanim.sim.sph_rigid import RigidBoundary
+from warpanim.sim.coupling.body_springs import advance_together
+from warpanim.sim.coupling.sph_rigid import RigidBoundary
+from warpanim.sim.rigid.bodies import RigidBodyBuilder
+from warpanim.sim.rigid.forces import BodyGravity
+from warpanim.sim.sph.dfsph import DFSPHFluid
+from warpanim.sim.sph.fluid import calibrated_mass, cfl_substeps, fluid_box_boundary, lattice
 
 TANK = np.array([0.48, 0.24, 0.48])  # m: the water's box (width, depth, length)
 

@@ -16,7 +16,7 @@ import trimesh
 
 import warpanim as wa
 from warpanim.scene import Scene, SceneConfig
-from warpanim.sim.cloth import stable_substeps
+from warpanim.sim.cloth.cloth import stable_substeps
 
 
 @dataclasses.dataclass

@@ -2,14 +2,14 @@
 cloth draped over the pile at the end.
 
 The bodies start in a tall column above the origin (the higher ones land later,
-a pour) and collide through :class:`~warpanim.sim.contact.ContactSolver` (hash
+a pour) and collide through :class:`~warpanim.sim.rigid.contact.ContactSolver` (hash
 grid broad phase, sequential impulses). Every body's pose is written each frame
 under ``/World/Pile``: one ``Xform`` per body (time-sampled translate and
 orient, its shape as a child mesh), or with ``writer=instancer`` one
 ``UsdGeomPointInstancer`` (``positions`` and ``orientations``).
 
 At ``cloth_frame`` a square cloth drops onto the pile and collides with every
-body's shape where it is each frame (:class:`~warpanim.sim.colliders.BodyCollider`)
+body's shape where it is each frame (:class:`~warpanim.sim.particles.colliders.BodyCollider`)
 and with the ground. One-way: the bodies feel no reaction (the cloth weighs
 about 2 kg against a pile of ~300); ``cloth=false`` leaves it out. The cloth's
 points are sampled from ``cloth_frame`` on, so before it USD holds that first
@@ -25,11 +25,11 @@ import numpy as np
 import warpanim as wa
 from warpanim.errors import ConfigError
 from warpanim.scene import Scene, SceneConfig
-from warpanim.sim.body_forces import BodyDrag, BodyGravity
-from warpanim.sim.cloth import cloth_normals, stable_substeps
-from warpanim.sim.colliders import BodyCollider
-from warpanim.sim.contact import ContactSolver
-from warpanim.sim.rigid import RigidBodyBuilder
+from warpanim.sim.cloth.cloth import cloth_normals, stable_substeps
+from warpanim.sim.coupling.body_colliders import BodyCollider
+from warpanim.sim.rigid.bodies import RigidBodyBuilder
+from warpanim.sim.rigid.contact import ContactSolver
+from warpanim.sim.rigid.forces import BodyDrag, BodyGravity
 
 
 @dataclasses.dataclass

@@ -6,7 +6,7 @@ overlap. The container's walls and a ball obstacle are Akinci 2012 boundary
 particles (``psi_b = rho0 / sum W``) and nothing else: no contact guard
 (``guard=true`` adds a ``Box`` and a ``MeshCollider`` back). A lone splash
 particle is held too: an Akinci wall counts as a whole fluid layer, so a
-particle closer to it than :func:`~warpanim.sim.sph.boundary_gap` reads
+particle closer to it than :func:`~warpanim.sim.sph.fluid.boundary_gap` reads
 above rho0 and is pushed back. DFSPH with the cubic spline is the default
 (``solver=wcsph|pcisph|dfsph``, ``kernel=cubic|wendland|muller``), its step
 from the CFL condition each frame. Particles that leave the domain are
@@ -25,11 +25,11 @@ import trimesh
 import warpanim as wa
 from warpanim.errors import ConfigError
 from warpanim.scene import Scene, SceneConfig
-from warpanim.sim.dfsph import DFSPHFluid
-from warpanim.sim.nozzle import Nozzle, remove_outside
-from warpanim.sim.pcisph import PCISPHFluid
-from warpanim.sim.sph import SPHFluid, box_boundary, calibrated_mass, cfl_substeps, mesh_boundary
-from warpanim.sim.surface import MarchingCubes
+from warpanim.sim.geometry.surface import MarchingCubes
+from warpanim.sim.particles.nozzle import Nozzle, remove_outside
+from warpanim.sim.sph.dfsph import DFSPHFluid
+from warpanim.sim.sph.fluid import SPHFluid, box_boundary, calibrated_mass, cfl_substeps, mesh_boundary
+from warpanim.sim.sph.pcisph import PCISPHFluid
 
 LO, HI = np.array([0.0, 0.0, 0.0]), np.array([0.6, 0.5, 0.6])
 

@@ -2,7 +2,7 @@
 
 The course's ``wasp_walk.anim`` plays on the skinned wasp (walking along +x on a
 platform). At ``switch_time`` the character becomes a ragdoll built by
-:func:`~warpanim.sim.ragdoll.ragdoll_from_skel` (one box per joint, fitted to the
+:func:`~warpanim.sim.rigid.ragdoll.ragdoll_from_skel` (one box per joint, fitted to the
 skin because ``wasp.skel`` has no ``boxmin``/``boxmax``; ball joints at the offsets),
 starting from the clip's pose with finite-difference velocities, and tumbles down the
 stairs (static boxes) to the ground (y = 0). The USD holds ONE skinned character,
@@ -25,8 +25,8 @@ import warpanim as wa
 from warpanim.errors import ConfigError
 from warpanim.io.course_data import course_data_dir
 from warpanim.scene import Scene, SceneConfig
-from warpanim.sim.body_forces import BodyGravity
-from warpanim.sim.ragdoll import fit_boxes_to_skin, ragdoll_from_skel
+from warpanim.sim.rigid.forces import BodyGravity
+from warpanim.sim.rigid.ragdoll import fit_boxes_to_skin, ragdoll_from_skel
 
 
 @dataclasses.dataclass

@@ -135,7 +135,7 @@ class Showcase(Scene):
         ]
         system.add_constraint(wa.Ground(height=float(self.terrain.heights.min()), friction=0.5))
         self.cape_pins = wa.PinTargets(system, np.arange(nx))
-        self.cape_sub = wa.sim.cloth.stable_substeps(system, springs, self.frame_dt)
+        self.cape_sub = wa.sim.cloth.cloth.stable_substeps(system, springs, self.frame_dt)
         self.cape_mesh = mesh
         return system
 
@@ -192,7 +192,7 @@ class Showcase(Scene):
         if self.wasp is not None:
             self.wasp_track.write(frame)
         if self.cape is not None:
-            from warpanim.sim.cloth import cloth_normals
+            from warpanim.sim.cloth.cloth import cloth_normals
 
             x = self.cape.positions()
             self.cape_track.write(frame, x, cloth_normals(x, self.cape_mesh.triangles))

@@ -11,7 +11,7 @@ the dense density and temperature grids, ``/World/SmokeSurface`` the
 ``iso`` isosurface of the density (marching cubes), ``/World/SmokePoints`` a
 point set at the cells denser than ``iso / 2`` (Blender imports both), and the
 sphere as a static mesh. With ``flag`` a horizontal 0.2 m x 0.15 m cloth held along
-one edge in the rising plume below the sphere, blown by the grid's air (:class:`~warpanim.sim.field_wind.GridWind`
+one edge in the rising plume below the sphere, blown by the grid's air (:class:`~warpanim.sim.coupling.grid_wind.GridWind`
 through aerodynamic triangles; one-way coupling), written as ``/World/Flag``.
 """
 
@@ -24,11 +24,11 @@ import trimesh
 
 import warpanim as wa
 from warpanim.scene import Scene, SceneConfig
-from warpanim.sim.cloth import cloth_normals, stable_substeps
-from warpanim.sim.eulerian_forces import Buoyancy, SmokeSource, grid_fluid
-from warpanim.sim.eulerian_solver import GridSolver
-from warpanim.sim.field_wind import GridWind
-from warpanim.sim.surface import MarchingCubes
+from warpanim.sim.cloth.cloth import cloth_normals, stable_substeps
+from warpanim.sim.coupling.grid_wind import GridWind
+from warpanim.sim.geometry.surface import MarchingCubes
+from warpanim.sim.grid.forces import Buoyancy, SmokeSource, grid_fluid
+from warpanim.sim.grid.solver import GridSolver
 
 
 @dataclasses.dataclass

@@ -16,8 +16,8 @@ import dataclasses
 import numpy as np
 
 from warpanim.scene import Scene, SceneConfig
-from warpanim.sim.eulerian_forces import Buoyancy, SmokeSource, grid_fluid
-from warpanim.sim.eulerian_solver import GridSolver
+from warpanim.sim.grid.forces import Buoyancy, SmokeSource, grid_fluid
+from warpanim.sim.grid.solver import GridSolver
 
 
 @dataclasses.dataclass

@@ -20,8 +20,8 @@ import numpy as np
 
 from warpanim.errors import ConfigError
 from warpanim.scene import Scene, SceneConfig
-from warpanim.sim.mass import MassProperties
-from warpanim.sim.rigid import RigidBodyBuilder, RigidBodySolver
+from warpanim.sim.rigid.bodies import RigidBodyBuilder, RigidBodySolver
+from warpanim.sim.rigid.mass import MassProperties
 
 
 @dataclasses.dataclass

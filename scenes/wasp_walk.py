@@ -103,7 +103,7 @@ class WaspWalk(Scene):
         self.abdomen = system.add_constraint(wa.Capsule(a, b, self.ABDOMEN[2], friction=0.3))
         system.add_constraint(wa.Ground(height=self.ground, friction=0.5))
         self.cape_pins = wa.PinTargets(system, np.arange(nx))
-        self.cape_sub = wa.sim.cloth.stable_substeps(system, springs, self.frame_dt)
+        self.cape_sub = wa.sim.cloth.cloth.stable_substeps(system, springs, self.frame_dt)
         self.cape_mesh = mesh
         return system
 
@@ -153,7 +153,7 @@ class WaspWalk(Scene):
         # device pose -> FK, skin -> one copy of the joint samples and baked points
         self.track.write_rig(frame, self.rig.evaluate_device(self.player.pose()))
         if self.cape is not None:
-            from warpanim.sim.cloth import cloth_normals
+            from warpanim.sim.cloth.cloth import cloth_normals
 
             x = self.cape.positions()
             self.cape_track.write(frame, x, cloth_normals(x, self.cape_mesh.triangles))

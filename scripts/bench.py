@@ -813,7 +813,7 @@ def cloth_self_collision(device):
 
     def make(self_collide):
         s, springs = wa.make_cloth(mesh, radius=0.01, device=device)
-        s.sub = wa.sim.cloth.stable_substeps(s, springs, 1 / 240)
+        s.sub = wa.sim.cloth.cloth.stable_substeps(s, springs, 1 / 240)
         s.add_force(wa.Gravity())
         s.add_force(wa.AeroTriangles(mesh.triangles))
         if self_collide:
@@ -864,7 +864,7 @@ def cloth_implicit(device):
         return s, springs
 
     ex, sp = make("symplectic")
-    n_ex = wa.sim.cloth.stable_substeps(ex, sp, frame)
+    n_ex = wa.sim.cloth.cloth.stable_substeps(ex, sp, frame)
     im, _ = make("implicit")
     n_im = 2
     sync = lambda: wp.synchronize_device(device)  # noqa: E731
@@ -887,7 +887,7 @@ def sph_vs_warp(device):
     import warp as wp
 
     import warpanim as wa
-    from warpanim.sim.sph import SPHFluid
+    from warpanim.sim.sph.fluid import SPHFluid
 
     path = os.path.join(os.path.dirname(wp.__file__), "examples", "core", "example_sph.py")
     spec = importlib.util.spec_from_file_location("warp_example_sph", path)
@@ -945,7 +945,7 @@ def sph_vs_warp(device):
     sysm.add_constraint(wa.Box((0, 0, 0), (ex.width, ex.height, ex.length), friction=0.0))
     dt = ex.dt
     t_ours = timeit(lambda: sysm.advance(dt * steps, steps), repeat=5, sync=sync)
-    from warpanim.sim.neighbors import neighbor_lists
+    from warpanim.sim.sph.neighbors import neighbor_lists
 
     st, nb = neighbor_lists(sysm.positions(), h, "hashgrid", device=device)
     per = lambda t: (t[0] / steps, t[1] / steps)  # noqa: E731
@@ -968,9 +968,9 @@ def pcisph_cost(device):
     import warp as wp
 
     import warpanim as wa
-    from warpanim.sim.dfsph import DFSPHFluid
-    from warpanim.sim.pcisph import PCISPHFluid
-    from warpanim.sim.sph import box_boundary, calibrated_mass, lattice
+    from warpanim.sim.sph.dfsph import DFSPHFluid
+    from warpanim.sim.sph.fluid import box_boundary, calibrated_mass, lattice
+    from warpanim.sim.sph.pcisph import PCISPHFluid
 
     d, dt, dt_df = 0.03, 1.5e-3, 2.25e-3  # DFSPH: 0.3 d / v_max; at 3 ms impact particles spike here
     h = 2 * d
@@ -986,7 +986,7 @@ def pcisph_cost(device):
             f = s.set_solver(DFSPHFluid(h, d, dt_df, max_speed=4.0, boundary=wall, boundary_spacing=d / 2))
         else:
             f = s.set_solver(
-                wa.sim.sph.SPHFluid(h, 1000.0, max_speed=4.0, spacing=d, boundary=wall, boundary_spacing=d / 2)
+                wa.SPHFluid(h, 1000.0, max_speed=4.0, spacing=d, boundary=wall, boundary_spacing=d / 2)
             )
         s.add_constraint(wa.Box((0, 0, 0), (1.6, 2.0, 0.6), friction=0.0))
         return s, f
@@ -1059,8 +1059,8 @@ def neighbor_search(device):
     import warp as wp
     from scipy.spatial import cKDTree
 
-    from warpanim.kernels import neighbors as K
-    from warpanim.sim.neighbors import SpatialHash, grid_query
+    from warpanim.kernels.sim.sph import neighbors as K
+    from warpanim.sim.sph.neighbors import SpatialHash, grid_query
 
     n = 100_000
     rng = np.random.default_rng(0)
@@ -1138,7 +1138,7 @@ def marching_cubes(device):
     import warp as wp
     from skimage import measure
 
-    from warpanim.sim.surface import MarchingCubes
+    from warpanim.sim.geometry.surface import MarchingCubes
 
     rows = []
     for n in (64, 128):

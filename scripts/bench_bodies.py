@@ -47,7 +47,7 @@ def _mujoco_model(h, x, q, v, w, dt):
 
 
 def _rot(q):
-    from warpanim.sim.rigid import quat_to_matrix
+    from warpanim.sim.rigid.bodies import quat_to_matrix
 
     return quat_to_matrix(q)
 
@@ -57,8 +57,8 @@ def bodies_free_10k(device):
     """10k free boxes tumbling under gravity, one step (dt = 1/240 s): RigidBodySolver vs MuJoCo."""
     import warp as wp
 
-    from warpanim.sim.body_forces import BodyGravity
-    from warpanim.sim.rigid import RigidBodyBuilder
+    from warpanim.sim.rigid.bodies import RigidBodyBuilder
+    from warpanim.sim.rigid.forces import BodyGravity
 
     n, dt, steps = 10_000, 1 / 240, 20
     h, x, q, v, w = _bodies(n)

@@ -238,7 +238,7 @@ def _sph_block(device, n):
     spacing h = 0.8 in the corner of a cube, the same h, mass and neighbour count."""
     import warpanim as wa
     from bench import warnings_off
-    from warpanim.sim.sph import SPHFluid
+    from warpanim.sim.sph.fluid import SPHFluid
 
     h = 0.8
     s = (n / 62_500) ** (1 / 3)
@@ -290,7 +290,7 @@ def gpu_mc_256(device):
     _need_cuda(device)
     import warp.geometry
 
-    from warpanim.sim.surface import MarchingCubes
+    from warpanim.sim.geometry.surface import MarchingCubes
 
     n = _size(256, 24)
     x, f = _mc_field(n)

@@ -92,8 +92,8 @@ class _Peer:
 
 
 def _ours(device, tol, pressure_solver="multigrid"):
-    from warpanim.sim.eulerian_forces import Buoyancy, SmokeSource, grid_fluid
-    from warpanim.sim.eulerian_solver import GridSolver
+    from warpanim.sim.grid.forces import Buoyancy, SmokeSource, grid_fluid
+    from warpanim.sim.grid.solver import GridSolver
 
     sysm = grid_fluid(
         (256, 128),
@@ -214,8 +214,8 @@ def grid_pcg(device):
     """Pressure solve, 256x128 and 64^3 random divergence to 1e-4: multigrid and fused PCG vs warp.optim.linear.cg."""
     import warp as wp
 
-    from warpanim.sim.eulerian import make_grid_fluid
-    from warpanim.sim.eulerian_solver import GridSolver
+    from warpanim.sim.grid.model import make_grid_fluid
+    from warpanim.sim.grid.solver import GridSolver
 
     rows = []
     rng = np.random.default_rng(0)
@@ -262,8 +262,8 @@ def grid_smoke_3d(device):
     """3D smoke plume, 128^3, ms per step with the projection's iterations and residual."""
     import warp as wp
 
-    from warpanim.sim.eulerian_forces import Buoyancy, SmokeSource, grid_fluid
-    from warpanim.sim.eulerian_solver import GridSolver
+    from warpanim.sim.grid.forces import Buoyancy, SmokeSource, grid_fluid
+    from warpanim.sim.grid.solver import GridSolver
 
     n = 128
     sysm = grid_fluid((n, n, n), 1.0 / n, solver=GridSolver(tol=1e-4), boundary={"+y": "open"}, device=device)

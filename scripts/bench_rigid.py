@@ -7,7 +7,7 @@
   (DIRECT, 10 solver iterations, free bodies as btRigidBody through
   ``useMaximalCoordinates``), each in this process on the same lattice.
 - ``rigid_broad_10k``: the hash-grid broad phase against the O(N^2) brute force
-  at 10,000 bodies (same pairs; see tests/sim/test_collide.py).
+  at 10,000 bodies (same pairs; see tests/sim/rigid/test_collide.py).
 """
 
 from __future__ import annotations
@@ -37,9 +37,9 @@ def _lattice(n: int, seed: int = 0):
 def _ours(n: int, device: str):
     import warp as wp
 
-    from warpanim.sim.body_forces import BodyGravity
-    from warpanim.sim.contact import ContactSolver
-    from warpanim.sim.rigid import RigidBodyBuilder
+    from warpanim.sim.rigid.bodies import RigidBodyBuilder
+    from warpanim.sim.rigid.contact import ContactSolver
+    from warpanim.sim.rigid.forces import BodyGravity
 
     x, kind, yaw = _lattice(n)
     b = RigidBodyBuilder()
@@ -168,7 +168,7 @@ def rigid_broad_10k(device):
     """Broad phase at 10,000 bodies: hash grid vs brute force (the same pairs)."""
     import warp as wp
 
-    from warpanim.sim.collide import Collider
+    from warpanim.sim.rigid.collide import Collider
 
     s, _, sync = _ours(10_000, device)
     grid, brute = Collider(margin=0.01), Collider(margin=0.01, broad="brute")

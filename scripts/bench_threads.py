@@ -56,7 +56,7 @@ def _cloth_system(device, n=128):
     """A 2 m square of ``n`` x ``n`` vertices (structural, shear and bend springs), pinned at two
     corners, with gravity, aerodynamics and the ground."""
     import warpanim as wa
-    from warpanim.sim.cloth import ClothMesh, make_cloth
+    from warpanim.sim.cloth.cloth import ClothMesh, make_cloth
 
     mesh = ClothMesh.grid_mesh(n, n, (2.0, 2.0), center=(1.0, 2.0, 1.0))
     s, _springs = make_cloth(mesh, mass=0.01 * n * n, pinned=[0, n - 1], radius=0.0, device=device)
@@ -85,7 +85,7 @@ def _particles(device):
 
 
 def _sph(device):
-    from warpanim.sim.sph import lattice, make_fluid
+    from warpanim.sim.sph.fluid import lattice, make_fluid
 
     x = lattice((0.0, 0.0, 0.0), (0.6, 0.6, 0.6), 0.02)
     s, _fluid = make_fluid(x, spacing=0.02, periodic=((-0.01,) * 3, (0.61,) * 3), device=device)
@@ -95,7 +95,7 @@ def _sph(device):
 def _marching_cubes(device):
     import warp as wp
 
-    from warpanim.sim.surface import MarchingCubes
+    from warpanim.sim.geometry.surface import MarchingCubes
 
     n = 128
     x = np.linspace(-1.2, 1.2, n)
@@ -109,7 +109,7 @@ def _marching_cubes(device):
 def _neighbours(device):
     import warp as wp
 
-    from warpanim.sim.neighbors import SpatialHash
+    from warpanim.sim.sph.neighbors import SpatialHash
 
     n = 100_000
     x = np.random.default_rng(0).uniform(0, 1, (n, 3)).astype(np.float32)

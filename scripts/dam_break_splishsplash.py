@@ -9,7 +9,7 @@ error 0.05%, divergence solve on), its default kernel (the cubic spline, h = 4r 
 validation, which keeps only its artificial one), the CFL step (factor 0.5) capped at
 ``--dt-max``. ``--layers N`` runs a thin 3D slice N particles deep between two walls, as
 warpanim's validation does; ``--layers 0`` runs SPlisHSPlasH's 2D mode. The fluid lattice
-starts :func:`warpanim.sim.sph.boundary_gap` (1.10 d) from every wall, where an Akinci wall
+starts :func:`warpanim.sim.sph.fluid.boundary_gap` (1.10 d) from every wall, where an Akinci wall
 holds it at rho0 (started d/2 from the walls, as SPlisHSPlasH's fluid-block sampling would
 place it, it reads 1.4-1.9 rho0 and explodes); the front and the height are measured as in
 warpanim's validation (the furthest / highest particle's centre plus d/2, from the fluid's
@@ -78,7 +78,7 @@ def _reexec_with_system_gl() -> None:
 def scene(a: float, d: float, layers: int, T_end: float, dt_max: float, box_obj: str) -> dict:
     """SPlisHSPlasH's scene (a JSON dict): the walls ``boundary_gap - d/2`` outside the fluid's box."""
     r = 0.5 * d
-    from warpanim.sim.sph import boundary_gap
+    from warpanim.sim.sph.fluid import boundary_gap
 
     gap = boundary_gap(d, 2 * d, "cubic") - r  # the walls this far outside the fluid's box [0, a]
     L, H, W = 16 * a, 4 * a, max(layers, 1) * d

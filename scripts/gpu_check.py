@@ -83,14 +83,14 @@ def cloth(dev):
     s.add_force(wa.AeroTriangles(mesh.triangles, wind=wa.ConstantWind((1.0, 0.0, 0.5))))
     s.add_constraint(wa.Sphere((0, 0.4, 0), 0.3, friction=0.3))
     s.add_constraint(wa.Ground())
-    n = wa.sim.cloth.stable_substeps(s, sp, 1 / 24)
+    n = wa.sim.cloth.cloth.stable_substeps(s, sp, 1 / 24)
     for _ in range(12):
         s.advance(1 / 24, n)
     return s.positions()
 
 
 def sph(dev):
-    from warpanim.sim.sph import lattice, make_fluid
+    from warpanim.sim.sph.fluid import lattice, make_fluid
 
     d = 0.05
     s, fl = make_fluid(lattice((0, 0, 0), (0.4, 0.4, 0.4), d), d, max_speed=2.0, device=dev)
@@ -103,7 +103,7 @@ def sph(dev):
 
 
 def surface(dev):
-    from warpanim.sim.surface import marching_cubes
+    from warpanim.sim.geometry.surface import marching_cubes
 
     x = np.linspace(-1.2, 1.2, 48)
     X, Y, Z = np.meshgrid(x, x, x, indexing="ij")
@@ -151,7 +151,7 @@ def fk(dev):
 
 
 def sph_periodic(dev):
-    from warpanim.sim.sph import XSPH, lattice, make_fluid
+    from warpanim.sim.sph.fluid import XSPH, lattice, make_fluid
 
     d = 0.05
     rng = np.random.default_rng(4)
@@ -167,7 +167,7 @@ def sph_periodic(dev):
 
 def _column(dev, solver):
     """20 steps of a small walled water column with an incompressible ``solver``."""
-    from warpanim.sim.sph import box_boundary, calibrated_mass, lattice
+    from warpanim.sim.sph.fluid import box_boundary, calibrated_mass, lattice
 
     d, dt = 0.05, 2e-3
     x = lattice((0, 0, 0), (0.3, 0.4, 0.3), d)
@@ -182,21 +182,21 @@ def _column(dev, solver):
 
 
 def pcisph(dev):
-    from warpanim.sim.pcisph import PCISPHFluid
+    from warpanim.sim.sph.pcisph import PCISPHFluid
 
     fl = _column(dev, PCISPHFluid)
     return np.concatenate([np.sort(fl.rho.numpy()), [fl.iterations]])
 
 
 def dfsph(dev):
-    from warpanim.sim.dfsph import DFSPHFluid
+    from warpanim.sim.sph.dfsph import DFSPHFluid
 
     fl = _column(dev, DFSPHFluid)
     return np.concatenate([np.sort(fl.rho.numpy()), [fl.iterations, fl.divergence_iterations]])
 
 
 def neighbours(dev):
-    from warpanim.sim.neighbors import neighbor_lists
+    from warpanim.sim.sph.neighbors import neighbor_lists
 
     rng = np.random.default_rng(5)
     x = rng.uniform(0, 1, (4000, 3))
@@ -215,7 +215,7 @@ def hair(dev):
     s, springs, _ = wa.make_hair(roots, np.tile([0.3, 0.2, 0.0], (200, 1)), length=0.3, segments=8, device=dev)
     s.add_force(wa.Gravity())
     s.add_constraint(wa.Sphere((0, 0.8, 0), 0.15))
-    n = wa.sim.cloth.stable_substeps(s, springs, 1 / 24)
+    n = wa.sim.cloth.cloth.stable_substeps(s, springs, 1 / 24)
     for _ in range(6):
         s.advance(1 / 24, n)
     return s.positions()

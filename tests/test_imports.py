@@ -109,8 +109,8 @@ def _find_cycle(edges):
 
 def test_the_graph_sees_every_tree_and_relative_and_local_imports():
     mods, edges, _ = _graph()
-    assert {"warpanim", "warpanim.kernels.skeleton", "warpanim.scenes.crowd", "warpanim.io.usd_cache"} <= set(mods)
-    assert "warpanim.kernels.skeleton" in edges["warpanim.rig.skeleton"]  # from ..kernels import skeleton as K
+    assert {"warpanim", "warpanim.kernels.rig.skeleton", "warpanim.scenes.crowd", "warpanim.io.usd_cache"} <= set(mods)
+    assert "warpanim.kernels.rig.skeleton" in edges["warpanim.rig.skeleton"]  # from ..kernels import skeleton as K
     assert "warpanim" in edges["warpanim.scenes.crowd"]  # import warpanim as wa
     assert "warpanim.io.usd_cache" in edges["warpanim.scene"]  # a function-local import
 

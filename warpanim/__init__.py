@@ -1,404 +1,230 @@
 """warpanim: computer animation on NVIDIA Warp, with USD caches.
 
-The public API is re-exported here, grouped by area; see README.md for a tour.
-usd-core is imported only where files are read or written (``UsdCache`` and the
-``*_usd_*`` functions load it on first use), so the kernels and simulations
-import on a bare GPU node.
+The public names, grouped by area, each listed once in :data:`EXPORTS` as
+``name: "module"`` (or ``"module:attribute"``). They load on first use, so
+``import warpanim`` is fast and imports neither usd-core (``pxr``) nor a
+domain until one is used: the kernels and simulations run on a bare GPU node.
 """
 
-from .anim import (
-    Animation,
-    BakedClip,
-    BlendState,
-    Channel,
-    Clip,
-    ClipSet,
-    CrossDissolve,
-    MirrorMap,
-    Player,
-    PlayerState,
-    StateMachine,
-    StateMachineState,
-    add,
-    additive,
-    clamp,
-    combine,
-    lerp,
-    mirror,
-    scale,
-    subtract,
-)
-from .device import resolve_device
-from .errors import ConfigError, ParseError, SimulationError, ValidationError, WarpanimError
-from .io.cse169 import read_anim, read_morph, read_skel, read_skin
-from .rig import DOF, DofMap, Joint, Morph, Rig, Skeleton, Skin, ball_dofs, free_dofs, hinge_dof
-from .sim import (
-    DFSPH,
-    PCISPH,
-    WCSPH,
-    XSPH,
-    AeroTriangles,
-    Box,
-    Capsule,
-    ClothMesh,
-    Component,
-    ConstantWind,
-    Constraint,
-    DFSPHFluid,
-    Drag,
-    Emitter,
-    FieldWind,
-    Force,
-    ForwardEuler,
-    Gravity,
-    Ground,
-    GustWind,
-    ImplicitEuler,
-    MarchingCubes,
-    MeshCollider,
-    Model,
-    NBodyGravity,
-    Nozzle,
-    ParticleModel,
-    ParticleState,
-    ParticleSystem,
-    PCISPHFluid,
-    PeriodicBox,
-    PinTargets,
-    Plane,
-    SelfCollision,
-    Solver,
-    Source,
-    SpatialHash,
-    Sphere,
-    SPHFluid,
-    SpringDampers,
-    State,
-    SymplecticEuler,
-    System,
-    box_boundary,
-    calibrated_mass,
-    check_step,
-    lattice,
-    make_cloth,
-    make_fluid,
-    make_hair,
-    marching_cubes,
-    mesh_boundary,
-    neighbor_lists,
-    remove_outside,
-    stability_limit,
-)
+from __future__ import annotations
+
+import importlib
+
+from . import _moved
+from .device import resolve_device as resolve_device  # also quiets Warp's start-up chatter
+from .errors import ConfigError as ConfigError
+from .errors import ParseError as ParseError
+from .errors import SimulationError as SimulationError
+from .errors import ValidationError as ValidationError
+from .errors import WarpanimError as WarpanimError
 
 __version__ = "0.1.0"
 
+_moved.install()
 
-def __getattr__(name):
-    if name == "UsdCache":  # usd-core on first use
-        from .io.usd_cache import UsdCache
-
-        return UsdCache
-    raise AttributeError(f"module 'warpanim' has no attribute {name!r}")
-
-
-def write_usd_skel(
-    path,
-    skeleton,
-    skin=None,
-    *,
-    animation=None,
-    morph_animation=None,
-    fps: float = 24.0,
-    name: str = "Character",
-    baked: bool = False,
-    start: int = 0,
-):
-    """Write ``skeleton`` (and ``skin`` with its blend shapes) to ``path`` as UsdSkel, atomically.
-
-    ``animation``: DOF values ``[T, D]`` (time codes ``start ..``) or a clip sampled at
-    ``fps``; ``morph_animation``: blend-shape weights ``[T, M]``; ``name``: the prim
-    ``/World/<name>``; ``baked``: also a plain Mesh of skinned points. Returns the path.
-    See :func:`warpanim.io.usd_skel.write_usd_skel` (imported on use, so that the kernels
-    and simulations import without usd-core, e.g. on a bare GPU node).
-    """
-    from .io.usd_skel import write_usd_skel as impl
-
-    return impl(
-        path,
-        skeleton,
-        skin,
-        animation=animation,
-        morph_animation=morph_animation,
-        fps=fps,
-        name=name,
-        baked=baked,
-        start=start,
-    )
-
-
-def read_usd_skel(path, *, device=None, root: str | None = None, mesh: str | None = None):
-    """``(skeleton, skin or None)`` rebuilt from a UsdSkel file on ``device``; ``root`` picks a
-    SkelRoot when the file holds several characters, ``mesh`` a skinned mesh by path. See
-    :func:`warpanim.io.usd_skel.read_usd_skel` (imported on use)."""
-    from .io.usd_skel import read_usd_skel as impl
-
-    return impl(path, device=device, root=root, mesh=mesh)
-
-
-def read_usd_skins(path, *, device=None):
-    """Every skinned mesh of a UsdSkel file with the skeleton it binds (UsdSkel's rules), as
-    :class:`warpanim.io.usd_skel_read.UsdSkinBinding` s. See
-    :func:`warpanim.io.usd_skel_read.read_usd_skins` (imported on use)."""
-    from .io.usd_skel_read import read_usd_skins as impl
-
-    return impl(path, device=device)
-
-
-__all__ = [
-    # errors
-    "ConfigError",
-    "ParseError",
-    "SimulationError",
-    "ValidationError",
-    "WarpanimError",
-    "resolve_device",
-    # rig
-    "DOF",
-    "DofMap",
-    "Joint",
-    "Morph",
-    "Rig",
-    "Skeleton",
-    "Skin",
-    "ball_dofs",
-    "free_dofs",
-    "hinge_dof",
-    # animation
-    "Animation",
-    "BakedClip",
-    "BlendState",
-    "Channel",
-    "Clip",
-    "ClipSet",
-    "CrossDissolve",
-    "MirrorMap",
-    "Player",
-    "PlayerState",
-    "StateMachine",
-    "StateMachineState",
-    "add",
-    "additive",
-    "clamp",
-    "combine",
-    "lerp",
-    "mirror",
-    "scale",
-    "subtract",
-    # simulation core
-    "Component",
-    "Constraint",
-    "Force",
-    "Model",
-    "Solver",
-    "Source",
-    "State",
-    "System",
+SUBPACKAGES = ("anim", "batch", "gait", "ik", "io", "kernels", "parallel", "render", "rig", "scenes", "sim")
+# errors and devices are imported above; everything else loads on first use
+EXPORTS = {
+    # rig: skeletons, DOFs, skins, blend shapes, creatures
+    "DOF": "warpanim.rig",
+    "DofMap": "warpanim.rig",
+    "Joint": "warpanim.rig",
+    "Morph": "warpanim.rig",
+    "Rig": "warpanim.rig",
+    "Skeleton": "warpanim.rig",
+    "Skin": "warpanim.rig",
+    "ball_dofs": "warpanim.rig",
+    "free_dofs": "warpanim.rig",
+    "hinge_dof": "warpanim.rig",
+    "Creature": "warpanim.rig.creatures",
+    "creature": "warpanim.rig.creatures",
+    # animation: channels, clips, player, blending, state machines
+    "Animation": "warpanim.anim",
+    "BakedClip": "warpanim.anim",
+    "BlendState": "warpanim.anim",
+    "Channel": "warpanim.anim",
+    "Clip": "warpanim.anim",
+    "ClipSet": "warpanim.anim",
+    "CrossDissolve": "warpanim.anim",
+    "MirrorMap": "warpanim.anim",
+    "Player": "warpanim.anim",
+    "PlayerState": "warpanim.anim",
+    "StateMachine": "warpanim.anim",
+    "StateMachineState": "warpanim.anim",
+    "add": "warpanim.anim",
+    "additive": "warpanim.anim",
+    "clamp": "warpanim.anim",
+    "combine": "warpanim.anim",
+    "lerp": "warpanim.anim",
+    "mirror": "warpanim.anim",
+    "scale": "warpanim.anim",
+    "subtract": "warpanim.anim",
+    # inverse kinematics
+    "ik": "warpanim.ik:",
+    "FootPlant": "warpanim.ik",
+    "Goal": "warpanim.ik",
+    "IKLayer": "warpanim.ik",
+    "IKResult": "warpanim.ik",
+    "IKSolver": "warpanim.ik",
+    "TwoBoneIK": "warpanim.ik.two_bone",
+    "two_bone": "warpanim.ik.two_bone",
+    # gaits and walkers
+    "Gait": "warpanim.gait",
+    "GaitSchedule": "warpanim.gait",
+    "Heightfield": "warpanim.gait",
+    "Path": "warpanim.gait",
+    "Walker": "warpanim.gait",
+    "creature_walker": "warpanim.gait",
+    "gait_preset": "warpanim.gait:preset",
+    "wasp_walker": "warpanim.gait",
+    # simulation core: Model / State / Solver / System
+    "Component": "warpanim.sim.core",
+    "Constraint": "warpanim.sim.core",
+    "Force": "warpanim.sim.core",
+    "Model": "warpanim.sim.core",
+    "Solver": "warpanim.sim.core",
+    "Source": "warpanim.sim.core",
+    "State": "warpanim.sim.core",
+    "System": "warpanim.sim.core",
     # particles
-    "Box",
-    "Drag",
-    "Emitter",
-    "ForwardEuler",
-    "Gravity",
-    "Ground",
-    "ImplicitEuler",
-    "NBodyGravity",
-    "ParticleModel",
-    "ParticleState",
-    "ParticleSystem",
-    "PeriodicBox",
-    "Plane",
-    "SpringDampers",
-    "SymplecticEuler",
+    "Capsule": "warpanim.sim.particles.colliders",
+    "MeshCollider": "warpanim.sim.particles.colliders",
+    "PinTargets": "warpanim.sim.particles.colliders",
+    "SelfCollision": "warpanim.sim.particles.colliders",
+    "Sphere": "warpanim.sim.particles.colliders",
+    "Box": "warpanim.sim.particles.constraints",
+    "Ground": "warpanim.sim.particles.constraints",
+    "PeriodicBox": "warpanim.sim.particles.constraints",
+    "Plane": "warpanim.sim.particles.constraints",
+    "Emitter": "warpanim.sim.particles.emitter",
+    "Drag": "warpanim.sim.particles.forces",
+    "Gravity": "warpanim.sim.particles.forces",
+    "NBodyGravity": "warpanim.sim.particles.forces",
+    "SpringDampers": "warpanim.sim.particles.forces",
+    "ImplicitEuler": "warpanim.sim.particles.implicit",
+    "ForwardEuler": "warpanim.sim.particles.integrators",
+    "SymplecticEuler": "warpanim.sim.particles.integrators",
+    "Nozzle": "warpanim.sim.particles.nozzle",
+    "remove_outside": "warpanim.sim.particles.nozzle",
+    "ParticleModel": "warpanim.sim.particles.system",
+    "ParticleState": "warpanim.sim.particles.system",
+    "ParticleSystem": "warpanim.sim.particles.system",
     # cloth and hair
-    "AeroTriangles",
-    "Capsule",
-    "ClothMesh",
-    "ConstantWind",
-    "FieldWind",
-    "GustWind",
-    "MeshCollider",
-    "PinTargets",
-    "SelfCollision",
-    "Sphere",
-    "check_step",
-    "make_cloth",
-    "make_hair",
-    "stability_limit",
-    # fluids and surfaces
-    "DFSPH",
-    "DFSPHFluid",
-    "MarchingCubes",
-    "Nozzle",
-    "PCISPH",
-    "PCISPHFluid",
-    "SPHFluid",
-    "SpatialHash",
-    "WCSPH",
-    "XSPH",
-    "box_boundary",
-    "calibrated_mass",
-    "lattice",
-    "make_fluid",
-    "marching_cubes",
-    "mesh_boundary",
-    "neighbor_lists",
-    "remove_outside",
-    # files
-    "UsdCache",
-    "read_anim",
-    "read_morph",
-    "read_skel",
-    "read_skin",
-    "read_usd_skel",
-    "read_usd_skins",
-    "write_usd_skel",
-]
-
-# -- rigid bodies (issue 12, the rigid half: bodies, mass properties, body forces, ragdolls) --
-from .sim.body_forces import BodyAero, BodyDrag, BodyGravity, BodyParticleSprings, advance_together  # noqa: E402
-from .sim.colliders import BodyCollider, BodyPinTargets  # noqa: E402
-from .sim.mass import (  # noqa: E402
-    MassProperties,
-    box_mass,
-    capsule_mass,
-    compound,
-    cylinder_mass,
-    mesh_mass,
-    parallel_axis,
-    principal_axes,
-    sphere_mass,
-)
-from .sim.ragdoll import JointDamping, Ragdoll, fit_boxes_to_skin, ragdoll_from_skel  # noqa: E402
-from .sim.rigid import (  # noqa: E402
-    RigidBodyBuilder,
-    RigidBodyModel,
-    RigidBodySolver,
-    RigidBodyState,
-    RigidBodySystem,
-    VelocityStage,
-    inv_mass_matrix,
-    point_acceleration,
-    point_velocity,
-)
-
-__all__ += [
-    "BodyAero",
-    "BodyCollider",
-    "BodyDrag",
-    "BodyGravity",
-    "BodyParticleSprings",
-    "BodyPinTargets",
-    "JointDamping",
-    "MassProperties",
-    "Ragdoll",
-    "RigidBodyBuilder",
-    "RigidBodyModel",
-    "RigidBodySolver",
-    "RigidBodyState",
-    "RigidBodySystem",
-    "VelocityStage",
-    "advance_together",
-    "box_mass",
-    "capsule_mass",
-    "compound",
-    "cylinder_mass",
-    "fit_boxes_to_skin",
-    "inv_mass_matrix",
-    "mesh_mass",
-    "parallel_axis",
-    "point_acceleration",
-    "point_velocity",
-    "principal_axes",
-    "ragdoll_from_skel",
-    "sphere_mass",
-]
-
-# rigid contact (branch contact): collision detection, contact and joint solver, primitive tests
-from .sim import (  # noqa: E402
-    BallJoints,
-    Collider,
-    ContactSolver,
-    closest_point_triangle,
-    closest_points_segments,
-    ray_box,
-    segment_triangle,
+    "AeroTriangles": "warpanim.sim.cloth.aero",
+    "ConstantWind": "warpanim.sim.cloth.aero",
+    "FieldWind": "warpanim.sim.cloth.aero",
+    "GustWind": "warpanim.sim.cloth.aero",
+    "ClothMesh": "warpanim.sim.cloth.cloth",
+    "check_step": "warpanim.sim.cloth.cloth",
+    "make_cloth": "warpanim.sim.cloth.cloth",
+    "stability_limit": "warpanim.sim.cloth.cloth",
+    "make_hair": "warpanim.sim.cloth.hair",
+    # rigid bodies
+    "RigidBodyBuilder": "warpanim.sim.rigid.bodies",
+    "RigidBodyModel": "warpanim.sim.rigid.bodies",
+    "RigidBodySolver": "warpanim.sim.rigid.bodies",
+    "RigidBodyState": "warpanim.sim.rigid.bodies",
+    "RigidBodySystem": "warpanim.sim.rigid.bodies",
+    "VelocityStage": "warpanim.sim.rigid.bodies",
+    "inv_mass_matrix": "warpanim.sim.rigid.bodies",
+    "point_acceleration": "warpanim.sim.rigid.bodies",
+    "point_velocity": "warpanim.sim.rigid.bodies",
+    "Collider": "warpanim.sim.rigid.collide",
+    "ContactSolver": "warpanim.sim.rigid.contact",
+    "BodyAero": "warpanim.sim.rigid.forces",
+    "BodyDrag": "warpanim.sim.rigid.forces",
+    "BodyGravity": "warpanim.sim.rigid.forces",
+    "BallJoints": "warpanim.sim.rigid.joints",
+    "MassProperties": "warpanim.sim.rigid.mass",
+    "box_mass": "warpanim.sim.rigid.mass",
+    "capsule_mass": "warpanim.sim.rigid.mass",
+    "compound": "warpanim.sim.rigid.mass",
+    "cylinder_mass": "warpanim.sim.rigid.mass",
+    "mesh_mass": "warpanim.sim.rigid.mass",
+    "parallel_axis": "warpanim.sim.rigid.mass",
+    "principal_axes": "warpanim.sim.rigid.mass",
+    "sphere_mass": "warpanim.sim.rigid.mass",
+    "JointDamping": "warpanim.sim.rigid.ragdoll",
+    "Ragdoll": "warpanim.sim.rigid.ragdoll",
+    "fit_boxes_to_skin": "warpanim.sim.rigid.ragdoll",
+    "ragdoll_from_skel": "warpanim.sim.rigid.ragdoll",
+    # SPH fluids
+    "DFSPH": "warpanim.sim.sph.dfsph",
+    "DFSPHFluid": "warpanim.sim.sph.dfsph",
+    "SPHFluid": "warpanim.sim.sph.fluid",
+    "WCSPH": "warpanim.sim.sph.fluid",
+    "XSPH": "warpanim.sim.sph.fluid",
+    "boundary_gap": "warpanim.sim.sph.fluid",
+    "box_boundary": "warpanim.sim.sph.fluid",
+    "calibrated_mass": "warpanim.sim.sph.fluid",
+    "cfl_substeps": "warpanim.sim.sph.fluid",
+    "fluid_box_boundary": "warpanim.sim.sph.fluid",
+    "lattice": "warpanim.sim.sph.fluid",
+    "make_fluid": "warpanim.sim.sph.fluid",
+    "mesh_boundary": "warpanim.sim.sph.fluid",
+    "SpatialHash": "warpanim.sim.sph.neighbors",
+    "grid_query": "warpanim.sim.sph.neighbors",
+    "neighbor_lists": "warpanim.sim.sph.neighbors",
+    "verlet_lists": "warpanim.sim.sph.neighbors",
+    "PCISPH": "warpanim.sim.sph.pcisph",
+    "PCISPHFluid": "warpanim.sim.sph.pcisph",
+    # grid fluids
+    "Buoyancy": "warpanim.sim.grid.forces",
+    "SmokeSource": "warpanim.sim.grid.forces",
+    "SphereObstacle": "warpanim.sim.grid.forces",
+    "grid_fluid": "warpanim.sim.grid.forces",
+    "GridModel": "warpanim.sim.grid.model",
+    "GridState": "warpanim.sim.grid.model",
+    "make_grid_fluid": "warpanim.sim.grid.model",
+    "GridSolver": "warpanim.sim.grid.solver",
+    # geometry and surfaces
+    "closest_point_triangle": "warpanim.sim.geometry.primitives",
+    "closest_points_segments": "warpanim.sim.geometry.primitives",
+    "ray_box": "warpanim.sim.geometry.primitives",
+    "segment_triangle": "warpanim.sim.geometry.primitives",
+    "MarchingCubes": "warpanim.sim.geometry.surface",
+    "marching_cubes": "warpanim.sim.geometry.surface",
+    # coupling between domains
+    "BodyCollider": "warpanim.sim.coupling.body_colliders",
+    "BodyPinTargets": "warpanim.sim.coupling.body_colliders",
+    "BodyParticleSprings": "warpanim.sim.coupling.body_springs",
+    "advance_together": "warpanim.sim.coupling.body_springs",
+    "GridDrag": "warpanim.sim.coupling.grid_wind",
+    "GridWind": "warpanim.sim.coupling.grid_wind",
+    "RigidBoundary": "warpanim.sim.coupling.sph_rigid",
+    "body_surface_samples": "warpanim.sim.coupling.sph_rigid",
+    # files: course formats and USD (usd-core loads on first use)
+    "read_anim": "warpanim.io.cse169",
+    "read_morph": "warpanim.io.cse169",
+    "read_skel": "warpanim.io.cse169",
+    "read_skin": "warpanim.io.cse169",
+    "read_usd_anim": "warpanim.io.usd_anim",
+    "UsdCache": "warpanim.io.usd_cache",
+    "read_usd_skel": "warpanim.io.usd_skel",
+    "write_usd_skel": "warpanim.io.usd_skel",
+    "read_usd_skins": "warpanim.io.usd_skel_read",
+    # batches and sweeps
+    "Manifest": "warpanim.batch",
+    "sweep": "warpanim.batch",
+}
+__all__ = sorted(
+    [*EXPORTS, "ConfigError", "ParseError", "SimulationError", "ValidationError", "WarpanimError", "resolve_device"]
 )
 
-__all__ += [
-    "BallJoints",
-    "Collider",
-    "ContactSolver",
-    "closest_point_triangle",
-    "closest_points_segments",
-    "ray_box",
-    "segment_triangle",
-]
 
-# -- locomotion (issue 13, gait branch): analytic two-bone IK, gaits, walkers, built-in creatures
-from .gait import Gait, GaitSchedule, Heightfield, Path, Walker, creature_walker, wasp_walker  # noqa: E402
-from .gait import preset as gait_preset  # noqa: E402
-from .ik.two_bone import TwoBoneIK, two_bone  # noqa: E402
-from .rig.creatures import Creature, creature  # noqa: E402
+def __getattr__(name: str):
+    target = EXPORTS.get(name)
+    if target is None and name in SUBPACKAGES:
+        return importlib.import_module(f"warpanim.{name}")
+    if target is None:
+        raise AttributeError(f"module 'warpanim' has no attribute {name!r}")
+    module, colon, attr = target.partition(":")
+    value = importlib.import_module(module)  # "module:" names the module itself
+    if not colon or attr:
+        value = getattr(value, attr or name)
+    globals()[name] = value
+    return value
 
-__all__ += [
-    "Creature",
-    "Gait",
-    "GaitSchedule",
-    "Heightfield",
-    "Path",
-    "TwoBoneIK",
-    "Walker",
-    "creature",
-    "creature_walker",
-    "gait_preset",
-    "two_bone",
-    "wasp_walker",
-]
 
-# -- inverse kinematics (issue 13: batched Jacobian solvers, CCD, the IK pose layer) --
-from . import ik  # noqa: E402
-from .ik import FootPlant, Goal, IKLayer, IKResult, IKSolver  # noqa: E402
-
-__all__ += ["FootPlant", "Goal", "IKLayer", "IKResult", "IKSolver", "ik"]
-
-# grid fluids (issue 14: MAC grid, PCG projection, smoke, wind from the grid)
-from .sim import (  # noqa: E402
-    Buoyancy,
-    GridDrag,
-    GridModel,
-    GridSolver,
-    GridState,
-    GridWind,
-    SmokeSource,
-    SphereObstacle,
-    grid_fluid,
-    make_grid_fluid,
-)
-
-__all__ += [
-    "Buoyancy",
-    "GridDrag",
-    "GridModel",
-    "GridSolver",
-    "GridState",
-    "GridWind",
-    "SmokeSource",
-    "SphereObstacle",
-    "grid_fluid",
-    "make_grid_fluid",
-]
-
-# -- batches and sweeps (issue 18, sweep branch): local process pool or Ray; `warpanim sweep` --
-from .batch import Manifest, sweep  # noqa: E402
-
-__all__ += ["Manifest", "sweep"]
+def __dir__():
+    return sorted(set(globals()) | set(EXPORTS))

@@ -136,8 +136,8 @@ def _blender_authored(out_dir: Path) -> Path:
 def _body_instancer(path: Path) -> Path:
     """Mixed falling, spinning bodies written as one UsdGeomPointInstancer."""
     from warpanim.io.usd_cache import UsdCache
-    from warpanim.sim.body_forces import BodyGravity
-    from warpanim.sim.rigid import RigidBodyBuilder
+    from warpanim.sim.rigid.bodies import RigidBodyBuilder
+    from warpanim.sim.rigid.forces import BodyGravity
 
     rng = np.random.default_rng(0)
     b = RigidBodyBuilder()

@@ -188,7 +188,7 @@ def test_the_fk_pass_writes_local_matrices_equal_to_the_course_equations(course_
 
 import warp as wp  # noqa: E402
 
-from warpanim.kernels import skeleton as K  # noqa: E402
+from warpanim.kernels.rig import skeleton as K  # noqa: E402
 
 
 @wp.kernel

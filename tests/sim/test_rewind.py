@@ -9,7 +9,7 @@ import warpanim as wa
 from warpanim import parallel
 from warpanim.errors import ValidationError
 from warpanim.sim.core import Constraint, Force, Solver, State, System
-from warpanim.sim.sph import lattice, make_fluid
+from warpanim.sim.sph.fluid import lattice, make_fluid
 
 
 @pytest.fixture(autouse=True, params=[1, 2], ids=["1thread", "2threads"])
@@ -78,7 +78,7 @@ def test_changing_the_step_size_keeps_the_emission_rate_and_rewinds():
     first = _frames(s, drag, 4, 4, substeps=10)  # the emitter rebases its cursor on the device
     s.state.assign(snap)
     assert _same(first, _frames(s, drag, 4, 4, substeps=10))
-    emitted = int((s.ids() >= wa.sim.emitter.ID_STRIDE).sum())
+    emitted = int((s.ids() >= wa.sim.particles.emitter.ID_STRIDE).sum())
     assert emitted == pytest.approx(600 * 8 / 24, abs=2)  # 600 particles/s over 8 frames, none lost
 
 
@@ -91,7 +91,7 @@ def test_cloth_with_gusting_aero_and_a_moving_sphere_replays_bit_identically():
     cloth.add_force(wa.AeroTriangles(mesh.triangles, cd=1.2, wind=wa.GustWind(base=(0, 0, 5), seed=2)))
     ball = cloth.add_constraint(wa.Sphere((0, 0.8, -0.4), 0.2, friction=0.3))
     ball.move((0, 0.8, -0.4), velocity=(0, 0, 1.0))
-    sub = wa.sim.cloth.stable_substeps(cloth, springs, 1 / 30)
+    sub = wa.sim.cloth.cloth.stable_substeps(cloth, springs, 1 / 30)
 
     def run(n):
         out = []
@@ -113,7 +113,7 @@ def test_sph_with_xsph_replays_bit_identically_including_its_neighbour_lists():
     x = lattice((0, 0, 0), (0.4, 0.2, 0.4), d)
     s, fluid = make_fluid(x, d, max_speed=2.0, periodic=((0, 0, 0), (0.4, 0.4, 0.4)), device="cpu")
     s.add_force(wa.Gravity((0.3, -9.81, 0.0)))
-    s.add_constraint(wa.sim.sph.XSPH(fluid, 0.1))
+    s.add_constraint(wa.XSPH(fluid, 0.1))
     dt = fluid.max_step()
 
     def run(n):
@@ -133,8 +133,8 @@ def test_sph_with_xsph_replays_bit_identically_including_its_neighbour_lists():
 
 
 def test_dfsph_warm_start_is_part_of_the_state():
-    from warpanim.sim.dfsph import DFSPHFluid
-    from warpanim.sim.sph import box_boundary, calibrated_mass
+    from warpanim.sim.sph.dfsph import DFSPHFluid
+    from warpanim.sim.sph.fluid import box_boundary, calibrated_mass
 
     d, W = 0.04, 0.24
     x = lattice((0, 0, 0), (W, 0.24, W), d)
@@ -178,9 +178,9 @@ def test_emitted_particles_keep_one_id_for_life_and_ids_are_never_reused():
             now[i] = slot
         ended |= set(prev_alive) - set(now)
         prev_alive = now
-    emitted = [i for i in seen if i >= wa.sim.emitter.ID_STRIDE]
+    emitted = [i for i in seen if i >= wa.sim.particles.emitter.ID_STRIDE]
     assert len(emitted) == len(set(emitted)) > 3 * 120  # every slot reused about 3 times, all ids new
-    assert min(emitted) == wa.sim.emitter.ID_STRIDE  # the first emitter's serials start at its base
+    assert min(emitted) == wa.sim.particles.emitter.ID_STRIDE  # the first emitter's serials start at its base
 
 
 def test_particle_ids_reach_usd_for_life(tmp_path):

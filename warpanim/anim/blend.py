@@ -18,7 +18,7 @@ import warp as wp
 
 from .. import parallel
 from ..errors import ValidationError
-from ..kernels import anim as K
+from ..kernels.anim import blend as K
 
 POSE_NS = 1.5  # an elementwise pose op, per (character, DOF) on one core of the build machine (ns)
 
@@ -40,7 +40,7 @@ def _check(a: wp.array, b: wp.array) -> None:
 
 def rotation_mask(skeleton) -> np.ndarray:
     """1 for the skeleton's rotation DOFs (shortest-arc blending), 0 for translations."""
-    from ..kernels.skeleton import DOF_ROTATE
+    from ..kernels.rig.skeleton import DOF_ROTATE
 
     return (skeleton.dof_kind == DOF_ROTATE).astype(np.int32)
 

@@ -5,7 +5,7 @@ Every clip implements one protocol, :class:`Animation`, which is all that
 machine use: ``num_channels``, ``range`` (``start``, ``end``, ``duration``),
 ``evaluate(times, derivative=False)`` and ``evaluate_device(times, out)``,
 ``bake(fps)``, and :meth:`Animation.channel_tables`, the clip described as
-keyed channels for the batched channel kernel (:mod:`warpanim.kernels.channel`).
+keyed channels for the batched channel kernel (:mod:`warpanim.kernels.anim.channel`).
 
 :class:`Clip` is keyframe channels (cubic Hermite spans). :class:`BakedClip`
 is a uniformly sampled ``[frames, channels]`` array with linear
@@ -32,7 +32,7 @@ import warp as wp
 from .. import parallel
 from ..device import resolve_device
 from ..errors import ValidationError
-from ..kernels import channel as K
+from ..kernels.anim import channel as K
 from .channel import EXTRAPOLATIONS, Channel, fold_time
 
 # channel evaluation cost per channel on one core of the build machine (ns): 10k characters x

@@ -21,7 +21,7 @@ import warp as wp
 
 from .. import parallel
 from ..errors import ValidationError
-from ..kernels import anim as K
+from ..kernels.anim import blend as K
 from .clip import Animation
 
 

@@ -36,7 +36,7 @@ import warp as wp
 
 from .. import parallel
 from ..errors import ValidationError
-from ..kernels import statemachine as K
+from ..kernels.anim import statemachine as K
 from .clip import Animation, ClipSet
 
 SM_NS = 4.0  # a state-machine kernel, per character (or per character and DOF), one core (ns)

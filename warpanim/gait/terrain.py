@@ -2,7 +2,7 @@
 
 ``heights[iz, ix]`` is the ground height (m, +Y) at ``(x0 + ix cell, z0 + iz cell)``.
 Outside the grid the edge value holds. The device copy is sampled by
-:func:`warpanim.kernels.gait.terrain_height`; :meth:`Heightfield.height` is the same
+:func:`warpanim.kernels.gait.walker.terrain_height`; :meth:`Heightfield.height` is the same
 bilinear rule in float64 numpy.
 """
 

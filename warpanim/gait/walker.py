@@ -11,7 +11,7 @@ Each step (``dt`` s) for all ``N`` walkers at once:
    duty factor and the period blend toward the gait chosen for the speed (a
    :class:`GaitSchedule`, or :meth:`Walker.set_gait`) over ``blend_time`` s;
    the period shortens when a stance would sweep more than ``max_stride``;
-3. the feet, one thread per leg (:func:`warpanim.kernels.gait.place_feet`):
+3. the feet, one thread per leg (:func:`warpanim.kernels.gait.walker.place_feet`):
    stance feet stay where they landed; swing feet follow a minimum-jerk arc to
    the next foothold, predicted from the body's velocity and turn rate;
 4. the legs: :class:`~warpanim.ik.two_bone.TwoBoneIK` puts each foot end on its
@@ -32,7 +32,7 @@ import warp as wp
 
 from ..errors import ValidationError
 from ..ik.two_bone import TwoBoneIK
-from ..kernels import gait as K
+from ..kernels.gait import walker as K
 from ..rotations import euler_xyz, matrix_to_quat
 from .gait import Gait, preset
 from .terrain import Heightfield

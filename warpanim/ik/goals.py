@@ -16,8 +16,8 @@ import numpy as np
 import warp as wp
 
 from ..errors import ValidationError
-from ..kernels import ik_common as KC
-from ..kernels.skeleton import DOF_ROTATE
+from ..kernels.ik import common as KC
+from ..kernels.rig.skeleton import DOF_ROTATE
 
 
 @dataclass
@@ -64,7 +64,7 @@ def ancestors(skeleton, j: int) -> list[int]:
 
 
 class Chain:
-    """The device description (:class:`~warpanim.kernels.ik_common.IKChain`) of goals on a skeleton.
+    """The device description (:class:`~warpanim.kernels.ik.common.IKChain`) of goals on a skeleton.
 
     Attributes:
         goals: the :class:`Goal` list; ``goal_joints`` their joint indices.

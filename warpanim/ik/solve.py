@@ -2,9 +2,9 @@
 transpose, SVD pseudo-inverse, damped least squares and CCD.
 
 One Warp thread per character runs the whole iteration loop
-(:func:`warpanim.kernels.ik.ik_solve`): one launch per solve for any number of
+(:func:`warpanim.kernels.ik.solve.ik_solve`): one launch per solve for any number of
 characters, on the CPU or CUDA. The equations, step control and stopping rules
-are documented in :mod:`warpanim.kernels.ik`.
+are documented in :mod:`warpanim.kernels.ik.solve`.
 
     res = warpanim.ik.solve(skel, dofs, "hand", targets, "dls")
     res.dofs, res.iterations, res.error, res.reason
@@ -19,7 +19,7 @@ import numpy as np
 import warp as wp
 
 from ..errors import ValidationError
-from ..kernels import ik as K
+from ..kernels.ik import solve as K
 from .goals import Chain, Goal
 
 METHODS = {

@@ -4,7 +4,7 @@ The law of cosines gives the knee angle that makes the hip-to-end distance
 equal to the hip-to-target distance; the hip then swings the end onto the
 target and twists about the hip-target line until the knee lies in the plane
 of the target and the pole point (CSE169 review, "Inverse kinematics"; the
-kernel is :mod:`warpanim.kernels.two_bone`). It is exact: a reachable target
+kernel is :mod:`warpanim.kernels.ik.two_bone`). It is exact: a reachable target
 is met to float32 round-off, including full extension and, for equal bone
 lengths, a target on the hip itself. An unreachable target stretches (or
 folds) the leg as far as it goes, pointing at the target, and reports it.
@@ -21,8 +21,8 @@ import numpy as np
 import warp as wp
 
 from ..errors import ValidationError
-from ..kernels import skeleton as SK
-from ..kernels import two_bone as K
+from ..kernels.ik import two_bone as K
+from ..kernels.rig import skeleton as SK
 
 
 @dataclass

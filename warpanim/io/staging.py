@@ -14,8 +14,8 @@ import numpy as np
 import warp as wp
 
 from ..errors import ValidationError
-from ..kernels import skeleton as skel_kernels
-from ..kernels import skin as skin_kernels
+from ..kernels.rig import skeleton as skel_kernels
+from ..kernels.rig import skin as skin_kernels
 
 
 def _rows(name: str, arr, dtype, first: int, count: int, device) -> None:

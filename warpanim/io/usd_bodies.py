@@ -19,7 +19,7 @@ import trimesh
 from pxr import Gf, Sdf, Usd, UsdGeom, Vt
 
 from ..errors import ValidationError
-from ..kernels import rigid_shapes as S
+from ..kernels.sim.rigid import shapes as S
 from .usd_math import extent_value
 from .usd_tracks import check_finite
 

@@ -31,7 +31,7 @@ or animated) are not DOFs: they get one warning naming the prim, and
 (``skin.deform(clip.world_matrices(t))`` is then exact).
 
 Skinning. ``skel:skinningMethod`` picks the skin's kernel (``classicLinear``
-or ``dualQuaternion``, :mod:`warpanim.kernels.skin_dq`). Blend shapes become
+or ``dualQuaternion``, :mod:`warpanim.kernels.rig.skin_dq`). Blend shapes become
 one morph per sub-shape (inbetweens and the target, normal offsets kept);
 :meth:`UsdSkinBinding.morph_weights` turns a clip's blend-shape weights into
 the morph weights as UsdSkel does (:func:`sub_shape_weights`).

@@ -6,7 +6,7 @@ another on the calling thread. :class:`ScopedCapture` is a drop-in for
 With ``T`` CPU threads, each :func:`warpanim.parallel.launch` recorded inside it
 becomes a *phase*: thread 0's graph (Warp's own capture, which also holds every
 other operation of the block, in order) gets chunk 0, and a graph per extra
-thread gets that thread's chunk; a spin barrier (``kernels/parallel.py``) after
+thread gets that thread's chunk; a spin barrier (``kernels/parallel/native.py``) after
 each phase, and before it when thread 0 ran anything since the last barrier,
 keeps every read after the writes it depends on. :func:`capture_launch` replays
 the ``T`` graphs at once, one per thread, so a frame costs one worker hand-off
@@ -21,7 +21,7 @@ from functools import partial
 import warp as wp
 
 from ..errors import WarpanimError
-from ..kernels import parallel as _k
+from ..kernels.parallel import native as _k
 from .chunks import sub_dim
 from .pool import POOL, threads
 

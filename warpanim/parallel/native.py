@@ -1,6 +1,6 @@
 """Direct split launches handed to workers that wait in native code.
 
-A worker of :data:`TEAM` sits in :func:`warpanim.kernels.parallel.serve`, a
+A worker of :data:`TEAM` sits in :func:`warpanim.kernels.parallel.native.serve`, a
 one-thread kernel that polls its control row and calls each posted chunk's
 kernel entry point (``<kernel>_cpu_forward(bounds, args)``) itself, without the
 GIL. Posting a chunk is a few stores into that row and the caller polls the
@@ -24,7 +24,7 @@ import time
 
 import warp as wp
 
-from ..kernels import parallel as _k
+from ..kernels.parallel import native as _k
 from .capture import YIELD
 
 IDLE_MS = 2.0

@@ -1,5 +1,5 @@
 """Images of grid-fluid volumes: ray-marched densities (a Warp kernel,
-:mod:`warpanim.kernels.eulerian_raymarch`) for 3D grids and colour-mapped slices
+:mod:`warpanim.kernels.render.volume`) for 3D grids and colour-mapped slices
 (matplotlib colour maps) for 2D grids, from arrays or from the ``UsdVol.Volume``
 prims of :mod:`warpanim.io.usd_volume`; PNG frames or an MP4 (imageio-ffmpeg).
 """
@@ -14,7 +14,7 @@ import warp as wp
 from ..device import resolve_device
 from ..errors import ValidationError
 from ..io.atomic import commit, temp_sibling
-from ..kernels import eulerian_raymarch as K
+from ..kernels.render import volume as K
 
 
 def raymarch(

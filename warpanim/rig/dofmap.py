@@ -21,7 +21,7 @@ import warp as wp
 
 from .. import parallel
 from ..errors import ValidationError
-from ..kernels import dofmap as K
+from ..kernels.rig import dofmap as K
 
 # cost on one core of the build machine (ns): per character, per slot copied and per driver run
 SLOT_NS = 1.5

@@ -13,7 +13,7 @@ import warp as wp
 
 from .. import parallel
 from ..errors import ValidationError
-from ..kernels import skin as skin_kernels
+from ..kernels.rig import skin as skin_kernels
 
 
 class Rig:
@@ -111,7 +111,7 @@ class Rig:
 
 def _split(inputs, d, dofs, morphs):
     """Copy the first ``d`` columns to ``dofs`` and the rest to ``morphs`` (no DOF map)."""
-    from ..kernels import dofmap as K
+    from ..kernels.rig import dofmap as K
 
     n = inputs.shape[0]
     parallel.launch(K.split_outputs, (n, d), [inputs, 0, dofs], device=inputs.device, cost_ns=1.5)

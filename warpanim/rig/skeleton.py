@@ -21,7 +21,7 @@ import warp as wp
 from .. import parallel
 from ..device import resolve_device
 from ..errors import ValidationError
-from ..kernels import skeleton as K
+from ..kernels.rig import skeleton as K
 
 _AXES = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
 
@@ -73,7 +73,7 @@ class DOF:
 
 
 def _dof_code(d: DOF) -> int:
-    """The FK kernel's code for a DOF (:data:`warpanim.kernels.skeleton.ROT_X` ...)."""
+    """The FK kernel's code for a DOF (:data:`warpanim.kernels.rig.skeleton.ROT_X` ...)."""
     base = K.ROT_X if d.kind == "rotate" else K.SLIDE_X
     for k, unit in enumerate(_AXES.values()):
         if d.axis == unit:
@@ -286,7 +286,7 @@ class Skeleton:
         )
 
     def fixed_kernel(self):
-        """This skeleton's specialised FK kernel (:func:`warpanim.kernels.skeleton.fk_kernel_for`)."""
+        """This skeleton's specialised FK kernel (:func:`warpanim.kernels.rig.skeleton.fk_kernel_for`)."""
         if self._fixed is not None:
             return self._fixed
         f32 = lambda a: np.asarray(a, dtype=np.float32).astype(np.float64).tolist()  # noqa: E731

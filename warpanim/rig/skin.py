@@ -17,7 +17,7 @@ import warp as wp
 
 from .. import parallel
 from ..errors import ValidationError
-from ..kernels import skin as K
+from ..kernels.rig import skin as K
 from ..validate import as_float_array, as_index_array
 from .morph import Morph, pack_morphs
 
@@ -109,7 +109,7 @@ class Skin:
         normals: ``[V, 3]`` (default: area-weighted from the triangles).
         texcoords: ``[V, 2]``; materials: ``[{name, texture, first_triangle}]``.
         skinning_method: ``"classicLinear"`` (the blend above) or
-            ``"dualQuaternion"`` (:mod:`warpanim.kernels.skin_dq`, UsdSkel's
+            ``"dualQuaternion"`` (:mod:`warpanim.kernels.rig.skin_dq`, UsdSkel's
             dual-quaternion blend; rigid joint transforms).
     """
 
@@ -238,7 +238,7 @@ class Skin:
         joint_index, joint_weight = self._influences(width)
         dq = self.skinning_method == "dualQuaternion"
         if dq:
-            from ..kernels import skin_dq as KD
+            from ..kernels.rig import skin_dq as KD
 
             real = wp.empty((n, J), dtype=wp.quat, device=self.device)
             dual = wp.empty((n, J), dtype=wp.quat, device=self.device)

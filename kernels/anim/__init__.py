@@ -1,0 +1,1 @@
+"""Animation kernels: channel evaluation, pose blending, state machines."""

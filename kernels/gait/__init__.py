@@ -1,0 +1,1 @@
+"""Gait kernels: foot placement and body motion of the procedural walkers."""

@@ -1,0 +1,1 @@
+"""Inverse-kinematics kernels: Jacobian solvers, CCD, the analytic two-bone solve."""

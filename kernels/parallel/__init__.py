@@ -1,0 +1,1 @@
+"""The native worker loop of ``warpanim.parallel`` (CPU launches split over threads)."""

@@ -1,0 +1,1 @@
+"""Render kernels: ray marching of grid-fluid volumes."""

@@ -1,0 +1,1 @@
+"""Rig kernels: forward kinematics, DOF mapping, linear and dual-quaternion skinning."""

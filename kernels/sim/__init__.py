@@ -1,0 +1,1 @@
+"""Simulation kernels, one folder per domain, mirroring ``warpanim/sim/``."""

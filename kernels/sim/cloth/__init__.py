@@ -1,0 +1,1 @@
+"""Cloth kernels: aerodynamic triangles."""

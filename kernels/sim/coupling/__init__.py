@@ -1,0 +1,1 @@
+"""Coupling kernels: particles against bodies, SPH with bodies, wind from a grid."""

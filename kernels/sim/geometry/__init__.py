@@ -1,0 +1,1 @@
+"""Geometry kernels: primitives, marching cubes."""

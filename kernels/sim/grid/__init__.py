@@ -1,0 +1,1 @@
+"""Grid-fluid kernels: MAC grid, advection, diffusion, projection, multigrid."""

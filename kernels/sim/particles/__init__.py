@@ -1,0 +1,1 @@
+"""Particle kernels: integrators, forces, planes, colliders, emitters."""

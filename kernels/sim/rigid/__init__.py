@@ -1,0 +1,1 @@
+"""Rigid-body kernels: integration, shapes, collision, contact and joint solve."""

@@ -1,0 +1,1 @@
+"""SPH kernels: smoothing kernels, neighbour lists, WCSPH, PCISPH, DFSPH."""

@@ -1,0 +1,368 @@
+"""Rigid contact and joint response: :class:`ContactSolver`, a velocity stage of the
+:class:`~warpanim.sim.rigid.bodies.RigidBodySolver` (sequential impulses / projected
+Gauss-Seidel with restitution, Coulomb friction and warm starting; the
+equations are in :mod:`warpanim.kernels.sim.rigid.contact`).
+
+Position error is corrected with a Baumgarte bias on the normal rows, beyond a
+``slop`` and capped at ``max_bias``. Why not split impulses: the stage contract
+lets a stage change only velocities, and the bias is applied to penetration
+deeper than ``slop`` only, so resting contacts settle at a penetration below
+``slop`` and receive no bias (no jitter, no energy gain at rest); a hit takes
+the larger of the restitution and bias targets (never their sum), so the bias
+adds no bounce beyond ``e``; and speculative contacts (``margin``) keep the
+penetration of arriving bodies near zero, so the bias mostly corrects drift in
+stacks. The cap bounds the energy a deep overlap (bodies spawned inside each
+other) can inject.
+
+Joints are different: an anchor gap has no slop, so a Baumgarte bias through the
+velocities acts every step at rest, and wherever a contact or a sibling pushes back
+the correction stays in the momenta as jitter (a ragdoll's leg rocking on a stair
+edge at 0.1-5 rad/s, never at rest). So by default (``joint_split``) the joints'
+gaps are closed by split impulses: pseudo velocities that move the poses once,
+after the velocity sweeps, and never enter the momenta
+(:func:`~warpanim.kernels.sim.rigid.contact.correct_joint_positions`). Contacts are
+prepared (approach speeds for restitution) from the step's velocities before any
+warm start is applied, as Box2D does; a joint's warm-start impulse, balanced by
+contact impulses not yet applied, made resting contacts look like hits.
+
+Determinism: the pair and contact lists come out in the same order every run
+(slots, scan, compact), and the iterations run in one thread in that order, so a
+CPU run replays bit for bit. The warm-start impulses live in the state (they
+rewind with it). On CUDA the same kernels run, the iterations still in one GPU
+thread: correct but serial (a graph-coloured parallel sweep is not written).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import warp as wp
+
+from ...errors import ValidationError
+from ...kernels.sim.rigid import contact as K
+from ...kernels.sim.rigid import joint_block as KB
+from ...validate import check_scalar
+from .bodies import VelocityStage
+from .collide import GROUND, Collider
+from .joints import BallJoints
+
+
+class ContactSolver(VelocityStage):
+    """Contacts against ground planes and between bodies, plus optional ball joints.
+
+    Args:
+        planes: ``[(normal, offset), ...]``; default the ground ``y = 0`` (``((0, 1, 0), 0)``).
+        joints: a :class:`~warpanim.sim.rigid.joints.BallJoints` solved in the same iterations
+            (jointed bodies do not collide with each other).
+        iterations: Gauss-Seidel sweeps per step.
+        margin: speculative contact distance (m).
+        beta, slop, max_bias: Baumgarte factor, allowed penetration (m) and the largest
+            push-out speed (m/s).
+        rest_speed: approach speeds below this (m/s) do not bounce (resting contact).
+        plane_friction, plane_restitution: the planes' Coulomb mu and e (combined with a
+            body's as ``sqrt(mu_a mu_b)`` and ``max(e_a, e_b)``, as between bodies).
+        warm_start: scale of last step's impulses used as the start (0 turns it off).
+        rolling_resistance: rolling-resistance length (m): each contact resists the bodies'
+            relative rolling (the tangential part of ``w_a - w_b``) with a couple of at most
+            ``rolling_resistance * j_n``; a rolling solid sphere then decelerates at
+            ``rolling_resistance g / (1.4 r)``. Default 0 (spheres and capsules roll on).
+        joint_bias_iterations: Gauss-Seidel sweeps of the joints' position correction
+            (default a quarter of ``iterations``; 0 turns it off; with the exact block one
+            solve does it). With ``joint_split`` they run after the velocity sweeps on
+            pseudo velocities that move the poses only; without it they are the last
+            velocity sweeps, driving the anchors to their Baumgarte bias, and only the
+            earlier sweeps' impulse is warm-started.
+        joint_split: correct the joints' anchor gaps by split impulses (default): the
+            bias ``beta * gap / dt`` moves the poses but never enters the velocities, so a
+            correction that a contact or another joint pushes back on adds no energy
+            (velocity-level Baumgarte kept resting ragdolls jittering).
+        joint_block: solve the joints' point rows as one exact block (dense Cholesky,
+            :mod:`warpanim.kernels.sim.rigid.joint_block`) when there are at most this many joints and
+            they form a forest; else per joint. The block is what keeps warm-started
+            skeletons (a root with many children, long anchor levers) stable.
+        collide: ``False`` solves only the joints.
+        broad: ``"grid"`` (``wp.HashGrid``) or ``"brute"`` (O(N^2) reference).
+    """
+
+    graph_safe = False  # the hash grid is rebuilt on the host side each step; counts are read back
+
+    def __init__(
+        self,
+        planes=(GROUND,),
+        joints: BallJoints | None = None,
+        iterations: int = 12,
+        margin: float = 0.02,
+        beta: float = 0.2,
+        slop: float = 0.002,
+        max_bias: float = 2.0,
+        rest_speed: float = 0.2,
+        plane_friction: float = 0.5,
+        plane_restitution: float = 0.0,
+        warm_start: float = 1.0,
+        collide: bool = True,
+        broad: str = "grid",
+        joint_bias_iterations: int | None = None,
+        joint_block: int = 64,
+        rolling_resistance: float = 0.0,
+        joint_split: bool = True,
+    ):
+        if joints is not None and not isinstance(joints, BallJoints):
+            raise ValidationError(f"ContactSolver: joints must be BallJoints, got {type(joints).__name__}")
+        self.iterations = int(check_scalar("iterations", iterations, positive=True))
+        nb = max(1, self.iterations // 4) if joint_bias_iterations is None else joint_bias_iterations
+        self.bias_iterations = int(check_scalar("joint_bias_iterations", nb, nonnegative=True))
+        if self.bias_iterations > self.iterations:
+            raise ValidationError(
+                f"ContactSolver: joint_bias_iterations ({self.bias_iterations}) exceeds iterations ({self.iterations})"
+            )
+        self.beta = check_scalar("beta", beta, nonnegative=True)
+        self.slop = check_scalar("slop", slop, nonnegative=True)
+        self.max_bias = check_scalar("max_bias", max_bias, nonnegative=True)
+        self.rest_speed = check_scalar("rest_speed", rest_speed, nonnegative=True)
+        self.plane_friction = check_scalar("plane_friction", plane_friction, nonnegative=True)
+        self.plane_restitution = check_scalar("plane_restitution", plane_restitution, nonnegative=True)
+        self.warm = check_scalar("warm_start", warm_start, nonnegative=True)
+        self.collide = bool(collide)
+        self.rolling = check_scalar("rolling_resistance", rolling_resistance, nonnegative=True)
+        self.joint_block = int(check_scalar("joint_block", joint_block, nonnegative=True))
+        self.joint_split = bool(joint_split)
+        self.joints = joints
+        self.collider = Collider(planes=planes, margin=margin, broad=broad)
+        self.count = 0
+
+    # -- binding -------------------------------------------------------------------------
+    def bind(self, model, state) -> None:
+        super().bind(model, state)
+        d, n = model.device, model.body_count
+        self.collider.bind(model)
+        self._iw = wp.zeros(n, dtype=wp.mat33, device=d)
+        self._pv = wp.zeros(n, dtype=wp.vec3, device=d)  # pseudo velocities (joint split impulses)
+        self._pw = wp.zeros(n, dtype=wp.vec3, device=d)
+        self.prefix = state.unique_name("contact")
+        state.add(self.prefix + "start", wp.zeros(n, dtype=wp.int32, device=d))
+        state.add(self.prefix + "end", wp.zeros(n, dtype=wp.int32, device=d))
+        self._state_capacity = 0
+        self._grow_state(state, max(4 * n, 64))
+        self._work_capacity = 0
+        self._grow_work(max(4 * n, 64))
+        J = self.joints
+        self.n_joints = 0 if J is None else J.count
+        nj = max(self.n_joints, 1)
+        if J is not None:
+            J.check(n)
+            self.collider.set_excluded(J.excluded_pairs(n))
+            self._j = J.to_device(d)
+        else:
+            z3 = wp.zeros(1, dtype=wp.vec3, device=d)
+            self._j = {
+                "parent": wp.zeros(1, dtype=wp.int32, device=d),
+                "child": wp.zeros(1, dtype=wp.int32, device=d),
+                "anchor_p": z3,
+                "anchor_c": z3,
+                "frame_p": wp.zeros(1, dtype=wp.quat, device=d),
+                "frame_c": wp.zeros(1, dtype=wp.quat, device=d),
+                "lower": z3,
+                "upper": z3,
+                "friction": wp.zeros(1, dtype=float, device=d),
+            }
+        self.direct = 1 if J is not None and 0 < J.count <= self.joint_block and J.is_forest() else 0
+        nb3 = 3 * nj if self.direct else 1
+        self._jL = wp.zeros((nb3, nb3), dtype=wp.float64, device=d)
+        self._jx = wp.zeros(nb3, dtype=wp.float64, device=d)
+        state.add(self.prefix + "joint_impulse", wp.zeros(nj, dtype=wp.vec3, device=d))
+        state.add(self.prefix + "joint_friction_impulse", wp.zeros(nj, dtype=wp.vec3, device=d))
+        self._jw = {
+            k: wp.zeros(nj, dtype=t, device=d)
+            for k, t in (
+                ("rp", wp.vec3),
+                ("rc", wp.vec3),
+                ("kinv", wp.mat33),
+                ("bias", wp.vec3),
+                ("axes", wp.mat33),
+                ("lim_target", wp.vec3),
+                ("lim_mass", wp.vec3),
+                ("lim_side", wp.vec3),
+                ("lam_lim", wp.vec3),
+                ("lam_b", wp.vec3),
+                ("akinv", wp.mat33),
+                ("fmax", float),
+            )
+        }
+
+    def _grow_state(self, state, cap: int) -> None:
+        """Last step's contact keys and impulses (warm start), registered in the state."""
+        d = self.device
+        fields = (("prev_b", wp.int32), ("prev_feat", wp.int32), ("prev_jn", float), ("prev_jt", wp.vec3))
+        for name, dt in fields:
+            full = self.prefix + name
+            new = wp.zeros(cap, dtype=dt, device=d)
+            if self._state_capacity:
+                old = getattr(state, full)
+                wp.copy(new, old, count=old.shape[0])
+                state.replace(full, new)
+            else:
+                state.add(full, new)
+        self._state_capacity = cap
+
+    def _grow_work(self, cap: int) -> None:
+        d = self.device
+        self._work_capacity = cap
+        self._w = {
+            k: wp.zeros(cap, dtype=t, device=d)
+            for k, t in (
+                ("r_a", wp.vec3),
+                ("r_b", wp.vec3),
+                ("t1", wp.vec3),
+                ("rxa", wp.mat33),
+                ("rxb", wp.mat33),
+                ("ia", wp.mat33),
+                ("ib", wp.mat33),
+                ("mass_n", float),
+                ("mass_t", wp.vec2),
+                ("target", float),
+                ("mu", float),
+                ("jn", float),
+                ("jt", wp.vec3),
+                ("jr", wp.vec2),
+            )
+        }
+
+    def kernels(self) -> list:
+        return [
+            *self.collider.kernels(),
+            K.body_world_inv_inertia,
+            K.clear_ranges,
+            K.store_contacts,
+            K.prepare_contacts,
+            K.apply_warm_start,
+            K.prepare_joints,
+            K.apply_joint_warm_start,
+            KB.factor_joint_block,
+            K.solve_rows,
+            K.correct_joint_positions,
+        ]
+
+    # -- the stage -----------------------------------------------------------------------
+    def _field(self, state, name):
+        return getattr(state, self.prefix + name)
+
+    def solve(self, model, state, dt: float) -> None:
+        d, n = model.device, model.body_count
+        count = self.collider.detect(model, state) if self.collide else 0
+        self.count = count
+        if count > self._work_capacity:
+            self._grow_work(int(count * 1.5) + 16)
+        if count > self._state_capacity:
+            self._grow_state(state, int(count * 1.5) + 16)
+        wp.launch(K.body_world_inv_inertia, n, inputs=[state.body_q, model.body_inv_inertia, self._iw], device=d)
+        c, w, j, jw = self.collider, self._w, self._j, self._jw
+        f = lambda k: self._field(state, k)
+        if self.n_joints:
+            wp.launch(
+                K.prepare_joints,
+                self.n_joints,
+                inputs=[
+                    j["parent"], j["child"], j["anchor_p"], j["anchor_c"], j["frame_p"], j["frame_c"],
+                    j["lower"], j["upper"], state.body_x, state.body_q, model.body_inv_mass, self._iw,
+                    j["friction"], dt, self.beta, self.warm,
+                ],
+                outputs=[
+                    jw["rp"], jw["rc"], jw["kinv"], jw["bias"], jw["axes"], jw["lim_target"], jw["lim_mass"],
+                    jw["lim_side"], f("joint_impulse"), jw["lam_lim"], jw["lam_b"], jw["akinv"], jw["fmax"], f("joint_friction_impulse"),
+                ],
+                device=d,
+            )  # fmt: skip
+            if self.direct:
+                wp.launch(
+                    KB.factor_joint_block,
+                    1,
+                    inputs=[self.n_joints, j["parent"], j["child"], jw["rp"], jw["rc"], model.body_inv_mass, self._iw,
+                            self._jL],
+                    device=d,
+                )  # fmt: skip
+        if count:
+            wp.launch(
+                K.prepare_contacts,
+                count,
+                inputs=[
+                    count, c.body_a, c.body_b, c.point, c.normal, c.sep, c.feature, state.body_x, state.body_v,
+                    state.body_w, model.body_inv_mass, self._iw, model.body_friction, model.body_restitution,
+                    self.plane_friction, self.plane_restitution, dt, self.beta, self.slop, self.max_bias,
+                    self.rest_speed, self.warm, f("prev_b"), f("prev_feat"), f("prev_jn"), f("prev_jt"), f("start"),
+                    f("end"),
+                ],
+                outputs=[w["r_a"], w["r_b"], w["t1"], w["rxa"], w["rxb"], w["ia"], w["ib"], w["mass_n"], w["mass_t"],
+                         w["target"], w["mu"], w["jn"], w["jt"]],
+                device=d,
+            )  # fmt: skip
+        if self.n_joints:  # after prepare_contacts: a contact's approach speed (restitution) is
+            # judged on the step's velocities before any warm start, not mid-way through it
+            wp.launch(
+                K.apply_joint_warm_start,
+                1,
+                inputs=[j["parent"], j["child"], jw["rp"], jw["rc"], f("joint_impulse"), f("joint_friction_impulse"), state.body_v, state.body_w,
+                        model.body_inv_mass, self._iw],
+                device=d,
+            )  # fmt: skip
+        if count and self.warm > 0.0:
+            wp.launch(
+                K.apply_warm_start,
+                1,
+                inputs=[count, c.body_a, c.body_b, c.normal, w["r_a"], w["r_b"], w["jn"], w["jt"], state.body_v,
+                        state.body_w, model.body_inv_mass, self._iw],
+                device=d,
+            )  # fmt: skip
+        split = self.joint_split and self.n_joints > 0
+        if count or self.n_joints:
+            wp.launch(
+                K.solve_rows,
+                1,
+                inputs=[
+                    self.iterations, count, c.body_a, c.body_b, c.normal, w["t1"], w["rxa"], w["rxb"], w["ia"],
+                    w["ib"], w["mass_n"], w["mass_t"], w["target"], w["mu"], w["jn"], w["jt"], self.rolling, w["jr"],
+                    self.n_joints, j["parent"], j["child"], jw["rp"], jw["rc"], jw["kinv"], jw["bias"], jw["axes"],
+                    jw["lim_target"], jw["lim_mass"], jw["lim_side"], f("joint_impulse"), jw["lam_lim"],
+                    jw["lam_b"], 0 if split else self.bias_iterations, self.direct, self._jL, self._jx, jw["akinv"], jw["fmax"], f("joint_friction_impulse"), state.body_v, state.body_w, model.body_inv_mass, self._iw,
+                ],
+                device=d,
+            )  # fmt: skip
+        if split and self.bias_iterations > 0:
+            wp.launch(
+                K.correct_joint_positions,
+                1,
+                inputs=[n, self.n_joints, self.bias_iterations, self.direct, j["parent"], j["child"], jw["rp"], jw["rc"],
+                        jw["kinv"], jw["bias"], self._jL, self._jx, jw["lam_b"], model.body_inv_mass, self._iw, dt,
+                        self._pv, self._pw, state.body_x, state.body_q],
+                device=d,
+            )  # fmt: skip
+        wp.launch(K.clear_ranges, n, inputs=[f("start"), f("end")], device=d)
+        if count:
+            wp.launch(
+                K.store_contacts,
+                count,
+                inputs=[count, c.body_a, c.body_b, c.feature, w["jn"], w["jt"], f("prev_b"), f("prev_feat"),
+                        f("prev_jn"), f("prev_jt"), f("start"), f("end")],
+                device=d,
+            )  # fmt: skip
+
+    # -- host views --------------------------------------------------------------------------
+    def impulses(self) -> dict:
+        """The last step's contacts with their normal and friction impulses (host copies, N s)."""
+        out = self.collider.contacts()
+        out["jn"] = self._w["jn"].numpy()[: self.count]
+        out["jt"] = self._w["jt"].numpy()[: self.count]
+        return out
+
+    def joint_error(self, state) -> np.ndarray:
+        """Distance (m) between each joint's two anchors at the state's poses (host, float64)."""
+        from .bodies import quat_to_matrix
+
+        J = self.joints
+        if J is None:
+            return np.zeros(0)
+        x = state.body_x.numpy().astype(np.float64)
+        R = quat_to_matrix(state.body_q.numpy().astype(np.float64))
+        c = x[J.child] + np.einsum("nij,nj->ni", R[J.child], J.anchor_child)
+        p = J.anchor_parent.copy()
+        m = J.parent >= 0
+        p[m] = x[J.parent[m]] + np.einsum("nij,nj->ni", R[J.parent[m]], J.anchor_parent[m])
+        return np.linalg.norm(c - p, axis=1)

@@ -1,0 +1,47 @@
+"""SPH fluids: the fluid model, neighbour search, smoothing kernels, WCSPH, PCISPH and DFSPH
+(CSE169 review, "Fluids"; Muller 2003, Solenthaler 2009, Bender 2015)."""
+
+from .dfsph import DFSPH, DFSPHFluid
+from .fluid import (
+    WCSPH,
+    XSPH,
+    SPHFluid,
+    boundary_gap,
+    box_boundary,
+    calibrated_mass,
+    cfl_substeps,
+    fluid_box_boundary,
+    lattice,
+    make_fluid,
+    mesh_boundary,
+)
+from .neighbors import SpatialHash, grid_query, neighbor_lists, verlet_lists
+from .pcisph import PCISPH, PCISPHFluid
+
+__all__ = [
+    "DFSPH",
+    "DFSPHFluid",
+    "PCISPH",
+    "PCISPHFluid",
+    "SPHFluid",
+    "SpatialHash",
+    "WCSPH",
+    "XSPH",
+    "boundary_gap",
+    "box_boundary",
+    "calibrated_mass",
+    "cfl_substeps",
+    "fluid_box_boundary",
+    "grid_query",
+    "lattice",
+    "make_fluid",
+    "mesh_boundary",
+    "neighbor_lists",
+    "verlet_lists",
+]
+
+
+def __getattr__(name):  # the old module warpanim.sim.sph: its other names, with a DeprecationWarning
+    from ..._moved import old_module_attr
+
+    return old_module_attr(__name__, name)
