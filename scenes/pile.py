@@ -79,7 +79,7 @@ class Pile(Scene):
         self.system.add_force(BodyGravity())
         self.system.add_force(BodyDrag(cd=0.0, angular=0.02))  # rolling bodies come to rest
         self.contacts = ContactSolver(iterations=cfg.iterations, plane_friction=0.6)
-        self.system.add_stage(self.contacts)
+        self.system.add_constraint(self.contacts)
         self.cloth = None
         if cfg.cloth:
             self.cloth_mesh = self._grid(2.5)

@@ -51,7 +51,7 @@ def _ours(n: int, device: str):
             b.add_box((R, R, R), x=x[i], q=q, friction=0.5)
     s = b.build(device=device)
     s.add_force(BodyGravity())
-    s.add_stage(ContactSolver(iterations=ITERS, plane_friction=0.5))
+    s.add_constraint(ContactSolver(iterations=ITERS, plane_friction=0.5))
     return s, lambda steps: s.advance(DT * steps, substeps=steps), lambda: wp.synchronize_device(s.device)
 
 

@@ -131,3 +131,62 @@ def test_pxr_is_imported_only_under_warpanim_io_and_render():
     bad = [where for name, where in pxr if not any(name == p or name.startswith(p + ".") for p in PXR_ALLOWED)]
     assert bad == [], f"pxr imported outside warpanim/io and warpanim/render: {bad}"
     assert any(name.startswith("warpanim.io.") for name, _ in pxr)  # the scan does see pxr imports
+
+
+# the domains of warpanim.sim and what each may import (besides the core and itself); only
+# coupling joins two domains. kernels/sim/<domain> follows the same rules on the device side.
+DOMAIN_BELOW = {
+    "geometry": set(),
+    "particles": {"geometry"},
+    "cloth": {"geometry", "particles"},
+    "rigid": {"geometry"},
+    "sph": {"geometry", "particles"},
+    "grid": {"geometry"},
+    "coupling": {"geometry", "particles", "cloth", "rigid", "sph", "grid"},
+}
+
+
+def _domain(module: str):
+    for root in ("warpanim.sim.", "warpanim.kernels.sim."):
+        if module.startswith(root):
+            return module[len(root) :].split(".")[0]
+    return None
+
+
+def test_a_domain_imports_only_the_core_geometry_and_the_domains_below_it_and_only_coupling_joins_two():
+    mods, edges, _ = _graph()
+    bad = []
+    for name, targets in edges.items():
+        d = _domain(name)
+        if d not in DOMAIN_BELOW:
+            continue
+        for t in targets:
+            td = _domain(t)
+            if td in DOMAIN_BELOW and td != d and td not in DOMAIN_BELOW[d]:
+                bad.append(f"{name} -> {t}")
+    assert not bad, "domain imports across the layers:\n" + "\n".join(sorted(bad))
+
+
+def test_kernels_import_nothing_of_the_host_side():
+    mods, edges, _ = _graph()
+    bad = [
+        f"{n} -> {t}"
+        for n, ts in edges.items()
+        if n.startswith("warpanim.kernels")
+        for t in ts
+        if not t.startswith("warpanim.kernels") and t != "warpanim"
+    ]
+    assert not bad, bad
+
+
+def test_kernels_mirror_the_host_folders_and_both_keep_at_most_four_top_level_modules():
+    sim = ROOT / "warpanim" / "sim"
+    kern = ROOT / "kernels"
+    assert len(list(sim.glob("*.py"))) <= 4 and len(list(kern.glob("*.py"))) <= 4
+    host_dirs = {
+        p.relative_to(ROOT / "warpanim")
+        for p in (ROOT / "warpanim").rglob("*")
+        if p.is_dir() and p.name != "__pycache__"
+    }
+    kernel_dirs = {p.relative_to(kern) for p in kern.rglob("*") if p.is_dir() and p.name != "__pycache__"}
+    assert kernel_dirs <= host_dirs, sorted(map(str, kernel_dirs - host_dirs))

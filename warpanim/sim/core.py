@@ -137,6 +137,16 @@ class Model:
 
     device = None
     count = 0
+    #: what this model simulates ("particles": particles, cloth, hair and SPH fluids;
+    #: "bodies": rigid bodies; "grid": grid fluids); components name the kinds they act on
+    kind = "model"
+
+    def implement(self, component: "Component") -> "Component":
+        """The component this model runs for ``component``: itself, or, for a shared idea
+        (``component.shared``: "gravity", "drag"), this model's own implementation built
+        from ``component.shared_params()``. Subclasses extend it; unknown pairings are
+        refused by :meth:`System._adopt` with one line naming what the component acts on."""
+        return component
 
     def describe(self, state: State, index: int) -> str:
         """What element ``index`` of ``state`` holds, for a non-finite-step error."""
@@ -156,6 +166,20 @@ class Component:
 
     graph_safe = True
     kernel = None
+    #: model kinds (:attr:`Model.kind`) this component acts on; None: any
+    acts_on: tuple[str, ...] | None = None
+    #: a shared idea other models implement too ("gravity", "drag"); see :meth:`Model.implement`
+    shared: str | None = None
+    #: the component a system actually runs for this one (itself, or the model's implementation)
+    bound = None
+
+    def shared_params(self) -> dict:
+        """The parameters another model's implementation of :attr:`shared` is built from."""
+        return {}
+
+    def hint(self, kind: str) -> str:
+        """What to use instead on a model of ``kind`` (appended to the refusal), or ''."""
+        return ""
 
     def bind(self, model: Model, state: State) -> None:
         self.device = model.device
@@ -284,10 +308,25 @@ class System:
         self._fused_count = len(planes)
         self._graphs.clear()
 
+    def _adopt(self, component: Component, verb: str) -> Component:
+        """The component to run for ``component`` on this system's model, or one clear error."""
+        impl = self.model.implement(component)
+        if impl.acts_on is not None and self.model.kind not in impl.acts_on:
+            name = type(component).__name__
+            raise ValidationError(
+                f"{verb}: {name} acts on {' and '.join(impl.acts_on)}, not on this {type(self.model).__name__} "
+                f"({self.model.kind}){impl.hint(self.model.kind)}"
+            )
+        component.bound = impl
+        return impl
+
     def add_force(self, force: Force) -> Force:
-        """Append a force; returns it. Invalidates captured graphs."""
+        """Append a force; returns the force that runs (``force`` itself, or this model's
+        implementation of a shared force such as :class:`~warpanim.sim.particles.forces.Gravity`
+        on rigid bodies). Invalidates captured graphs."""
         if not isinstance(force, Force):
             raise ValidationError(f"add_force: {type(force).__name__} is not a Force")
+        force = self._adopt(force, "add_force")
         force.bind(self.model, self.state)
         self.forces.append(force)
         self._recompose()
@@ -296,7 +335,10 @@ class System:
     def add_constraint(self, constraint: Constraint) -> Constraint:
         """Append a constraint (applied after integration, in order); returns it."""
         if not isinstance(constraint, Constraint):
+            if isinstance(constraint, Component):
+                self._adopt(constraint, "add_constraint")  # a component of another kind: name what it acts on
             raise ValidationError(f"add_constraint: {type(constraint).__name__} is not a Constraint")
+        constraint = self._adopt(constraint, "add_constraint")
         constraint.bind(self.model, self.state)
         self.constraints.append(constraint)
         self._recompose()

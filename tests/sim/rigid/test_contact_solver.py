@@ -18,7 +18,7 @@ def make(builder, gravity=True, **solver):
     if gravity:
         sys.add_force(BodyGravity())
     cs = ContactSolver(**solver)
-    sys.add_stage(cs)
+    sys.add_constraint(cs)
     return sys, cs
 
 

@@ -42,7 +42,7 @@ def test_hanging_chain_keeps_its_joints_while_it_swings():
     sys = b.build(device="cpu")
     sys.add_force(BodyGravity())
     cs = ContactSolver(joints=J, iterations=16)
-    sys.add_stage(cs)
+    sys.add_constraint(cs)
     E0 = None
     worst = 0.0
     for _f in range(120):  # 2 s
@@ -61,7 +61,7 @@ def test_falling_chain_lands_and_comes_to_rest_with_joints_held():
     sys = b.build(device="cpu")
     sys.add_force(BodyGravity())
     cs = ContactSolver(joints=J, iterations=16)
-    sys.add_stage(cs)
+    sys.add_constraint(cs)
     worst = 0.0
     for _ in range(240):  # 4 s
         sys.advance(1 / 60, substeps=4)
@@ -79,7 +79,7 @@ def test_rotation_limit_holds_a_spun_pendulum():
     sys = b.build(device="cpu")
     sys.add_force(BodyGravity())
     cs = ContactSolver(joints=J, planes=[], iterations=16)
-    sys.add_stage(cs)
+    sys.add_constraint(cs)
     peak = 0.0
     for _ in range(90):
         sys.advance(1 / 60, substeps=8)
@@ -102,4 +102,4 @@ def test_bad_joints_are_refused():
     b.add_sphere(0.1)
     sys = b.build(device="cpu")
     with pytest.raises(ValidationError, match="out of range"):
-        sys.add_stage(ContactSolver(joints=BallJoints([-1], [3], [(0, 0, 0)], [(0, 0, 0)])))
+        sys.add_constraint(ContactSolver(joints=BallJoints([-1], [3], [(0, 0, 0)], [(0, 0, 0)])))

@@ -40,6 +40,8 @@ class GridModel(Model):
     boundary codes per side (see the module docstring), wall velocities (m/s), and the
     obstacle slip condition (``"no-slip"`` or ``"free-slip"``)."""
 
+    kind = "grid"
+
     def __init__(self, shape, dx, origin, boundary, wall_velocity, obstacle_slip, device):
         self.device = device
         self.shape = tuple(int(s) for s in shape)

@@ -22,6 +22,8 @@ class ContactConstraint(Constraint):
     restitution ``e`` in [0, 1], Coulomb friction ``mu`` (dynamic; ``static_friction`` defaults
     to it) and the normal speed below which a contact rests (m/s)."""
 
+    acts_on = ("particles",)
+
     def __init__(self, restitution=0.5, friction=0.3, static_friction=None, rest_speed=0.0):
         self.restitution = check_scalar("restitution", restitution, nonnegative=True)
         if self.restitution > 1.0:
@@ -33,6 +35,11 @@ class ContactConstraint(Constraint):
 
     def _params(self):
         return [self.restitution, self.mu_static, self.mu_dynamic, self.rest_speed]
+
+    def hint(self, kind: str) -> str:
+        if kind == "bodies":
+            return "; rigid bodies meet planes through ContactSolver(planes=[(normal, offset)]) (default: the ground y = 0)"
+        return ""
 
 
 class Plane(ContactConstraint):
@@ -116,6 +123,7 @@ class PeriodicBox(Constraint):
     opposite one with the same velocity (no walls, so no contact parameters)."""
 
     kernel = K.periodic_wrap
+    acts_on = ("particles",)
 
     def __init__(self, lo, hi):
         lo, hi = check_vec3("lo", lo), check_vec3("hi", hi)

@@ -50,9 +50,14 @@ class Gravity(Force):
 
     kernel = K.uniform_gravity
     fuse_into_clear = True
+    acts_on = ("particles",)
+    shared = "gravity"  # on rigid bodies it runs as BodyGravity(g)
 
     def __init__(self, g=(0.0, -9.81, 0.0)):
         self.g = wp.vec3(*check_vec3("g", g))
+
+    def shared_params(self) -> dict:
+        return {"g": tuple(self.g)}
 
     def fused_value(self):
         return tuple(self.g)
@@ -77,6 +82,7 @@ class NBodyGravity(Force):
     """
 
     kernel = K.nbody_gravity
+    acts_on = ("particles",)
 
     def __init__(self, G: float = 6.674e-11, softening: float = 0.0):
         self.G = check_scalar("G", G, nonnegative=True)
@@ -103,12 +109,17 @@ class Drag(Force):
     """
 
     kernel = K.aerodynamic_drag
+    acts_on = ("particles",)
+    shared = "drag"  # on rigid bodies it runs as BodyDrag (area default: each body's bounding sphere)
 
     def __init__(self, density: float = 1.225, cd: float = 0.47, area=None, wind=(0.0, 0.0, 0.0)):
         self.density = check_scalar("density", density, nonnegative=True)
         self.cd = check_scalar("cd", cd, nonnegative=True)
         self._area = area
         self._wind0 = check_vec3("wind", wind)
+
+    def shared_params(self) -> dict:
+        return {"density": self.density, "cd": self.cd, "area": self._area, "wind": tuple(self._wind0)}
 
     def bind(self, model, state) -> None:
         super().bind(model, state)
@@ -122,6 +133,8 @@ class Drag(Force):
 
     def set_wind(self, wind) -> None:
         """Set the air velocity (m/s); safe between captured-graph replays."""
+        if self.bound is not None and self.bound is not self:  # running as another model's drag
+            return self.bound.set_wind(wind)
         self.wind.assign(np.asarray([check_vec3("wind", wind)], dtype=np.float32))
 
     def apply(self, model, state) -> None:
@@ -274,6 +287,7 @@ class SpringDampers(Force):
     """
 
     kernel = K.spring_dampers
+    acts_on = ("particles",)
 
     def __init__(self, pairs, ks, kd=0.0, rest_length=None, kind=None):
         self._pairs, self._ks, self._kd, self._rest = pairs, ks, kd, rest_length

@@ -29,6 +29,17 @@ class ParticleModel(Model):
     :class:`~warpanim.sim.cloth.cloth.ClothMesh`), ``strands`` (hair: ``(S, P)``).
     """
 
+    kind = "particles"
+
+    def implement(self, component):
+        """Gravity and drag written for another model (``BodyGravity``, ``BodyDrag``) run as the
+        particle forces of the same parameters."""
+        if component.shared and component.acts_on is not None and "particles" not in component.acts_on:
+            from .forces import Drag, Gravity
+
+            return {"gravity": Gravity, "drag": Drag}[component.shared](**component.shared_params())
+        return component
+
     def __init__(self, mass: np.ndarray, radius: np.ndarray, pinned: np.ndarray, device, mesh=None, strands=None):
         self.count = int(mass.shape[0])
         self.device = device

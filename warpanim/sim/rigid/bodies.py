@@ -126,6 +126,18 @@ class RigidBodyModel(Model):
     ``meshes`` (``{body: (vertices, faces)}`` in the body frame).
     """
 
+    kind = "bodies"
+
+    def implement(self, component):
+        """Gravity and drag written for particles (:class:`~warpanim.sim.particles.forces.Gravity`,
+        ``Drag``) run as :class:`~warpanim.sim.rigid.forces.BodyGravity` / ``BodyDrag`` of the
+        same parameters (drag's default area: each body's bounding sphere, exact for spheres)."""
+        if component.shared and component.acts_on is not None and "bodies" not in component.acts_on:
+            from .forces import BodyDrag, BodyGravity
+
+            return {"gravity": BodyGravity, "drag": BodyDrag}[component.shared](**component.shared_params())
+        return component
+
     def __init__(self, rows: list[dict], device):
         self.device = device
         n = self.body_count = self.count = len(rows)
@@ -200,6 +212,8 @@ class VelocityStage(Component, abc.ABC):
     own arrays); ``kernels()`` lists what it launches; ``graph_safe = False`` turns off
     graph capture; ``before_frame`` does host work outside captured graphs.
     """
+
+    acts_on = ("bodies",)
 
     @abc.abstractmethod
     def solve(self, model: RigidBodyModel, state: RigidBodyState, dt: float) -> None:
@@ -466,11 +480,27 @@ class RigidBodySystem(System):
         state = RigidBodyState(st["x"], st["q"], st["P"], st["L"], st["v"], st["w"], device)
         super().__init__(model, state, RigidBodySolver() if solver is None else solver)
 
+    def add_constraint(self, constraint):
+        """Append a constraint; returns it. A velocity stage (:class:`~warpanim.sim.rigid.contact.ContactSolver`,
+        joints, :class:`~warpanim.sim.rigid.ragdoll.JointDamping`) runs inside the solver's step
+        between the velocity update and the pose update, in the order added; drops captured graphs."""
+        if isinstance(constraint, VelocityStage):
+            constraint.bound = constraint
+            self.solver.add_stage(constraint)
+            self._recompose()
+            return constraint
+        return super().add_constraint(constraint)
+
     def add_stage(self, stage: VelocityStage) -> VelocityStage:
-        """Append a velocity stage to the solver and recompose (drops captured graphs)."""
-        self.solver.add_stage(stage)
-        self._recompose()
-        return stage
+        """Deprecated: use :meth:`add_constraint` (the same for velocity stages)."""
+        import warnings
+
+        warnings.warn(
+            "RigidBodySystem.add_stage is deprecated; use add_constraint (goes in the next release)",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        return self.add_constraint(stage)
 
     @property
     def count(self) -> int:

@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
+from ...errors import ValidationError
 from ...kernels.sim.rigid import forces as K
 from ...kernels.sim.rigid import shapes as S
 from ...validate import as_float_array, as_index_array, check_positive, check_scalar, check_vec3
@@ -30,9 +31,14 @@ class BodyGravity(Force):
     kernel = K.body_gravity
     fuse_into_clear = True
     acts_on_bodies = True
+    acts_on = ("bodies",)
+    shared = "gravity"  # on particles it runs as Gravity(g)
 
     def __init__(self, g=(0.0, -9.81, 0.0)):
         self.g = wp.vec3(*check_vec3("g", g))
+
+    def shared_params(self) -> dict:
+        return {"g": tuple(self.g)}
 
     def fused_value(self):
         return tuple(self.g)
@@ -48,6 +54,8 @@ class _Wind:
 
     def set_wind(self, wind) -> None:
         """Set the air velocity (m/s); safe between captured-graph replays."""
+        if self.bound is not None and self.bound is not self:  # running as another model's drag
+            return self.bound.set_wind(wind)
         self.wind.assign(np.asarray([check_vec3("wind", wind)], dtype=np.float32))
 
 
@@ -68,6 +76,8 @@ class BodyDrag(_Wind, Force):
     """
 
     kernel = K.body_drag
+    acts_on = ("bodies",)
+    shared = "drag"  # on particles it runs as Drag (without the angular term, refused there)
 
     def __init__(self, density=1.225, cd=0.47, area=None, angular=0.0, wind=(0.0, 0.0, 0.0)):
         self.density = check_scalar("density", density, nonnegative=True)
@@ -75,6 +85,11 @@ class BodyDrag(_Wind, Force):
         self.angular = check_scalar("angular", angular, nonnegative=True)
         self._area = area
         self._wind0 = check_vec3("wind", wind)
+
+    def shared_params(self) -> dict:
+        if self.angular:
+            raise ValidationError("BodyDrag(angular=...): particles do not rotate; use Drag without angular damping")
+        return {"density": self.density, "cd": self.cd, "area": self._area, "wind": tuple(self._wind0)}
 
     def bind(self, model, state) -> None:
         super().bind(model, state)
@@ -152,6 +167,7 @@ class BodyAero(_Wind, Force):
         wind: air velocity (m/s); bodies: indices to include (default all dynamic).
     """
 
+    acts_on = ("bodies",)
     kernel = K.body_face_aero
 
     def __init__(self, density=1.225, cd=1.0, wind=(0.0, 0.0, 0.0), bodies=None):
