@@ -25,7 +25,7 @@ import numpy as np
 from warpanim.errors import ConfigError
 from warpanim.io.atomic import commit, temp_sibling
 from warpanim.scene import Scene, SceneConfig
-from warpanim.sim.grid.forces import grid_fluid
+from warpanim.sim.grid.system import make_grid_fluid
 from warpanim.sim.grid.solver import GridSolver
 
 # Ghia, Ghia & Shin, J. Comput. Phys. 48 (1982) 387-411, Tables I and II (129 x 129 grid).
@@ -211,7 +211,7 @@ class Cavity(Scene):
             raise ConfigError(f"reynolds: must be > 0, got {cfg.reynolds}")
         n = cfg.n
         self.dx = 1.0 / n
-        self.system = grid_fluid(
+        self.system = make_grid_fluid(
             (n, n),
             self.dx,
             solver=GridSolver(viscosity=1.0 / cfg.reynolds, tol=cfg.tol),

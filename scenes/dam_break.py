@@ -88,7 +88,7 @@ class DamBreak(Scene):
         self.grid_spacing = g
         self.grid_origin = BOX[0] - 2 * g
         self.grid_shape = tuple(int(math.ceil((BOX[1][k] - BOX[0][k] + 4 * g) / g)) + 1 for k in range(3))
-        self.mc = MarchingCubes(self.grid_shape, g, self.grid_origin, device=cfg.device) if cfg.surface else None
+        self.mc = MarchingCubes(self.grid_origin, g, self.grid_shape, device=cfg.device) if cfg.surface else None
 
     def define(self, cache) -> None:
         lo, hi = BOX

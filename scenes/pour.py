@@ -82,7 +82,7 @@ class Pour(Scene):
         self.nozzle = Nozzle(self.system, (0.15, 0.8, 0.2), (0.0, -1.0, 0.0), cfg.nozzle_radius, cfg.jet_speed, d)
         g2 = 0.45 * d
         self.grid = (LO - 2 * g2, g2, tuple(int(math.ceil((HI[k] - LO[k] + 0.5 + 4 * g2) / g2)) + 1 for k in range(3)))
-        self.mc = MarchingCubes(self.grid[2], g2, self.grid[0], device=cfg.device) if cfg.surface else None
+        self.mc = MarchingCubes(self.grid[0], g2, self.grid[2], device=cfg.device) if cfg.surface else None
 
     def define(self, cache) -> None:
         b = self.ball

@@ -27,7 +27,8 @@ from warpanim.scene import Scene, SceneConfig
 from warpanim.sim.cloth.cloth import cloth_normals, stable_substeps
 from warpanim.sim.coupling.grid_wind import GridWind
 from warpanim.sim.geometry.surface import MarchingCubes
-from warpanim.sim.grid.forces import Buoyancy, SmokeSource, grid_fluid
+from warpanim.sim.grid.forces import Buoyancy, SmokeSource
+from warpanim.sim.grid.system import make_grid_fluid
 from warpanim.sim.grid.solver import GridSolver
 
 
@@ -57,7 +58,7 @@ class Smoke(Scene):
         c = (np.stack(np.meshgrid(np.arange(n), np.arange(2 * n), np.arange(n), indexing="ij"), -1) + 0.5) * dx
         self.sphere = (np.array([0.5, 0.9, 0.5]) * cfg.size, 0.18 * cfg.size)
         solid = (np.linalg.norm(c - self.sphere[0], axis=-1) < self.sphere[1]).astype(np.int32)
-        self.system = grid_fluid(
+        self.system = make_grid_fluid(
             (n, 2 * n, n),
             dx,
             solver=GridSolver(viscosity=cfg.viscosity, tol=cfg.tol),
@@ -76,7 +77,7 @@ class Smoke(Scene):
             )
         )
         self.system.add_force(Buoyancy(alpha=cfg.weight, beta=cfg.buoyancy))
-        self.mc = MarchingCubes((n, 2 * n, n), dx, (0.5 * dx,) * 3, device=cfg.device)
+        self.mc = MarchingCubes((0.5 * dx,) * 3, dx, (n, 2 * n, n), device=cfg.device)
         self.centres = c.reshape(-1, 3)
         self.cloth = None
         if cfg.flag:

@@ -16,7 +16,8 @@ import dataclasses
 import numpy as np
 
 from warpanim.scene import Scene, SceneConfig
-from warpanim.sim.grid.forces import Buoyancy, SmokeSource, grid_fluid
+from warpanim.sim.grid.forces import Buoyancy, SmokeSource
+from warpanim.sim.grid.system import make_grid_fluid
 from warpanim.sim.grid.solver import GridSolver
 
 
@@ -45,7 +46,7 @@ class Smoke2D(Scene):
             c = (np.stack(np.meshgrid(np.arange(nx), np.arange(2 * nx), indexing="ij"), -1) + 0.5) * dx
             solid = np.hypot(c[..., 0] - 0.58 * cfg.width, c[..., 1] - 0.75 * cfg.width) < 0.1 * cfg.width
             solid = solid[:, :, None].astype(np.int32)
-        self.system = grid_fluid(
+        self.system = make_grid_fluid(
             (nx, 2 * nx),
             dx,
             solver=GridSolver(viscosity=cfg.viscosity),

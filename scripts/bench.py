@@ -1145,7 +1145,7 @@ def marching_cubes(device):
         f = (np.sqrt(X**2 + Y**2 + Z**2) - 1.0 + 0.05 * np.sin(7 * X) * np.sin(5 * Y) * np.sin(6 * Z)).astype(
             np.float32
         )
-        mc = MarchingCubes(f.shape, x[1] - x[0], (x[0],) * 3, device=device)
+        mc = MarchingCubes((x[0],) * 3, x[1] - x[0], f.shape, device=device)
         fw = wp.array(f, dtype=float, device=device)
         sync = lambda: wp.synchronize_device(device)  # noqa: E731
         ours = timeit(lambda: mc.extract_device(fw, 0.0), repeat=10, sync=sync)

@@ -1,4 +1,4 @@
-"""Rigid-body cases of scripts/bench.py (the bodies half of issue 12; contacts and piles
+"""Rigid-body cases of scripts/bench.py (bodies; contacts and piles
 are in the contact area's file): free bodies tumbling under gravity, warpanim's
 RigidBodySolver against MuJoCo on the same bodies (free joints, contacts off)."""
 

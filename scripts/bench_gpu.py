@@ -295,7 +295,7 @@ def gpu_mc_256(device):
     n = _size(256, 24)
     x, f = _mc_field(n)
     fw = wp.array(f, dtype=float, device=device)
-    mc = MarchingCubes(f.shape, x[1] - x[0], (x[0],) * 3, device=device)
+    mc = MarchingCubes((x[0],) * 3, x[1] - x[0], f.shape, device=device)
     ours = bench.timeit(lambda: mc.extract_device(fw, 0.0), repeat=20, sync=_sync(device))
     with wp.ScopedDevice(device):
         warp_mc = warp.geometry.IsoSurfaceMarchingCubes(n, n, n, (x[0],) * 3, (x[-1],) * 3)

@@ -92,10 +92,11 @@ class _Peer:
 
 
 def _ours(device, tol, pressure_solver="multigrid"):
-    from warpanim.sim.grid.forces import Buoyancy, SmokeSource, grid_fluid
+    from warpanim.sim.grid.forces import Buoyancy, SmokeSource
+    from warpanim.sim.grid.system import make_grid_fluid
     from warpanim.sim.grid.solver import GridSolver
 
-    sysm = grid_fluid(
+    sysm = make_grid_fluid(
         (256, 128),
         1.0,
         solver=GridSolver(tol=tol, advection="semi-lagrangian", scalars=("density",), pressure_solver=pressure_solver),
@@ -214,7 +215,7 @@ def grid_pcg(device):
     """Pressure solve, 256x128 and 64^3 random divergence to 1e-4: multigrid and fused PCG vs warp.optim.linear.cg."""
     import warp as wp
 
-    from warpanim.sim.grid.model import make_grid_fluid
+    from warpanim.sim.grid.model import build_grid
     from warpanim.sim.grid.solver import GridSolver
 
     rows = []
@@ -226,7 +227,7 @@ def grid_pcg(device):
             vel.append(rng.standard_normal((n[0], n[1], n[2] + 1)))
         runs = {}
         for ps in ("multigrid", "fused", "warp-cg"):
-            m, s = make_grid_fluid(
+            m, s = build_grid(
                 shape if n[2] > 1 else shape[:2], 1.0 / n[0], velocity=vel, boundary={"+y": "open"}, device=device
             )
             sol = GridSolver(tol=1e-4, pressure_solver=ps)
@@ -262,11 +263,12 @@ def grid_smoke_3d(device):
     """3D smoke plume, 128^3, ms per step with the projection's iterations and residual."""
     import warp as wp
 
-    from warpanim.sim.grid.forces import Buoyancy, SmokeSource, grid_fluid
+    from warpanim.sim.grid.forces import Buoyancy, SmokeSource
+    from warpanim.sim.grid.system import make_grid_fluid
     from warpanim.sim.grid.solver import GridSolver
 
     n = 128
-    sysm = grid_fluid((n, n, n), 1.0 / n, solver=GridSolver(tol=1e-4), boundary={"+y": "open"}, device=device)
+    sysm = make_grid_fluid((n, n, n), 1.0 / n, solver=GridSolver(tol=1e-4), boundary={"+y": "open"}, device=device)
     sysm.add_source(SmokeSource((0.5, 0.1, 0.5), 0.08, density=1.0, temperature=1.0, velocity=(0.0, 0.5, 0.0)))
     sysm.add_force(Buoyancy(alpha=0.1, beta=3.0))
     dt = 1 / 48

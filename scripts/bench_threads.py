@@ -1,4 +1,4 @@
-"""CPU thread scaling (issue 16): each kernel family timed at 1, 2, 4, ... host threads.
+"""CPU thread scaling: each kernel family timed at 1, 2, 4, ... host threads.
 
     .venv/bin/python scripts/bench.py cpu_threads --threads all
 
@@ -101,7 +101,7 @@ def _marching_cubes(device):
     x = np.linspace(-1.2, 1.2, n)
     X, Y, Z = np.meshgrid(x, x, x, indexing="ij")
     f = (np.sqrt(X**2 + Y**2 + Z**2) - 1.0 + 0.05 * np.sin(7 * X) * np.sin(5 * Y) * np.sin(6 * Z)).astype(np.float32)
-    mc = MarchingCubes(f.shape, x[1] - x[0], (x[0],) * 3, device=device)
+    mc = MarchingCubes((x[0],) * 3, x[1] - x[0], f.shape, device=device)
     fw = wp.array(f, dtype=float, device=device)
     return "marching cubes 128^3", lambda: mc.extract_device(fw, 0.0)
 

@@ -1,4 +1,4 @@
-"""CPU launches split over host threads (warpanim.parallel, issue 16): thread count,
+"""CPU launches split over host threads (warpanim.parallel): thread count,
 chunking, what Warp's CPU atomics guarantee across threads, and graph replay on
 several threads with barriers, bit-identical to one thread."""
 

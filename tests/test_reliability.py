@@ -1,4 +1,4 @@
-"""The command's promises (issue 11): every bad input is one line and exit 2, checked before
+"""The command's promises: every bad input is one line and exit 2, checked before
 anything is written; no NaN reaches a file; no signal leaves debris. One test per class of failure,
 each asserting the exit status, that the message is one line naming the culprit, and what is
 (not) left on disk."""

@@ -1,7 +1,7 @@
 """Input checks run once when a system is built; each names the array and index.
 
 A host object calls these in its constructor and then only launches kernels,
-so the per-step path never re-checks (DESIGN.md, "Data model").
+so the per-step path never re-checks (validate once at build time, then only launch).
 """
 
 from __future__ import annotations

@@ -12,7 +12,7 @@ joint from its DOF values), :func:`compose_affine` (``W_parent L``) and
 root, without the other joints' results). :func:`forward_kinematics` is the
 whole-skeleton pass; it writes world (and, when asked, local) matrices.
 
-The FK pass (issue 16) runs one thread per character, split over CPU threads
+The FK pass runs one thread per character, split over CPU threads
 by ``warpanim.parallel.launch`` (``first`` is the chunk's first character;
 each thread writes only its own characters' rows). It composes each joint's
 rotation as a quaternion with the axis-angle product written out

@@ -14,7 +14,7 @@ vertices (32 on the CPU, where Warp's per-thread cost dominates, 1 on CUDA).
 
 The skinning kernels take ``first`` (the first index of their chunk) and are launched
 through ``warpanim.parallel.launch``, which splits CPU launches over threads
-(issue 16); each thread writes only the rows of its own indices (no atomics).
+(:mod:`warpanim.parallel`); each thread writes only the rows of its own indices (no atomics).
 """
 
 import warp as wp

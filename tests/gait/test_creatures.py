@@ -131,3 +131,13 @@ def test_unknown_creature_and_unwritable_skeletons_are_refused(tmp_path):
     with pytest.raises(ValidationError, match="ball joints"):
         write_skel(tmp_path / "odd.skel", odd)
     assert not (tmp_path / "odd.skel").exists()
+
+
+def test_creature_joint_names_mark_sides_one_way_with_upper_case_suffixes():
+    from warpanim.rig.creatures import creature
+
+    for name in ("hexapod", "quadruped", "biped"):
+        names = creature(name).skeleton.joint_names
+        assert not [n for n in names if n.endswith(("_l", "_r"))], names
+    names = creature("biped").skeleton.joint_names
+    assert {"hand_L", "hand_R", "hip_L", "hip_R"} <= set(names)

@@ -1,4 +1,4 @@
-"""Character kernels split over CPU threads (issue 16): the same bits at 1, 2 and 4 threads.
+"""Character kernels split over CPU threads: the same bits at 1, 2 and 4 threads.
 
 Each case checks that ``warpanim.parallel.plan_chunks`` really splits the launch
 at 2 and 4 threads (so an unsplit launch cannot pass silently), then compares

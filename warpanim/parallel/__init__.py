@@ -1,4 +1,4 @@
-"""Every CPU core: kernel launches split over host threads (issue 16).
+"""Every CPU core: kernel launches split over host threads.
 
 Warp runs a CPU kernel's threads one after another on one core. Here a hot
 kernel's launch is split into contiguous index chunks run by a pool of host

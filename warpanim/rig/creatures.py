@@ -212,7 +212,7 @@ def biped(scale: float = 1.0, device=None) -> Creature:
     b.bone(neck, (0, 0, 0), (0, 0.08 * s, 0), 0.05 * s)
     head = b.joint("head", neck, (0, 0.1 * s, 0), ball(limits=((-0.4, 0.4), (-0.6, 0.6), (-0.3, 0.3))))
     b.bone(head, (0, 0.06 * s, 0.01 * s), (0, 0.14 * s, 0.02 * s), 0.1 * s)
-    for side, sx in (("l", 1.0), ("r", -1.0)):
+    for side, sx in (("L", 1.0), ("R", -1.0)):  # the legs' suffixes too
         sh = b.joint(
             f"shoulder_{side}",
             chest,

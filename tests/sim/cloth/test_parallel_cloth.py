@@ -1,4 +1,4 @@
-"""Particles and cloth on several CPU threads give bit-identical results (issue 16).
+"""Particles and cloth on several CPU threads give bit-identical results.
 
 The flag scene (springs, gusting aerodynamic triangles, ground, moving pins) at a
 size whose spring and triangle launches really split, the hair scene (strand

@@ -8,12 +8,12 @@ import numpy as np
 import warpanim as wa
 from warpanim.sim.cloth.cloth import stable_substeps
 from warpanim.sim.coupling.grid_wind import GridDrag, GridWind, sample_velocity
-from warpanim.sim.grid.forces import grid_fluid
+from warpanim.sim.grid.system import make_grid_fluid
 
 
 def test_sampled_velocity_is_exact_on_a_linear_field():
     n, dx = 12, 0.1
-    sysm = grid_fluid((n, n, n), dx, origin=(1.0, -0.5, 2.0), boundary="open", device="cpu")
+    sysm = make_grid_fluid((n, n, n), dx, origin=(1.0, -0.5, 2.0), boundary="open", device="cpu")
     m = sysm.model
     fu, fv, fw = (m.face_positions(a) for a in range(3))
     lin = lambda p, a: 0.3 + 0.7 * p[..., 1] - 0.2 * p[..., 2] + a * p[..., 0]
@@ -28,7 +28,7 @@ def test_sampled_velocity_is_exact_on_a_linear_field():
 
 
 def test_particle_drag_against_grid_air_matches_the_closed_form():
-    grid = grid_fluid((8, 8, 8), 0.25, boundary="open", velocity=(2.0, 0.0, 0.0), device="cpu")
+    grid = make_grid_fluid((8, 8, 8), 0.25, boundary="open", velocity=(2.0, 0.0, 0.0), device="cpu")
     p = wa.ParticleSystem(np.full((5, 3), 1.0), np.zeros((5, 3)), mass=0.01, radius=0.05, device="cpu")
     p.add_force(GridDrag(grid, density=1.2, cd=0.5))
     dt = 1e-3
@@ -44,7 +44,7 @@ def test_particle_drag_against_grid_air_matches_the_closed_form():
 
 
 def test_cloth_in_the_grid_flow_is_blown_downstream():
-    grid = grid_fluid((10, 10, 10), 0.2, boundary="open", velocity=(4.0, 0.0, 0.0), device="cpu")
+    grid = make_grid_fluid((10, 10, 10), 0.2, boundary="open", velocity=(4.0, 0.0, 0.0), device="cpu")
     mesh = wa.ClothMesh.grid_mesh(6, 6, size=(0.5, 0.5), center=(1.0, 1.0, 1.0), axes="yz")  # facing the flow
     top = np.flatnonzero(np.isclose(mesh.points[:, 1], mesh.points[:, 1].max()))
     cloth, springs = wa.make_cloth(

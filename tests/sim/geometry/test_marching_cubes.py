@@ -96,7 +96,7 @@ def test_ambiguous_cells_of_a_noise_field_still_give_a_closed_surface():
 
 
 def test_reused_extractor_handles_an_empty_field_and_changing_fields():
-    mc = MarchingCubes((8, 8, 8), 0.1, device="cpu")
+    mc = MarchingCubes(spacing=0.1, shape=(8, 8, 8), device="cpu")
     p, _, t = mc.extract(np.ones((8, 8, 8), np.float32), 0.0)
     assert len(p) == 0 and len(t) == 0
     f = np.ones((8, 8, 8), np.float32)
@@ -107,9 +107,9 @@ def test_reused_extractor_handles_an_empty_field_and_changing_fields():
 
 def test_bad_grids_and_fields_are_refused():
     with pytest.raises(ValidationError, match="at least 2 nodes per axis"):
-        MarchingCubes((1, 5, 5))
+        MarchingCubes(shape=(1, 5, 5))
     with pytest.raises(ValidationError, match="spacing"):
-        MarchingCubes((4, 4, 4), spacing=0.0)
+        MarchingCubes(shape=(4, 4, 4), spacing=0.0)
     f = np.zeros((4, 4, 4), np.float32)
     f[1, 2, 3] = np.nan
     with pytest.raises(ValidationError, match=r"field\[\(1, 2, 3\)\]: not finite"):

@@ -1,4 +1,4 @@
-"""Marching cubes and neighbour search split over CPU threads (issue 16): the outputs are
+"""Marching cubes and neighbour search split over CPU threads: the outputs are
 bit-identical at 1, 2 and 4 threads, on launches big enough that they really split."""
 
 import numpy as np
@@ -54,7 +54,7 @@ def test_marching_cubes_passes_are_split_at_64_cubed():
 
 def test_dam_break_surface_is_bit_identical_at_1_2_4_threads(dam_break_field):
     field, spacing, margin, fluid_volume = dam_break_field
-    mc = MarchingCubes(field.shape, spacing, (-margin,) * 3, device="cpu")
+    mc = MarchingCubes((-margin,) * 3, spacing, field.shape, device="cpu")
     meshes = []
     for t in THREADS:
         with parallel.using_threads(t):
@@ -81,7 +81,7 @@ def test_metaball_and_noise_fields_are_bit_identical_at_1_2_4_threads():
     f = sum(r * r / ((X - a) ** 2 + (Y - b) ** 2 + (Z - c) ** 2 + 1e-6) for a, b, c, r in centres)
     noise = np.random.default_rng(4).normal(size=(64, 40, 64)).astype(np.float32)
     for field, level in ((f.astype(np.float32), 1.0), (noise, 0.0)):
-        mc = MarchingCubes(field.shape, 0.03, (-1.0, -1.0, -2.0), device="cpu")
+        mc = MarchingCubes((-1.0, -1.0, -2.0), 0.03, field.shape, device="cpu")
         meshes = []
         for t in THREADS:
             with parallel.using_threads(t):

@@ -8,8 +8,9 @@ import pytest
 import warp as wp
 
 from warpanim.errors import SimulationError, ValidationError
-from warpanim.sim.grid.forces import Buoyancy, SmokeSource, SphereObstacle, grid_fluid
-from warpanim.sim.grid.model import make_grid_fluid
+from warpanim.sim.grid.forces import Buoyancy, SmokeSource, SphereObstacle
+from warpanim.sim.grid.model import build_grid
+from warpanim.sim.grid.system import make_grid_fluid
 from warpanim.sim.grid.solver import GridSolver
 
 
@@ -30,7 +31,7 @@ def test_projection_leaves_divergence_below_the_solver_tolerance(shape, boundary
     rng = np.random.default_rng(len(shape))
     solid = np.zeros((*shape, 1)[:3] if len(shape) == 2 else shape, dtype=np.int32)
     solid[5:9, 4:8] = 1  # an obstacle inside
-    m, s = make_grid_fluid(
+    m, s = build_grid(
         shape, 0.05, boundary=boundary, velocity=_random_velocity(rng, shape), solid=solid, device="cpu"
     )
     sol = GridSolver(tol=1e-5, pressure_solver=solver)
@@ -51,10 +52,10 @@ def test_projection_leaves_divergence_below_the_solver_tolerance(shape, boundary
 
 def test_blob_advected_by_uniform_velocity_moves_its_centroid():
     n, dx = 64, 1.0 / 64
-    m0, _ = make_grid_fluid((n, n), dx, device="cpu")
+    m0, _ = build_grid((n, n), dx, device="cpu")
     c = m0.cell_centres()
     rho = np.exp(-((c[..., 0] - 0.3) ** 2 + (c[..., 1] - 0.35) ** 2) / (2 * 0.06**2))
-    sysm = grid_fluid((n, n), dx, boundary="open", velocity=(1.0, 0.5), density=rho, device="cpu")
+    sysm = make_grid_fluid((n, n), dx, boundary="open", velocity=(1.0, 0.5), density=rho, device="cpu")
     sysm.advance(0.3, 20)
     d = sysm.state.density.numpy()
     cen = (d[..., None] * c).sum((0, 1, 2)) / d.sum()
@@ -65,12 +66,12 @@ def test_blob_advected_by_uniform_velocity_moves_its_centroid():
 
 def _taylor_green_error(n, nu=0.5):
     dx = math.pi / n
-    m0, _ = make_grid_fluid((n, n), dx, device="cpu")
+    m0, _ = build_grid((n, n), dx, device="cpu")
     xu, xv = m0.face_positions(0), m0.face_positions(1)
     u0 = np.sin(xu[..., 0]) * np.cos(xu[..., 1])
     v0 = -np.cos(xv[..., 0]) * np.sin(xv[..., 1])
     # [0, pi]^2 with free-slip walls: the Taylor-Green vortex is an exact Navier-Stokes solution there
-    sysm = grid_fluid(
+    sysm = make_grid_fluid(
         (n, n), dx, solver=GridSolver(viscosity=nu, tol=1e-6), boundary="free-slip", velocity=(u0, v0), device="cpu"
     )
     t_e = 1.0 / (2 * nu)  # one e-folding time of exp(-2 nu k^2 t), k = 1
@@ -89,25 +90,25 @@ def test_taylor_green_vortex_decays_as_exp_minus_2_nu_k2_t_and_converges():
 
 def test_implicit_diffusion_is_stable_and_exact_at_100x_the_explicit_step():
     n, dx, kappa = 32, 1.0 / 32, 0.01
-    m0, _ = make_grid_fluid((n, n), dx, device="cpu")
+    m0, _ = build_grid((n, n), dx, device="cpu")
     c = m0.cell_centres()
     mode = np.cos(math.pi * c[..., 0]) * np.cos(2 * math.pi * c[..., 1])  # a Neumann eigenvector of the 5-point L
     dt = 100 * dx**2 / (4 * kappa)  # 100x the explicit (FTCS) limit
-    sysm = grid_fluid((n, n), dx, solver=GridSolver(diffusion=kappa), density=mode, device="cpu")
+    sysm = make_grid_fluid((n, n), dx, solver=GridSolver(diffusion=kappa), density=mode, device="cpu")
     sysm.advance(dt, 1)
     lam = sum(4 / dx**2 * math.sin(k * dx / 2) ** 2 for k in (math.pi, 2 * math.pi))
     amp = (sysm.state.density.numpy() * mode).sum() / (mode * mode).sum()
     assert abs(amp - 1 / (1 + kappa * dt * lam)) < 1e-4, amp
     rng = np.random.default_rng(0)
     rough = rng.uniform(0, 1, (n, n, 1))
-    sysm = grid_fluid((n, n), dx, solver=GridSolver(diffusion=kappa), density=rough, device="cpu")
+    sysm = make_grid_fluid((n, n), dx, solver=GridSolver(diffusion=kappa), density=rough, device="cpu")
     for _ in range(5):
         sysm.advance(dt, 1)
     d = sysm.state.density.numpy()
     assert d.max() <= rough.max() + 1e-6 and d.min() >= rough.min() - 1e-6  # the maximum principle
     assert abs(d.sum() / rough.sum() - 1) < 1e-4  # zero flux at the walls
     vel = _random_velocity(rng, (n, n))
-    sysm = grid_fluid((n, n), dx, solver=GridSolver(viscosity=kappa), velocity=vel, device="cpu")
+    sysm = make_grid_fluid((n, n), dx, solver=GridSolver(viscosity=kappa), velocity=vel, device="cpu")
     energy = [float((sysm.state.u.numpy() ** 2).sum() + (sysm.state.v.numpy() ** 2).sum())]
     for _ in range(5):
         sysm.advance(dt, 1)
@@ -117,10 +118,10 @@ def test_implicit_diffusion_is_stable_and_exact_at_100x_the_explicit_step():
 
 def test_moving_obstacle_pushes_fluid_at_its_velocity():
     n = 48
-    sysm = grid_fluid((n, n), 1.0 / n, solver=GridSolver(), boundary="open", device="cpu")
+    sysm = make_grid_fluid((n, n), 1.0 / n, solver=GridSolver(), boundary="open", device="cpu")
     ball = sysm.add_source(SphereObstacle((0.3, 0.5, 0.0), 0.1, velocity=(1.0, 0.0, 0.0)))
     sysm.advance(0.1, 5)
-    assert np.allclose(ball.centre(sysm.state), (0.4, 0.5, 0.0), atol=1e-6)
+    assert np.allclose(ball.center(sysm.state), (0.4, 0.5, 0.0), atol=1e-6)
     u = sysm.state.u.numpy()[:, :, 0]
     i, j = int(0.4 * n), int(0.5 * n)
     assert abs(u[i, j] - 1.0) < 1e-6  # inside the ball: its velocity
@@ -129,7 +130,7 @@ def test_moving_obstacle_pushes_fluid_at_its_velocity():
 
 
 def _smoke(n=24):
-    sysm = grid_fluid(
+    sysm = make_grid_fluid(
         (n, 2 * n, n // 2),
         1.0 / n,
         solver=GridSolver(viscosity=1e-3, diffusion=1e-4),
@@ -168,27 +169,27 @@ def test_smoke_rises_and_replays_bit_identically_after_assign():
 
 def test_bad_input_is_refused_with_a_clear_message():
     with pytest.raises(ValidationError, match="positive"):
-        make_grid_fluid((0, 8), 0.1, device="cpu")
+        build_grid((0, 8), 0.1, device="cpu")
     with pytest.raises(ValidationError, match="positive"):
-        make_grid_fluid((8, 8, -2), 0.1, device="cpu")
+        build_grid((8, 8, -2), 0.1, device="cpu")
     with pytest.raises(ValidationError, match="dx"):
-        make_grid_fluid((8, 8), 0.0, device="cpu")
+        build_grid((8, 8), 0.0, device="cpu")
     rho = np.zeros((8, 8, 1))
     rho[3, 4, 0] = np.nan
     with pytest.raises(ValidationError, match=r"density\[3\]: not finite"):
-        make_grid_fluid((8, 8), 0.1, density=rho, device="cpu")
+        build_grid((8, 8), 0.1, density=rho, device="cpu")
     with pytest.raises(ValidationError, match="velocity.u: expected shape"):
-        make_grid_fluid((8, 8), 0.1, velocity=(np.zeros((8, 8, 1)), np.zeros((8, 9, 1))), device="cpu")
+        build_grid((8, 8), 0.1, velocity=(np.zeros((8, 8, 1)), np.zeros((8, 9, 1))), device="cpu")
     with pytest.raises(ValidationError, match=r"obstacle mask has shape \(8, 7\)"):
-        make_grid_fluid((8, 8), 0.1, solid=np.zeros((8, 7)), device="cpu")
+        build_grid((8, 8), 0.1, solid=np.zeros((8, 7)), device="cpu")
     with pytest.raises(ValidationError, match="boundary"):
-        make_grid_fluid((8, 8), 0.1, boundary={"top": "open"}, device="cpu")
+        build_grid((8, 8), 0.1, boundary={"top": "open"}, device="cpu")
     with pytest.raises(ValidationError, match="viscosity"):
         GridSolver(viscosity=-1.0)
 
 
 def test_a_step_that_goes_non_finite_stops_naming_the_step_and_cell():
-    sysm = grid_fluid((8, 8), 0.1, device="cpu")
+    sysm = make_grid_fluid((8, 8), 0.1, device="cpu")
     sysm.add_force(Buoyancy())
     sysm.advance(0.01, 1)
     t = sysm.state.temperature.numpy()
@@ -204,7 +205,7 @@ def test_free_slip_plate_leaves_the_flow_and_no_slip_grows_a_stokes_layer():
     solid[16:48, 16] = 1  # a thin plate along the flow
     near = {}
     for slip in ("free-slip", "no-slip"):
-        sysm = grid_fluid(
+        sysm = make_grid_fluid(
             (nx, ny),
             dx,
             solver=GridSolver(viscosity=nu),

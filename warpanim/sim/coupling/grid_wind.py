@@ -1,7 +1,7 @@
 """Wind from a grid fluid: other systems (particles, cloth, hair) feel the grid's air.
 
 Coupling goes through the named fields of the grid's state (``u``, ``v``, ``w``),
-never through the solver's internals (DESIGN.md, "Data flow"):
+never through the solver's internals:
 
 - :func:`sample_velocity` samples the MAC velocity at any points (trilinear,
   clamped to the grid);

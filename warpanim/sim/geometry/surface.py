@@ -8,6 +8,8 @@ works on any field: an SDF, a splatted particle density, smoke density.
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import warp as wp
 
@@ -48,12 +50,24 @@ def _tri_slots(shape) -> np.ndarray:
     return slot[np.array(T.TRI_EDGES, dtype=np.int64)].astype(np.int32)
 
 
+def _int_triple(v) -> bool:
+    try:
+        return len(v) == 3 and all(isinstance(c, (int, np.integer)) for c in v)
+    except TypeError:
+        return False
+
+
 class MarchingCubes:
     """Reusable extraction on a fixed grid of ``shape`` nodes (buffers kept between calls).
 
-    Args:
+    Args (in the order every grid of the package takes: ``origin, spacing, shape``):
+        origin: position of node (0, 0, 0) (m).
+        spacing: node spacing (m), scalar or per axis.
         shape: nodes per axis ``(nx, ny, nz)``, each >= 2.
-        spacing: node spacing (m), scalar or per axis. origin: position of node (0, 0, 0).
+
+    The old order ``MarchingCubes(shape, spacing, origin)`` (and ``MarchingCubes(shape)``)
+    still works for one release, with a DeprecationWarning: it is recognised when ``shape``
+    is missing, or when the first argument is a triple of integers and the third is not.
 
     One extraction: four kernel passes (classify the nodes into bits, then over the
     grid's rows: count, vertices with normals, welded triangles), each split over CPU
@@ -61,7 +75,15 @@ class MarchingCubes:
     to size the outputs.
     """
 
-    def __init__(self, shape, spacing=1.0, origin=(0.0, 0.0, 0.0), device=None):
+    def __init__(self, origin=(0.0, 0.0, 0.0), spacing=1.0, shape=None, device=None):
+        if shape is None or (_int_triple(origin) and not _int_triple(shape)):
+            warnings.warn(
+                "MarchingCubes(shape, spacing, origin) is now MarchingCubes(origin, spacing, shape); "
+                "the old order goes in the next release",
+                DeprecationWarning,
+                stacklevel=2,
+            )
+            origin, shape = (0.0, 0.0, 0.0) if shape is None else shape, origin
         shape = tuple(int(s) for s in shape)
         if len(shape) != 3 or min(shape) < 2:
             raise ValidationError(f"marching cubes: the grid needs at least 2 nodes per axis, got {shape}")
@@ -142,4 +164,4 @@ class MarchingCubes:
 def marching_cubes(field, level: float = 0.0, spacing=1.0, origin=(0.0, 0.0, 0.0), device=None):
     """One-shot :class:`MarchingCubes` on a ``[nx, ny, nz]`` field; returns numpy arrays."""
     shape = field.shape if isinstance(field, wp.array) else np.shape(field)
-    return MarchingCubes(shape, spacing, origin, device=device).extract(field, level)
+    return MarchingCubes(origin, spacing, shape, device=device).extract(field, level)

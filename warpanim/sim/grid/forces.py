@@ -15,7 +15,6 @@ from ...kernels.sim.grid import forces as KF
 from ...kernels.sim.grid import obstacle as KO
 from ...validate import as_float_array, check_scalar
 from ..core import Force, Source, System
-from .model import make_grid_fluid
 from .solver import GridSolver
 
 
@@ -40,14 +39,14 @@ class Buoyancy(Force):
 
 
 class SmokeSource(Source):
-    """Keeps a sphere (a disc on a 2D grid) of ``radius`` m about ``centre`` (m, world) at
+    """Keeps a sphere (a disc on a 2D grid) of ``radius`` m about ``center`` (m, world) at
     density ``density`` and temperature ``temperature`` and, unless ``velocity`` is None,
     its faces at ``velocity`` (m/s; :meth:`set_velocity` changes it between frames)."""
 
     kernel = KF.inject
 
-    def __init__(self, centre, radius: float, density: float = 1.0, temperature: float = 1.0, velocity=None):
-        self.centre = as_float_array("centre", centre, (3,))
+    def __init__(self, center, radius: float, density: float = 1.0, temperature: float = 1.0, velocity=None):
+        self.center = as_float_array("center", center, (3,))
         self.radius = check_scalar("radius", radius, positive=True)
         self.density = check_scalar("density", density, nonnegative=True)
         self.temperature = check_scalar("temperature", temperature)
@@ -66,7 +65,7 @@ class SmokeSource(Source):
         self._vel.assign(wp.array([self.velocity], dtype=wp.vec3, device=self._vel.device))
 
     def apply(self, model, state, dt: float) -> None:
-        c = wp.vec3(*(self.centre - model.origin))
+        c = wp.vec3(*(self.center - model.origin))
         wp.launch(
             KF.inject,
             dim=model.shape,
@@ -89,21 +88,21 @@ class SmokeSource(Source):
 
 
 class SphereObstacle(Source):
-    """A solid sphere of ``radius`` m moving at constant ``velocity`` (m/s) from ``centre``:
+    """A solid sphere of ``radius`` m moving at constant ``velocity`` (m/s) from ``center``:
     each step its cells become solid with that velocity (faces then carry it, so the fluid
     is pushed), cells it leaves become fluid. Its centre is a state field (rewinds)."""
 
     kernel = KO.rasterise_sphere
 
-    def __init__(self, centre, radius: float, velocity=(0.0, 0.0, 0.0)):
-        self.centre0 = as_float_array("centre", centre, (3,))
+    def __init__(self, center, radius: float, velocity=(0.0, 0.0, 0.0)):
+        self.center0 = as_float_array("center", center, (3,))
         self.radius = check_scalar("radius", radius, positive=True)
         self.velocity = as_float_array("velocity", velocity, (3,))
 
     def bind(self, model, state) -> None:
         super().bind(model, state)
-        self.field = state.unique_name("sphere") + "centre"
-        arr = state.add(self.field, wp.array([self.centre0 - model.origin], dtype=wp.vec3, device=model.device))
+        self.field = state.unique_name("sphere") + "center"
+        arr = state.add(self.field, wp.array([self.center0 - model.origin], dtype=wp.vec3, device=model.device))
         wp.launch(
             KO.rasterise_sphere,
             dim=model.shape,
@@ -117,9 +116,16 @@ class SphereObstacle(Source):
     def kernels(self) -> list:
         return [KO.rasterise_sphere, KO.advance_centre]
 
-    def centre(self, state) -> np.ndarray:
-        """Current centre (m, world)."""
+    def center(self, state) -> np.ndarray:
+        """Current center (m, world)."""
         return getattr(state, self.field).numpy()[0] + self.origin
+
+    def centre(self, state) -> np.ndarray:
+        """Deprecated spelling of :meth:`center` (goes in the next release)."""
+        import warnings
+
+        warnings.warn("SphereObstacle.centre is now center", DeprecationWarning, stacklevel=2)
+        return self.center(state)
 
     def apply(self, model, state, dt: float) -> None:
         c = getattr(state, self.field)
@@ -131,10 +137,3 @@ class SphereObstacle(Source):
             inputs=[state.solid, state.solid_vel, c, self.radius, vel, model.dx, dt],
         )
         wp.launch(KO.advance_centre, dim=1, device=model.device, inputs=[c, vel, dt])
-
-
-def grid_fluid(shape, dx, solver: GridSolver | None = None, **kwargs) -> System:
-    """A :class:`System` of a grid fluid: :func:`make_grid_fluid` (same keywords) with ``solver``
-    (default :class:`GridSolver`)."""
-    model, state = make_grid_fluid(shape, dx, **kwargs)
-    return System(model, state, solver or GridSolver())

@@ -168,7 +168,7 @@ def make_grid_state(model: GridModel, velocity=None, density=None, temperature=N
     return st
 
 
-def make_grid_fluid(
+def build_grid(
     shape,
     dx: float,
     origin=(0.0, 0.0, 0.0),

@@ -113,7 +113,7 @@ def inv_mass_matrix(inv_mass1, inv_inertia1, r1, inv_mass2=0.0, inv_inertia2=Non
 
 # -- model, state, stages, solver -----------------------------------------------
 class RigidBodyModel(Model):
-    """Static per-body data (the contract in ``notes/rigid-interface.md``).
+    """Static per-body data.
 
     Warp arrays of length ``body_count``: ``body_mass`` (kg), ``body_inv_mass`` (0 for
     static bodies), ``body_inertia`` / ``body_inv_inertia`` (mat33, body frame = centre

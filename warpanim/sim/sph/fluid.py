@@ -25,7 +25,7 @@ neighbour lists are kernel-free and match a minimum-image brute force.) Walls an
 ``psi_b = rho0 / sum_k W_bk``; they hold the fluid with no contact guard when the
 fluid starts :func:`boundary_gap` from them (:func:`fluid_box_boundary`).
 
-CPU threads (issue 16): every per-particle pass (densities, pressures, pair and boundary
+CPU threads (:mod:`warpanim.parallel`): every per-particle pass (densities, pressures, pair and boundary
 forces, XSPH, the colour field, the Verlet list through
 :func:`~warpanim.sim.sph.neighbors.verlet_lists`, and the PCISPH/DFSPH passes) goes through
 :func:`warpanim.parallel.launch` and splits over host threads; each writes only its own
