@@ -25,8 +25,8 @@ import numpy as np
 from warpanim.errors import ConfigError
 from warpanim.io.atomic import commit, temp_sibling
 from warpanim.scene import Scene, SceneConfig
-from warpanim.sim.grid.system import make_grid_fluid
 from warpanim.sim.grid.solver import GridSolver
+from warpanim.sim.grid.system import make_grid_fluid
 
 # Ghia, Ghia & Shin, J. Comput. Phys. 48 (1982) 387-411, Tables I and II (129 x 129 grid).
 GHIA_Y = np.array(

@@ -28,8 +28,8 @@ from warpanim.sim.cloth.cloth import cloth_normals, stable_substeps
 from warpanim.sim.coupling.grid_wind import GridWind
 from warpanim.sim.geometry.surface import MarchingCubes
 from warpanim.sim.grid.forces import Buoyancy, SmokeSource
-from warpanim.sim.grid.system import make_grid_fluid
 from warpanim.sim.grid.solver import GridSolver
+from warpanim.sim.grid.system import make_grid_fluid
 
 
 @dataclasses.dataclass

@@ -17,8 +17,8 @@ import numpy as np
 
 from warpanim.scene import Scene, SceneConfig
 from warpanim.sim.grid.forces import Buoyancy, SmokeSource
-from warpanim.sim.grid.system import make_grid_fluid
 from warpanim.sim.grid.solver import GridSolver
+from warpanim.sim.grid.system import make_grid_fluid
 
 
 @dataclasses.dataclass

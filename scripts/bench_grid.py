@@ -93,8 +93,8 @@ class _Peer:
 
 def _ours(device, tol, pressure_solver="multigrid"):
     from warpanim.sim.grid.forces import Buoyancy, SmokeSource
-    from warpanim.sim.grid.system import make_grid_fluid
     from warpanim.sim.grid.solver import GridSolver
+    from warpanim.sim.grid.system import make_grid_fluid
 
     sysm = make_grid_fluid(
         (256, 128),
@@ -264,8 +264,8 @@ def grid_smoke_3d(device):
     import warp as wp
 
     from warpanim.sim.grid.forces import Buoyancy, SmokeSource
-    from warpanim.sim.grid.system import make_grid_fluid
     from warpanim.sim.grid.solver import GridSolver
+    from warpanim.sim.grid.system import make_grid_fluid
 
     n = 128
     sysm = make_grid_fluid((n, n, n), 1.0 / n, solver=GridSolver(tol=1e-4), boundary={"+y": "open"}, device=device)

@@ -10,8 +10,8 @@ import warp as wp
 from warpanim.errors import SimulationError, ValidationError
 from warpanim.sim.grid.forces import Buoyancy, SmokeSource, SphereObstacle
 from warpanim.sim.grid.model import build_grid
-from warpanim.sim.grid.system import make_grid_fluid
 from warpanim.sim.grid.solver import GridSolver
+from warpanim.sim.grid.system import make_grid_fluid
 
 
 def _random_velocity(rng, shape):
@@ -31,9 +31,7 @@ def test_projection_leaves_divergence_below_the_solver_tolerance(shape, boundary
     rng = np.random.default_rng(len(shape))
     solid = np.zeros((*shape, 1)[:3] if len(shape) == 2 else shape, dtype=np.int32)
     solid[5:9, 4:8] = 1  # an obstacle inside
-    m, s = build_grid(
-        shape, 0.05, boundary=boundary, velocity=_random_velocity(rng, shape), solid=solid, device="cpu"
-    )
+    m, s = build_grid(shape, 0.05, boundary=boundary, velocity=_random_velocity(rng, shape), solid=solid, device="cpu")
     sol = GridSolver(tol=1e-5, pressure_solver=solver)
     sol.bind(m, s)
     sol.enforce_boundaries(m, s)

@@ -14,8 +14,7 @@ from ...errors import ValidationError
 from ...kernels.sim.grid import forces as KF
 from ...kernels.sim.grid import obstacle as KO
 from ...validate import as_float_array, check_scalar
-from ..core import Force, Source, System
-from .solver import GridSolver
+from ..core import Force, Source
 
 
 class Buoyancy(Force):
