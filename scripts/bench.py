@@ -1314,6 +1314,8 @@ def main(argv=None):
         for r in rows[name]:
             peer = "" if r.peer is None else f"  peer {_fmt(r.peer[0])} / {_fmt(r.peer[1])}  ratio {r.ratio:.1f}x"
             print(f"   {r.name:28s} warpanim {_fmt(r.ours[0])} / {_fmt(r.ours[1])}{peer} {r.note}", flush=True)
+        if not dev.is_cpu:  # a long device run keeps what it measured if it is cut short
+            write_results(rows, Path(args.out), f"{dev.alias} ({dev.name})")
     write_results(rows, Path(args.out), f"{dev.alias} ({dev.name})")
     print(f"wrote {args.out}")
     if failed:

@@ -279,6 +279,9 @@ def main():
             f"{args.device} run-to-run: {rerun:.2e}",
             flush=True,
         )
+        if args.out:  # kept if the run is cut short
+            with open(args.out, "w") as fh:
+                json.dump({**report, "pass": bool(ok_all), "partial": True}, fh, indent=2)
     report["pass"] = bool(ok_all)
     if args.out:
         with open(args.out, "w") as fh:
