@@ -123,14 +123,9 @@ class Capes(Scene):
 
     def define(self, cache) -> None:
         n = self.cfg.count
-        self.track = cache.mesh(
-            "/World/Capes", [3] * len(self.mesh.triangles), self.mesh.triangles.reshape(-1), self.mesh.texcoords
-        )
-        self.track.prim.CreateDisplayColorAttr([(0.55, 0.1, 0.5)])
-        self.track.prim.CreateDoubleSidedAttr(True)
+        self.track = cache.mesh("/World/Capes", self.mesh, color=(0.55, 0.1, 0.5), double_sided=True)
         faces = (self.box_faces[None] + 8 * np.arange(n)[:, None, None]).reshape(-1)
-        self.bodies = cache.mesh("/World/Bodies", [4] * (6 * n), faces)
-        self.bodies.prim.CreateDisplayColorAttr([(0.75, 0.7, 0.6)])
+        self.bodies = cache.mesh("/World/Bodies", [4] * (6 * n), faces, color=(0.75, 0.7, 0.6))
         lo = self.center.min(0) - self.cfg.spacing / 2
         hi = self.center.max(0) + self.cfg.spacing / 2
         cache.static_mesh(

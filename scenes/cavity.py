@@ -234,12 +234,8 @@ class Cavity(Scene):
         return self.change
 
     def define(self, cache) -> None:
-        from warpanim.io.usd_volume import VolumeTrack
-
         self.out_dir = Path(cache.path).parent
-        self.volume = VolumeTrack(
-            cache.stage, "/World/Cavity", (self.cfg.n, self.cfg.n, 1), self.dx, fields=("speed", "vorticity")
-        )
+        self.volume = cache.volume("/World/Cavity", (self.cfg.n, self.cfg.n, 1), self.dx, fields=("speed", "vorticity"))
 
     def advance(self, frame: int) -> None:
         if not self.steady:

@@ -113,10 +113,10 @@ class Crowd(Scene):
             self.mesh = cache.mesh("/World/Crowd", [3] * (len(T) * self.n), faces)
             return
         self.track = cache.crowd(
+            "/World/Crowd",
             self.skel,
             self.skin,
             self.n,
-            path="/World/Crowd",
             name="wasp",
             prototype="/_prototypes/Wasp",
             instanced=self.cfg.instanced,

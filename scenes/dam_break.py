@@ -95,9 +95,7 @@ class DamBreak(Scene):
         v = [(lo[0], lo[1], lo[2]), (hi[0], lo[1], lo[2]), (hi[0], lo[1], hi[2]), (lo[0], lo[1], hi[2])]
         cache.static_mesh("/World/Floor", v, [4], [0, 3, 2, 1], color=(0.3, 0.3, 0.33))
         self.points = cache.points("/World/Water")
-        self.surface = cache.dynamic_mesh("/World/WaterSurface") if self.mc else None
-        if self.surface is not None:
-            self.surface.prim.CreateDisplayColorAttr([(0.15, 0.45, 0.85)])
+        self.surface = cache.dynamic_mesh("/World/WaterSurface", color=(0.15, 0.45, 0.85)) if self.mc else None
 
     def advance(self, frame: int) -> None:
         if not self.custom:  # adaptive: the CFL condition on the fastest particle, each frame

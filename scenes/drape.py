@@ -82,11 +82,7 @@ class Drape(Scene):
             wa.check_step(self.system, self.springs, self.frame_dt / self.substeps)
 
     def define(self, cache) -> None:
-        self.track = cache.mesh(
-            "/World/Cloth", [3] * len(self.mesh.triangles), self.mesh.triangles.reshape(-1), self.mesh.texcoords
-        )
-        self.track.prim.CreateDisplayColorAttr([(0.2, 0.45, 0.8)])
-        self.track.prim.CreateDoubleSidedAttr(True)
+        self.track = cache.mesh("/World/Cloth", self.mesh, color=(0.2, 0.45, 0.8), double_sided=True)
         cache.static_mesh(
             "/World/Ball",
             self.ball.vertices * 0.985 + np.array(CENTER) * 0.015,

@@ -71,11 +71,7 @@ class Flag(Scene):
         return self.rest + h * self.pole_offset(t)[None]
 
     def define(self, cache) -> None:
-        self.track = cache.mesh(
-            "/World/Flag", [3] * len(self.mesh.triangles), self.mesh.triangles.reshape(-1), self.mesh.texcoords
-        )
-        self.track.prim.CreateDisplayColorAttr([(0.8, 0.15, 0.12)])
-        self.track.prim.CreateDoubleSidedAttr(True)
+        self.track = cache.mesh("/World/Flag", self.mesh, color=(0.8, 0.15, 0.12), double_sided=True)
         r = 0.025
         box = np.array([[x, y, z] for y in (0, POLE_TOP + 0.05) for x in (POLE_X - r, POLE_X + r) for z in (-r, r)]) - [
             0.0,

@@ -71,7 +71,7 @@ class Floating(Scene):
         self.steps = 0
 
     def define(self, cache) -> None:
-        self.track = cache.bodies(self.bodies.model, "/World/Box", colors=[(0.85, 0.55, 0.1)])
+        self.track = cache.bodies("/World/Box", self.bodies, colors=[(0.85, 0.55, 0.1)])
         self.points = cache.points("/World/Water")
 
     def advance(self, frame: int) -> None:

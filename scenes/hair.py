@@ -68,11 +68,10 @@ class Hair(Scene):
 
     def define(self, cache) -> None:
         S, P = self.system.strands
-        self.track = cache.curves("/World/Hair", [P] * S)
-        self.track.prim.CreateDisplayColorAttr([(0.45, 0.27, 0.12)])
+        self.track = cache.curves("/World/Hair", [P] * S, color=(0.45, 0.27, 0.12))
         ball = trimesh.creation.icosphere(subdivisions=3, radius=R * 0.97)
-        self.head_track = cache.mesh("/World/Head", [3] * len(ball.faces), ball.faces.reshape(-1))
-        self.head_track.prim.CreateDisplayColorAttr([(0.9, 0.72, 0.6)])
+        faces = ball.faces
+        self.head_track = cache.mesh("/World/Head", [3] * len(faces), faces.reshape(-1), color=(0.9, 0.72, 0.6))
         self.ball = ball.vertices
 
     def advance(self, frame: int) -> None:

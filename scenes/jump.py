@@ -68,7 +68,7 @@ class Jump(Scene):
             [0, 3, 2, 1],
             color=(0.32, 0.34, 0.38),
         )
-        self.track = cache.skel(self.skel, self.skin, name="Wasp", baked=True)
+        self.track = cache.skel("/World/Wasp", self.skel, self.skin, baked=True)
         self.state_track = self.track.attribute("warpanim:state", "string")
         self.rig = wa.Rig(self.skel, self.skin)
 

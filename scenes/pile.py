@@ -108,19 +108,15 @@ class Pile(Scene):
         m = self.system.model
         colors = [(0.8, 0.45, 0.2), (0.25, 0.55, 0.8), (0.5, 0.7, 0.3), (0.8, 0.75, 0.3)]
         if self.cfg.writer == "instancer":
-            self.track = cache.body_instancer(m, "/World/Pile", colors=colors)
+            self.track = cache.body_instancer("/World/Pile", self.system, colors=colors)
         else:
-            self.track = cache.bodies(m, "/World/Pile", colors=[colors[i % 3] for i in range(m.body_count)])
+            self.track = cache.bodies("/World/Pile", self.system, colors=[colors[i % 3] for i in range(m.body_count)])
         s = 20.0
         cache.static_mesh(
             "/World/Ground", [(-s, 0, -s), (s, 0, -s), (s, 0, s), (-s, 0, s)], [4], [0, 3, 2, 1], color=(0.3, 0.3, 0.33)
         )
         if self.cfg.cloth:
-            t = self.cloth_mesh.triangles
-            self.cloth_track = cache.mesh(
-                "/World/Cloth", [3] * len(t), t.reshape(-1), self.cloth_mesh.texcoords, color=(0.7, 0.2, 0.25),
-                double_sided=True,
-            )  # fmt: skip
+            self.cloth_track = cache.mesh("/World/Cloth", self.cloth_mesh, color=(0.7, 0.2, 0.25), double_sided=True)
 
     def advance(self, frame: int) -> None:
         self.system.advance(self.frame_dt, self.cfg.substeps)

@@ -97,9 +97,7 @@ class Pour(Scene):
         v = [(lo[0], 0, lo[2]), (hi[0], 0, lo[2]), (hi[0], 0, hi[2]), (lo[0], 0, hi[2])]
         cache.static_mesh("/World/Floor", v, [4], [0, 3, 2, 1], color=(0.3, 0.3, 0.33))
         self.points = cache.points("/World/Water")
-        self.surface = cache.dynamic_mesh("/World/WaterSurface") if self.mc else None
-        if self.surface is not None:
-            self.surface.prim.CreateDisplayColorAttr([(0.15, 0.45, 0.85)])
+        self.surface = cache.dynamic_mesh("/World/WaterSurface", color=(0.15, 0.45, 0.85)) if self.mc else None
 
     @property
     def emitted(self) -> int:

@@ -126,10 +126,10 @@ class Ragdoll(Scene):
             idx.append(quads + 8 * k)
         cache.static_mesh("/World/Stairs", np.concatenate(pts), [4] * (6 * len(self.stairs)),
                           np.concatenate(idx).reshape(-1), color=(0.55, 0.5, 0.45))  # fmt: skip
-        self.track = cache.skel(self.skel, self.skin, name="Wasp", baked=True)
+        self.track = cache.skel("/World/Wasp", self.skel, self.skin, baked=True)
         J = self.skel.num_joints
         self.bodies_track = cache.bodies(
-            self.ragdoll.system.model, "/World/RagdollBodies", bodies=np.arange(J), purpose="guide"
+            "/World/RagdollBodies", self.ragdoll.system, bodies=np.arange(J), purpose="guide"
         )
         self.state_attr = self.track.attribute("warpanim:state")
 

@@ -148,7 +148,7 @@ class Reach(Scene):
             [0, 3, 2, 1],
             color=(0.3, 0.32, 0.36),
         )
-        self.track = cache.crowd(self.skel, self.skin, self.count, path="/World/Crowd", name="arm")
+        self.track = cache.crowd("/World/Crowd", self.skel, self.skin, self.count, name="arm")
         self.target_track = cache.points("/World/Targets")
         k = self.cfg.arms_per_solver
         self.error_tracks = [cache.attribute(p, "warpanim:ikError", "float") for p in self.track.paths]

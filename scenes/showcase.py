@@ -148,15 +148,7 @@ class Showcase(Scene):
         if self.wasp is not None:
             self.wasp_track = WalkerTrack(cache, self.wasp, self.wasp_skin, "Wasp", color=(0.35, 0.3, 0.25))
         if self.cape is not None:
-            m = self.cape_mesh
-            self.cape_track = cache.mesh(
-                "/World/Cape",
-                [3] * len(m.triangles),
-                m.triangles.reshape(-1),
-                m.texcoords,
-                color=(0.78, 0.08, 0.12),
-                double_sided=True,
-            )
+            self.cape_track = cache.mesh("/World/Cape", self.cape_mesh, color=(0.78, 0.08, 0.12), double_sided=True)
         if self.fountain is not None:
             self.fountain_track = cache.points("/World/Fountain")
         tracks = [self.track] + ([self.wasp_track] if self.wasp is not None else [])

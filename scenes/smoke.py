@@ -95,12 +95,8 @@ class Smoke(Scene):
             self.flag_mesh = mesh
 
     def define(self, cache) -> None:
-        from warpanim.io.usd_volume import VolumeTrack
-
         m = self.system.model
-        self.volume = VolumeTrack(
-            cache.stage, "/World/Smoke", m.shape, m.dx, m.origin, fields=("density", "temperature")
-        )
+        self.volume = cache.volume("/World/Smoke", m.shape, m.dx, m.origin, fields=("density", "temperature"))
         ball = trimesh.creation.icosphere(subdivisions=3, radius=self.sphere[1])
         pts = ball.vertices + self.sphere[0]
         cache.static_mesh(
@@ -109,15 +105,7 @@ class Smoke(Scene):
         self.surface = cache.dynamic_mesh("/World/SmokeSurface")
         self.points = cache.points("/World/SmokePoints")
         if self.cloth is not None:
-            tri = self.flag_mesh.triangles
-            self.flag = cache.mesh(
-                "/World/Flag",
-                [3] * len(tri),
-                tri.reshape(-1),
-                self.flag_mesh.texcoords,
-                color=(0.8, 0.15, 0.12),
-                double_sided=True,
-            )
+            self.flag = cache.mesh("/World/Flag", self.flag_mesh, color=(0.8, 0.15, 0.12), double_sided=True)
 
     def advance(self, frame: int) -> None:
         self.system.advance(self.frame_dt, self.cfg.substeps)

@@ -65,12 +65,8 @@ class Smoke2D(Scene):
         self.system.add_force(Buoyancy(alpha=cfg.weight, beta=cfg.buoyancy))
 
     def define(self, cache) -> None:
-        from warpanim.io.usd_volume import VolumeTrack
-
         m = self.system.model
-        self.volume = VolumeTrack(
-            cache.stage, "/World/Smoke", m.shape, m.dx, m.origin, fields=("density", "temperature")
-        )
+        self.volume = cache.volume("/World/Smoke", m.shape, m.dx, m.origin, fields=("density", "temperature"))
 
     def advance(self, frame: int) -> None:
         self.system.advance(self.frame_dt, self.cfg.substeps)

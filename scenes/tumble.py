@@ -51,7 +51,7 @@ class Tumble(Scene):
         self.system = b.build(solver=RigidBodySolver(cfg.variant), device=cfg.device)
 
     def define(self, cache) -> None:
-        self.track = cache.bodies(self.system.model, "/World/Tumble", colors=[(0.85, 0.55, 0.1)])
+        self.track = cache.bodies("/World/Tumble", self.system, colors=[(0.85, 0.55, 0.1)])
 
     def advance(self, frame: int) -> None:
         self.system.advance(self.frame_dt, self.cfg.substeps)

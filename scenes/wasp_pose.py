@@ -58,12 +58,12 @@ class WaspPose(Scene):
             color=(0.3, 0.32, 0.36),
         )
         self.wasp_track = cache.skel(
-            self.wasp, self.wasp_skin, name="Wasp", baked=True, xform=_place(0.0, -0.8, 0.0, math.radians(200), 1.0)
+            "/World/Wasp", self.wasp, self.wasp_skin, baked=True, xform=_place(0.0, -0.8, 0.0, math.radians(200), 1.0)
         )
         self.head_track = cache.skel(
+            "/World/Head",
             self.head,
             self.head_skin,
-            name="Head",
             baked=True,
             xform=_place(self.cfg.head_offset, 0.0, -0.5, math.radians(-70), 0.28),
         )

@@ -122,17 +122,9 @@ class WaspWalk(Scene):
             color=(0.2, 0.21, 0.24),
         )
         # turned to walk along +x, across the default camera's view
-        self.track = cache.skel(self.skel, self.skin, name="Wasp", baked=True, xform=self.placement)
+        self.track = cache.skel("/World/Wasp", self.skel, self.skin, baked=True, xform=self.placement)
         if self.cape is not None:
-            m = self.cape_mesh
-            self.cape_track = cache.mesh(
-                "/World/Cape",
-                [3] * len(m.triangles),
-                m.triangles.reshape(-1),
-                m.texcoords,
-                color=(0.75, 0.1, 0.15),
-                double_sided=True,
-            )
+            self.cape_track = cache.mesh("/World/Cape", self.cape_mesh, color=(0.75, 0.1, 0.15), double_sided=True)
         if self.fountain is not None:
             self.fountain_track = cache.points("/World/Fountain")
             self._fountain_offset = np.array([0.4, y, -1.4])

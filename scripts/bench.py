@@ -985,9 +985,7 @@ def pcisph_cost(device):
         elif solver == "dfsph":
             f = s.set_solver(DFSPHFluid(h, d, dt_df, max_speed=4.0, boundary=wall, boundary_spacing=d / 2))
         else:
-            f = s.set_solver(
-                wa.SPHFluid(h, 1000.0, max_speed=4.0, spacing=d, boundary=wall, boundary_spacing=d / 2)
-            )
+            f = s.set_solver(wa.SPHFluid(h, 1000.0, max_speed=4.0, spacing=d, boundary=wall, boundary_spacing=d / 2))
         s.add_constraint(wa.Box((0, 0, 0), (1.6, 2.0, 0.6), friction=0.0))
         return s, f
 

@@ -70,3 +70,26 @@ def test_override_types_follow_the_config_fields():
     with pytest.raises(ConfigError, match="--set frames=1.5: expected int"):
         apply_overrides(mod.Config(), ["frames=1.5"])
     assert scene_names() == sorted(scene_names())
+
+
+def test_scenes_write_usd_only_through_warpanim_io():
+    """No scene imports pxr or touches a USD prim or stage itself: colours, double-sided
+    sheets and volumes are options of the UsdCache writers."""
+    import ast
+    from pathlib import Path
+
+    folder = Path(__file__).resolve().parents[1] / "scenes"
+    files = sorted(folder.glob("*.py"))
+    assert len(files) > 20
+    found = []
+    for f in files:
+        for node in ast.walk(ast.parse(f.read_text(), str(f))):
+            if isinstance(node, ast.Import):
+                found += [
+                    f"{f.name}:{node.lineno} import {a.name}" for a in node.names if a.name.split(".")[0] == "pxr"
+                ]
+            elif isinstance(node, ast.ImportFrom) and (node.module or "").split(".")[0] == "pxr":
+                found.append(f"{f.name}:{node.lineno} from {node.module} import")
+            elif isinstance(node, ast.Attribute) and node.attr in ("prim", "stage"):
+                found.append(f"{f.name}:{node.lineno} .{node.attr}")
+    assert not found, "scenes reach past warpanim.io: " + ", ".join(found)

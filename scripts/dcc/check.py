@@ -149,7 +149,7 @@ def _body_instancer(path: Path) -> Path:
     s = b.build(device="cpu")
     s.add_force(BodyGravity())
     with UsdCache(path, fps=24) as cache:
-        track = cache.body_instancer(s.model)
+        track = cache.body_instancer("/World/Bodies", s)
         for f in range(24):
             if f:
                 s.advance(1 / 24, 4)

@@ -23,7 +23,7 @@ from ..kernels.sim.rigid import shapes as S
 from .usd_math import extent_value
 from .usd_tracks import check_finite
 
-__all__ = ["BodiesTrack", "BodyInstancerTrack", "shape_geometry"]
+__all__ = ["BodiesTrack", "BodyInstancerTrack", "rigid_model", "shape_geometry"]
 
 
 def shape_geometry(model, body: int, segments: int = 24) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -51,6 +51,15 @@ def shape_geometry(model, body: int, segments: int = 24) -> tuple[np.ndarray, np
     if kind != S.SPHERE:  # trimesh's axis is z; ours is +y
         m.apply_transform(trimesh.transformations.rotation_matrix(-np.pi / 2, [1, 0, 0]))
     return np.asarray(m.vertices, float), np.full(len(m.faces), 3), np.asarray(m.faces).reshape(-1)
+
+
+def rigid_model(bodies):
+    """The :class:`~warpanim.sim.rigid.bodies.RigidBodyModel` of ``bodies``: a
+    ``RigidBodySystem`` (its ``model``) or the model itself."""
+    model = getattr(bodies, "model", bodies)
+    if not hasattr(model, "body_count"):
+        raise ValidationError(f"bodies: expected a RigidBodySystem or a RigidBodyModel, got {type(bodies).__name__}")
+    return model
 
 
 def _define_shape(stage, path: str, model, body: int, color) -> UsdGeom.Mesh:
@@ -95,12 +104,14 @@ class BodiesTrack:
     ``bodies`` selects which bodies (default all); ``colors`` one RGB per selected body.
     ``path=None`` puts the body Xforms straight under ``/World``. ``purpose`` (e.g.
     ``"guide"`` for physics proxies of a skinned character) is set on the ``path`` Xform.
+    ``model`` is a ``RigidBodySystem`` or its ``RigidBodyModel``.
     """
 
     def __init__(
         self, stage: Usd.Stage, model, path: str | None = "/World/Bodies", bodies=None, colors=None, purpose=None
     ):
         self.stage = stage
+        model = rigid_model(model)
         ids = np.arange(model.body_count) if bodies is None else np.asarray(bodies, dtype=int).reshape(-1)
         if ids.size and (ids.min() < 0 or ids.max() >= model.body_count):
             raise ValidationError(f"bodies: index out of range [0, {model.body_count})")
@@ -141,9 +152,11 @@ class BodiesTrack:
 class BodyInstancerTrack:
     """Many bodies as one ``UsdGeomPointInstancer`` at ``path``: one prototype ``Mesh``
     per distinct shape (type and size), ``protoIndices`` fixed, ``positions`` (the
-    centres of mass) and ``orientations`` (quath) time-sampled."""
+    centres of mass) and ``orientations`` (quath) time-sampled. ``model`` is a
+    ``RigidBodySystem`` or its ``RigidBodyModel``."""
 
     def __init__(self, stage: Usd.Stage, model, path: str = "/World/Bodies", colors=None):
+        model = rigid_model(model)
         self.path = path
         self.n = model.body_count
         inst = self.prim = UsdGeom.PointInstancer.Define(stage, path)

@@ -25,12 +25,14 @@ with a :class:`StaleFileWarning` naming each.
 from __future__ import annotations
 
 import contextlib
+import functools
 import math
 import warnings
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-from pxr import Gf, Tf, Usd, UsdGeom, Vt
+from pxr import Gf, Sdf, Tf, Usd, UsdGeom, Vt
 
 from ..errors import Interrupted, ValidationError
 from .atomic import (
@@ -45,6 +47,10 @@ from .atomic import (
 from .usd_math import extent_value
 from .usd_skel_tracks import CrowdTrack, SkelTrack
 from .usd_tracks import AttributeTrack, CurvesTrack, DynamicMeshTrack, MeshTrack, PointsTrack
+from .usd_volume import VolumeTrack
+
+if TYPE_CHECKING:
+    from .usd_bodies import BodiesTrack, BodyInstancerTrack
 
 __all__ = [
     "AttributeTrack",
@@ -70,6 +76,52 @@ def _tf_message(exc: Exception) -> str:
 
     found = re.findall(r" : '(.*?)'\s*$", str(exc), flags=re.M)
     return found[-1] if found else " ".join(str(exc).split())[:300]
+
+
+def _old_form(convert, old_keys=()):
+    """Let a writer also take its pre-0.x argument order (the thing first, the path after)
+    for one release: a first argument that is not a path (or an ``old_keys`` keyword) is
+    the old form, which ``convert`` maps to the new one, with a DeprecationWarning naming it."""
+
+    def wrap(new):
+        @functools.wraps(new)
+        def writer(self, *args, **kwargs):
+            first = args[0] if args else None
+            if (first is not None and not isinstance(first, (str, Sdf.Path))) or any(k in kwargs for k in old_keys):
+                args, kwargs, hint = convert(*args, **kwargs)
+                warnings.warn(
+                    f"UsdCache.{new.__name__}() with the {hint[0]} first is deprecated and goes in the next "
+                    f"release; write {hint[1]} (the prim path first)",
+                    DeprecationWarning,
+                    stacklevel=2,
+                )
+            return new(self, *args, **kwargs)
+
+        return writer
+
+    return wrap
+
+
+def _skel_old(skeleton, skin=None, name: str = "Character", baked: bool = False, xform=None, **kw):
+    path = f"/World/{name}"
+    return (
+        (path, skeleton, skin),
+        dict(baked=baked, xform=xform, **kw),
+        ("skeleton", f"cache.skel({path!r}, skeleton, skin, ...)"),
+    )
+
+
+def _crowd_old(skeleton, skin=None, count: int = 1, path: str = "/World/Crowd", **kw):
+    return (path, skeleton, skin, count), kw, ("skeleton", f"cache.crowd({path!r}, skeleton, skin, count, ...)")
+
+
+def _bodies_old(model, path="/World/Bodies", bodies=None, colors=None, purpose=None):
+    kw = dict(bodies=bodies, colors=colors, purpose=purpose)
+    return (path, model), kw, ("model", f"cache.bodies({path!r}, system)")
+
+
+def _body_instancer_old(model, path: str = "/World/Bodies", colors=None):
+    return (path, model), dict(colors=colors), ("model", f"cache.body_instancer({path!r}, system)")
 
 
 class UsdCache:
@@ -122,39 +174,75 @@ class UsdCache:
         self._signals = None
 
     # -- prims -----------------------------------------------------------------
-    def points(self, path: str) -> PointsTrack:
+    # Every writer takes the prim path first and the thing to write second; the
+    # options that USD shows (``color``: one RGB in 0..1 as a constant
+    # ``displayColor``; ``double_sided`` for thin sheets) are keywords of the
+    # writer, so scenes never reach for the prim.
+    def points(self, path: str, *, color=None) -> PointsTrack:
         """Define a ``UsdGeomPoints`` prim at ``path`` and return its writer."""
-        return PointsTrack(self.stage, path)
+        return PointsTrack(self.stage, path, color=color)
 
     def mesh(
-        self, path: str, face_counts, face_indices, texcoords=None, color=None, double_sided: bool = False
+        self, path: str, face_counts, face_indices=None, texcoords=None, color=None, double_sided: bool = False
     ) -> MeshTrack:
-        """Define a deforming ``UsdGeomMesh`` at ``path`` and return its writer."""
+        """Define a deforming ``UsdGeomMesh`` at ``path`` and return its writer.
+
+        ``face_counts, face_indices`` give the topology; a triangle mesh of the
+        package (a cloth's :class:`~warpanim.sim.cloth.cloth.ClothMesh`, anything with
+        ``triangles [F, 3]`` and ``texcoords``) may be passed instead, alone.
+        """
+        if face_indices is None and hasattr(face_counts, "triangles"):
+            tri = np.asarray(face_counts.triangles).reshape(-1, 3)
+            if texcoords is None:
+                texcoords = getattr(face_counts, "texcoords", None)
+            face_counts, face_indices = [3] * len(tri), tri.reshape(-1)
+        if face_indices is None:
+            raise ValidationError(f"{path}: mesh needs face_counts and face_indices (or a mesh with triangles)")
         return MeshTrack(self.stage, path, face_counts, face_indices, texcoords, color=color, double_sided=double_sided)
 
-    def dynamic_mesh(self, path: str) -> DynamicMeshTrack:
+    def dynamic_mesh(self, path: str, *, color=None, double_sided: bool = False) -> DynamicMeshTrack:
         """Define a ``UsdGeomMesh`` whose topology is time-sampled (changes every frame)."""
-        return DynamicMeshTrack(self.stage, path)
+        return DynamicMeshTrack(self.stage, path, color=color, double_sided=double_sided)
 
-    def curves(self, path: str, counts) -> CurvesTrack:
+    def curves(self, path: str, counts, *, color=None) -> CurvesTrack:
         """Define a ``UsdGeomBasisCurves`` (hair) with ``counts`` vertices per curve."""
-        return CurvesTrack(self.stage, path, counts)
+        return CurvesTrack(self.stage, path, counts, color=color)
 
-    def skel(self, skeleton, skin=None, name: str = "Character", baked: bool = False, xform=None) -> SkelTrack:
-        """Define a UsdSkel character ``/World/<name>`` (see :class:`~warpanim.io.usd_skel_tracks.SkelTrack`)."""
-        return SkelTrack(self.stage, skeleton, skin, name=name, baked=baked, out_path=self.path, xform=xform)
+    def volume(self, path: str, shape, spacing: float, origin=(0.0, 0.0, 0.0), fields=("density",)) -> VolumeTrack:
+        """Define a ``UsdVol.Volume`` of dense grids ``shape`` cells of ``spacing`` m from
+        ``origin`` (see :class:`~warpanim.io.usd_volume.VolumeTrack`)."""
+        return VolumeTrack(self.stage, path, shape, spacing, origin, fields=fields)
 
+    @_old_form(_skel_old, old_keys=("name",))
+    def skel(self, path: str, skeleton, skin=None, *, baked: bool = False, xform=None, color=None) -> SkelTrack:
+        """Define a UsdSkel character rooted at ``path`` (``/World/Wasp``; see
+        :class:`~warpanim.io.usd_skel_tracks.SkelTrack`).
+
+        ``skeleton`` is a :class:`~warpanim.rig.skeleton.Skeleton` (with ``skin``) or a
+        :class:`~warpanim.rig.rig.Rig`; ``baked`` adds ``<path>Baked``, a plain mesh of
+        the skinned points; ``xform`` (4x4, column vectors) places the character;
+        ``color`` is the displayColor of the skinned (and baked) mesh.
+        """
+        if skin is None and hasattr(skeleton, "skeleton"):  # a Rig
+            skeleton, skin = skeleton.skeleton, skeleton.skin
+        return SkelTrack(
+            self.stage, skeleton, skin, baked=baked, out_path=self.path, xform=xform, root_path=path, color=color
+        )
+
+    @_old_form(_crowd_old)
     def crowd(
         self,
+        path: str,
         skeleton,
         skin=None,
         count: int = 1,
-        path: str = "/World/Crowd",
+        *,
         name: str = "character",
         prototype: str = "/_prototypes/Character",
         instanced: bool = False,
     ) -> CrowdTrack:
-        """Define ``count`` UsdSkel characters sharing one prototype (see :class:`~warpanim.io.usd_skel_tracks.CrowdTrack`)."""
+        """Define ``count`` UsdSkel characters ``<path>/<name>_NNNN`` sharing one prototype
+        (see :class:`~warpanim.io.usd_skel_tracks.CrowdTrack`)."""
         return CrowdTrack(
             self.stage,
             skeleton,
@@ -167,17 +255,22 @@ class UsdCache:
             out_path=self.path,
         )
 
-    def bodies(self, model, path: str | None = "/World/Bodies", bodies=None, colors=None, purpose=None):
-        """One ``Xform`` per rigid body (see :class:`~warpanim.io.usd_bodies.BodiesTrack`)."""
+    @_old_form(_bodies_old, old_keys=("model",))
+    def bodies(self, path: str | None, system, *, bodies=None, colors=None, purpose=None) -> BodiesTrack:
+        """One ``Xform`` per rigid body under ``path`` (``None``: straight under ``/World``);
+        ``system`` is a :class:`~warpanim.sim.rigid.bodies.RigidBodySystem` or its model
+        (see :class:`~warpanim.io.usd_bodies.BodiesTrack`)."""
         from .usd_bodies import BodiesTrack
 
-        return BodiesTrack(self.stage, model, path, bodies=bodies, colors=colors, purpose=purpose)
+        return BodiesTrack(self.stage, system, path, bodies=bodies, colors=colors, purpose=purpose)
 
-    def body_instancer(self, model, path: str = "/World/Bodies", colors=None):
-        """Rigid bodies as one ``PointInstancer`` (see :class:`~warpanim.io.usd_bodies.BodyInstancerTrack`)."""
+    @_old_form(_body_instancer_old, old_keys=("model",))
+    def body_instancer(self, path: str, system, *, colors=None) -> BodyInstancerTrack:
+        """Rigid bodies (a ``RigidBodySystem`` or its model) as one ``PointInstancer`` at ``path``
+        (see :class:`~warpanim.io.usd_bodies.BodyInstancerTrack`)."""
         from .usd_bodies import BodyInstancerTrack
 
-        return BodyInstancerTrack(self.stage, model, path, colors=colors)
+        return BodyInstancerTrack(self.stage, system, path, colors=colors)
 
     def attribute(self, prim_path: str, name: str, type_name: str = "string") -> AttributeTrack:
         """A time-sampled custom attribute on the prim at ``prim_path`` (defined if absent)."""

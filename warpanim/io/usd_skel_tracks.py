@@ -44,7 +44,7 @@ from ..rig.rig import Rig
 from ..rig.skeleton import unique_names
 from .staging import FloatRows, HostBlock, JointSamples, Vec3Rows
 from .usd_math import extent_value, joint_paths, to_usd_matrices, to_usd_matrix
-from .usd_tracks import AttributeTrack, MeshTrack, check_finite
+from .usd_tracks import AttributeTrack, MeshTrack, check_finite, set_look
 
 
 def dof_meta(skeleton) -> str:
@@ -84,8 +84,9 @@ class SkelTrack:
     Defines ``root_path`` (default ``/World/<name>``: SkelRoot, Skeleton, Anim
     and, with a skin, the bound Mesh and its BlendShapes), placed by the 4x4
     ``xform`` (column vectors) if given. With ``baked`` it also keeps
-    ``/World/<name>Baked``, a plain Mesh with time-sampled skinned points and
-    normals (tagged ``customData["warpanim:bakedFrom"]``). ``out_path`` is
+    ``<root_path>Baked``, a plain Mesh with time-sampled skinned points and
+    normals (tagged ``customData["warpanim:bakedFrom"]``); ``color`` is the
+    ``displayColor`` of the skinned mesh and of the baked copy. ``out_path`` is
     the file being written (a skin's texture is copied beside it).
 
     Per frame, :meth:`write_rig` / :meth:`write_pose` take device arrays and
@@ -104,6 +105,7 @@ class SkelTrack:
         out_path=None,
         xform=None,
         root_path: str | None = None,
+        color=None,
     ):
         if skin is not None and skin.skeleton is not skeleton:
             raise ValidationError("SkelTrack: the skin is bound to a different skeleton")
@@ -136,11 +138,12 @@ class SkelTrack:
         binding.CreateAnimationSourceRel().SetTargets([self.anim.GetPath()])
         self.baked = None
         if skin is not None:
-            _write_mesh(stage, f"{root_path}/Mesh", skin, self.anim, out_path)
+            mesh = _write_mesh(stage, f"{root_path}/Mesh", skin, self.anim, out_path)
+            set_look(mesh, color)
             if baked:
-                self.baked = MeshTrack(
-                    stage, f"/World/{name}Baked", [3] * len(skin.triangles), skin.triangles.reshape(-1), skin.texcoords
-                )
+                tri = skin.triangles
+                self.baked = MeshTrack(stage, f"{root_path}Baked", [3] * len(tri), tri.reshape(-1), skin.texcoords)
+                set_look(self.baked.prim, color)
                 self.baked.prim.GetPrim().SetCustomDataByKey("warpanim:bakedFrom", f"{root_path}/Mesh")
                 if xform is not None:
                     self.baked.prim.AddTransformOp().Set(to_usd_matrix(xform))
@@ -351,6 +354,7 @@ def _write_mesh(stage, mesh_path, skin, anim, out_path):
         b.CreateBlendShapeTargetsRel().SetTargets([s.GetPath() for s in names])
         anim.CreateBlendShapesAttr(tokens)
         anim.CreateBlendShapeWeightsAttr()
+    return mesh
 
 
 def _safe(name, k):

@@ -37,16 +37,29 @@ def finite_extent(name: str, prim: str, frame: int, p: np.ndarray):
     return lo, hi
 
 
+def set_look(gprim, color=None, double_sided: bool = False) -> None:
+    """A constant ``displayColor`` (one RGB, 0..1) and, for thin sheets, ``doubleSided`` on ``gprim``."""
+    if color is not None:
+        rgb = np.asarray(color, dtype=np.float64).reshape(-1)
+        if rgb.shape != (3,) or not np.all(np.isfinite(rgb)):
+            raise ValidationError(f"{gprim.GetPath()}: color must be three finite numbers (RGB), got {color!r}")
+        gprim.CreateDisplayColorAttr(Vt.Vec3fArray([Gf.Vec3f(*map(float, rgb))]))
+    if double_sided:
+        gprim.CreateDoubleSidedAttr(True)
+
+
 def _vec3(a) -> np.ndarray:
     return np.ascontiguousarray(a, dtype=np.float32).reshape(-1, 3)
 
 
 class PointsTrack:
-    """A ``UsdGeomPoints`` prim with time-sampled points, velocities, widths and ids."""
+    """A ``UsdGeomPoints`` prim with time-sampled points, velocities, widths and ids
+    (``color``: a constant ``displayColor``)."""
 
-    def __init__(self, stage: Usd.Stage, path: str):
+    def __init__(self, stage: Usd.Stage, path: str, color=None):
         self.path = path
         self.prim = UsdGeom.Points.Define(stage, path)
+        set_look(self.prim, color)
 
     def write(self, frame: int, positions, velocities=None, widths=None, ids=None) -> None:
         """Write one frame. positions/velocities ``[K, 3]`` (m, m/s), widths ``[K]`` (m, diameter)."""
@@ -97,10 +110,7 @@ class MeshTrack:
                 "st", Sdf.ValueTypeNames.TexCoord2fArray, UsdGeom.Tokens.vertex
             )
             st.Set(Vt.Vec2fArray.FromNumpy(np.asarray(texcoords, dtype=np.float32)))
-        if color is not None:
-            self.prim.CreateDisplayColorAttr(Vt.Vec3fArray([Gf.Vec3f(*map(float, color))]))
-        if double_sided:
-            self.prim.CreateDoubleSidedAttr(True)
+        set_look(self.prim, color, double_sided)
         self._block: HostBlock | None = None
 
     def write(self, frame: int, points, normals=None) -> None:
@@ -134,13 +144,15 @@ class MeshTrack:
 
 class DynamicMeshTrack:
     """A ``UsdGeomMesh`` whose topology changes every frame (marching-cubes surfaces):
-    face counts and indices are time-sampled with the points and normals."""
+    face counts and indices are time-sampled with the points and normals (``color``,
+    ``double_sided`` as for :class:`MeshTrack`)."""
 
-    def __init__(self, stage: Usd.Stage, path: str):
+    def __init__(self, stage: Usd.Stage, path: str, color=None, double_sided: bool = False):
         self.path = path
         self.prim = UsdGeom.Mesh.Define(stage, path)
         self.prim.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
         self.prim.SetNormalsInterpolation(UsdGeom.Tokens.vertex)
+        set_look(self.prim, color, double_sided)
 
     def write(self, frame: int, points, triangles, normals=None) -> None:
         p = _vec3(points)
@@ -160,14 +172,16 @@ class DynamicMeshTrack:
 
 
 class CurvesTrack:
-    """A ``UsdGeomBasisCurves`` (linear) with fixed vertex counts and time-sampled points and widths."""
+    """A ``UsdGeomBasisCurves`` (linear) with fixed vertex counts and time-sampled points and widths
+    (``color``: a constant ``displayColor``)."""
 
-    def __init__(self, stage: Usd.Stage, path: str, counts):
+    def __init__(self, stage: Usd.Stage, path: str, counts, color=None):
         self.path = path
         self.prim = UsdGeom.BasisCurves.Define(stage, path)
         self.prim.CreateTypeAttr(UsdGeom.Tokens.linear)
         self.prim.CreateCurveVertexCountsAttr(Vt.IntArray.FromNumpy(np.asarray(counts, dtype=np.int32)))
         self.prim.SetWidthsInterpolation(UsdGeom.Tokens.vertex)
+        set_look(self.prim, color)
 
     def write(self, frame: int, points, widths=None) -> None:
         p = _vec3(points)

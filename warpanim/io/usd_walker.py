@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
-from pxr import Gf, UsdGeom, Vt
+from pxr import Vt
 
 from ..rig.rig import Rig
 
@@ -15,15 +15,9 @@ class WalkerTrack:
     def __init__(self, cache, walker, skin, name: str, color=None, instance: int = 0):
         self.walker, self.instance = walker, instance
         self.rig = Rig(walker.skeleton, skin)
-        self.track = cache.skel(walker.skeleton, skin, name=name, baked=True)
+        self.track = cache.skel(f"/World/{name}", walker.skeleton, skin, baked=True, color=color)
         self.name = name
         self.gait_attr = cache.attribute(f"/World/{name}", "warpanim:gait")
-        if color is not None:
-            col = Vt.Vec3fArray([Gf.Vec3f(*map(float, color))])
-            self.track.baked.prim.CreateDisplayColorAttr(col)
-            mesh = cache.stage.GetPrimAtPath(f"/World/{name}/Mesh")
-            if mesh:
-                UsdGeom.Mesh(mesh).CreateDisplayColorAttr(col)
 
     @property
     def baked_path(self) -> str:

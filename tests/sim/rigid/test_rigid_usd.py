@@ -42,7 +42,7 @@ def test_body_xforms_carry_the_simulated_pose(tmp_path):
     s = _mixed()
     out = tmp_path / "bodies.usda"
     with UsdCache(out, fps=30) as cache:
-        track = cache.bodies(s.model)
+        track = cache.bodies("/World/Bodies", s)
         poses = []
         for f in range(4):
             if f:
@@ -65,7 +65,7 @@ def test_point_instancer_positions_and_orientations(tmp_path):
     s = _mixed()
     out = tmp_path / "inst.usdc"
     with UsdCache(out, fps=30) as cache:
-        track = cache.body_instancer(s.model)
+        track = cache.body_instancer("/World/Bodies", s)
         for f in range(3):
             if f:
                 s.advance(1 / 30, 4)
@@ -96,7 +96,7 @@ def test_non_finite_pose_is_refused_and_no_file_is_left(tmp_path):
     out = tmp_path / "bad.usdc"
     with pytest.raises(SimulationError, match=r"body_x\[2\] is not finite"):
         with UsdCache(out) as cache:
-            track = cache.bodies(s.model)
+            track = cache.bodies("/World/Bodies", s)
             x = s.positions()
             x[2, 1] = np.nan
             track.write(0, x, s.orientations())
