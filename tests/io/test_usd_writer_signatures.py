@@ -303,3 +303,27 @@ def test_volume_writer_takes_the_path_first(tmp_path):
         cache.end_frame(0)
     got = read_volume(Usd.Stage.Open(str(tmp_path / "v.usda")), "/World/Smoke", 0)
     assert got["dims"] == (2, 3, 4) and got["spacing"] == 0.5 and np.array_equal(got["fields"]["density"], d)
+
+
+def test_old_keyword_forms_warn_too(tmp_path):
+    skel, skin = _rig()
+    s = _bodies()
+    with UsdCache(tmp_path / "k.usda") as cache:
+        with pytest.warns(DeprecationWarning, match=r"cache\.skel\('/World/K'"):
+            tr = cache.skel(skeleton=skel, skin=skin, name="K")
+        with pytest.warns(DeprecationWarning, match=r"cache\.bodies\('/World/Bodies', system\)"):
+            bodies = cache.bodies(model=s.model)
+        tr.write(0, _dofs(skel, 0))
+        bodies.write(0, s.positions(), s.orientations())
+        cache.end_frame(0)
+    stage = Usd.Stage.Open(str(tmp_path / "k.usda"))
+    assert stage.GetPrimAtPath("/World/K/Skeleton") and stage.GetPrimAtPath("/World/Bodies/box")
+
+
+def test_new_keyword_form_is_silent(tmp_path):
+    s = _bodies()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with UsdCache(tmp_path / "k.usda") as cache:
+            cache.bodies(path="/World/B", system=s).write(0, s.positions(), s.orientations())
+            cache.end_frame(0)

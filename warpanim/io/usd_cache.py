@@ -79,7 +79,7 @@ def _tf_message(exc: Exception) -> str:
 
 
 def _old_form(convert, old_keys=()):
-    """Let a writer also take its pre-0.x argument order (the thing first, the path after)
+    """Let a writer also take its 0.1.0 argument order (the thing first, the path after)
     for one release: a first argument that is not a path (or an ``old_keys`` keyword) is
     the old form, which ``convert`` maps to the new one, with a DeprecationWarning naming it."""
 

@@ -14,7 +14,7 @@ import warp as wp
 
 from ...device import resolve_device
 from ...validate import as_float_array, check_positive, check_scalar, check_shape
-from ..core import Model, Solver, State, System, as_bool_array
+from ..core import Model, Solver, State, System, as_bool_array, host_copy
 from .integrators import make_integrator
 
 
@@ -144,16 +144,22 @@ class ParticleSystem(System):
     def strands(self):
         return self.model.strands
 
-    # -- host views ------------------------------------------------------------
+    # -- host copies -----------------------------------------------------------
+    # Every system's positions()/velocities() are host copies in the stored dtype: the
+    # array a caller holds does not change when the system steps (the live CPU view is
+    # ``system.state.x.numpy()``). Dead slots are included; mask with alive_mask().
     def positions(self) -> np.ndarray:
-        return self.state.x.numpy()
+        """Every slot's position, ``[N, 3]`` float32 (m, world frame): a copy."""
+        return host_copy(self.state.x)
 
     def velocities(self) -> np.ndarray:
-        return self.state.v.numpy()
+        """Every slot's velocity, ``[N, 3]`` float32 (m/s, world frame): a copy."""
+        return host_copy(self.state.v)
 
     def alive_mask(self) -> np.ndarray:
+        """Which slots hold a live particle, ``[N]`` bool: a copy."""
         return self.state.alive.numpy().astype(bool)
 
     def ids(self) -> np.ndarray:
-        """Each slot's particle id (int64; -1 where no particle was ever born)."""
-        return self.state.ids.numpy()
+        """Each slot's particle id, ``[N]`` int64 (-1 where no particle was ever born): a copy."""
+        return host_copy(self.state.ids)

@@ -62,7 +62,7 @@ from ...kernels.sim.rigid import bodies as K
 from ...kernels.sim.rigid import shapes as S
 from ...rotations import matrix_to_quat, quat_multiply, quat_to_matrix  # noqa: F401  (public here too)
 from ...validate import as_float_array, check_scalar
-from ..core import Component, Model, Solver, State, System
+from ..core import Component, Model, Solver, State, System, host_copy
 from . import mass as M
 
 __all__ = [
@@ -476,14 +476,29 @@ class RigidBodySystem(System):
     def count(self) -> int:
         return self.model.body_count
 
-    # -- host views (float64) ----------------------------------------------------
+    # -- host copies -------------------------------------------------------------
+    # As for particles: positions()/velocities()/orientations() are host copies in the
+    # stored dtype (float32) that later steps leave alone; what is derived from them
+    # (rotations, energies) is computed in float64.
     def positions(self) -> np.ndarray:
-        return self.state.body_x.numpy().astype(np.float64)
+        """Each body's centre of mass, ``[N, 3]`` float32 (m, world frame): a copy."""
+        return host_copy(self.state.body_x)
+
+    def velocities(self) -> np.ndarray:
+        """Each body's centre-of-mass velocity, ``[N, 3]`` float32 (m/s, world frame): a copy."""
+        return host_copy(self.state.body_v)
+
+    def angular_velocities(self) -> np.ndarray:
+        """Each body's angular velocity, ``[N, 3]`` float32 (rad/s, world frame): a copy."""
+        return host_copy(self.state.body_w)
 
     def orientations(self) -> np.ndarray:
-        return self.state.body_q.numpy().astype(np.float64)
+        """Each body's orientation (body to world, principal axes), ``[N, 4]`` float32
+        quaternions ``(i, j, k, real)``: a copy."""
+        return host_copy(self.state.body_q)
 
     def rotations(self) -> np.ndarray:
+        """Each body's rotation matrix, ``[N, 3, 3]`` float64 (column vectors)."""
         return quat_to_matrix(self.orientations())
 
     def angular_velocity_body(self) -> np.ndarray:
