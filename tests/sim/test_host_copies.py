@@ -8,6 +8,7 @@ import pytest
 
 import warpanim as wa
 from warpanim.sim.cloth.cloth import ClothMesh, make_cloth
+from warpanim.sim.cloth.hair import make_hair
 from warpanim.sim.particles.system import ParticleSystem
 from warpanim.sim.rigid.bodies import RigidBodyBuilder
 from warpanim.sim.rigid.forces import BodyGravity
@@ -22,6 +23,12 @@ def _particles():
 
 def _cloth():
     s, _ = make_cloth(ClothMesh.grid_mesh(3, 3), pinned=[0], device="cpu")
+    s.add_force(wa.Gravity())
+    return s
+
+
+def _hair():
+    s, _, _ = make_hair([[0.0, 1.6, 0.0], [0.1, 1.6, 0.0]], [[1.0, 0.0, 0.0]] * 2, 0.2, segments=4, device="cpu")
     s.add_force(wa.Gravity())
     return s
 
@@ -41,7 +48,7 @@ def _bodies():
     return s
 
 
-PARTICLE_KINDS = {"particles": _particles, "cloth": _cloth, "sph": _fluid}
+PARTICLE_KINDS = {"particles": _particles, "cloth": _cloth, "hair": _hair, "sph": _fluid}
 
 
 @pytest.mark.parametrize("kind", list(PARTICLE_KINDS))
