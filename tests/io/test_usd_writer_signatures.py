@@ -327,3 +327,10 @@ def test_new_keyword_form_is_silent(tmp_path):
         with UsdCache(tmp_path / "k.usda") as cache:
             cache.bodies(path="/World/B", system=s).write(0, s.positions(), s.orientations())
             cache.end_frame(0)
+
+
+def test_a_path_first_call_with_an_old_only_keyword_is_refused_not_guessed(tmp_path):
+    skel, skin = _rig()
+    with UsdCache(tmp_path / "m.usda") as cache, pytest.raises(TypeError, match="name"):
+        cache.skel("/World/W", skel, skin, name="W")
+        cache.end_frame(0)

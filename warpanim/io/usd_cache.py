@@ -86,8 +86,11 @@ def _old_form(convert, old_keys=()):
     def wrap(new):
         @functools.wraps(new)
         def writer(self, *args, **kwargs):
-            first = args[0] if args else None
-            if (first is not None and not isinstance(first, (str, Sdf.Path))) or any(k in kwargs for k in old_keys):
+            if args:  # the new form's first argument is the path (bodies: None for /World)
+                old = args[0] is not None and not isinstance(args[0], (str, Sdf.Path))
+            else:
+                old = any(k in kwargs for k in old_keys)
+            if old:
                 args, kwargs, hint = convert(*args, **kwargs)
                 warnings.warn(
                     f"UsdCache.{new.__name__}() with the {hint[0]} first is deprecated and goes in the next "
@@ -102,16 +105,25 @@ def _old_form(convert, old_keys=()):
     return wrap
 
 
-def _skel_old(skeleton, skin=None, name: str = "Character", baked: bool = False, xform=None, **kw):
+def _skel_old(skeleton, skin=None, name: str = "Character", baked: bool = False, xform=None):
     path = f"/World/{name}"
     return (
         (path, skeleton, skin),
-        dict(baked=baked, xform=xform, **kw),
+        dict(baked=baked, xform=xform),
         ("skeleton", f"cache.skel({path!r}, skeleton, skin, ...)"),
     )
 
 
-def _crowd_old(skeleton, skin=None, count: int = 1, path: str = "/World/Crowd", **kw):
+def _crowd_old(
+    skeleton,
+    skin=None,
+    count: int = 1,
+    path: str = "/World/Crowd",
+    name: str = "character",
+    prototype: str = "/_prototypes/Character",
+    instanced: bool = False,
+):
+    kw = dict(name=name, prototype=prototype, instanced=instanced)
     return (path, skeleton, skin, count), kw, ("skeleton", f"cache.crowd({path!r}, skeleton, skin, count, ...)")
 
 
