@@ -24,6 +24,7 @@ is meant for one character's joints (tens), not thousands; the host picks it.
 
 import warp as wp
 
+from .arrays import BodyArrays, JointArrays, JointRows
 from .bodies import skew
 
 wp.set_module_options({"enable_backward": False})
@@ -49,18 +50,16 @@ def pair_block(
 
 
 @wp.kernel
-def factor_joint_block(
-    n_joints: int,
-    parent: wp.array(dtype=wp.int32),
-    child: wp.array(dtype=wp.int32),
-    j_rp: wp.array(dtype=wp.vec3),
-    j_rc: wp.array(dtype=wp.vec3),
-    inv_mass: wp.array(dtype=float),
-    inv_I: wp.array(dtype=wp.mat33),
-    L: wp.array2d(dtype=wp.float64),
-):
-    """Build ``A`` and overwrite its lower triangle with its Cholesky factor (one thread)."""
+def factor_joint_block(n_joints: int, joints: JointArrays, rows: JointRows, bodies: BodyArrays):
+    """Build ``A`` and overwrite its lower triangle (``rows.L``) with its Cholesky factor (one thread)."""
     n = 3 * n_joints
+    parent = joints.parent
+    child = joints.child
+    j_rp = rows.rp
+    j_rc = rows.rc
+    inv_mass = bodies.inv_mass
+    inv_I = bodies.inv_I
+    L = rows.L
     for j in range(n_joints):
         cj = child[j]
         pj = parent[j]
@@ -87,27 +86,25 @@ def factor_joint_block(
 
 
 @wp.func
-def solve_joint_block(
-    n_joints: int,
-    use_bias: int,
-    parent: wp.array(dtype=wp.int32),
-    child: wp.array(dtype=wp.int32),
-    j_rp: wp.array(dtype=wp.vec3),
-    j_rc: wp.array(dtype=wp.vec3),
-    j_bias: wp.array(dtype=wp.vec3),
-    L: wp.array2d(dtype=wp.float64),
-    x: wp.array(dtype=wp.float64),
-    j_lam: wp.array(dtype=wp.vec3),
-    j_lam_b: wp.array(dtype=wp.vec3),
-    body_v: wp.array(dtype=wp.vec3),
-    body_w: wp.array(dtype=wp.vec3),
-    inv_mass: wp.array(dtype=float),
-    inv_I: wp.array(dtype=wp.mat33),
-):
+def solve_joint_block(n_joints: int, use_bias: int, joints: JointArrays, rows: JointRows, bodies: BodyArrays):
     """Residual ``r = target - J v`` of every point row, ``dl = A^-1 r``, then the impulses
     (``+dl`` at the child's anchor, ``-dl`` at the parent's): afterwards every anchor pair's
-    relative velocity equals its target (0, or the Baumgarte bias with ``use_bias``)."""
+    relative velocity equals its target (0, or the Baumgarte bias with ``use_bias``); the
+    impulse accumulates into ``rows.lam`` (``rows.lam_b`` with ``use_bias``)."""
     n = 3 * n_joints
+    parent = joints.parent
+    child = joints.child
+    j_rp = rows.rp
+    j_rc = rows.rc
+    j_bias = rows.bias
+    L = rows.L
+    x = rows.x
+    j_lam = rows.lam
+    j_lam_b = rows.lam_b
+    body_v = bodies.v
+    body_w = bodies.w
+    inv_mass = bodies.inv_mass
+    inv_I = bodies.inv_I
     for j in range(n_joints):
         c = child[j]
         p = parent[j]

@@ -38,12 +38,21 @@ import numpy as np
 import warp as wp
 
 from ...errors import ValidationError
+from ...kernels.sim.rigid import arrays as KA
 from ...kernels.sim.rigid import contact as K
 from ...kernels.sim.rigid import joint_block as KB
 from ...validate import check_scalar
 from .bodies import VelocityStage
 from .collide import GROUND, Collider
 from .joints import BallJoints
+
+
+def _bundle(cls, arrays: dict):
+    """A ``wp.struct`` instance of ``cls`` with its fields set from ``arrays`` (by name)."""
+    out = cls()
+    for k, v in arrays.items():
+        setattr(out, k, v)
+    return out
 
 
 class ContactSolver(VelocityStage):
@@ -150,10 +159,10 @@ class ContactSolver(VelocityStage):
         if J is not None:
             J.check(n)
             self.collider.set_excluded(J.excluded_pairs(n))
-            self._j = J.to_device(d)
+            j = J.to_device(d)
         else:
             z3 = wp.zeros(1, dtype=wp.vec3, device=d)
-            self._j = {
+            j = {
                 "parent": wp.zeros(1, dtype=wp.int32, device=d),
                 "child": wp.zeros(1, dtype=wp.int32, device=d),
                 "anchor_p": z3,
@@ -164,10 +173,9 @@ class ContactSolver(VelocityStage):
                 "upper": z3,
                 "friction": wp.zeros(1, dtype=float, device=d),
             }
+        self._joints = _bundle(KA.JointArrays, j)
         self.direct = 1 if J is not None and 0 < J.count <= self.joint_block and J.is_forest() else 0
         nb3 = 3 * nj if self.direct else 1
-        self._jL = wp.zeros((nb3, nb3), dtype=wp.float64, device=d)
-        self._jx = wp.zeros(nb3, dtype=wp.float64, device=d)
         state.add(self.prefix + "joint_impulse", wp.zeros(nj, dtype=wp.vec3, device=d))
         state.add(self.prefix + "joint_friction_impulse", wp.zeros(nj, dtype=wp.vec3, device=d))
         self._jw = {
@@ -187,6 +195,28 @@ class ContactSolver(VelocityStage):
                 ("fmax", float),
             )
         }
+        self._jw["L"] = wp.zeros((nb3, nb3), dtype=wp.float64, device=d)
+        self._jw["x"] = wp.zeros(nb3, dtype=wp.float64, device=d)
+        split = self.joint_split and self.n_joints > 0
+        self._params = _bundle(
+            KA.SolverParams,
+            {
+                "beta": self.beta,
+                "slop": self.slop,
+                "max_bias": self.max_bias,
+                "rest_speed": self.rest_speed,
+                "warm": self.warm,
+                "plane_friction": self.plane_friction,
+                "plane_restitution": self.plane_restitution,
+                "rolling": self.rolling,
+                "iterations": self.iterations,
+                "bias_iterations": 0 if split else self.bias_iterations,
+                "position_sweeps": self.bias_iterations,
+                "direct": self.direct,
+                "n_joints": self.n_joints,
+            },
+        )
+        self._bundles_key = None
 
     def _grow_state(self, state, cap: int) -> None:
         """Last step's contact keys and impulses (warm start), registered in the state."""
@@ -225,6 +255,51 @@ class ContactSolver(VelocityStage):
                 ("jr", wp.vec2),
             )
         }
+        self._rows = _bundle(KA.ContactRows, self._w)
+
+    def _bundles(self, model, state):
+        """The kernels' array bundles over this state's arrays: rebuilt when the state, its
+        layout (a field replaced: a grown warm-start list, ``State.assign`` of another
+        shape) or the collider's contact list changed, else the ones of the last step. The
+        state object itself is kept (not its id) so a new state can never pass for it."""
+        c = self.collider
+        key = (state.layout, self._work_capacity, c.capacity)
+        if self._bundles_key == key and self._bundles_state is state:
+            return self._bodies, self._pseudo, self._prev, self._contacts, self._jrows
+        f = lambda k: getattr(state, self.prefix + k)
+        arrays = {
+            "x": state.body_x,
+            "q": state.body_q,
+            "v": state.body_v,
+            "w": state.body_w,
+            "inv_mass": model.body_inv_mass,
+            "inv_I0": model.body_inv_inertia,
+            "inv_I": self._iw,
+            "friction": model.body_friction,
+            "restitution": model.body_restitution,
+        }
+        self._bodies = _bundle(KA.BodyArrays, arrays)
+        self._pseudo = _bundle(KA.BodyArrays, {**arrays, "v": self._pv, "w": self._pw})
+        self._prev = _bundle(
+            KA.WarmStart,
+            {
+                "body_b": f("prev_b"),
+                "feature": f("prev_feat"),
+                "jn": f("prev_jn"),
+                "jt": f("prev_jt"),
+                "start": f("start"),
+                "end": f("end"),
+            },
+        )
+        self._contacts = _bundle(
+            KA.ContactList,
+            {k: getattr(c, k) for k in ("body_a", "body_b", "point", "normal", "sep", "feature")},
+        )
+        self._jrows = _bundle(
+            KA.JointRows, {**self._jw, "lam": f("joint_impulse"), "lam_f": f("joint_friction_impulse")}
+        )
+        self._bundles_key, self._bundles_state = key, state
+        return self._bodies, self._pseudo, self._prev, self._contacts, self._jrows
 
     def kernels(self) -> list:
         return [
@@ -242,9 +317,6 @@ class ContactSolver(VelocityStage):
         ]
 
     # -- the stage -----------------------------------------------------------------------
-    def _field(self, state, name):
-        return getattr(state, self.prefix + name)
-
     def solve(self, model, state, dt: float) -> None:
         d, n = model.device, model.body_count
         count = self.collider.detect(model, state) if self.collide else 0
@@ -253,96 +325,28 @@ class ContactSolver(VelocityStage):
             self._grow_work(int(count * 1.5) + 16)
         if count > self._state_capacity:
             self._grow_state(state, int(count * 1.5) + 16)
-        wp.launch(K.body_world_inv_inertia, n, inputs=[state.body_q, model.body_inv_inertia, self._iw], device=d)
-        c, w, j, jw = self.collider, self._w, self._j, self._jw
-        f = lambda k: self._field(state, k)
+        bodies, pseudo, prev, contacts, jrows = self._bundles(model, state)
+        rows, joints, prm = self._rows, self._joints, self._params
+        prm.dt = dt
+        wp.launch(K.body_world_inv_inertia, n, inputs=[bodies], device=d)
         if self.n_joints:
-            wp.launch(
-                K.prepare_joints,
-                self.n_joints,
-                inputs=[
-                    j["parent"], j["child"], j["anchor_p"], j["anchor_c"], j["frame_p"], j["frame_c"],
-                    j["lower"], j["upper"], state.body_x, state.body_q, model.body_inv_mass, self._iw,
-                    j["friction"], dt, self.beta, self.warm,
-                ],
-                outputs=[
-                    jw["rp"], jw["rc"], jw["kinv"], jw["bias"], jw["axes"], jw["lim_target"], jw["lim_mass"],
-                    jw["lim_side"], f("joint_impulse"), jw["lam_lim"], jw["lam_b"], jw["akinv"], jw["fmax"], f("joint_friction_impulse"),
-                ],
-                device=d,
-            )  # fmt: skip
+            wp.launch(K.prepare_joints, self.n_joints, inputs=[joints, bodies, prm, jrows], device=d)
             if self.direct:
-                wp.launch(
-                    KB.factor_joint_block,
-                    1,
-                    inputs=[self.n_joints, j["parent"], j["child"], jw["rp"], jw["rc"], model.body_inv_mass, self._iw,
-                            self._jL],
-                    device=d,
-                )  # fmt: skip
+                wp.launch(KB.factor_joint_block, 1, inputs=[self.n_joints, joints, jrows, bodies], device=d)
         if count:
-            wp.launch(
-                K.prepare_contacts,
-                count,
-                inputs=[
-                    count, c.body_a, c.body_b, c.point, c.normal, c.sep, c.feature, state.body_x, state.body_v,
-                    state.body_w, model.body_inv_mass, self._iw, model.body_friction, model.body_restitution,
-                    self.plane_friction, self.plane_restitution, dt, self.beta, self.slop, self.max_bias,
-                    self.rest_speed, self.warm, f("prev_b"), f("prev_feat"), f("prev_jn"), f("prev_jt"), f("start"),
-                    f("end"),
-                ],
-                outputs=[w["r_a"], w["r_b"], w["t1"], w["rxa"], w["rxb"], w["ia"], w["ib"], w["mass_n"], w["mass_t"],
-                         w["target"], w["mu"], w["jn"], w["jt"]],
-                device=d,
-            )  # fmt: skip
+            wp.launch(K.prepare_contacts, count, inputs=[count, contacts, bodies, prm, prev, rows], device=d)
         if self.n_joints:  # after prepare_contacts: a contact's approach speed (restitution) is
             # judged on the step's velocities before any warm start, not mid-way through it
-            wp.launch(
-                K.apply_joint_warm_start,
-                1,
-                inputs=[j["parent"], j["child"], jw["rp"], jw["rc"], f("joint_impulse"), f("joint_friction_impulse"), state.body_v, state.body_w,
-                        model.body_inv_mass, self._iw],
-                device=d,
-            )  # fmt: skip
+            wp.launch(K.apply_joint_warm_start, 1, inputs=[joints, jrows, bodies], device=d)
         if count and self.warm > 0.0:
-            wp.launch(
-                K.apply_warm_start,
-                1,
-                inputs=[count, c.body_a, c.body_b, c.normal, w["r_a"], w["r_b"], w["jn"], w["jt"], state.body_v,
-                        state.body_w, model.body_inv_mass, self._iw],
-                device=d,
-            )  # fmt: skip
-        split = self.joint_split and self.n_joints > 0
+            wp.launch(K.apply_warm_start, 1, inputs=[count, contacts, rows, bodies], device=d)
         if count or self.n_joints:
-            wp.launch(
-                K.solve_rows,
-                1,
-                inputs=[
-                    self.iterations, count, c.body_a, c.body_b, c.normal, w["t1"], w["rxa"], w["rxb"], w["ia"],
-                    w["ib"], w["mass_n"], w["mass_t"], w["target"], w["mu"], w["jn"], w["jt"], self.rolling, w["jr"],
-                    self.n_joints, j["parent"], j["child"], jw["rp"], jw["rc"], jw["kinv"], jw["bias"], jw["axes"],
-                    jw["lim_target"], jw["lim_mass"], jw["lim_side"], f("joint_impulse"), jw["lam_lim"],
-                    jw["lam_b"], 0 if split else self.bias_iterations, self.direct, self._jL, self._jx, jw["akinv"], jw["fmax"], f("joint_friction_impulse"), state.body_v, state.body_w, model.body_inv_mass, self._iw,
-                ],
-                device=d,
-            )  # fmt: skip
-        if split and self.bias_iterations > 0:
-            wp.launch(
-                K.correct_joint_positions,
-                1,
-                inputs=[n, self.n_joints, self.bias_iterations, self.direct, j["parent"], j["child"], jw["rp"], jw["rc"],
-                        jw["kinv"], jw["bias"], self._jL, self._jx, jw["lam_b"], model.body_inv_mass, self._iw, dt,
-                        self._pv, self._pw, state.body_x, state.body_q],
-                device=d,
-            )  # fmt: skip
-        wp.launch(K.clear_ranges, n, inputs=[f("start"), f("end")], device=d)
+            wp.launch(K.solve_rows, 1, inputs=[count, contacts, rows, joints, jrows, prm, bodies], device=d)
+        if self.joint_split and self.n_joints > 0 and self.bias_iterations > 0:
+            wp.launch(K.correct_joint_positions, 1, inputs=[joints, jrows, prm, bodies, pseudo], device=d)
+        wp.launch(K.clear_ranges, n, inputs=[prev], device=d)
         if count:
-            wp.launch(
-                K.store_contacts,
-                count,
-                inputs=[count, c.body_a, c.body_b, c.feature, w["jn"], w["jt"], f("prev_b"), f("prev_feat"),
-                        f("prev_jn"), f("prev_jt"), f("start"), f("end")],
-                device=d,
-            )  # fmt: skip
+            wp.launch(K.store_contacts, count, inputs=[count, contacts, rows, prev], device=d)
 
     # -- host views --------------------------------------------------------------------------
     def impulses(self) -> dict:
