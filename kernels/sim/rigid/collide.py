@@ -23,6 +23,7 @@ own vertices against the other shape: vertex-face contacts only, no edge-edge.
 import warp as wp
 
 from ..geometry.primitives import closest_point_segment, closest_points_segments
+from .arrays import ContactList
 
 wp.set_module_options({"enable_backward": False})
 
@@ -37,36 +38,58 @@ vec8 = wp.types.vector(length=8, dtype=float)
 ivec8 = wp.types.vector(length=8, dtype=wp.int32)
 
 
+@wp.struct
+class PairSlots:
+    """The narrow phase's output per candidate pair ``p``: ``ncon[p]`` contacts in the slots
+    ``4 p .. 4 p + 3`` of ``point`` (world, m), ``normal`` (unit, from b to a), ``sep`` (m)
+    and ``feature``."""
+
+    ncon: wp.array(dtype=wp.int32)
+    point: wp.array(dtype=wp.vec3)
+    normal: wp.array(dtype=wp.vec3)
+    sep: wp.array(dtype=float)
+    feature: wp.array(dtype=wp.int32)
+
+
+@wp.struct
+class BodyShapes:
+    """Per body: the shape (``type``, ``size``: radius / half extents / radius and half
+    height, ``mesh`` id) from the model and the pose (``x`` m, ``q`` xyzw) from the state."""
+
+    type: wp.array(dtype=wp.int32)
+    size: wp.array(dtype=wp.vec3)
+    mesh: wp.array(dtype=wp.uint64)
+    x: wp.array(dtype=wp.vec3)
+    q: wp.array(dtype=wp.quat)
+
+
+@wp.struct
+class PairList:
+    """The broad phase's candidate pairs ``(a[p], b[p])`` (``b < 0``: plane ``-1 - b``)."""
+
+    a: wp.array(dtype=wp.int32)
+    b: wp.array(dtype=wp.int32)
+
+
 @wp.func
-def add_contact(
-    slot0: int,
-    p: wp.vec3,
-    n: wp.vec3,
-    sep: float,
-    feat: int,
-    ncon: wp.array(dtype=wp.int32),
-    pair: int,
-    c_point: wp.array(dtype=wp.vec3),
-    c_normal: wp.array(dtype=wp.vec3),
-    c_sep: wp.array(dtype=float),
-    c_feat: wp.array(dtype=wp.int32),
-):
+def add_contact(out: PairSlots, pair: int, p: wp.vec3, n: wp.vec3, sep: float, feat: int):
     """Append a contact to the pair's slots, or replace the shallowest when all 4 are used."""
-    k = ncon[pair]
+    slot0 = pair * MAX_PAIR_CONTACTS
+    k = out.ncon[pair]
     if k < MAX_PAIR_CONTACTS:
         s = slot0 + k
-        ncon[pair] = k + 1
+        out.ncon[pair] = k + 1
     else:
         s = slot0
         for m in range(1, MAX_PAIR_CONTACTS):
-            if c_sep[slot0 + m] > c_sep[s]:
+            if out.sep[slot0 + m] > out.sep[s]:
                 s = slot0 + m
-        if sep >= c_sep[s]:
+        if sep >= out.sep[s]:
             return
-    c_point[s] = p
-    c_normal[s] = n
-    c_sep[s] = sep
-    c_feat[s] = feat
+    out.point[s] = p
+    out.normal[s] = n
+    out.sep[s] = sep
+    out.feature[s] = feat
 
 
 @wp.func
@@ -116,18 +139,13 @@ def plane_point(
     pl: wp.vec4,
     margin: float,
     feat: int,
-    slot0: int,
-    ncon: wp.array(dtype=wp.int32),
+    out: PairSlots,
     pair: int,
-    c_point: wp.array(dtype=wp.vec3),
-    c_normal: wp.array(dtype=wp.vec3),
-    c_sep: wp.array(dtype=float),
-    c_feat: wp.array(dtype=wp.int32),
 ):
     n = wp.vec3(pl[0], pl[1], pl[2])
     d = wp.dot(p, n) - pl[3] - r
     if d < margin:
-        add_contact(slot0, p - n * (r + 0.5 * d), n, d, feat, ncon, pair, c_point, c_normal, c_sep, c_feat)
+        add_contact(out, pair, p - n * (r + 0.5 * d), n, d, feat)
 
 
 @wp.func
@@ -139,16 +157,11 @@ def collide_plane(
     q: wp.quat,
     pl: wp.vec4,
     margin: float,
-    slot0: int,
-    ncon: wp.array(dtype=wp.int32),
+    out: PairSlots,
     pair: int,
-    c_point: wp.array(dtype=wp.vec3),
-    c_normal: wp.array(dtype=wp.vec3),
-    c_sep: wp.array(dtype=float),
-    c_feat: wp.array(dtype=wp.int32),
 ):
     if typ == SPHERE:
-        plane_point(x, size[0], pl, margin, 0, slot0, ncon, pair, c_point, c_normal, c_sep, c_feat)
+        plane_point(x, size[0], pl, margin, 0, out, pair)
     elif typ == BOX:
         for k in range(8):
             c = wp.vec3(
@@ -156,13 +169,11 @@ def collide_plane(
                 wp.where((k & 2) != 0, size[1], -size[1]),
                 wp.where((k & 4) != 0, size[2], -size[2]),
             )
-            plane_point(
-                x + wp.quat_rotate(q, c), 0.0, pl, margin, k, slot0, ncon, pair, c_point, c_normal, c_sep, c_feat
-            )
+            plane_point(x + wp.quat_rotate(q, c), 0.0, pl, margin, k, out, pair)
     elif typ == CAPSULE:
         p0, p1 = capsule_ends(x, q, size[1])
-        plane_point(p0, size[0], pl, margin, 0, slot0, ncon, pair, c_point, c_normal, c_sep, c_feat)
-        plane_point(p1, size[0], pl, margin, 1, slot0, ncon, pair, c_point, c_normal, c_sep, c_feat)
+        plane_point(p0, size[0], pl, margin, 0, out, pair)
+        plane_point(p1, size[0], pl, margin, 1, out, pair)
     elif typ == CYLINDER:
         # rim points: per cap the lowest rim point and 4 rim points at quarter turns (the 4 deepest kept)
         n = wp.vec3(pl[0], pl[1], pl[2])
@@ -173,54 +184,15 @@ def collide_plane(
             yc = wp.where(cap == 0, -size[1], size[1])
             if ll > 1.0e-6:
                 pr = wp.vec3(lo[0] / ll * size[0], yc, lo[2] / ll * size[0])
-                plane_point(
-                    x + wp.quat_rotate(q, pr),
-                    0.0,
-                    pl,
-                    margin,
-                    cap * 8,
-                    slot0,
-                    ncon,
-                    pair,
-                    c_point,
-                    c_normal,
-                    c_sep,
-                    c_feat,
-                )
+                plane_point(x + wp.quat_rotate(q, pr), 0.0, pl, margin, cap * 8, out, pair)
             for k in range(4):
                 ang = float(k) * 1.5707963
                 pr = wp.vec3(wp.cos(ang) * size[0], yc, wp.sin(ang) * size[0])
-                plane_point(
-                    x + wp.quat_rotate(q, pr),
-                    0.0,
-                    pl,
-                    margin,
-                    cap * 8 + 1 + k,
-                    slot0,
-                    ncon,
-                    pair,
-                    c_point,
-                    c_normal,
-                    c_sep,
-                    c_feat,
-                )
+                plane_point(x + wp.quat_rotate(q, pr), 0.0, pl, margin, cap * 8 + 1 + k, out, pair)
     elif typ == MESH:
         m = wp.mesh_get(mesh)
         for k in range(m.points.shape[0]):
-            plane_point(
-                x + wp.quat_rotate(q, m.points[k]),
-                0.0,
-                pl,
-                margin,
-                k,
-                slot0,
-                ncon,
-                pair,
-                c_point,
-                c_normal,
-                c_sep,
-                c_feat,
-            )
+            plane_point(x + wp.quat_rotate(q, m.points[k]), 0.0, pl, margin, k, out, pair)
 
 
 # -- sphere / capsule pairs ------------------------------------------------------------
@@ -232,13 +204,8 @@ def sphere_sphere(
     rb: float,
     margin: float,
     feat: int,
-    slot0: int,
-    ncon: wp.array(dtype=wp.int32),
+    out: PairSlots,
     pair: int,
-    c_point: wp.array(dtype=wp.vec3),
-    c_normal: wp.array(dtype=wp.vec3),
-    c_sep: wp.array(dtype=float),
-    c_feat: wp.array(dtype=wp.int32),
 ):
     d = pa - pb
     l = wp.length(d)
@@ -249,7 +216,7 @@ def sphere_sphere(
     if l > 1.0e-9:
         n = d / l
     p = pb + n * (rb + 0.5 * sep)
-    add_contact(slot0, p, n, sep, feat, ncon, pair, c_point, c_normal, c_sep, c_feat)
+    add_contact(out, pair, p, n, sep, feat)
 
 
 @wp.func
@@ -262,13 +229,8 @@ def sphere_box(
     margin: float,
     feat: int,
     flip: float,
-    slot0: int,
-    ncon: wp.array(dtype=wp.int32),
+    out: PairSlots,
     pair: int,
-    c_point: wp.array(dtype=wp.vec3),
-    c_normal: wp.array(dtype=wp.vec3),
-    c_sep: wp.array(dtype=float),
-    c_feat: wp.array(dtype=wp.int32),
 ):
     """Sphere (centre ``pa``) against box ``b``; ``flip = -1`` when the sphere is body b."""
     pl = wp.quat_rotate_inv(qb, pa - xb)
@@ -278,7 +240,7 @@ def sphere_box(
         return
     n = wp.quat_rotate(qb, nl)
     p = xb + wp.quat_rotate(qb, ql) + n * (0.5 * sep)
-    add_contact(slot0, p, n * flip, sep, feat, ncon, pair, c_point, c_normal, c_sep, c_feat)
+    add_contact(out, pair, p, n * flip, sep, feat)
 
 
 @wp.func
@@ -290,13 +252,8 @@ def capsule_capsule(
     b1: wp.vec3,
     rb: float,
     margin: float,
-    slot0: int,
-    ncon: wp.array(dtype=wp.int32),
+    out: PairSlots,
     pair: int,
-    c_point: wp.array(dtype=wp.vec3),
-    c_normal: wp.array(dtype=wp.vec3),
-    c_sep: wp.array(dtype=float),
-    c_feat: wp.array(dtype=wp.int32),
 ):
     """Segments with radii (a sphere is a zero-length segment). Near-parallel segments get the
     end spheres of each against the other (up to 4 points), others their closest points."""
@@ -308,69 +265,13 @@ def capsule_capsule(
     if la > 1.0e-9 and lb > 1.0e-9:
         par = wp.abs(wp.dot(da, db)) > 0.995 * la * lb
     if par:
-        sphere_sphere(
-            a0,
-            ra,
-            closest_point_segment(a0, b0, b1),
-            rb,
-            margin,
-            1,
-            slot0,
-            ncon,
-            pair,
-            c_point,
-            c_normal,
-            c_sep,
-            c_feat,
-        )
-        sphere_sphere(
-            a1,
-            ra,
-            closest_point_segment(a1, b0, b1),
-            rb,
-            margin,
-            2,
-            slot0,
-            ncon,
-            pair,
-            c_point,
-            c_normal,
-            c_sep,
-            c_feat,
-        )
-        sphere_sphere(
-            closest_point_segment(b0, a0, a1),
-            ra,
-            b0,
-            rb,
-            margin,
-            3,
-            slot0,
-            ncon,
-            pair,
-            c_point,
-            c_normal,
-            c_sep,
-            c_feat,
-        )
-        sphere_sphere(
-            closest_point_segment(b1, a0, a1),
-            ra,
-            b1,
-            rb,
-            margin,
-            4,
-            slot0,
-            ncon,
-            pair,
-            c_point,
-            c_normal,
-            c_sep,
-            c_feat,
-        )
+        sphere_sphere(a0, ra, closest_point_segment(a0, b0, b1), rb, margin, 1, out, pair)
+        sphere_sphere(a1, ra, closest_point_segment(a1, b0, b1), rb, margin, 2, out, pair)
+        sphere_sphere(closest_point_segment(b0, a0, a1), ra, b0, rb, margin, 3, out, pair)
+        sphere_sphere(closest_point_segment(b1, a0, a1), ra, b1, rb, margin, 4, out, pair)
     else:
         s, t, ca, cb = closest_points_segments(a0, a1, b0, b1)
-        sphere_sphere(ca, ra, cb, rb, margin, 0, slot0, ncon, pair, c_point, c_normal, c_sep, c_feat)
+        sphere_sphere(ca, ra, cb, rb, margin, 0, out, pair)
 
 
 @wp.func
@@ -383,18 +284,13 @@ def capsule_box(
     hb: wp.vec3,
     margin: float,
     flip: float,
-    slot0: int,
-    ncon: wp.array(dtype=wp.int32),
+    out: PairSlots,
     pair: int,
-    c_point: wp.array(dtype=wp.vec3),
-    c_normal: wp.array(dtype=wp.vec3),
-    c_sep: wp.array(dtype=float),
-    c_feat: wp.array(dtype=wp.int32),
 ):
     """Approximate: the two end spheres, plus the segment point nearest the box found by
     alternating projections (segment -> box -> segment, 4 rounds), each as a sphere-box test."""
-    sphere_box(p0, r, xb, qb, hb, margin, 0, flip, slot0, ncon, pair, c_point, c_normal, c_sep, c_feat)
-    sphere_box(p1, r, xb, qb, hb, margin, 1, flip, slot0, ncon, pair, c_point, c_normal, c_sep, c_feat)
+    sphere_box(p0, r, xb, qb, hb, margin, 0, flip, out, pair)
+    sphere_box(p1, r, xb, qb, hb, margin, 1, flip, out, pair)
     c = 0.5 * (p0 + p1)
     for _it in range(4):
         cl = wp.quat_rotate_inv(qb, c - xb)
@@ -402,7 +298,7 @@ def capsule_box(
         c = closest_point_segment(xb + wp.quat_rotate(qb, qc), p0, p1)
     dl = wp.length(p1 - p0)
     if wp.length(c - p0) > 0.05 * dl and wp.length(c - p1) > 0.05 * dl:
-        sphere_box(c, r, xb, qb, hb, margin, 2, flip, slot0, ncon, pair, c_point, c_normal, c_sep, c_feat)
+        sphere_box(c, r, xb, qb, hb, margin, 2, flip, out, pair)
 
 
 # -- box-box: separating axes and a clipped manifold -----------------------------------------
@@ -418,6 +314,163 @@ def box_radius(R: wp.mat33, h: wp.vec3, L: wp.vec3) -> float:
 @wp.func
 def col(R: wp.mat33, k: int) -> wp.vec3:
     return wp.vec3(R[0, k], R[1, k], R[2, k])
+
+
+@wp.func
+def sat_face_axes(Ra: wp.mat33, ha: wp.vec3, Rb: wp.mat33, hb: wp.vec3, T: wp.vec3, margin: float):
+    """Separating-axis test on the 6 face normals (A's 3, then B's): returns ``separated``
+    (1 when an axis separates the boxes by more than ``margin``), the largest separation
+    ``best_s`` (m), its axis index (0-5) and its normal oriented from B to A. B's faces win
+    only when clearly better than A's, so equal faces never flip-flop between steps."""
+    best_s = float(-1.0e30)
+    best_axis = int(-1)
+    best_n = wp.vec3(0.0)
+    for k in range(6):
+        L = wp.vec3(0.0)
+        if k < 3:
+            L = col(Ra, k)
+        else:
+            L = col(Rb, k - 3)
+        s = wp.abs(wp.dot(T, L)) - box_radius(Ra, ha, L) - box_radius(Rb, hb, L)
+        if s > margin:
+            return 1, best_s, best_axis, best_n
+        if (k < 3 and s > best_s) or (k >= 3 and s > best_s + 1.0e-4 * (hb[0] + hb[1] + hb[2])):
+            best_s = s
+            best_axis = k
+            best_n = L * wp.where(wp.dot(T, L) >= 0.0, 1.0, -1.0)
+    return 0, best_s, best_axis, best_n
+
+
+@wp.func
+def sat_edge_axes(
+    Ra: wp.mat33, ha: wp.vec3, Rb: wp.mat33, hb: wp.vec3, T: wp.vec3, margin: float, face_s: float, face_axis: int,
+    face_n: wp.vec3,
+):  # fmt: skip
+    """Separating-axis test on the 9 edge-edge axes ``a_i x b_j`` (skipping near-parallel
+    edges): returns ``separated`` and the best axis so far (index ``6 + 3 i + j`` when an
+    edge axis wins). An edge axis is taken only when clearly better than the best face
+    (``0.95 face_s`` plus 1% of A's smallest half extent), which keeps face manifolds stable."""
+    best_s = face_s
+    best_axis = face_axis
+    best_n = face_n
+    for i in range(3):
+        for j in range(3):
+            L = wp.cross(col(Ra, i), col(Rb, j))
+            ll = wp.length(L)
+            if ll > 1.0e-4:
+                L = L / ll
+                s = wp.abs(wp.dot(T, L)) - box_radius(Ra, ha, L) - box_radius(Rb, hb, L)
+                if s > margin:
+                    return 1, best_s, best_axis, best_n
+                if s > 0.95 * face_s + 0.01 * (wp.min(ha[0], wp.min(ha[1], ha[2]))) and s > best_s:
+                    best_s = s
+                    best_axis = 6 + i * 3 + j
+                    best_n = L * wp.where(wp.dot(T, L) >= 0.0, 1.0, -1.0)
+    return 0, best_s, best_axis, best_n
+
+
+@wp.func
+def edge_edge_contacts(
+    xa: wp.vec3, Ra: wp.mat33, ha: wp.vec3, xb: wp.vec3, Rb: wp.mat33, hb: wp.vec3, n: wp.vec3, best_s: float,
+    best_axis: int, margin: float, out: PairSlots, pair: int,
+):  # fmt: skip
+    """Edge-edge case (axis ``6 + 3 i + j`` won): the closest points of A's edge nearest B
+    (support in -n) and B's edge nearest A (support in +n), each edge named by the signs of
+    its box's two other axes (2 bits). A box whose face holding that edge is nearly edge-on
+    to n (a leg's flat side lying across a stair's nose) has a second edge almost as deep:
+    the touch is a line, and one closest point jumps between the two edges with every
+    rocking of 1e-3 rad. So each box's neighbour edges (one sign flipped) that come within
+    ``margin`` are contacts too, every edge pair with its own feature id (a warm start
+    never moves to another edge)."""
+    i = (best_axis - 6) // 3
+    j = (best_axis - 6) % 3
+    ka1 = (i + 1) % 3
+    ka2 = (i + 2) % 3
+    kb1 = (j + 1) % 3
+    kb2 = (j + 2) % 3
+    sa1 = wp.where(wp.dot(col(Ra, ka1), n) > 0.0, -1.0, 1.0)
+    sa2 = wp.where(wp.dot(col(Ra, ka2), n) > 0.0, -1.0, 1.0)
+    sb1 = wp.where(wp.dot(col(Rb, kb1), n) > 0.0, 1.0, -1.0)
+    sb2 = wp.where(wp.dot(col(Rb, kb2), n) > 0.0, 1.0, -1.0)
+    # depth lost by flipping each sign (m, >= 0)
+    da1 = 2.0 * ha[ka1] * wp.abs(wp.dot(col(Ra, ka1), n))
+    da2 = 2.0 * ha[ka2] * wp.abs(wp.dot(col(Ra, ka2), n))
+    db1 = 2.0 * hb[kb1] * wp.abs(wp.dot(col(Rb, kb1), n))
+    db2 = 2.0 * hb[kb2] * wp.abs(wp.dot(col(Rb, kb2), n))
+    ea = col(Ra, i) * ha[i]
+    eb = col(Rb, j) * hb[j]
+    for v in range(5):  # 0: the support edges; 1, 2: A's neighbours; 3, 4: B's
+        fa1 = sa1
+        fa2 = sa2
+        fb1 = sb1
+        fb2 = sb2
+        sv = best_s
+        if v == 1:
+            fa1 = -sa1
+            sv = best_s + da1
+        elif v == 2:
+            fa2 = -sa2
+            sv = best_s + da2
+        elif v == 3:
+            fb1 = -sb1
+            sv = best_s + db1
+        elif v == 4:
+            fb2 = -sb2
+            sv = best_s + db2
+        if v == 0 or sv < margin:
+            ca = xa + col(Ra, ka1) * (ha[ka1] * fa1) + col(Ra, ka2) * (ha[ka2] * fa2)
+            cb = xb + col(Rb, kb1) * (hb[kb1] * fb1) + col(Rb, kb2) * (hb[kb2] * fb2)
+            s, t, pa, pb = closest_points_segments(ca - ea, ca + ea, cb - eb, cb + eb)
+            code_a = wp.where(fa1 > 0.0, 1, 0) + wp.where(fa2 > 0.0, 2, 0)
+            code_b = wp.where(fb1 > 0.0, 1, 0) + wp.where(fb2 > 0.0, 2, 0)
+            add_contact(out, pair, 0.5 * (pa + pb), n, sv, 100000 + best_axis * 16 + code_a * 4 + code_b)
+
+
+@wp.func
+def incident_face(Ri: wp.mat33, nr: wp.vec3) -> int:
+    """The face of the incident box most anti-parallel to the reference normal ``nr``:
+    ``2 k`` for ``+axis k``, ``2 k + 1`` for ``-axis k``."""
+    inc = int(0)
+    most = float(1.0e30)
+    for k in range(3):
+        dk = wp.dot(col(Ri, k), nr)
+        if dk < most:
+            most = dk
+            inc = k * 2
+        if -dk < most:
+            most = -dk
+            inc = k * 2 + 1
+    return inc
+
+
+@wp.func
+def incident_polygon(
+    xi: wp.vec3, Ri: wp.mat33, hi: wp.vec3, inc: int, rc: wp.vec3, tu: wp.vec3, tv: wp.vec3, nr: wp.vec3
+):
+    """The incident face's 4 corners in the reference face's frame (centre ``rc``,
+    tangents ``tu, tv``, normal ``nr``): coordinates ``u, v`` (m), depth along ``nr`` and a
+    corner id (0-3)."""
+    ik = inc // 2
+    isg = wp.where(inc % 2 == 0, 1.0, -1.0)  # face normal sign along axis ik
+    fc = xi + col(Ri, ik) * (isg * hi[ik])
+    u1 = (ik + 1) % 3
+    u2 = (ik + 2) % 3
+    e1 = col(Ri, u1) * hi[u1]
+    e2 = col(Ri, u2) * hi[u2]
+    pu = vec8()
+    pv = vec8()
+    pd = vec8()
+    pid = ivec8()
+    for k in range(4):
+        su = wp.where(k == 0 or k == 3, 1.0, -1.0)
+        sv = wp.where(k < 2, 1.0, -1.0)
+        p = fc + e1 * su + e2 * sv
+        r = p - rc
+        pu[k] = wp.dot(r, tu)
+        pv[k] = wp.dot(r, tv)
+        pd[k] = wp.dot(r, nr)
+        pid[k] = k
+    return pu, pv, pd, pid
 
 
 @wp.func
@@ -450,180 +503,29 @@ def clip_edge(nin: int, pu: vec8, pv: vec8, pd: vec8, pid: ivec8, axis: int, sgn
 
 
 @wp.func
-def box_box(
-    xa: wp.vec3,
-    qa: wp.quat,
-    ha: wp.vec3,
-    xb: wp.vec3,
-    qb: wp.quat,
-    hb: wp.vec3,
-    margin: float,
-    slot0: int,
-    ncon: wp.array(dtype=wp.int32),
-    pair: int,
-    c_point: wp.array(dtype=wp.vec3),
-    c_normal: wp.array(dtype=wp.vec3),
-    c_sep: wp.array(dtype=float),
-    c_feat: wp.array(dtype=wp.int32),
-):
-    Ra = wp.quat_to_matrix(qa)
-    Rb = wp.quat_to_matrix(qb)
-    T = xa - xb
-    best_s = float(-1.0e30)
-    best_axis = int(-1)
-    best_n = wp.vec3(0.0)
-    # face axes (A then B)
-    for k in range(6):
-        L = wp.vec3(0.0)
-        if k < 3:
-            L = col(Ra, k)
-        else:
-            L = col(Rb, k - 3)
-        s = wp.abs(wp.dot(T, L)) - box_radius(Ra, ha, L) - box_radius(Rb, hb, L)
-        if s > margin:
-            return
-        # B's faces only when clearly better than A's (no flip-flop between equal faces)
-        if (k < 3 and s > best_s) or (k >= 3 and s > best_s + 1.0e-4 * (hb[0] + hb[1] + hb[2])):
-            best_s = s
-            best_axis = k
-            best_n = L * wp.where(wp.dot(T, L) >= 0.0, 1.0, -1.0)
-    face_s = best_s
-    # edge axes: taken only when clearly better than the best face (stable manifolds)
-    for i in range(3):
-        for j in range(3):
-            L = wp.cross(col(Ra, i), col(Rb, j))
-            ll = wp.length(L)
-            if ll > 1.0e-4:
-                L = L / ll
-                s = wp.abs(wp.dot(T, L)) - box_radius(Ra, ha, L) - box_radius(Rb, hb, L)
-                if s > margin:
-                    return
-                if s > 0.95 * face_s + 0.01 * (wp.min(ha[0], wp.min(ha[1], ha[2]))) and s > best_s:
-                    best_s = s
-                    best_axis = 6 + i * 3 + j
-                    best_n = L * wp.where(wp.dot(T, L) >= 0.0, 1.0, -1.0)
-    n = best_n  # from B to A
-    if best_axis >= 6:
-        i = (best_axis - 6) // 3
-        j = (best_axis - 6) % 3
-        # A's edge nearest B (support in -n), B's edge nearest A (support in +n); each
-        # edge is named by the signs of its box's two other axes (2 bits). A box whose face
-        # holding that edge is nearly edge-on to n (a leg's flat side lying across a stair's
-        # nose) has a second edge almost as deep: the touch is a line, and one closest point
-        # jumps between the two edges with every rocking of 1e-3 rad. So each box's
-        # neighbour edges (one sign flipped) that come within ``margin`` are contacts too,
-        # every edge pair with its own feature id (a warm start never moves to another edge).
-        ka1 = (i + 1) % 3
-        ka2 = (i + 2) % 3
-        kb1 = (j + 1) % 3
-        kb2 = (j + 2) % 3
-        sa1 = wp.where(wp.dot(col(Ra, ka1), n) > 0.0, -1.0, 1.0)
-        sa2 = wp.where(wp.dot(col(Ra, ka2), n) > 0.0, -1.0, 1.0)
-        sb1 = wp.where(wp.dot(col(Rb, kb1), n) > 0.0, 1.0, -1.0)
-        sb2 = wp.where(wp.dot(col(Rb, kb2), n) > 0.0, 1.0, -1.0)
-        # depth lost by flipping each sign (m, >= 0)
-        da1 = 2.0 * ha[ka1] * wp.abs(wp.dot(col(Ra, ka1), n))
-        da2 = 2.0 * ha[ka2] * wp.abs(wp.dot(col(Ra, ka2), n))
-        db1 = 2.0 * hb[kb1] * wp.abs(wp.dot(col(Rb, kb1), n))
-        db2 = 2.0 * hb[kb2] * wp.abs(wp.dot(col(Rb, kb2), n))
-        ea = col(Ra, i) * ha[i]
-        eb = col(Rb, j) * hb[j]
-        for v in range(5):  # 0: the support edges; 1, 2: A's neighbours; 3, 4: B's
-            fa1 = sa1
-            fa2 = sa2
-            fb1 = sb1
-            fb2 = sb2
-            sv = best_s
-            if v == 1:
-                fa1 = -sa1
-                sv = best_s + da1
-            elif v == 2:
-                fa2 = -sa2
-                sv = best_s + da2
-            elif v == 3:
-                fb1 = -sb1
-                sv = best_s + db1
-            elif v == 4:
-                fb2 = -sb2
-                sv = best_s + db2
-            if v == 0 or sv < margin:
-                ca = xa + col(Ra, ka1) * (ha[ka1] * fa1) + col(Ra, ka2) * (ha[ka2] * fa2)
-                cb = xb + col(Rb, kb1) * (hb[kb1] * fb1) + col(Rb, kb2) * (hb[kb2] * fb2)
-                s, t, pa, pb = closest_points_segments(ca - ea, ca + ea, cb - eb, cb + eb)
-                code_a = wp.where(fa1 > 0.0, 1, 0) + wp.where(fa2 > 0.0, 2, 0)
-                code_b = wp.where(fb1 > 0.0, 1, 0) + wp.where(fb2 > 0.0, 2, 0)
-                add_contact(slot0, 0.5 * (pa + pb), n, sv, 100000 + best_axis * 16 + code_a * 4 + code_b, ncon, pair,
-                            c_point, c_normal, c_sep, c_feat)  # fmt: skip
-        return
-    # face case: reference box R (owner of the axis), incident box I
-    Rr = Ra
-    hr = ha
-    xr = xa
-    Ri = Rb
-    hi = hb
-    xi = xb
-    nr = -n  # reference face normal, pointing from R toward I
-    ref = best_axis
-    if best_axis >= 3:
-        Rr = Rb
-        hr = hb
-        xr = xb
-        Ri = Ra
-        hi = ha
-        xi = xa
-        nr = n
-        ref = best_axis - 3
-    # incident face: the face of I most anti-parallel to nr
-    inc = int(0)
-    most = float(1.0e30)
-    for k in range(3):
-        dk = wp.dot(col(Ri, k), nr)
-        if dk < most:
-            most = dk
-            inc = k * 2
-        if -dk < most:
-            most = -dk
-            inc = k * 2 + 1
-    ik = inc // 2
-    isg = wp.where(inc % 2 == 0, 1.0, -1.0)  # face normal sign along axis ik
-    fc = xi + col(Ri, ik) * (isg * hi[ik])
-    u1 = (ik + 1) % 3
-    u2 = (ik + 2) % 3
-    e1 = col(Ri, u1) * hi[u1]
-    e2 = col(Ri, u2) * hi[u2]
-    # reference face frame: centre, tangents
-    t1k = (ref + 1) % 3
-    t2k = (ref + 2) % 3
-    tu = col(Rr, t1k)
-    tv = col(Rr, t2k)
-    rc = xr + nr * hr[ref]
-    pu = vec8()
-    pv = vec8()
-    pd = vec8()
-    pid = ivec8()
-    for k in range(4):
-        su = wp.where(k == 0 or k == 3, 1.0, -1.0)
-        sv = wp.where(k < 2, 1.0, -1.0)
-        p = fc + e1 * su + e2 * sv
-        r = p - rc
-        pu[k] = wp.dot(r, tu)
-        pv[k] = wp.dot(r, tv)
-        pd[k] = wp.dot(r, nr)
-        pid[k] = k
+def clip_to_reference_face(pu: vec8, pv: vec8, pd: vec8, pid: ivec8, hu: float, hv: float):
+    """Sutherland-Hodgman clipping of the incident quad against the reference face's 4 side
+    planes ``|u| <= hu``, ``|v| <= hv``; returns the polygon's size (at most 8) and points.
+    A point cut by side e gets id ``16 + 4 e + k``."""
     m = int(4)
-    m, pu, pv, pd, pid = clip_edge(m, pu, pv, pd, pid, 0, 1.0, hr[t1k], 0)
-    m, pu, pv, pd, pid = clip_edge(m, pu, pv, pd, pid, 0, -1.0, hr[t1k], 1)
-    m, pu, pv, pd, pid = clip_edge(m, pu, pv, pd, pid, 1, 1.0, hr[t2k], 2)
-    m, pu, pv, pd, pid = clip_edge(m, pu, pv, pd, pid, 1, -1.0, hr[t2k], 3)
-    # keep the points within the margin; reduce to 4 of largest area (deepest, farthest, two extremes)
+    m, pu, pv, pd, pid = clip_edge(m, pu, pv, pd, pid, 0, 1.0, hu, 0)
+    m, pu, pv, pd, pid = clip_edge(m, pu, pv, pd, pid, 0, -1.0, hu, 1)
+    m, pu, pv, pd, pid = clip_edge(m, pu, pv, pd, pid, 1, 1.0, hv, 2)
+    m, pu, pv, pd, pid = clip_edge(m, pu, pv, pd, pid, 1, -1.0, hv, 3)
+    return m, pu, pv, pd, pid
+
+
+@wp.func
+def reduce_manifold(m: int, pu: vec8, pv: vec8, pd: vec8, margin: float):
+    """Contact reduction: of the clipped points within ``margin``, all when at most 4, else
+    4 spanning the largest area: the deepest ``a``, the farthest from it ``b``, and the
+    points of largest area on either side of ``ab``. Returns the count and the indices."""
     keep = ivec8()
     nk = int(0)
     for k in range(m):
         if pd[k] < margin:
             keep[nk] = k
             nk += 1
-    if nk == 0:
-        return
     sel = ivec8()
     ns = int(0)
     if nk <= 4:
@@ -665,12 +567,66 @@ def box_box(
         if c_neg != a:
             sel[ns] = c_neg
             ns += 1
+    return ns, sel
+
+
+@wp.func
+def box_box(
+    xa: wp.vec3, qa: wp.quat, ha: wp.vec3, xb: wp.vec3, qb: wp.quat, hb: wp.vec3, margin: float, out: PairSlots,
+    pair: int,
+):  # fmt: skip
+    """Box against box: the separating-axis test over 15 axes (:func:`sat_face_axes`,
+    :func:`sat_edge_axes`; Gottschalk, Lin and Manocha, "OBBTree", SIGGRAPH 1996), then on an
+    edge axis the edge-edge points (:func:`edge_edge_contacts`), on a face axis the incident
+    face (:func:`incident_face`) clipped against the reference face by Sutherland-Hodgman
+    (:func:`clip_to_reference_face`) and reduced to at most 4 points of largest area
+    (:func:`reduce_manifold`). Sutherland and Hodgman, "Reentrant polygon clipping", CACM
+    1974; the reference/incident-face manifold as in Box2D's ``b2CollidePolygons``."""
+    Ra = wp.quat_to_matrix(qa)
+    Rb = wp.quat_to_matrix(qb)
+    T = xa - xb
+    separated, best_s, best_axis, best_n = sat_face_axes(Ra, ha, Rb, hb, T, margin)
+    if separated != 0:
+        return
+    separated, best_s, best_axis, best_n = sat_edge_axes(Ra, ha, Rb, hb, T, margin, best_s, best_axis, best_n)
+    if separated != 0:
+        return
+    n = best_n  # from B to A
+    if best_axis >= 6:
+        edge_edge_contacts(xa, Ra, ha, xb, Rb, hb, n, best_s, best_axis, margin, out, pair)
+        return
+    # face case: reference box R (owner of the axis), incident box I
+    Rr = Ra
+    hr = ha
+    xr = xa
+    Ri = Rb
+    hi = hb
+    xi = xb
+    nr = -n  # reference face normal, pointing from R toward I
+    ref = best_axis
+    if best_axis >= 3:
+        Rr = Rb
+        hr = hb
+        xr = xb
+        Ri = Ra
+        hi = ha
+        xi = xa
+        nr = n
+        ref = best_axis - 3
+    inc = incident_face(Ri, nr)
+    # reference face frame: centre, tangents
+    t1k = (ref + 1) % 3
+    t2k = (ref + 2) % 3
+    tu = col(Rr, t1k)
+    tv = col(Rr, t2k)
+    rc = xr + nr * hr[ref]
+    pu, pv, pd, pid = incident_polygon(xi, Ri, hi, inc, rc, tu, tv, nr)
+    m, pu, pv, pd, pid = clip_to_reference_face(pu, pv, pd, pid, hr[t1k], hr[t2k])
+    ns, sel = reduce_manifold(m, pu, pv, pd, margin)
     for k in range(ns):
         c = sel[k]
         p = rc + tu * pu[c] + tv * pv[c] + nr * (0.5 * pd[c])
-        add_contact(
-            slot0, p, n, pd[c], best_axis * 1024 + inc * 64 + pid[c], ncon, pair, c_point, c_normal, c_sep, c_feat
-        )
+        add_contact(out, pair, p, n, pd[c], best_axis * 1024 + inc * 64 + pid[c])
 
 
 # -- meshes (approximate: vertex-face) -----------------------------------------------------
@@ -684,13 +640,8 @@ def point_in_mesh(
     margin: float,
     feat: int,
     flip: float,
-    slot0: int,
-    ncon: wp.array(dtype=wp.int32),
+    out: PairSlots,
     pair: int,
-    c_point: wp.array(dtype=wp.vec3),
-    c_normal: wp.array(dtype=wp.vec3),
-    c_sep: wp.array(dtype=float),
-    c_feat: wp.array(dtype=wp.int32),
 ):
     """A sphere (centre ``p``, radius ``r``, world) against a mesh body; the normal points from
     the mesh to the sphere (times ``flip``)."""
@@ -710,7 +661,7 @@ def point_in_mesh(
         return
     n = wp.quat_rotate(qm, nl)
     pw = xm + wp.quat_rotate(qm, cp) + n * (0.5 * sep)
-    add_contact(slot0, pw, n * flip, sep, feat, ncon, pair, c_point, c_normal, c_sep, c_feat)
+    add_contact(out, pair, pw, n * flip, sep, feat)
 
 
 @wp.func
@@ -726,17 +677,12 @@ def mesh_vs_shape(
     margin: float,
     flip: float,
     feat0: int,
-    slot0: int,
-    ncon: wp.array(dtype=wp.int32),
+    out: PairSlots,
     pair: int,
-    c_point: wp.array(dtype=wp.vec3),
-    c_normal: wp.array(dtype=wp.vec3),
-    c_sep: wp.array(dtype=float),
-    c_feat: wp.array(dtype=wp.int32),
 ):
     """Sample points of shape a (any type) tested against mesh b."""
     if ta == SPHERE:
-        point_in_mesh(xa, sa[0], mb, xb, qb, margin, feat0, flip, slot0, ncon, pair, c_point, c_normal, c_sep, c_feat)
+        point_in_mesh(xa, sa[0], mb, xb, qb, margin, feat0, flip, out, pair)
     elif ta == BOX:
         for k in range(8):
             c = wp.vec3(
@@ -744,49 +690,15 @@ def mesh_vs_shape(
                 wp.where((k & 2) != 0, sa[1], -sa[1]),
                 wp.where((k & 4) != 0, sa[2], -sa[2]),
             )
-            point_in_mesh(
-                xa + wp.quat_rotate(qa, c),
-                0.0,
-                mb,
-                xb,
-                qb,
-                margin,
-                feat0 + k,
-                flip,
-                slot0,
-                ncon,
-                pair,
-                c_point,
-                c_normal,
-                c_sep,
-                c_feat,
-            )
+            point_in_mesh(xa + wp.quat_rotate(qa, c), 0.0, mb, xb, qb, margin, feat0 + k, flip, out, pair)
     elif ta == CAPSULE or ta == CYLINDER:
         p0, p1 = capsule_ends(xa, qa, sa[1])
-        point_in_mesh(p0, sa[0], mb, xb, qb, margin, feat0, flip, slot0, ncon, pair, c_point, c_normal, c_sep, c_feat)
-        point_in_mesh(
-            p1, sa[0], mb, xb, qb, margin, feat0 + 1, flip, slot0, ncon, pair, c_point, c_normal, c_sep, c_feat
-        )
+        point_in_mesh(p0, sa[0], mb, xb, qb, margin, feat0, flip, out, pair)
+        point_in_mesh(p1, sa[0], mb, xb, qb, margin, feat0 + 1, flip, out, pair)
     elif ta == MESH:
         m = wp.mesh_get(ma)
         for k in range(m.points.shape[0]):
-            point_in_mesh(
-                xa + wp.quat_rotate(qa, m.points[k]),
-                0.0,
-                mb,
-                xb,
-                qb,
-                margin,
-                feat0 + k,
-                flip,
-                slot0,
-                ncon,
-                pair,
-                c_point,
-                c_normal,
-                c_sep,
-                c_feat,
-            )
+            point_in_mesh(xa + wp.quat_rotate(qa, m.points[k]), 0.0, mb, xb, qb, margin, feat0 + k, flip, out, pair)
 
 
 @wp.func
@@ -800,27 +712,22 @@ def mesh_vertices_vs_primitive(
     qb: wp.quat,
     margin: float,
     flip: float,
-    slot0: int,
-    ncon: wp.array(dtype=wp.int32),
+    out: PairSlots,
     pair: int,
-    c_point: wp.array(dtype=wp.vec3),
-    c_normal: wp.array(dtype=wp.vec3),
-    c_sep: wp.array(dtype=float),
-    c_feat: wp.array(dtype=wp.int32),
 ):
     """The mesh's vertices against a box or capsule b (normal from b to the mesh, times flip)."""
     m = wp.mesh_get(mesh)
     for k in range(m.points.shape[0]):
         p = xm + wp.quat_rotate(qm, m.points[k])
         if tb == BOX:
-            sphere_box(p, 0.0, xb, qb, sb, margin, 1000 + k, flip, slot0, ncon, pair, c_point, c_normal, c_sep, c_feat)
+            sphere_box(p, 0.0, xb, qb, sb, margin, 1000 + k, flip, out, pair)
         elif tb == CAPSULE or tb == CYLINDER:
             p0, p1 = capsule_ends(xb, qb, sb[1])
             c = closest_point_segment(p, p0, p1)
             if flip > 0.0:
-                sphere_sphere(p, 0.0, c, sb[0], margin, 1000 + k, slot0, ncon, pair, c_point, c_normal, c_sep, c_feat)
+                sphere_sphere(p, 0.0, c, sb[0], margin, 1000 + k, out, pair)
             else:
-                sphere_sphere(c, sb[0], p, 0.0, margin, 1000 + k, slot0, ncon, pair, c_point, c_normal, c_sep, c_feat)
+                sphere_sphere(c, sb[0], p, 0.0, margin, 1000 + k, out, pair)
 
 
 # -- dispatch ---------------------------------------------------------------------------------
@@ -837,58 +744,24 @@ def collide_bodies(
     xb: wp.vec3,
     qb: wp.quat,
     margin: float,
-    slot0: int,
-    ncon: wp.array(dtype=wp.int32),
+    out: PairSlots,
     pair: int,
-    c_point: wp.array(dtype=wp.vec3),
-    c_normal: wp.array(dtype=wp.vec3),
-    c_sep: wp.array(dtype=float),
-    c_feat: wp.array(dtype=wp.int32),
 ):
     """Contacts of body a against body b; normals from b to a."""
     if ta == MESH or tb == MESH:
         if tb == MESH:
-            mesh_vs_shape(
-                ta, sa, ma, xa, qa, mb, xb, qb, margin, 1.0, 0, slot0, ncon, pair, c_point, c_normal, c_sep, c_feat
-            )
+            mesh_vs_shape(ta, sa, ma, xa, qa, mb, xb, qb, margin, 1.0, 0, out, pair)
         if ta == MESH:
             if tb == MESH:
-                mesh_vs_shape(
-                    tb,
-                    sb,
-                    mb,
-                    xb,
-                    qb,
-                    ma,
-                    xa,
-                    qa,
-                    margin,
-                    -1.0,
-                    100000,
-                    slot0,
-                    ncon,
-                    pair,
-                    c_point,
-                    c_normal,
-                    c_sep,
-                    c_feat,
-                )
+                mesh_vs_shape(tb, sb, mb, xb, qb, ma, xa, qa, margin, -1.0, 100000, out, pair)
             elif tb == SPHERE:
-                mesh_vs_shape(
-                    tb, sb, mb, xb, qb, ma, xa, qa, margin, -1.0, 0, slot0, ncon, pair, c_point, c_normal, c_sep, c_feat
-                )
+                mesh_vs_shape(tb, sb, mb, xb, qb, ma, xa, qa, margin, -1.0, 0, out, pair)
             else:
-                mesh_vs_shape(
-                    tb, sb, mb, xb, qb, ma, xa, qa, margin, -1.0, 0, slot0, ncon, pair, c_point, c_normal, c_sep, c_feat
-                )
-                mesh_vertices_vs_primitive(
-                    ma, xa, qa, tb, sb, xb, qb, margin, 1.0, slot0, ncon, pair, c_point, c_normal, c_sep, c_feat
-                )
+                mesh_vs_shape(tb, sb, mb, xb, qb, ma, xa, qa, margin, -1.0, 0, out, pair)
+                mesh_vertices_vs_primitive(ma, xa, qa, tb, sb, xb, qb, margin, 1.0, out, pair)
         else:
             if ta == BOX or ta == CAPSULE or ta == CYLINDER:
-                mesh_vertices_vs_primitive(
-                    mb, xb, qb, ta, sa, xa, qa, margin, -1.0, slot0, ncon, pair, c_point, c_normal, c_sep, c_feat
-                )
+                mesh_vertices_vs_primitive(mb, xb, qb, ta, sa, xa, qa, margin, -1.0, out, pair)
         return
     # round shapes as segments: sphere = zero-length segment; cylinder approximated by its capsule
     a_round = ta == SPHERE or ta == CAPSULE or ta == CYLINDER
@@ -898,21 +771,21 @@ def collide_bodies(
         hb = wp.where(tb == SPHERE, 0.0, sb[1])
         a0, a1 = capsule_ends(xa, qa, ha)
         b0, b1 = capsule_ends(xb, qb, hb)
-        capsule_capsule(a0, a1, sa[0], b0, b1, sb[0], margin, slot0, ncon, pair, c_point, c_normal, c_sep, c_feat)
+        capsule_capsule(a0, a1, sa[0], b0, b1, sb[0], margin, out, pair)
     elif ta == BOX and tb == BOX:
-        box_box(xa, qa, sa, xb, qb, sb, margin, slot0, ncon, pair, c_point, c_normal, c_sep, c_feat)
+        box_box(xa, qa, sa, xb, qb, sb, margin, out, pair)
     elif tb == BOX:
         if ta == SPHERE:
-            sphere_box(xa, sa[0], xb, qb, sb, margin, 0, 1.0, slot0, ncon, pair, c_point, c_normal, c_sep, c_feat)
+            sphere_box(xa, sa[0], xb, qb, sb, margin, 0, 1.0, out, pair)
         else:
             p0, p1 = capsule_ends(xa, qa, sa[1])
-            capsule_box(p0, p1, sa[0], xb, qb, sb, margin, 1.0, slot0, ncon, pair, c_point, c_normal, c_sep, c_feat)
+            capsule_box(p0, p1, sa[0], xb, qb, sb, margin, 1.0, out, pair)
     else:  # ta == BOX, b round
         if tb == SPHERE:
-            sphere_box(xb, sb[0], xa, qa, sa, margin, 0, -1.0, slot0, ncon, pair, c_point, c_normal, c_sep, c_feat)
+            sphere_box(xb, sb[0], xa, qa, sa, margin, 0, -1.0, out, pair)
         else:
             p0, p1 = capsule_ends(xb, qb, sb[1])
-            capsule_box(p0, p1, sb[0], xa, qa, sa, margin, -1.0, slot0, ncon, pair, c_point, c_normal, c_sep, c_feat)
+            capsule_box(p0, p1, sb[0], xa, qa, sa, margin, -1.0, out, pair)
 
 
 @wp.func
@@ -934,67 +807,42 @@ def is_excluded(a: int, b: int, n: int, exclude: wp.array(dtype=wp.int64)) -> bo
 
 @wp.kernel
 def narrow_phase(
-    pair_a: wp.array(dtype=wp.int32),
-    pair_b: wp.array(dtype=wp.int32),
-    shape_type: wp.array(dtype=wp.int32),
-    shape_size: wp.array(dtype=wp.vec3),
-    shape_mesh: wp.array(dtype=wp.uint64),
-    body_x: wp.array(dtype=wp.vec3),
-    body_q: wp.array(dtype=wp.quat),
+    pairs: PairList,
+    shapes: BodyShapes,
     planes: wp.array(dtype=wp.vec4),
     margin: float,
     exclude: wp.array(dtype=wp.int64),
-    ncon: wp.array(dtype=wp.int32),
-    c_point: wp.array(dtype=wp.vec3),
-    c_normal: wp.array(dtype=wp.vec3),
-    c_sep: wp.array(dtype=float),
-    c_feat: wp.array(dtype=wp.int32),
+    out: PairSlots,
 ):
+    """Contacts of candidate pair ``p`` into its slots (one thread per pair)."""
     p = wp.tid()
-    a = pair_a[p]
-    b = pair_b[p]
-    ncon[p] = 0
-    slot0 = p * MAX_PAIR_CONTACTS
+    a = pairs.a[p]
+    b = pairs.b[p]
+    out.ncon[p] = 0
+    t = shapes.type
+    z = shapes.size
+    m = shapes.mesh
+    x = shapes.x
+    q = shapes.q
     if b < 0:
-        collide_plane(
-            shape_type[a], shape_size[a], shape_mesh[a], body_x[a], body_q[a], planes[-1 - b], margin,
-            slot0, ncon, p, c_point, c_normal, c_sep, c_feat,
-        )  # fmt: skip
-    elif not is_excluded(a, b, shape_type.shape[0], exclude):
-        collide_bodies(
-            shape_type[a], shape_size[a], shape_mesh[a], body_x[a], body_q[a],
-            shape_type[b], shape_size[b], shape_mesh[b], body_x[b], body_q[b],
-            margin, slot0, ncon, p, c_point, c_normal, c_sep, c_feat,
-        )  # fmt: skip
+        collide_plane(t[a], z[a], m[a], x[a], q[a], planes[-1 - b], margin, out, p)
+    elif not is_excluded(a, b, t.shape[0], exclude):
+        collide_bodies(t[a], z[a], m[a], x[a], q[a], t[b], z[b], m[b], x[b], q[b], margin, out, p)
 
 
 @wp.kernel
 def compact_contacts(
-    pair_a: wp.array(dtype=wp.int32),
-    pair_b: wp.array(dtype=wp.int32),
-    ncon: wp.array(dtype=wp.int32),
-    offset: wp.array(dtype=wp.int32),
-    s_point: wp.array(dtype=wp.vec3),
-    s_normal: wp.array(dtype=wp.vec3),
-    s_sep: wp.array(dtype=float),
-    s_feat: wp.array(dtype=wp.int32),
-    capacity: int,
-    body_a: wp.array(dtype=wp.int32),
-    body_b: wp.array(dtype=wp.int32),
-    point: wp.array(dtype=wp.vec3),
-    normal: wp.array(dtype=wp.vec3),
-    sep: wp.array(dtype=float),
-    feat: wp.array(dtype=wp.int32),
+    pairs: PairList, slots: PairSlots, offset: wp.array(dtype=wp.int32), capacity: int, contacts: ContactList
 ):
     """Pairs' slots -> one contact list in pair order (deterministic)."""
     p = wp.tid()
     o = offset[p]
-    for k in range(ncon[p]):
+    for k in range(slots.ncon[p]):
         if o + k < capacity:
             s = p * MAX_PAIR_CONTACTS + k
-            body_a[o + k] = pair_a[p]
-            body_b[o + k] = pair_b[p]
-            point[o + k] = s_point[s]
-            normal[o + k] = s_normal[s]
-            sep[o + k] = s_sep[s]
-            feat[o + k] = s_feat[s]
+            contacts.body_a[o + k] = pairs.a[p]
+            contacts.body_b[o + k] = pairs.b[p]
+            contacts.point[o + k] = slots.point[s]
+            contacts.normal[o + k] = slots.normal[s]
+            contacts.sep[o + k] = slots.sep[s]
+            contacts.feature[o + k] = slots.feature[s]

@@ -16,6 +16,7 @@ import numpy as np
 import warp as wp
 
 from ...errors import ValidationError
+from ...kernels.sim.rigid import arrays as KA
 from ...kernels.sim.rigid import broad as KB
 from ...kernels.sim.rigid import collide as KN
 
@@ -41,6 +42,16 @@ def as_planes(planes, device) -> wp.array:
     if arr.shape[0] == 0:
         arr = np.zeros((0, 4), np.float32)
     return wp.array(arr, dtype=wp.vec4, device=device)
+
+
+def bundle(cls, arrays: dict):
+    """A ``wp.struct`` instance of ``cls`` with its fields set from ``arrays`` (by name): the
+    rigid kernels' array bundles (:mod:`warpanim.kernels.sim.rigid.arrays`) hold references,
+    so a bundle stays valid until an array behind it is replaced."""
+    out = cls()
+    for k, v in arrays.items():
+        setattr(out, k, v)
+    return out
 
 
 class Collider:
@@ -86,6 +97,7 @@ class Collider:
         self._slots = 16
         self._slot_b = wp.zeros(max(n, 1) * self._slots, dtype=wp.int32, device=d)
         self.exclude = wp.zeros(0, dtype=wp.int64, device=d)
+        self._shapes_key = None
         self._alloc_pairs(max(4 * n, 64))
         self._alloc_contacts(max(4 * n, 64))
 
@@ -105,6 +117,12 @@ class Collider:
         self.s_normal = wp.zeros(s, dtype=wp.vec3, device=d)
         self.s_sep = wp.zeros(s, dtype=float, device=d)
         self.s_feat = wp.zeros(s, dtype=wp.int32, device=d)
+        self._pairs = bundle(KN.PairList, {"a": self.pair_a, "b": self.pair_b})
+        self._pair_slots = bundle(
+            KN.PairSlots,
+            {"ncon": self.pair_ncon, "point": self.s_point, "normal": self.s_normal, "sep": self.s_sep,
+             "feature": self.s_feat},
+        )  # fmt: skip
 
     def _alloc_contacts(self, cap: int) -> None:
         d = self.device
@@ -115,6 +133,21 @@ class Collider:
         self.normal = wp.zeros(cap, dtype=wp.vec3, device=d)
         self.sep = wp.zeros(cap, dtype=float, device=d)
         self.feature = wp.zeros(cap, dtype=wp.int32, device=d)
+        self.contact_list = bundle(
+            KA.ContactList, {k: getattr(self, k) for k in ("body_a", "body_b", "point", "normal", "sep", "feature")}
+        )
+
+    def _shapes(self, model, state):
+        """The narrow phase's shape bundle over this state's poses (rebuilt when the state or
+        its layout changed; the state itself is kept, so a new one never passes for it)."""
+        if self._shapes_key != state.layout or self._shapes_state is not state:
+            self._body_shapes = bundle(
+                KN.BodyShapes,
+                {"type": model.shape_type, "size": model.shape_size, "mesh": model.shape_mesh, "x": state.body_x,
+                 "q": state.body_q},
+            )  # fmt: skip
+            self._shapes_key, self._shapes_state = state.layout, state
+        return self._body_shapes
 
     def kernels(self) -> list:
         return [
@@ -196,19 +229,7 @@ class Collider:
         wp.launch(
             KN.narrow_phase,
             dim=p,
-            inputs=[
-                self.pair_a,
-                self.pair_b,
-                model.shape_type,
-                model.shape_size,
-                model.shape_mesh,
-                state.body_x,
-                state.body_q,
-                self.planes,
-                self.margin,
-                self.exclude,
-            ],
-            outputs=[self.pair_ncon, self.s_point, self.s_normal, self.s_sep, self.s_feat],
+            inputs=[self._pairs, self._shapes(model, state), self.planes, self.margin, self.exclude, self._pair_slots],
             device=d,
         )
         ncon = self.pair_ncon[:p]
@@ -221,18 +242,7 @@ class Collider:
         wp.launch(
             KN.compact_contacts,
             dim=p,
-            inputs=[
-                self.pair_a,
-                self.pair_b,
-                ncon,
-                offs,
-                self.s_point,
-                self.s_normal,
-                self.s_sep,
-                self.s_feat,
-                self.capacity,
-            ],
-            outputs=[self.body_a, self.body_b, self.point, self.normal, self.sep, self.feature],
+            inputs=[self._pairs, self._pair_slots, self.con_offsets, self.capacity, self.contact_list],
             device=d,
         )
         self.count = total

@@ -43,16 +43,8 @@ from ...kernels.sim.rigid import contact as K
 from ...kernels.sim.rigid import joint_block as KB
 from ...validate import check_scalar
 from .bodies import VelocityStage
-from .collide import GROUND, Collider
+from .collide import GROUND, Collider, bundle
 from .joints import BallJoints
-
-
-def _bundle(cls, arrays: dict):
-    """A ``wp.struct`` instance of ``cls`` with its fields set from ``arrays`` (by name)."""
-    out = cls()
-    for k, v in arrays.items():
-        setattr(out, k, v)
-    return out
 
 
 class ContactSolver(VelocityStage):
@@ -149,8 +141,7 @@ class ContactSolver(VelocityStage):
         self.prefix = state.unique_name("contact")
         state.add(self.prefix + "start", wp.zeros(n, dtype=wp.int32, device=d))
         state.add(self.prefix + "end", wp.zeros(n, dtype=wp.int32, device=d))
-        self._state_capacity = 0
-        self._grow_state(state, max(4 * n, 64))
+        self._grow_state(state, max(4 * n, 64), first=True)
         self._work_capacity = 0
         self._grow_work(max(4 * n, 64))
         J = self.joints
@@ -173,7 +164,7 @@ class ContactSolver(VelocityStage):
                 "upper": z3,
                 "friction": wp.zeros(1, dtype=float, device=d),
             }
-        self._joints = _bundle(KA.JointArrays, j)
+        self._joints = bundle(KA.JointArrays, j)
         self.direct = 1 if J is not None and 0 < J.count <= self.joint_block and J.is_forest() else 0
         nb3 = 3 * nj if self.direct else 1
         state.add(self.prefix + "joint_impulse", wp.zeros(nj, dtype=wp.vec3, device=d))
@@ -198,7 +189,7 @@ class ContactSolver(VelocityStage):
         self._jw["L"] = wp.zeros((nb3, nb3), dtype=wp.float64, device=d)
         self._jw["x"] = wp.zeros(nb3, dtype=wp.float64, device=d)
         split = self.joint_split and self.n_joints > 0
-        self._params = _bundle(
+        self._params = bundle(
             KA.SolverParams,
             {
                 "beta": self.beta,
@@ -218,20 +209,19 @@ class ContactSolver(VelocityStage):
         )
         self._bundles_key = None
 
-    def _grow_state(self, state, cap: int) -> None:
+    def _grow_state(self, state, cap: int, first: bool = False) -> None:
         """Last step's contact keys and impulses (warm start), registered in the state."""
         d = self.device
         fields = (("prev_b", wp.int32), ("prev_feat", wp.int32), ("prev_jn", float), ("prev_jt", wp.vec3))
         for name, dt in fields:
             full = self.prefix + name
             new = wp.zeros(cap, dtype=dt, device=d)
-            if self._state_capacity:
+            if first:
+                state.add(full, new)
+            else:
                 old = getattr(state, full)
                 wp.copy(new, old, count=old.shape[0])
                 state.replace(full, new)
-            else:
-                state.add(full, new)
-        self._state_capacity = cap
 
     def _grow_work(self, cap: int) -> None:
         d = self.device
@@ -255,17 +245,18 @@ class ContactSolver(VelocityStage):
                 ("jr", wp.vec2),
             )
         }
-        self._rows = _bundle(KA.ContactRows, self._w)
+        self._rows = bundle(KA.ContactRows, self._w)
 
     def _bundles(self, model, state):
-        """The kernels' array bundles over this state's arrays: rebuilt when the state, its
-        layout (a field replaced: a grown warm-start list, ``State.assign`` of another
-        shape) or the collider's contact list changed, else the ones of the last step. The
-        state object itself is kept (not its id) so a new state can never pass for it."""
-        c = self.collider
-        key = (state.layout, self._work_capacity, c.capacity)
+        """The bundles over this state's arrays (bodies, pseudo bodies, warm start, joint
+        rows): rebuilt when the state or its layout changed (a field replaced: a grown
+        warm-start list, ``State.assign`` of another shape), else the last step's. The state
+        object itself is kept (not its id), so a new state can never pass for it. The
+        contact rows follow the work arrays (:meth:`_grow_work`), the contact list the
+        collider's (``Collider.contact_list``)."""
+        key = state.layout
         if self._bundles_key == key and self._bundles_state is state:
-            return self._bodies, self._pseudo, self._prev, self._contacts, self._jrows
+            return self._bodies, self._pseudo, self._prev, self._jrows
         f = lambda k: getattr(state, self.prefix + k)
         arrays = {
             "x": state.body_x,
@@ -278,9 +269,9 @@ class ContactSolver(VelocityStage):
             "friction": model.body_friction,
             "restitution": model.body_restitution,
         }
-        self._bodies = _bundle(KA.BodyArrays, arrays)
-        self._pseudo = _bundle(KA.BodyArrays, {**arrays, "v": self._pv, "w": self._pw})
-        self._prev = _bundle(
+        self._bodies = bundle(KA.BodyArrays, arrays)
+        self._pseudo = bundle(KA.BodyArrays, {**arrays, "v": self._pv, "w": self._pw})
+        self._prev = bundle(
             KA.WarmStart,
             {
                 "body_b": f("prev_b"),
@@ -291,15 +282,11 @@ class ContactSolver(VelocityStage):
                 "end": f("end"),
             },
         )
-        self._contacts = _bundle(
-            KA.ContactList,
-            {k: getattr(c, k) for k in ("body_a", "body_b", "point", "normal", "sep", "feature")},
-        )
-        self._jrows = _bundle(
+        self._jrows = bundle(
             KA.JointRows, {**self._jw, "lam": f("joint_impulse"), "lam_f": f("joint_friction_impulse")}
         )
         self._bundles_key, self._bundles_state = key, state
-        return self._bodies, self._pseudo, self._prev, self._contacts, self._jrows
+        return self._bodies, self._pseudo, self._prev, self._jrows
 
     def kernels(self) -> list:
         return [
@@ -317,15 +304,20 @@ class ContactSolver(VelocityStage):
         ]
 
     # -- the stage -----------------------------------------------------------------------
+    def _field(self, state, name):
+        return getattr(state, self.prefix + name)
+
     def solve(self, model, state, dt: float) -> None:
         d, n = model.device, model.body_count
         count = self.collider.detect(model, state) if self.collide else 0
         self.count = count
         if count > self._work_capacity:
             self._grow_work(int(count * 1.5) + 16)
-        if count > self._state_capacity:
+        if count > self._field(state, "prev_b").shape[0]:  # the state's own size: an assigned
+            # (rewound) state may hold a shorter list than the one this solver grew
             self._grow_state(state, int(count * 1.5) + 16)
-        bodies, pseudo, prev, contacts, jrows = self._bundles(model, state)
+        bodies, pseudo, prev, jrows = self._bundles(model, state)
+        contacts = self.collider.contact_list
         rows, joints, prm = self._rows, self._joints, self._params
         prm.dt = dt
         wp.launch(K.body_world_inv_inertia, n, inputs=[bodies], device=d)
