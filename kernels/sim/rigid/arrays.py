@@ -1,4 +1,4 @@
-"""The array bundles (``wp.struct``) that the rigid contact and joint kernels take.
+"""The array bundles (``wp.struct``) that the rigid collision, contact and joint kernels share.
 
 One bundle per kind of data, built once on the host (when the
 :class:`~warpanim.sim.rigid.contact.ContactSolver` binds, rebuilt only when an
@@ -31,6 +31,14 @@ class BodyArrays:
     inv_I: wp.array(dtype=wp.mat33)
     friction: wp.array(dtype=float)
     restitution: wp.array(dtype=float)
+
+
+@wp.struct
+class PairList:
+    """The broad phase's candidate pairs ``(a[p], b[p])`` (``b < 0``: plane ``-1 - b``)."""
+
+    a: wp.array(dtype=wp.int32)
+    b: wp.array(dtype=wp.int32)
 
 
 @wp.struct

@@ -7,9 +7,17 @@ each body's pairs into its own slots (in the order its query visits the grid),
 then an exclusive scan of the counts and a compaction (no atomics decide an
 order). Body ``i``'s pairs are its ground planes
 (``b = -1 - plane``) and then its neighbours ``j > i``.
+
+The pairs go out as a :class:`~warpanim.kernels.sim.rigid.arrays.PairList` (what the
+narrow phase reads); the per-body inputs ``x, radius, inv_mass`` stay three plain
+arrays: Warp's CPU launch gives a contiguous top-level array argument a constant
+stride, which an array inside a ``wp.struct`` does not get, and these are read in the
+innermost loop (bundled, the O(N^2) reference ran 4% slower and the grid query 1.3%).
 """
 
 import warp as wp
+
+from .arrays import PairList
 
 wp.set_module_options({"enable_backward": False})
 
@@ -89,14 +97,13 @@ def compact_slots(
     count: wp.array(dtype=wp.int32),
     offset: wp.array(dtype=wp.int32),
     slots: int,
-    pair_a: wp.array(dtype=wp.int32),
-    pair_b: wp.array(dtype=wp.int32),
+    pairs: PairList,
 ):
     i = wp.tid()
     o = offset[i]
     for k in range(count[i]):
-        pair_a[o + k] = i
-        pair_b[o + k] = slot_b[i * slots + k]
+        pairs.a[o + k] = i
+        pairs.b[o + k] = slot_b[i * slots + k]
 
 
 @wp.kernel
@@ -130,8 +137,7 @@ def write_pairs_brute(
     margin: float,
     offset: wp.array(dtype=wp.int32),
     capacity: int,
-    pair_a: wp.array(dtype=wp.int32),
-    pair_b: wp.array(dtype=wp.int32),
+    pairs: PairList,
 ):
     i = wp.tid()
     o = offset[i]
@@ -139,14 +145,14 @@ def write_pairs_brute(
         for k in range(planes.shape[0]):
             if plane_wanted(x[i], radius[i], planes[k], margin):
                 if o < capacity:
-                    pair_a[o] = i
-                    pair_b[o] = -1 - k
+                    pairs.a[o] = i
+                    pairs.b[o] = -1 - k
                 o += 1
     for j in range(i + 1, x.shape[0]):
         if pair_wanted(i, j, x, radius, inv_mass, margin):
             if o < capacity:
-                pair_a[o] = i
-                pair_b[o] = j
+                pairs.a[o] = i
+                pairs.b[o] = j
             o += 1
 
 

@@ -23,7 +23,7 @@ own vertices against the other shape: vertex-face contacts only, no edge-edge.
 import warp as wp
 
 from ..geometry.primitives import closest_point_segment, closest_points_segments
-from .arrays import ContactList
+from .arrays import ContactList, PairList
 
 wp.set_module_options({"enable_backward": False})
 
@@ -61,14 +61,6 @@ class BodyShapes:
     mesh: wp.array(dtype=wp.uint64)
     x: wp.array(dtype=wp.vec3)
     q: wp.array(dtype=wp.quat)
-
-
-@wp.struct
-class PairList:
-    """The broad phase's candidate pairs ``(a[p], b[p])`` (``b < 0``: plane ``-1 - b``)."""
-
-    a: wp.array(dtype=wp.int32)
-    b: wp.array(dtype=wp.int32)
 
 
 @wp.func

@@ -97,7 +97,7 @@ class Collider:
         self._slots = 16
         self._slot_b = wp.zeros(max(n, 1) * self._slots, dtype=wp.int32, device=d)
         self.exclude = wp.zeros(0, dtype=wp.int64, device=d)
-        self._shapes_key = None
+        self._state_key = None
         self._alloc_pairs(max(4 * n, 64))
         self._alloc_contacts(max(4 * n, 64))
 
@@ -117,7 +117,7 @@ class Collider:
         self.s_normal = wp.zeros(s, dtype=wp.vec3, device=d)
         self.s_sep = wp.zeros(s, dtype=float, device=d)
         self.s_feat = wp.zeros(s, dtype=wp.int32, device=d)
-        self._pairs = bundle(KN.PairList, {"a": self.pair_a, "b": self.pair_b})
+        self._pairs = bundle(KA.PairList, {"a": self.pair_a, "b": self.pair_b})
         self._pair_slots = bundle(
             KN.PairSlots,
             {"ncon": self.pair_ncon, "point": self.s_point, "normal": self.s_normal, "sep": self.s_sep,
@@ -140,13 +140,13 @@ class Collider:
     def _shapes(self, model, state):
         """The narrow phase's shape bundle over this state's poses (rebuilt when the state or
         its layout changed; the state itself is kept, so a new one never passes for it)."""
-        if self._shapes_key != state.layout or self._shapes_state is not state:
+        if self._state_key != state.layout or self._bundle_state is not state:
             self._body_shapes = bundle(
                 KN.BodyShapes,
                 {"type": model.shape_type, "size": model.shape_size, "mesh": model.shape_mesh, "x": state.body_x,
                  "q": state.body_q},
             )  # fmt: skip
-            self._shapes_key, self._shapes_state = state.layout, state
+            self._state_key, self._bundle_state = state.layout, state
         return self._body_shapes
 
     def kernels(self) -> list:
@@ -192,8 +192,7 @@ class Collider:
             wp.launch(
                 KB.compact_slots,
                 dim=n,
-                inputs=[self._slot_b, self.pair_counts, self.pair_offsets, self._slots],
-                outputs=[self.pair_a, self.pair_b],
+                inputs=[self._slot_b, self.pair_counts, self.pair_offsets, self._slots, self._pairs],
                 device=d,
             )
         else:
@@ -207,7 +206,7 @@ class Collider:
             wp.launch(
                 KB.write_pairs_brute,
                 dim=n,
-                inputs=[*args, self.pair_offsets, self.pair_capacity, self.pair_a, self.pair_b],
+                inputs=[*args, self.pair_offsets, self.pair_capacity, self._pairs],
                 device=d,
             )
         self.pair_count = total
@@ -229,7 +228,14 @@ class Collider:
         wp.launch(
             KN.narrow_phase,
             dim=p,
-            inputs=[self._pairs, self._shapes(model, state), self.planes, self.margin, self.exclude, self._pair_slots],
+            inputs=[
+                self._pairs,
+                self._shapes(model, state),
+                self.planes,
+                self.margin,
+                self.exclude,
+                self._pair_slots,
+            ],
             device=d,
         )
         ncon = self.pair_ncon[:p]
