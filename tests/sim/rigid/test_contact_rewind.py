@@ -95,3 +95,24 @@ def test_rewind_across_a_grown_warm_start_list_replays_bit_for_bit():
     sys.state.assign(mid)
     _step(sys, 30)
     _assert_same(_snapshot(sys, cs), second)
+
+
+def test_a_setting_changed_after_binding_acts_from_the_next_step_as_if_built_with_it():
+    def pile(**solver):
+        rng = np.random.default_rng(5)
+        b = RigidBodyBuilder()
+        for i in range(12):
+            b.add_box((0.08, 0.06, 0.07), x=(rng.uniform(-0.2, 0.2), 0.1 + 0.15 * i, rng.uniform(-0.2, 0.2)))
+        sys = b.build(device="cpu")
+        sys.add_force(BodyGravity())
+        return sys, sys.add_stage(ContactSolver(**solver))
+
+    want, _ = pile(iterations=5, beta=0.1, rolling_resistance=0.01)
+    got, cs = pile()
+    _step(got, 1)
+    cs.iterations, cs.beta, cs.rolling = 5, 0.1, 0.01
+    got.state.assign(want.state)  # the same start, then the same steps
+    _step(want, 50)
+    _step(got, 50)
+    assert np.array_equal(got.state.body_x.numpy(), want.state.body_x.numpy())
+    assert np.array_equal(got.state.body_w.numpy(), want.state.body_w.numpy())

@@ -188,26 +188,44 @@ class ContactSolver(VelocityStage):
         }
         self._jw["L"] = wp.zeros((nb3, nb3), dtype=wp.float64, device=d)
         self._jw["x"] = wp.zeros(nb3, dtype=wp.float64, device=d)
-        split = self.joint_split and self.n_joints > 0
-        self._params = bundle(
-            KA.SolverParams,
-            {
-                "beta": self.beta,
-                "slop": self.slop,
-                "max_bias": self.max_bias,
-                "rest_speed": self.rest_speed,
-                "warm": self.warm,
-                "plane_friction": self.plane_friction,
-                "plane_restitution": self.plane_restitution,
-                "rolling": self.rolling,
-                "iterations": self.iterations,
-                "bias_iterations": 0 if split else self.bias_iterations,
-                "position_sweeps": self.bias_iterations,
-                "direct": self.direct,
-                "n_joints": self.n_joints,
-            },
-        )
+        self._params_of = None
         self._bundles_key = None
+
+    def _settings(self) -> tuple:
+        return (
+            self.beta, self.slop, self.max_bias, self.rest_speed, self.warm, self.plane_friction,
+            self.plane_restitution, self.rolling, self.iterations, self.bias_iterations, self.joint_split,
+            self.direct, self.n_joints,
+        )  # fmt: skip
+
+    def _solver_params(self, dt: float):
+        """The :class:`~warpanim.kernels.sim.rigid.arrays.SolverParams` of this step: rebuilt
+        only when a setting changed since the last step (they are read at every step, as
+        plain attributes)."""
+        settings = self._settings()
+        if settings != self._params_of:
+            split = self.joint_split and self.n_joints > 0
+            self._params = bundle(
+                KA.SolverParams,
+                {
+                    "beta": self.beta,
+                    "slop": self.slop,
+                    "max_bias": self.max_bias,
+                    "rest_speed": self.rest_speed,
+                    "warm": self.warm,
+                    "plane_friction": self.plane_friction,
+                    "plane_restitution": self.plane_restitution,
+                    "rolling": self.rolling,
+                    "iterations": self.iterations,
+                    "bias_iterations": 0 if split else self.bias_iterations,
+                    "position_sweeps": self.bias_iterations,
+                    "direct": self.direct,
+                    "n_joints": self.n_joints,
+                },
+            )
+            self._params_of = settings
+        self._params.dt = dt
+        return self._params
 
     def _grow_state(self, state, cap: int, first: bool = False) -> None:
         """Last step's contact keys and impulses (warm start), registered in the state."""
@@ -318,8 +336,7 @@ class ContactSolver(VelocityStage):
             self._grow_state(state, int(count * 1.5) + 16)
         bodies, pseudo, prev, jrows = self._bundles(model, state)
         contacts = self.collider.contact_list
-        rows, joints, prm = self._rows, self._joints, self._params
-        prm.dt = dt
+        rows, joints, prm = self._rows, self._joints, self._solver_params(dt)
         wp.launch(K.body_world_inv_inertia, n, inputs=[bodies], device=d)
         if self.n_joints:
             wp.launch(K.prepare_joints, self.n_joints, inputs=[joints, bodies, prm, jrows], device=d)
