@@ -18,6 +18,14 @@ a cylinder against bodies collides as its capsule; a mesh against anything
 tests the other shape's sample points (sphere centre, box corners, capsule end
 spheres, mesh vertices) against ``wp.Mesh`` closest points with signs, and its
 own vertices against the other shape: vertex-face contacts only, no edge-edge.
+
+Box-box runs as named steps: :func:`sat_face_axes` and :func:`sat_edge_axes` (the
+separating-axis test), then :func:`edge_edge_contacts`, or :func:`incident_face`,
+:func:`incident_polygon`, :func:`clip_to_reference_face` (Sutherland-Hodgman) and
+:func:`reduce_manifold`. The kernels take their arrays as bundles: the pairs as a
+:class:`~warpanim.kernels.sim.rigid.arrays.PairList`, the bodies' shapes and poses as a
+:class:`BodyShapes`, each pair's slots as a :class:`PairSlots`, and the compacted
+contacts go out as a :class:`~warpanim.kernels.sim.rigid.arrays.ContactList`.
 """
 
 import warp as wp
