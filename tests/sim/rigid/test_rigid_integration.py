@@ -158,7 +158,7 @@ def test_velocity_stage_changes_momenta_through_velocities():
     s.advance(0.01, 1, graph=False)
     # w halved by the stage, so L = I w halved: 2 * 0.5 = 1
     np.testing.assert_allclose(s.state.body_L.numpy()[0], [0.0, 1.0, 0.0], atol=1e-6)
-    with pytest.raises(ValidationError, match="not a VelocityStage"):
+    with pytest.raises(ValidationError, match="not a Constraint or a VelocityStage"):
         s.add_constraint(object())
     with pytest.raises(ValidationError, match="unknown variant"):
         RigidBodySolver("rk4")

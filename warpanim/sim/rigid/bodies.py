@@ -489,6 +489,11 @@ class RigidBodySystem(System):
             self.solver.add_stage(constraint)
             self._recompose()
             return constraint
+        if not isinstance(constraint, Component):
+            raise ValidationError(
+                f"add_constraint: {type(constraint).__name__} is not a Constraint or a VelocityStage "
+                "(ContactSolver, BallJoints, JointDamping)"
+            )
         return super().add_constraint(constraint)
 
     def add_stage(self, stage: VelocityStage) -> VelocityStage:
