@@ -149,9 +149,12 @@ EXPORTS = {
     "fit_boxes_to_skin": "warpanim.sim.rigid.ragdoll",
     "ragdoll_from_skel": "warpanim.sim.rigid.ragdoll",
     # SPH fluids
+    "SPHBoundary": "warpanim.sim.sph.boundary",
     "DFSPH": "warpanim.sim.sph.dfsph",
     "DFSPHFluid": "warpanim.sim.sph.dfsph",
     "SPHFluid": "warpanim.sim.sph.fluid",
+    "SPHSolver": "warpanim.sim.sph.fluid",
+    "VerletList": "warpanim.sim.sph.fluid",
     "WCSPH": "warpanim.sim.sph.fluid",
     "XSPH": "warpanim.sim.sph.fluid",
     "boundary_gap": "warpanim.sim.sph.fluid",
@@ -166,6 +169,7 @@ EXPORTS = {
     "grid_query": "warpanim.sim.sph.neighbors",
     "neighbor_lists": "warpanim.sim.sph.neighbors",
     "verlet_lists": "warpanim.sim.sph.neighbors",
+    "SPHOptions": "warpanim.sim.sph.options",
     "PCISPH": "warpanim.sim.sph.pcisph",
     "PCISPHFluid": "warpanim.sim.sph.pcisph",
     # grid fluids

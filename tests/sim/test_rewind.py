@@ -155,7 +155,7 @@ def test_dfsph_warm_start_is_part_of_the_state():
     run(5)
     snap = s.state.copy()
     first = run(5)
-    assert np.abs(snap.__dict__[fluid._f_k_total].numpy()).max() > 0  # a warm start to carry
+    assert np.abs(snap.__dict__[fluid.k_total_field].numpy()).max() > 0  # a warm start to carry
     s.state.assign(snap)
     assert _same(first, run(5))
     assert fluid.iterations >= fluid.min_iterations and fluid.density_error < fluid.tolerance

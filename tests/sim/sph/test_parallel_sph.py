@@ -287,7 +287,7 @@ def test_skipping_particles_far_from_the_boundary_changes_no_bit(solver):
         fluid.moving_boundary = moving
         for _ in range(6):
             s.step(dt)
-        near = getattr(s.state, fluid._f_near).numpy()
+        near = fluid.neighbors(s.state).near.numpy()
         if not moving:
             assert 0.2 < near.mean() < 0.9  # many particles skip, many do not
         else:

@@ -6,8 +6,10 @@ fluid's static boundary, and keeps them on the bodies:
 
 - :attr:`RigidBoundary.on_fluid` (a Force of the fluid's system) places them each step
   from the bodies' pose, ``x_k = X + R r_k``, moving at ``v_k = V + w x R r_k`` (the
-  boundary velocity enters DFSPH's sources and the boundary friction), and rebuilds
-  the fluid's boundary grid: one-way coupling, the fluid is pushed;
+  boundary velocity enters DFSPH's sources and the boundary friction), writing the
+  fluid's public boundary (``fluid.boundary.x`` and ``.v``, then
+  :meth:`~warpanim.sim.sph.boundary.SPHBoundary.refresh`): one-way coupling, the fluid
+  is pushed;
 - with ``two_way=True`` the fluid solver sums, at the end of its step, the reaction of
   its boundary pressure force on those particles (Akinci 2012 eq. 11,
   ``F_b = m_i psi_b (p_i / rho_i^2) grad W_ib``, DFSPH's applied ``k = p / rho^2`` of
@@ -99,16 +101,15 @@ class _OnFluid(Force):
 
     def apply(self, model, state) -> None:
         o = self.owner
-        fl, b = o.fluid, o.bodies.state
+        bnd, b = o.fluid.boundary, o.bodies.state
         parallel.launch(
             K.place_body_particles,
             o.count,
-            [o.owner, o.r_body, b.body_x, b.body_q, b.body_v, b.body_w, o.first, fl.xb, fl.vb],
+            [o.owner, o.r_body, b.body_x, b.body_q, b.body_v, b.body_w, o.first, bnd.x, bnd.v],
             model.device,
             cost_ns=COST_PLACE_NS,
         )
-        fl.bgrid.build(fl.xb, fl.h)
-        fl.update_boundary_volumes(o.first, o.count)  # the bodies' volumes where they stand now
+        bnd.refresh(o.first, o.count)  # the grid, and the bodies' volumes where they stand now
 
 
 class _OnBodies(Force):
@@ -188,12 +189,12 @@ class RigidBoundary:
         applies. ``fluid`` must have been built with ``boundary=self.boundary``."""
         from ..sph.dfsph import DFSPHFluid
 
-        if fluid.xb is None or fluid.xb.shape[0] != self.first + self.count:
+        if fluid.boundary is None or fluid.boundary.count != self.first + self.count:
             raise ValidationError("RigidBoundary.attach: build the fluid with boundary=rigid_boundary.boundary")
         if fluid_system.device != self.bodies.device:
             raise ValidationError(f"RigidBoundary: fluid on {fluid_system.device}, bodies on {self.bodies.device}")
         self.fluid = fluid
-        fluid.moving_boundary = True  # every particle queries the boundary grid each step
+        fluid.boundary.moving = True  # every particle queries the boundary grid each step
         fluid_system.add_force(self.on_fluid)
         if self.two_way:
             fluid.reactions.append(self._react)
@@ -204,7 +205,8 @@ class RigidBoundary:
         """The fluid's boundary reaction of this step on the bodies (the solver calls it
         before integrating), the fluid at ``x`` (where its boundary force was evaluated)."""
         fl, dev, n = self.fluid, model.device, model.count
-        args = [fl.bgrid.id, fl.xb, fl.psi, self.first, self.owner, self.bodies.state.body_x, x, model.mass,
+        bnd = fl.boundary
+        args = [bnd.grid.id, bnd.x, bnd.psi, self.first, self.owner, self.bodies.state.body_x, x, model.mass,
                 state.alive, k1, k2, w2, fl.h, fl.kind]  # fmt: skip
         if wp.get_device(dev).is_cpu:
             # per-block partial sums (fixed blocks of fluid particles, each its own row), then the
@@ -219,7 +221,7 @@ class RigidBoundary:
                 blocks,
                 [BLOCK, *args, self._part_f, self._part_t],
                 dev,
-                cost_ns=fl._live_frac * COST_REACTION_NS,
+                cost_ns=fl.live_fraction * COST_REACTION_NS,
             )
         else:
             if self._part_f is None or self._part_f.shape[0] != 1:

@@ -1,11 +1,20 @@
 """SPH fluids: the fluid model, neighbour search, smoothing kernels, WCSPH, PCISPH and DFSPH
-(CSE169 review, "Fluids"; Muller 2003, Solenthaler 2009, Bender 2015)."""
+(CSE169 review, "Fluids"; Muller 2003, Solenthaler 2009, Bender 2015).
 
+One model, three solvers: :class:`SPHOptions` (every option, checked once),
+:class:`SPHSolver` (the shared fluid model: boundary particles :class:`SPHBoundary`, the
+Verlet list :class:`VerletList` in the state, densities and the non-pressure forces) and
+its solvers :class:`WCSPH` (= ``SPHFluid``), :class:`PCISPH` (= ``PCISPHFluid``) and
+:class:`DFSPH` (= ``DFSPHFluid``)."""
+
+from .boundary import SPHBoundary
 from .dfsph import DFSPH, DFSPHFluid
 from .fluid import (
     WCSPH,
     XSPH,
     SPHFluid,
+    SPHSolver,
+    VerletList,
     boundary_gap,
     box_boundary,
     calibrated_mass,
@@ -16,6 +25,7 @@ from .fluid import (
     mesh_boundary,
 )
 from .neighbors import SpatialHash, grid_query, neighbor_lists, verlet_lists
+from .options import SPHOptions
 from .pcisph import PCISPH, PCISPHFluid
 
 __all__ = [
@@ -23,8 +33,12 @@ __all__ = [
     "DFSPHFluid",
     "PCISPH",
     "PCISPHFluid",
+    "SPHBoundary",
     "SPHFluid",
+    "SPHOptions",
+    "SPHSolver",
     "SpatialHash",
+    "VerletList",
     "WCSPH",
     "XSPH",
     "boundary_gap",

@@ -1,6 +1,6 @@
 """Incompressible SPH: divergence-free SPH (DFSPH, Bender & Koschier 2015, 2017).
 
-:class:`DFSPHFluid` (alias :data:`DFSPH`) is a
+:class:`DFSPH` (alias :data:`DFSPHFluid`) is a
 :class:`~warpanim.sim.core.Solver` for a fixed step ``dt``; it runs after
 every force of the system is in ``state.f``. DFSPH's loop, rotated to fit the
 "forces, then integrate" step:
@@ -10,7 +10,7 @@ every force of the system is in ``state.f``. DFSPH's loop, rotated to fit the
    ``max(drho/dt, 0) dt / rho0`` is below ``divergence_tolerance`` (this is
    DFSPH's step 8 for the previous step's new positions);
 3. the non-pressure forces already in ``state.f`` (gravity and the rest) plus
-   this solver's viscosity give predicted velocities ``v*``;
+   this solver's viscosity and cohesion give predicted velocities ``v*``;
 4. the constant-density solve: correct ``v*`` until the average predicted
    compression ``max(rho + dt drho*/dt - rho0, 0) / rho0`` is below
    ``tolerance`` (0.1% by default; at least ``min_iterations``);
@@ -44,7 +44,7 @@ from ...kernels.sim.sph import dfsph as K
 from ...kernels.sim.sph import fluid as SK
 from ...validate import check_scalar
 from . import smoothing as KS
-from .fluid import SPHFluid, calibrated_mass
+from .fluid import SPHSolver, calibrated_mass
 
 # Measured single-core cost per particle (ns), 9k-particle dam break with walls (cubic spline);
 # only whether parallel.launch splits a launch depends on them.
@@ -66,59 +66,65 @@ def lattice_denominator(spacing: float, h: float, rho0: float, kernel: str = "cu
     return float(((m * g) ** 2).sum())
 
 
-class DFSPHFluid(SPHFluid):
-    """DFSPH forces for steps of ``dt`` s.
+class DFSPH(SPHSolver):
+    """DFSPH (Bender & Koschier 2015, 2017) for steps of ``dt`` s. :data:`DFSPHFluid` is
+    the same class.
 
     After each step: ``iterations`` and ``density_error`` (the density solve),
     ``divergence_iterations`` and ``divergence_error``.
 
-    Args:
-        h, spacing: support radius and lattice spacing (m); rho0 kg/m^3.
-        dt: the fixed step (s). max_speed: m/s, for the artificial viscosity's c.
-        tolerance: average relative density error (0.001 = 0.1%).
-        divergence_tolerance: average ``drho/dt * dt / rho0``.
-        boundary, boundary_spacing, periodic: as for :class:`SPHFluid`.
+    Options: an :class:`~warpanim.sim.sph.options.SPHOptions` or its names as keywords
+    (every option), or positionally ``h, spacing, dt, rho0, max_speed, viscosity, alpha,
+    tolerance, divergence_tolerance, max_iterations, min_iterations, warm_start,
+    boundary, boundary_spacing, periodic, kernel, boundary_viscosity`` (``cohesion`` by
+    keyword). ``spacing`` (m) and ``dt`` (s) are required; ``max_speed`` (m/s, the
+    artificial viscosity's c) defaults to 1, ``tolerance`` (average relative density
+    error) and ``divergence_tolerance`` (average ``drho/dt dt / rho0``) to 1e-3, the
+    passes to 2..100, ``warm_start`` to True. Viscosity and cohesion (Akinci 2013) are
+    non-pressure forces: they enter the predicted velocity ``v*`` (2015, Algorithm 1's
+    ``F^adv``) before the constant-density solve.
     """
 
-    def __init__(
-        self,
-        h: float,
-        spacing: float,
-        dt: float,
-        rho0: float = 1000.0,
-        max_speed: float = 1.0,
-        viscosity: float = 0.01,
-        alpha: float = 0.2,
-        tolerance: float = 1e-3,
-        divergence_tolerance: float = 1e-3,
-        max_iterations: int = 100,
-        min_iterations: int = 2,
-        warm_start: bool = True,
-        boundary=None,
-        boundary_spacing: float | None = None,
-        periodic=None,
-        kernel: str = "cubic",
-        boundary_viscosity: float = 0.0,
-    ):
-        super().__init__(
-            h,
-            rho0,
-            max_speed=max_speed,
-            viscosity=viscosity,
-            alpha=alpha,
-            spacing=spacing,
-            boundary=boundary,
-            boundary_spacing=boundary_spacing,
-            periodic=periodic,
-            kernel=kernel,
-            boundary_viscosity=boundary_viscosity,
-        )
-        self.dt = check_scalar("dt", dt, positive=True)
-        self.tolerance = check_scalar("tolerance", tolerance, positive=True)
-        self.divergence_tolerance = check_scalar("divergence_tolerance", divergence_tolerance, positive=True)
-        self.max_iterations, self.min_iterations = int(max_iterations), int(min_iterations)
-        self.warm_start = bool(warm_start)
-        self.floor = 0.5 * lattice_denominator(spacing, h, rho0, kernel)  # D never below half an interior particle's
+    name = "DFSPH"
+    positional = (
+        "h",
+        "spacing",
+        "dt",
+        "rho0",
+        "max_speed",
+        "viscosity",
+        "alpha",
+        "tolerance",
+        "divergence_tolerance",
+        "max_iterations",
+        "min_iterations",
+        "warm_start",
+        "boundary",
+        "boundary_spacing",
+        "periodic",
+        "kernel",
+        "boundary_viscosity",
+    )
+    defaults = {
+        "max_speed": 1.0,
+        "tolerance": 1e-3,
+        "divergence_tolerance": 1e-3,
+        "max_iterations": 100,
+        "min_iterations": 2,
+        "warm_start": True,
+    }
+    required = ("spacing", "dt")
+
+    def __init__(self, *args, **kw):
+        super().__init__(*args, **kw)
+        o = self.options
+        self.dt = float(o.dt)
+        self.tolerance = float(o.tolerance)
+        self.divergence_tolerance = float(o.divergence_tolerance)
+        self.max_iterations, self.min_iterations = int(o.max_iterations), int(o.min_iterations)
+        self.warm_start = bool(o.warm_start)
+        # D never below half an interior particle's
+        self.floor = 0.5 * lattice_denominator(float(o.spacing), self.h, self.rho0, o.kernel)
 
     def max_step(self) -> float:
         """The step this solver was built for (s)."""
@@ -140,8 +146,9 @@ class DFSPHFluid(SPHFluid):
         dev, n = model.device, model.count
         self.denom = wp.zeros(n, dtype=float, device=dev)
         self.k = wp.zeros(n, dtype=float, device=dev)
-        self._f_k_total = state.unique_name("dfsph") + "k_total"
-        state.add(self._f_k_total, wp.zeros(n, dtype=float, device=dev))
+        # the density solve's k (its warm start) is changing data: a field of the state
+        self.k_total_field = state.unique_name("dfsph") + "k_total"
+        state.add(self.k_total_field, wp.zeros(n, dtype=float, device=dev))
         self.k_prev = wp.zeros(n, dtype=float, device=dev)
         self.k_div = wp.zeros(n, dtype=float, device=dev)
         self.vs = wp.zeros(n, dtype=wp.vec3, device=dev)
@@ -158,7 +165,8 @@ class DFSPHFluid(SPHFluid):
 
     @property
     def k_total(self) -> wp.array:
-        return getattr(self._state, self._f_k_total)
+        """The last density solve's summed k (``p / rho^2``, m^5/(kg s^2)) in the bound state."""
+        return getattr(self._state, self.k_total_field)
 
     iterations = property(lambda self: int(self._report.numpy()[0]), doc="density-solve passes of the last step")
     density_error = property(lambda self: float(self._report.numpy()[1]), doc="the last step's average density error")
@@ -175,7 +183,7 @@ class DFSPHFluid(SPHFluid):
         ``warm``, last step's ``k_total`` is first applied once where a particle is
         compressed now."""
         dev, n, dt = model.device, model.count, self.dt
-        nbr, count = getattr(state, self._f_nbr), getattr(state, self._f_count)
+        nbr, count = self.neighbors(state)[:2]
 
         def source(slot: int, done) -> None:  # k and the error sum for slot
             parallel.launch(
@@ -261,7 +269,7 @@ class DFSPHFluid(SPHFluid):
         """Divergence-free and constant-density solves, then the symplectic step from ``v*``."""
         dev, n, dt = model.device, model.count, self.dt
         self.update_density(model, state)
-        nbr, count = getattr(state, self._f_nbr), getattr(state, self._f_count)
+        nbr, count = self.neighbors(state)[:2]
         bgrid, xb, psi, ub = self._boundary_args()
         if self.grad is None or self.grad.shape != nbr.shape:  # the list's rows may have grown
             self.grad = wp.zeros(nbr.shape, dtype=wp.vec3, device=dev)
@@ -284,7 +292,7 @@ class DFSPHFluid(SPHFluid):
                 self.floor,
                 self.periodic,
                 self.kind,
-                getattr(state, self._f_near),
+                self.neighbors(state).near,
                 self.denom,
                 self.gb,
                 self.gvb,
@@ -297,10 +305,7 @@ class DFSPHFluid(SPHFluid):
         # 2. divergence-free velocities at the current positions
         self._solve(model, state, state.v, False, self.divergence_tolerance, self.k_div, False, self._report_div)
         # 3. non-pressure forces (state.f has the system's forces) and viscosity -> v*
-        self.p_over_rho2.zero_()
-        self._pair_forces(model, state)
-        if self.nu_b > 0.0:  # boundary friction (p_over_rho2 = 0: no boundary pressure here)
-            self.boundary_forces(model, state)
+        self.non_pressure_forces(model, state)  # viscosity, cohesion, boundary friction
         parallel.launch(K.predict_velocity, n, [state.v, state.f, model.inv_mass, dt, self.vs], dev, COST_POINTWISE_NS)
         # 4. constant density
         self._solve(
@@ -309,7 +314,7 @@ class DFSPHFluid(SPHFluid):
             self.vs,
             True,
             self.tolerance,
-            getattr(state, self._f_k_total),
+            getattr(state, self.k_total_field),
             self.warm_start,
             self._report_density,
         )
@@ -326,12 +331,12 @@ class DFSPHFluid(SPHFluid):
         parallel.launch(
             K.pressure_from_k,
             n,
-            [self.rho, getattr(state, self._f_k_total), self.k_div, self.divergence_in_pressure, self.p],
+            [self.rho, getattr(state, self.k_total_field), self.k_div, self.divergence_in_pressure, self.p],
             dev,
             cost_ns=COST_POINTWISE_NS,
         )
-        self._report_reactions(model, state, getattr(state, self._f_k_total), self.k_div, 1.0)
+        self._report_reactions(model, state, getattr(state, self.k_total_field), self.k_div, 1.0)
         self.integrate(model, state, self.dt)
 
 
-DFSPH = DFSPHFluid
+DFSPHFluid = DFSPH

@@ -40,8 +40,10 @@ the next (exact: they would add nothing), unless the boundary moves.
 
 from __future__ import annotations
 
+import inspect
 import math
 import warnings
+from typing import Any, NamedTuple
 
 import numpy as np
 import warp as wp
@@ -55,7 +57,9 @@ from ...validate import as_float_array, check_scalar, check_vec3
 from ..core import Constraint
 from ..particles.integrators import SymplecticEuler
 from . import smoothing as KS
+from .boundary import COST_BOUNDARY_NS, SPHBoundary
 from .neighbors import verlet_lists
+from .options import FIELDS, SOLVER_OPTIONS, SPHOptions, resolve
 
 # Measured single-core cost per launched element (ns) on the 2-core build machine (the
 # 9k-particle dam break with walls of scripts/bench.py pcisph_cost, cubic spline; the pair
@@ -63,7 +67,6 @@ from .neighbors import verlet_lists
 # splits a launch (the Verlet list: neighbors.COST_VERLET_NS).
 COST_DENSITY_NS = 200.0  # density_pressure_list
 COST_FORCES_NS = 300.0  # pressure_viscosity_list
-COST_BOUNDARY_NS = 400.0  # boundary_density, boundary_pressure (a boundary-grid query)
 COST_XSPH_NS = 400.0  # xsph_velocity
 COST_SPLAT_NS = 300.0  # splat_field, per grid node
 BLOCK = 256  # particles per block of the blocked reductions (max displacement, rigid reactions)
@@ -164,106 +167,96 @@ def neighbor_count(spacing: float, h: float) -> int:
     return len(KS.lattice_offsets(spacing, h))
 
 
-class SPHFluid(SymplecticEuler):
-    """The WCSPH solver: pressure and viscosity forces on every live particle, then a
-    symplectic Euler step. Give it to a system as its solver
-    (``ParticleSystem(x, integrator=SPHFluid(...))``, ``system.set_solver(...)``,
-    or :func:`make_fluid`). After a step, ``rho`` and ``p`` hold each particle's
-    density (kg/m^3) and pressure (Pa).
+def _signature(solver) -> inspect.Signature:
+    """``solver(...)``'s signature for help(): its positional options, then the others by keyword."""
+    P = inspect.Parameter
+    defaults = {f: getattr(SPHOptions, f, P.empty) for f in FIELDS} | {"h": P.empty}
+    defaults |= {k: v for k, v in solver.defaults.items()}
+    for k in solver.required:
+        defaults[k] = P.empty
+    params = [P("self", P.POSITIONAL_OR_KEYWORD)]
+    params += [P(k, P.POSITIONAL_OR_KEYWORD, default=defaults[k]) for k in solver.positional]
+    taken = set(solver.positional) | {k for k, users in SOLVER_OPTIONS.items() if solver.name not in users}
+    params += [P(k, P.KEYWORD_ONLY, default=defaults[k]) for k in FIELDS if k not in taken]
+    params.append(P("options", P.KEYWORD_ONLY, default=None))
+    return inspect.Signature(params)
 
-    Args:
-        h: support radius m (> 0). rho0: rest density kg/m^3 (water 1000).
-        max_speed: largest expected speed m/s (e.g. ``sqrt(2 g H)``); sets c.
-        viscosity: mu in Pa s for the Laplacian (physical) viscosity.
-        alpha: Monaghan's artificial viscosity (0.1-0.5 typical); damps the
-            weak compressibility's acoustic noise, which the physical term
-            cannot at these resolutions.
-        spacing: the particle spacing m, to warn when a particle would have
-            fewer than about 20 neighbours.
-        periodic: ``(lo, hi)`` corners (m) of a periodic box: pairs interact
-            through the nearest image. Pair it with a
-            :class:`~warpanim.sim.particles.constraints.PeriodicBox` constraint over the
-            same box, which wraps positions (``make_fluid(periodic=...)`` adds both).
-            Each side must exceed ``2 (h + skin)``; not combined with boundary particles.
-        cohesion: surface tension gamma (m^4 / (kg s^2)), Akinci et al. 2013's
-            cohesion force ``-gamma m_i m_j K_ij C(r) r_hat``; 0 (default) is off.
-            Water at these resolutions wants about 0.5-5.
-        boundary: boundary particle positions (m), Akinci 2012 (walls: :func:`fluid_box_boundary`,
-            obstacles: :func:`mesh_boundary`); ``psi_b = rho0 / sum_k W_bk`` from their own
-            sums, so any even sampling works (``boundary_spacing`` is accepted and unused).
-        kernel: ``"cubic"`` (the cubic spline, SPlisHSPlasH's default and this one's),
-            ``"muller"`` (poly6 / spiky) or ``"wendland"`` (Wendland C2); use the same name
-            for :func:`calibrated_mass`.
-        boundary_viscosity: nu_b (m^2/s) of the friction against boundary particles
-            (SPlisHSPlasH's standard boundary viscosity); 0 (default) is frictionless.
-            A scalar, or one value per boundary particle (a rough floor between
-            frictionless walls; SPlisHSPlasH sets it per boundary object).
+
+class VerletList(NamedTuple):
+    """A fluid's Verlet list in a state (the arrays, or with :attr:`SPHSolver.fields` their
+    field names): ``nbr`` ``[n, max_neighbors]`` neighbour indices within ``h + skin``,
+    ``count`` ``[n]`` how many of a row are used, ``x_ref`` ``[n]`` the positions (m) at the
+    last build, ``valid`` ``[1]`` 1 once built, ``near`` ``[n]`` 1 where a boundary particle
+    may come within h before the next build."""
+
+    nbr: Any
+    count: Any
+    x_ref: Any
+    valid: Any
+    near: Any
+
+
+class SPHSolver(SymplecticEuler):
+    """The fluid model every SPH solver shares, and the symplectic step they end with.
+
+    What it holds: the checked :class:`~warpanim.sim.sph.options.SPHOptions`
+    (:attr:`options`), the boundary particles (:attr:`boundary`, an
+    :class:`~warpanim.sim.sph.boundary.SPHBoundary`, or None), the Verlet list (fields of
+    the system's state, :meth:`neighbors`, so a rewound state replays bit-identically),
+    each particle's density ``rho`` (kg/m^3) and pressure ``p`` (Pa) after a step, and the
+    passes the solvers share: densities (Muller 2003 eq. 3, plus Akinci 2012 eq. 6 for the
+    boundary), viscosity (Muller 2003 eq. 14, and Monaghan's artificial viscosity) and
+    cohesion (Akinci 2013 eq. 1) over the list, boundary friction, the colour field.
+    :class:`WCSPH`, :class:`~warpanim.sim.sph.pcisph.PCISPH` and
+    :class:`~warpanim.sim.sph.dfsph.DFSPH` add their pressures.
+
+    A solver is built as ``Solver(options)`` (an :class:`SPHOptions`), ``Solver(**options)``
+    (the same names), ``Solver(options, **changes)``, or with its historical positional
+    order (:attr:`positional`). Options left None take :attr:`defaults`; options that the
+    solver does not use are refused by name (:func:`~warpanim.sim.sph.options.resolve`).
     """
 
     graph_safe = False  # the HashGrid rebuild is not captured
+    name = "SPH"
+    positional: tuple = ("h",)
+    defaults: dict = {}
+    required: tuple = ()
 
-    def __init__(
-        self,
-        h: float,
-        rho0: float = 1000.0,
-        max_speed: float = 3.0,
-        viscosity: float = 0.01,
-        alpha: float = 0.2,
-        spacing: float | None = None,
-        skin: float = 0.1,
-        max_neighbors: int = 96,
-        boundary=None,
-        boundary_spacing: float | None = None,
-        periodic=None,
-        cohesion: float = 0.0,
-        kernel: str = "cubic",
-        boundary_viscosity=0.0,
-    ):
-        self.h = check_scalar("h", h, positive=True)
-        self.kernel_name = kernel  # (self.kernel is the integrator's launch kernel)
-        self.kind = KS.kernel_kind(kernel)
-        if np.ndim(boundary_viscosity) == 0:
-            self.nu_b = check_scalar("boundary_viscosity", boundary_viscosity, nonnegative=True)
-            self._nu_b_host = None
-        else:
-            nb = 0 if boundary is None else len(boundary)
-            nub = as_float_array("boundary_viscosity", boundary_viscosity, (nb,))
-            if np.any(nub < 0):
-                raise ValidationError(f"boundary_viscosity: {int((nub < 0).sum())} negative values (m^2/s)")
-            self.nu_b, self._nu_b_host = float(nub.max(initial=0.0)), nub.astype(np.float32)
-        self.cohesion = check_scalar("cohesion", cohesion, nonnegative=True)
-        self.rho0 = check_scalar("rho0", rho0, positive=True)
-        self.max_speed = check_scalar("max_speed", max_speed, positive=True)
-        self.mu = check_scalar("viscosity", viscosity, nonnegative=True)
-        self.alpha = check_scalar("alpha", alpha, nonnegative=True)
-        self.skin = check_scalar("skin", skin, nonnegative=True) * self.h
-        self.max_neighbors = int(max_neighbors)
+    def __init_subclass__(cls, **kw):
+        super().__init_subclass__(**kw)
+        cls.__init__.__signature__ = _signature(cls)
+
+    def __init__(self, *args, **kw):
+        o = self.options = resolve(type(self), args, kw)
+        self.h = float(o.h)
+        self.kernel_name = o.kernel  # (self.kernel is the integrator's launch kernel)
+        self.kind = KS.kernel_kind(o.kernel)
+        pts = None if o.boundary is None else as_float_array("boundary", o.boundary, (None, 3))
+        self.boundary = SPHBoundary(pts, o.boundary_viscosity) if pts is not None and len(pts) else None
+        self.nu_b = (
+            self.boundary.friction if self.boundary is not None else float(np.max(o.boundary_viscosity, initial=0.0))
+        )
+        self.cohesion = float(o.cohesion)
+        self.rho0 = float(o.rho0)
+        self.max_speed = float(o.max_speed)
+        self.mu = float(o.viscosity)
+        self.alpha = float(o.alpha)
+        self.skin = float(o.skin) * self.h
+        self.max_neighbors = int(o.max_neighbors)
         self.rebuilds = 0
-        # True once the boundary particles move (move_boundary, a RigidBoundary): then every
-        # particle queries the boundary grid each step (kernels.sph.boundary_near)
-        self.moving_boundary = False
         # the live particles' share, and the live particles' share near a boundary (CPU: read
         # each step and at each list build), scale the passes' costs for parallel.launch: an
         # emitter's unborn particles and particles far from the walls cost next to nothing
         self._live_frac = self._near_frac = 1.0
-        # callables (model, state, k1, k2, w2) told each step's applied p / rho^2 = k1 + w2 k2
+        # callables (model, state, k1, k2, w2, x) told each step's applied p / rho^2 = k1 + w2 k2
         # before the positions move: moving boundaries' reactions (sph_rigid.RigidBoundary)
         self.reactions: list = []
-        self._boundary = None if boundary is None else as_float_array("boundary", boundary, (None, 3))
         self.periodic = KC.Periodic()
         self.periodic.on = 0
         self.periodic.size = self.periodic.inv = self.periodic.lo = wp.vec3(0.0)
-        if periodic is not None:
-            lo, hi = (
-                np.asarray(check_vec3(name, c), float) for name, c in zip(("periodic lo", "periodic hi"), periodic)
-            )
+        if o.periodic is not None:
+            lo, hi = (np.asarray(check_vec3(n, c), float) for n, c in zip(("periodic lo", "periodic hi"), o.periodic))
             size = hi - lo
-            if np.any(size <= 2.0 * (self.h + self.skin)):
-                raise ValidationError(
-                    f"SPHFluid: periodic box size {size.tolist()} m must exceed 2 (h + skin) = {2 * (self.h + self.skin):g} m on every axis"
-                )
-            if self._boundary is not None:
-                raise ValidationError("SPHFluid: a periodic box cannot also have boundary particles")
             self.periodic.on = 1
             self.periodic.size, self.periodic.inv, self.periodic.lo = (
                 wp.vec3(*size),
@@ -273,22 +266,41 @@ class SPHFluid(SymplecticEuler):
         self.gamma = 1.0  # Akinci 2012: psi_b = rho0 / sum_k W_bk, uncalibrated
         self.c = 10.0 * self.max_speed
         self.B = self.rho0 * self.c**2 / 7.0
-        if spacing is not None:
-            spacing = check_scalar("spacing", spacing, positive=True)
-            nn = neighbor_count(spacing, self.h)
+        self.fields = None  # the Verlet list's state field names, once bound
+        if o.spacing is not None:
+            nn = neighbor_count(float(o.spacing), self.h)
             if nn < 20:
                 warnings.warn(
-                    f"SPH: spacing {spacing:g} m with h {self.h:g} m gives {nn} neighbours per particle (want about 20 or more); use h ~ 2 x spacing",
-                    stacklevel=2,
+                    f"SPH: spacing {o.spacing:g} m with h {self.h:g} m gives {nn} neighbours per particle (want about 20 or more); use h ~ 2 x spacing",
+                    stacklevel=3,
                 )
 
     def kernels(self) -> list:
         return [*super().kernels(), K.density_pressure_list, K.pressure_viscosity_list, KN.verlet_lists]
 
-    def max_step(self) -> float:
-        """CFL step ``0.4 (h / 2) / (c + v_max)`` (s): the 0.4 of Becker & Teschner is for the
-        smoothing length, half of this support radius."""
-        return 0.2 * self.h / (self.c + self.max_speed)
+    @property
+    def moving_boundary(self) -> bool:
+        """True once the boundary particles move (:meth:`move_boundary`, a RigidBoundary):
+        then every particle queries the boundary grid each step (kernels.sph.boundary_near)."""
+        return self.boundary is not None and self.boundary.moving
+
+    @moving_boundary.setter
+    def moving_boundary(self, value: bool) -> None:
+        if self.boundary is not None:
+            self.boundary.moving = bool(value)
+
+    # the boundary's device arrays, read-only, under their old names (None without a boundary)
+    xb = property(lambda self: None if self.boundary is None else self.boundary.x, doc="boundary positions (m)")
+    vb = property(lambda self: None if self.boundary is None else self.boundary.v, doc="boundary velocities (m/s)")
+    psi = property(lambda self: None if self.boundary is None else self.boundary.psi, doc="boundary volumes (kg)")
+    nub = property(lambda self: None if self.boundary is None else self.boundary.nu, doc="boundary friction (m^2/s)")
+    bgrid = property(lambda self: None if self.boundary is None else self.boundary.grid, doc="the boundary's grid")
+
+    @property
+    def live_fraction(self) -> float:
+        """The share of live particles at the last density pass (CPU; 1 on CUDA): scales
+        the launch costs of components that run over the fluid (XSPH, body reactions)."""
+        return self._live_frac
 
     def bind(self, model, state) -> None:
         super().bind(model, state)
@@ -301,15 +313,13 @@ class SPHFluid(SymplecticEuler):
         # the Verlet list is changing data: it lives in the state, so a rewound state
         # carries the list it was built with and replays bit-identically
         name = state.unique_name("sph")
-        self._f_nbr, self._f_count, self._f_ref, self._f_valid, self._f_near = (
-            name + k for k in ("nbr", "nbr_count", "x_ref", "list_valid", "boundary_near")
-        )
-        state.add(self._f_nbr, wp.zeros((n, self.max_neighbors), dtype=wp.int32, device=dev))
-        state.add(self._f_count, wp.zeros(n, dtype=wp.int32, device=dev))
-        state.add(self._f_ref, wp.zeros(n, dtype=wp.vec3, device=dev))
-        state.add(self._f_valid, wp.zeros(1, dtype=wp.int32, device=dev))
+        self.fields = VerletList(*(name + k for k in ("nbr", "nbr_count", "x_ref", "list_valid", "boundary_near")))
+        state.add(self.fields.nbr, wp.zeros((n, self.max_neighbors), dtype=wp.int32, device=dev))
+        state.add(self.fields.count, wp.zeros(n, dtype=wp.int32, device=dev))
+        state.add(self.fields.x_ref, wp.zeros(n, dtype=wp.vec3, device=dev))
+        state.add(self.fields.valid, wp.zeros(1, dtype=wp.int32, device=dev))
         # 1 where a boundary particle may be within h (kernels.sph.boundary_near), with the list
-        state.add(self._f_near, wp.ones(n, dtype=wp.int32, device=dev))
+        state.add(self.fields.near, wp.ones(n, dtype=wp.int32, device=dev))
         self._state = state
         self._need = wp.zeros(n, dtype=wp.int32, device=dev)  # verlet_lists' per-row overflow
         self._disp = wp.zeros(1, dtype=float, device=dev)
@@ -317,69 +327,42 @@ class SPHFluid(SymplecticEuler):
         self._disp_blocks = wp.zeros(max(self._blocks, 1), dtype=float, device=dev)
         self._serial = int(wp.get_device(dev).is_cpu)  # converge sums the errors itself (kernels.sph.converge)
         self._live = wp.zeros(1, dtype=wp.int32, device=dev)
-        self.xb = self.vb = None
         self._no_xb = wp.zeros(1, dtype=wp.vec3, device=dev)  # placeholders for kernels without boundary particles
         self._no_psi = wp.zeros(1, dtype=float, device=dev)
-        if self._boundary is not None and len(self._boundary):
-            nb = len(self._boundary)
-            self.xb = wp.array(self._boundary, dtype=wp.vec3, device=dev)
-            self._xb_host = self.xb.numpy()  # where move_boundary last put them (float32, as on the device)
-            bd = max(8, int(round(nb ** (1 / 3))))
-            self.bgrid = wp.HashGrid(bd, bd, bd, device=dev)
-            self.bgrid.build(self.xb, self.h)  # static: built once
-            self.vb = wp.zeros(nb, dtype=wp.vec3, device=dev)
-            self.psi = wp.zeros(nb, dtype=float, device=dev)
-            nub = self._nu_b_host if self._nu_b_host is not None else np.full(nb, self.nu_b, np.float32)
-            self.nub = wp.array(nub, dtype=float, device=dev)
-            self.update_boundary_volumes()
+        if self.boundary is not None:
+            self.boundary.bind(self.h, self.gamma * self.rho0, self.kind, dev)
+
+    def neighbors(self, state=None) -> VerletList:
+        """The Verlet list's arrays in ``state`` (default the state this solver was bound to);
+        the rows are empty until the fluid has run a step."""
+        state = self._state if state is None else state
+        return VerletList(*(getattr(state, f) for f in self.fields))
+
+    # the neighbour list of the state this solver was bound to (for queries and XSPH)
+    nbr = property(lambda self: self.neighbors().nbr)
+    nbr_count = property(lambda self: self.neighbors().count)
 
     def update_boundary_volumes(self, first: int = 0, count: int | None = None) -> None:
         """Recompute the volumes ``psi_b = gamma rho0 / sum_k W_bk`` (Akinci 2012 eq. 4) of
         boundary particles ``first .. first + count`` (default all) from every boundary
-        particle where it stands now. Moving boundaries call it each step, as SPlisHSPlasH
-        recomputes its dynamic and animated bodies' volumes (in its ``TimeStep``): a body
-        that leaves a wall gets back its isolated volume, and one that nears another loses
-        the share the other now covers."""
-        nb = self.xb.shape[0]
-        count = nb - first if count is None else int(count)
-        if count <= 0:
-            return
-        parallel.launch(
-            K.boundary_volume,
-            count,
-            [self.bgrid.id, self.xb, self.h, self.gamma * self.rho0, self.kind, int(first), self.psi],
-            self.xb.device,
-            cost_ns=COST_BOUNDARY_NS,
-        )
+        particle where it stands now (:meth:`SPHBoundary.update_volumes`). Moving boundaries
+        call it each step, as SPlisHSPlasH recomputes its dynamic and animated bodies'
+        volumes (in its ``TimeStep``): a body that leaves a wall gets back its isolated
+        volume, and one that nears another loses the share the other now covers."""
+        if self.boundary is None:
+            raise ValidationError("SPHFluid.update_boundary_volumes: this fluid has no boundary particles")
+        self.boundary.update_volumes(first, count)
 
     def move_boundary(self, positions, velocities=None) -> None:
         """Move the boundary particles (a moving wall, a rigid body) to ``positions`` (m) with
-        ``velocities`` (m/s, default 0), each shaped like the boundary given at construction.
-        The boundary grid is rebuilt, and the volumes psi_b of the particles that moved
-        (the index range from the first to the last of them) are recomputed where they now
-        stand (:meth:`update_boundary_volumes`); the others keep theirs, as SPlisHSPlasH's
-        static walls do. The velocities enter DFSPH's divergence and density sources
-        ``(v_i - v_b) . grad W_ib`` and the boundary friction. From then on the fluid treats
-        its boundary as moving (:attr:`moving_boundary`)."""
-        if self.xb is None:
+        ``velocities`` (m/s, default 0), each shaped like the boundary given at construction
+        (:meth:`SPHBoundary.move`). The boundary grid is rebuilt, and the volumes psi_b of
+        the particles that moved are recomputed where they now stand. The velocities enter
+        DFSPH's divergence and density sources ``(v_i - v_b) . grad W_ib`` and the boundary
+        friction. From then on the fluid treats its boundary as moving (:attr:`moving_boundary`)."""
+        if self.boundary is None:
             raise ValidationError("SPHFluid.move_boundary: this fluid has no boundary particles")
-        self.moving_boundary = True
-        nb = self.xb.shape[0]
-        x = as_float_array("boundary positions", positions, (nb, 3)).astype(np.float32)
-        moved = np.flatnonzero(np.any(x != self._xb_host, axis=1))
-        self._xb_host = x
-        self.xb.assign(x)
-        if velocities is None:
-            self.vb.zero_()
-        else:
-            self.vb.assign(as_float_array("boundary velocities", velocities, (nb, 3)).astype(np.float32))
-        self.bgrid.build(self.xb, self.h)
-        if len(moved):
-            self.update_boundary_volumes(int(moved[0]), int(moved[-1] - moved[0]) + 1)
-
-    # the neighbour list of the state this solver was bound to (for queries and XSPH)
-    nbr = property(lambda self: getattr(self._state, self._f_nbr))
-    nbr_count = property(lambda self: getattr(self._state, self._f_count))
+        self.boundary.move(positions, velocities)
 
     def _neighbors(self, model, state) -> None:
         """Rebuild the Verlet list when any particle has moved more than half the skin
@@ -391,7 +374,7 @@ class SPHFluid(SymplecticEuler):
         :func:`~warpanim.sim.sph.neighbors.verlet_lists` (split over host threads; the same rows
         as the single-threaded ``build_neighbor_list``)."""
         dev = model.device
-        nbr, count, x_ref, valid = (getattr(state, f) for f in (self._f_nbr, self._f_count, self._f_ref, self._f_valid))
+        nbr, count, x_ref, valid, near = self.neighbors(state)
         if self._serial:
             parallel.launch(
                 K.max_displacement_blocks,
@@ -411,9 +394,8 @@ class SPHFluid(SymplecticEuler):
                 device=dev,
             )
             disp = float(self._disp.numpy()[0])
-        near = getattr(state, self._f_near)
         if disp < 0.5 * self.skin:
-            if self.moving_boundary and self.xb is not None:
+            if self.moving_boundary:
                 near.fill_(1)
             return
         radius = self.h + self.skin
@@ -426,8 +408,8 @@ class SPHFluid(SymplecticEuler):
                 break
             self.max_neighbors = int(need * 1.25) + 8  # grow and redo: no neighbour is ever dropped
             nbr = wp.zeros((model.count, self.max_neighbors), dtype=wp.int32, device=dev)
-            state.replace(self._f_nbr, nbr)
-        if self.xb is not None:
+            state.replace(self.fields.nbr, nbr)
+        if self.boundary is not None:
             if self.moving_boundary:
                 near.fill_(1)
                 self._near_frac = self._live_frac
@@ -435,7 +417,7 @@ class SPHFluid(SymplecticEuler):
                 parallel.launch(
                     K.boundary_near,
                     model.count,
-                    [self.grid.id, self.bgrid.id, self.xb, state.x, state.alive, radius, near],
+                    [self.grid.id, self.boundary.grid.id, self.boundary.x, state.x, state.alive, radius, near],
                     dev,
                     cost_ns=self._live_frac * COST_BOUNDARY_NS,
                 )
@@ -449,7 +431,7 @@ class SPHFluid(SymplecticEuler):
         if self._serial:  # a view of host memory: the share of live particles (for the launch costs)
             self._live_frac = float(np.count_nonzero(state.alive.numpy())) / max(model.count, 1)
         self._neighbors(model, state)
-        nbr, count = getattr(state, self._f_nbr), getattr(state, self._f_count)
+        nbr, count = self.neighbors(state)[:2]
         parallel.launch(
             K.density_pressure_list,
             model.count,
@@ -458,13 +440,14 @@ class SPHFluid(SymplecticEuler):
             model.device,
             cost_ns=self._live_frac * COST_DENSITY_NS,
         )
-        if self.xb is not None:  # walls and obstacles add their share (Akinci 2012)
+        b = self.boundary
+        if b is not None:  # walls and obstacles add their share (Akinci 2012)
             parallel.launch(
                 K.boundary_density,
                 model.count,
-                [self.grid.id, self.bgrid.id, self.xb, self.psi, state.x, state.alive, self.h, self.rho0, self.B]
+                [self.grid.id, b.grid.id, b.x, b.psi, state.x, state.alive, self.h, self.rho0, self.B]
                 + [self.kind]
-                + [getattr(state, self._f_near), self.rho, self.p, self.p_over_rho2],
+                + [self.neighbors(state).near, self.rho, self.p, self.p_over_rho2],
                 model.device,
                 cost_ns=self._near_frac * COST_BOUNDARY_NS,
             )
@@ -472,23 +455,25 @@ class SPHFluid(SymplecticEuler):
     def _boundary_args(self) -> list:
         """``[grid id, positions, psi, use]`` of the boundary particles for the kernels
         (placeholders with ``use = 0`` when there are none)."""
-        if self.xb is not None:
-            return [self.bgrid.id, self.xb, self.psi, 1]
+        b = self.boundary
+        if b is not None:
+            return [b.grid.id, b.x, b.psi, 1]
         return [0, self._no_xb, self._no_psi, 0]
 
     def boundary_forces(self, model, state) -> None:
         """Akinci 2012's boundary pressure (from ``p_over_rho2``) and friction into ``state.f``."""
-        if self.xb is None:
+        b = self.boundary
+        if b is None:
             return
         parallel.launch(
             K.boundary_pressure,
             model.count,
             [
                 self.grid.id,
-                self.bgrid.id,
-                self.xb,
-                self.vb,
-                self.psi,
+                b.grid.id,
+                b.x,
+                b.v,
+                b.psi,
                 state.x,
                 state.v,
                 model.mass,
@@ -496,10 +481,10 @@ class SPHFluid(SymplecticEuler):
                 self.rho,
                 self.p_over_rho2,
                 self.h,
-                self.nub,
+                b.nu,
                 self.nu_b > 0.0,
                 self.kind,
-                getattr(state, self._f_near),
+                self.neighbors(state).near,
                 state.f,
             ],
             model.device,
@@ -510,7 +495,7 @@ class SPHFluid(SymplecticEuler):
         """Add the pressure (from ``p_over_rho2``), viscosity and cohesion forces over the
         Verlet list to ``state.f``; solvers that find their own pressures zero
         ``p_over_rho2`` first, which leaves viscosity and cohesion."""
-        nbr, count = getattr(state, self._f_nbr), getattr(state, self._f_count)
+        nbr, count = self.neighbors(state)[:2]
         parallel.launch(
             K.pressure_viscosity_list,
             model.count,
@@ -548,11 +533,14 @@ class SPHFluid(SymplecticEuler):
         """``converge``'s ``[live, err, alive, serial]`` (see :func:`~warpanim.kernels.sim.sph.fluid.converge`)."""
         return [self._live, err, state.alive, self._serial]
 
-    def pressure_forces(self, model, state) -> None:
-        """WCSPH: densities, Tait pressures, and the pair and boundary forces into ``state.f``."""
-        self.update_density(model, state)
+    def non_pressure_forces(self, model, state) -> None:
+        """The pair forces without pressure (viscosity and cohesion over the Verlet list) and
+        the boundary friction into ``state.f``: the non-pressure forces of the pressure
+        solves (PCISPH's ``F^{v,g,ext}``, DFSPH's ``F^adv``). Leaves ``p_over_rho2`` zero."""
+        self.p_over_rho2.zero_()  # viscosity and cohesion only: pressures come from the solve
         self._pair_forces(model, state)
-        self.boundary_forces(model, state)
+        if self.nu_b > 0.0:  # boundary friction (p_over_rho2 = 0: no boundary pressure here)
+            self.boundary_forces(model, state)
 
     def _report_reactions(self, model, state, k1, k2=None, w2: float = 0.0, x=None) -> None:
         """Hand this step's applied ``p / rho^2 = k1 + w2 k2`` to :attr:`reactions`, with the
@@ -560,13 +548,6 @@ class SPHFluid(SymplecticEuler):
         PCISPH's predicted positions)."""
         for react in self.reactions:
             react(model, state, k1, k1 if k2 is None else k2, w2, state.x if x is None else x)
-
-    def step(self, model, state, dt: float) -> None:
-        """One WCSPH step: the pressure and viscosity forces join the others in ``state.f``,
-        then symplectic Euler (with the fused planes, ageing and the NaN check)."""
-        self.pressure_forces(model, state)
-        self._report_reactions(model, state, self.p_over_rho2)
-        self.integrate(model, state, dt)
 
     def color_field(self, model, state, origin, spacing: float, shape) -> wp.array:
         """The colour field on a grid (for :func:`warpanim.sim.geometry.surface.marching_cubes`, level 0.5)."""
@@ -593,6 +574,65 @@ class SPHFluid(SymplecticEuler):
         return field
 
 
+class WCSPH(SPHSolver):
+    """The weakly compressible solver (Muller, Charypar & Gross 2003; Becker & Teschner
+    2007): each step, after the other forces (gravity and the rest) are in ``state.f``, the
+    densities, Tait pressures ``p = B ((rho/rho0)^7 - 1)`` with ``B = rho0 c^2 / 7`` and
+    ``c = 10 max_speed``, then the symmetric pressure force (Muller 2003 eq. 10), the
+    Laplacian and artificial viscosity, the cohesion and the Akinci 2012 boundary forces,
+    and a symplectic Euler step. Give it to a system as its solver
+    (``ParticleSystem(x, integrator=WCSPH(...))``, ``system.set_solver(...)``, or
+    :func:`make_fluid`). After a step, ``rho`` and ``p`` hold each particle's density
+    (kg/m^3) and pressure (Pa). :data:`SPHFluid` is the same class.
+
+    Options: an :class:`~warpanim.sim.sph.options.SPHOptions` or its names as keywords
+    (every fluid-model option; the pressure-solve options ``dt``, ``tolerance``, ... are
+    refused), or positionally ``h, rho0, max_speed, viscosity, alpha, spacing, skin,
+    max_neighbors, boundary, boundary_spacing, periodic, cohesion, kernel,
+    boundary_viscosity``. ``max_speed`` defaults to 3 m/s.
+    """
+
+    name = "WCSPH"
+    positional = (
+        "h",
+        "rho0",
+        "max_speed",
+        "viscosity",
+        "alpha",
+        "spacing",
+        "skin",
+        "max_neighbors",
+        "boundary",
+        "boundary_spacing",
+        "periodic",
+        "cohesion",
+        "kernel",
+        "boundary_viscosity",
+    )
+    defaults = {"max_speed": 3.0}
+
+    def max_step(self) -> float:
+        """CFL step ``0.4 (h / 2) / (c + v_max)`` (s): the 0.4 of Becker & Teschner is for the
+        smoothing length, half of this support radius."""
+        return 0.2 * self.h / (self.c + self.max_speed)
+
+    def pressure_forces(self, model, state) -> None:
+        """WCSPH: densities, Tait pressures, and the pair and boundary forces into ``state.f``."""
+        self.update_density(model, state)
+        self._pair_forces(model, state)
+        self.boundary_forces(model, state)
+
+    def step(self, model, state, dt: float) -> None:
+        """One WCSPH step: the pressure and viscosity forces join the others in ``state.f``,
+        then symplectic Euler (with the fused planes, ageing and the NaN check)."""
+        self.pressure_forces(model, state)
+        self._report_reactions(model, state, self.p_over_rho2)
+        self.integrate(model, state, dt)
+
+
+SPHFluid = WCSPH
+
+
 class XSPH(Constraint):
     """XSPH velocity smoothing (Monaghan 1989) after each step, over ``fluid``'s
     neighbour lists and last densities: ``v_i += eps sum_j 2 m_j / (rho_i + rho_j)
@@ -603,8 +643,8 @@ class XSPH(Constraint):
 
     kernel = K.xsph_velocity
 
-    def __init__(self, fluid: SPHFluid, eps: float = 0.1):
-        if not isinstance(fluid, SPHFluid):
+    def __init__(self, fluid: SPHSolver, eps: float = 0.1):
+        if not isinstance(fluid, SPHSolver):
             raise ValidationError("XSPH: fluid must be an SPH solver (SPHFluid, PCISPHFluid, DFSPHFluid)")
         self.fluid = fluid
         self.eps = check_scalar("eps", eps, nonnegative=True)
@@ -616,7 +656,7 @@ class XSPH(Constraint):
 
     def apply(self, model, state, dt: float) -> None:
         fl = self.fluid
-        nbr, count = getattr(state, fl._f_nbr), getattr(state, fl._f_count)  # an empty list until the fluid has run
+        nbr, count = fl.neighbors(state)[:2]  # an empty list until the fluid has run
         parallel.launch(
             K.xsph_velocity,
             model.count,
@@ -636,7 +676,7 @@ class XSPH(Constraint):
                 self.v_out,
             ],
             model.device,
-            cost_ns=fl._live_frac * COST_XSPH_NS,
+            cost_ns=fl.live_fraction * COST_XSPH_NS,
         )
         wp.copy(state.v, self.v_out)
 
@@ -675,12 +715,18 @@ def make_fluid(
     kernel: str = "cubic",
     boundary_viscosity: float = 0.0,
     device=None,
+    solver: type | None = None,
+    **solver_options,
 ):
     """A particle system of fluid particles at ``positions`` (m) on a lattice of ``spacing``.
 
     Returns ``(system, fluid)``; the mass is :func:`calibrated_mass`. With
     ``periodic=(lo, hi)`` the fluid lives in that periodic box (a
     :class:`~warpanim.sim.particles.constraints.PeriodicBox` wraps the positions).
+    ``solver`` is the solver class (default :class:`WCSPH`; or
+    :class:`~warpanim.sim.sph.pcisph.PCISPH`, :class:`~warpanim.sim.sph.dfsph.DFSPH`);
+    ``solver_options`` are its other :class:`~warpanim.sim.sph.options.SPHOptions`
+    (``dt=``, ``tolerance=``, ...), refused by name where the solver has no such option.
     """
     from ..particles.system import ParticleSystem
 
@@ -689,12 +735,15 @@ def make_fluid(
     x = as_float_array("positions", positions, (None, 3))
     if len(x) == 0:
         raise ValidationError("make_fluid: no particles")
-    fluid = SPHFluid(
-        h,
-        rho0,
-        max_speed,
-        viscosity,
-        alpha,
+    solver = WCSPH if solver is None else solver
+    if not (isinstance(solver, type) and issubclass(solver, SPHSolver)):
+        raise ValidationError(f"make_fluid: solver must be WCSPH, PCISPH or DFSPH, got {solver!r}")
+    options = SPHOptions(
+        h=h,
+        rho0=rho0,
+        max_speed=max_speed,
+        viscosity=viscosity,
+        alpha=alpha,
         spacing=spacing,
         boundary=boundary,
         boundary_spacing=boundary_spacing,
@@ -703,6 +752,7 @@ def make_fluid(
         kernel=kernel,
         boundary_viscosity=boundary_viscosity,
     )
+    fluid = solver(options, **solver_options)
     system = ParticleSystem(
         x, mass=calibrated_mass(spacing, h, rho0, kernel), radius=0.5 * spacing, integrator=fluid, device=device
     )
@@ -711,6 +761,3 @@ def make_fluid(
 
         system.add_constraint(PeriodicBox(*periodic))
     return system, fluid
-
-
-WCSPH = SPHFluid

@@ -1,9 +1,9 @@
 """Incompressible SPH: predictive-corrective pressure (PCISPH, Solenthaler & Pajarola 2009).
 
-:class:`PCISPHFluid` (alias :data:`PCISPH`) is a
+:class:`PCISPH` (alias :data:`PCISPHFluid`) is a
 :class:`~warpanim.sim.core.Solver` for a fixed step ``dt``: it takes
 ``state.f`` (gravity and every other force of the system) plus its own
-viscosity (Laplacian and artificial, as :class:`~warpanim.sim.sph.fluid.SPHFluid`)
+viscosity (Laplacian and artificial, as :class:`~warpanim.sim.sph.fluid.WCSPH`) and cohesion
 as the non-pressure forces. Then, starting from zero pressure each step, it
 predicts positions, measures the predicted compression (fluid and boundary
 particles), raises pressures by ``delta * error`` and recomputes the
@@ -33,7 +33,7 @@ from ...kernels.sim.sph import fluid as K
 from ...kernels.sim.sph import pcisph as KP
 from ...validate import check_scalar
 from . import smoothing as KS
-from .fluid import SPHFluid, calibrated_mass
+from .fluid import SPHSolver, calibrated_mass
 
 # Measured single-core cost per particle (ns), 9k-particle dam break with walls (cubic spline);
 # only whether parallel.launch splits a launch depends on them.
@@ -57,53 +57,50 @@ def pcisph_delta(spacing: float, h: float, rho0: float, dt: float, kernel: str =
     return -1.0 / (beta * (-(g_rho.sum(0) @ g_p.sum(0)) - (g_rho * g_p).sum()))
 
 
-class PCISPHFluid(SPHFluid):
-    """PCISPH forces for steps of ``dt`` s; ``iterations`` and ``density_error`` report the last step.
+class PCISPH(SPHSolver):
+    """PCISPH (Solenthaler & Pajarola 2009) for steps of ``dt`` s; ``iterations`` and
+    ``density_error`` report the last step. :data:`PCISPHFluid` is the same class.
 
-    Args:
-        h, spacing: support radius and lattice spacing (m); rho0 kg/m^3.
-        max_speed: largest expected speed (m/s), for the artificial viscosity's c = 10 v_max.
-        tolerance: target average relative density error (0.001 = 0.1%).
-        boundary: boundary particle positions (walls, obstacles), as for SPHFluid.
+    Options: an :class:`~warpanim.sim.sph.options.SPHOptions` or its names as keywords
+    (every fluid-model option, with ``dt``, ``tolerance``, ``max_iterations`` and
+    ``min_iterations``; ``divergence_tolerance`` and ``warm_start`` are DFSPH's and
+    refused), or positionally ``h, spacing, dt, rho0, max_speed, viscosity, alpha,
+    tolerance, max_iterations, min_iterations, boundary, boundary_spacing, periodic,
+    cohesion, kernel, boundary_viscosity``. ``spacing`` (m) and ``dt`` (s) are required;
+    ``max_speed`` (m/s, only the artificial viscosity's c = 10 v_max) defaults to 1,
+    ``tolerance`` (average relative density error) to 1e-3, the passes to 3..50.
+    The viscosity and cohesion are non-pressure forces (eq. 1's F^{v,g,ext}).
     """
 
-    def __init__(
-        self,
-        h: float,
-        spacing: float,
-        dt: float,
-        rho0: float = 1000.0,
-        max_speed: float = 1.0,
-        viscosity: float = 0.01,
-        alpha: float = 0.2,
-        tolerance: float = 1e-3,
-        max_iterations: int = 50,
-        min_iterations: int = 3,
-        boundary=None,
-        boundary_spacing: float | None = None,
-        periodic=None,
-        cohesion: float = 0.0,
-        kernel: str = "cubic",
-        boundary_viscosity: float = 0.0,
-    ):
-        super().__init__(
-            h,
-            rho0,
-            max_speed=max_speed,
-            viscosity=viscosity,
-            alpha=alpha,
-            spacing=spacing,
-            boundary=boundary,
-            boundary_spacing=boundary_spacing,
-            periodic=periodic,
-            cohesion=cohesion,
-            kernel=kernel,
-            boundary_viscosity=boundary_viscosity,
-        )
-        self.dt = check_scalar("dt", dt, positive=True)
-        self.tolerance = check_scalar("tolerance", tolerance, positive=True)
-        self.max_iterations, self.min_iterations = int(max_iterations), int(min_iterations)
-        self.delta = pcisph_delta(spacing, h, rho0, self.dt, kernel)
+    name = "PCISPH"
+    positional = (
+        "h",
+        "spacing",
+        "dt",
+        "rho0",
+        "max_speed",
+        "viscosity",
+        "alpha",
+        "tolerance",
+        "max_iterations",
+        "min_iterations",
+        "boundary",
+        "boundary_spacing",
+        "periodic",
+        "cohesion",
+        "kernel",
+        "boundary_viscosity",
+    )
+    defaults = {"max_speed": 1.0, "tolerance": 1e-3, "max_iterations": 50, "min_iterations": 3}
+    required = ("spacing", "dt")
+
+    def __init__(self, *args, **kw):
+        super().__init__(*args, **kw)
+        o = self.options
+        self.dt = float(o.dt)
+        self.tolerance = float(o.tolerance)
+        self.max_iterations, self.min_iterations = int(o.max_iterations), int(o.min_iterations)
+        self.delta = pcisph_delta(float(o.spacing), self.h, self.rho0, self.dt, o.kernel)
 
     def max_step(self) -> float:
         """The step this solver was built for (s)."""
@@ -146,10 +143,7 @@ class PCISPHFluid(SPHFluid):
         """Viscosity, the predictive-corrective pressure loop, then the symplectic step."""
         dev, n = model.device, model.count
         self.update_density(model, state)
-        self.p_over_rho2.zero_()  # viscosity only: pressures come from the solve below
-        self._pair_forces(model, state)
-        if self.nu_b > 0.0:  # boundary friction (p_over_rho2 = 0: no boundary pressure here)
-            self.boundary_forces(model, state)
+        self.non_pressure_forces(model, state)  # viscosity, cohesion, friction: pressures come from the solve
         self._count_live(model, state)
         wp.copy(self.f_other, state.f)
         self.fp.zero_()
@@ -157,9 +151,8 @@ class PCISPHFluid(SPHFluid):
         self._err.zero_()
         self._done.zero_()
         bgrid, xb, psi, ub = self._boundary_args()
-        near, x_ref = getattr(state, self._f_near), getattr(state, self._f_ref)
+        nbr, count, x_ref, _, near = self.neighbors(state)
         reach = [near, x_ref, 0.5 * self.skin]  # which particles may skip the boundary query
-        nbr, count = getattr(state, self._f_nbr), getattr(state, self._f_count)
         capturing = wp.get_device(dev).is_capturing
         every = 1 if self._serial else self.check_every
         for it in range(self.max_iterations):
@@ -225,4 +218,4 @@ class PCISPHFluid(SPHFluid):
         self.integrate(model, state, dt)
 
 
-PCISPH = PCISPHFluid
+PCISPHFluid = PCISPH
