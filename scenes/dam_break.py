@@ -22,12 +22,14 @@ import warpanim as wa
 from warpanim.errors import ConfigError
 from warpanim.scene import Scene, SceneConfig
 from warpanim.sim.geometry.surface import MarchingCubes
-from warpanim.sim.sph.dfsph import DFSPHFluid
-from warpanim.sim.sph.fluid import SPHFluid, boundary_gap, box_boundary, calibrated_mass, cfl_substeps, lattice
-from warpanim.sim.sph.pcisph import PCISPHFluid
+from warpanim.sim.sph.dfsph import DFSPH
+from warpanim.sim.sph.fluid import WCSPH, boundary_gap, box_boundary, calibrated_mass, cfl_substeps, lattice
+from warpanim.sim.sph.options import SPHOptions
+from warpanim.sim.sph.pcisph import PCISPH
 
 BOX = (np.array([0.0, 0.0, 0.0]), np.array([1.6, 1.2, 0.6]))
 TANK_TOP = 2.4  # m: the lid of the boundary (the box's 1.2 m is the surface grid's height)
+SOLVERS = {"wcsph": WCSPH, "pcisph": PCISPH, "dfsph": DFSPH}  # --set solver=
 
 
 @dataclasses.dataclass
@@ -36,7 +38,7 @@ class Config(SceneConfig):
     spacing: float = 0.04
     surface: bool = True
     viscosity: float = 0.01
-    cohesion: float = 0.0  # surface tension gamma (Akinci 2013); 0 = off (WCSPH and PCISPH)
+    cohesion: float = 0.0  # surface tension gamma (Akinci 2013); 0 = off (every solver)
     solver: str = "dfsph"
     kernel: str = "cubic"
     guard: bool = False  # also a contact Box at the walls (not needed)
@@ -65,22 +67,18 @@ class DamBreak(Scene):
         common = dict(viscosity=cfg.viscosity, boundary=boundary, kernel=cfg.kernel)
         step = 0.3 * d / self.max_speed  # the incompressible solvers' step (PCISPH: half)
         if cfg.solver == "wcsph":
-            step = SPHFluid(h, 1000.0, self.max_speed).max_step()  # the CFL step
+            step = WCSPH(h, 1000.0, self.max_speed).max_step()  # the CFL step
         elif cfg.solver == "pcisph":
             step *= 0.5
         self.custom = custom = cfg.substeps != SceneConfig.substeps
         self.substeps = cfg.substeps if custom else max(1, math.ceil(self.frame_dt / step))
         self.steps = self.iterations = 0  # steps taken, and the density solve's passes (approx.)
         self.dt = self.frame_dt / self.substeps
-        if cfg.solver == "wcsph":
-            fluid = SPHFluid(h, 1000.0, self.max_speed, spacing=d, cohesion=cfg.cohesion, **common)
-        elif cfg.solver == "pcisph":
-            fluid = PCISPHFluid(h, d, self.dt, max_speed=self.max_speed, cohesion=cfg.cohesion, **common)
-        elif cfg.solver == "dfsph":
-            fluid = DFSPHFluid(h, d, self.dt, max_speed=self.max_speed, **common)
-        else:
+        if cfg.solver not in SOLVERS:
             raise ConfigError(f"dam_break: --set solver={cfg.solver}: expected wcsph, pcisph or dfsph")
-        self.fluid = self.system.set_solver(fluid)
+        options = SPHOptions(h=h, max_speed=self.max_speed, spacing=d, cohesion=cfg.cohesion, **common)
+        solver = SOLVERS[cfg.solver]
+        self.fluid = self.system.set_solver(solver(options) if solver is WCSPH else solver(options, dt=self.dt))
         self.system.add_force(wa.Gravity())
         if cfg.guard:
             self.system.add_constraint(wa.Box(BOX[0], BOX[1], restitution=0.0, friction=0.05))
@@ -211,7 +209,7 @@ def martin_moyce_front(
     s = wa.ParticleSystem(x, mass=calibrated_mass(d, h, 1000.0, kernel), radius=0.5 * d, device=device)
     s.add_force(wa.Gravity())
     vmax = math.sqrt(2 * 9.81 * 2 * a)
-    fluid = s.set_solver(DFSPHFluid(h, d, 0.3 * d / vmax, max_speed=vmax, viscosity=0.0, boundary=bnd, kernel=kernel))
+    fluid = s.set_solver(DFSPH(h, d, 0.3 * d / vmax, max_speed=vmax, viscosity=0.0, boundary=bnd, kernel=kernel))
     out_T, out_z, out_h = [0.0], [1.0], [1.0]
     t, chunk = 0.0, 0.25 / T_scale
     while t * T_scale < T_end:

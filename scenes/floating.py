@@ -24,8 +24,9 @@ from warpanim.sim.coupling.body_springs import advance_together
 from warpanim.sim.coupling.sph_rigid import RigidBoundary
 from warpanim.sim.rigid.bodies import RigidBodyBuilder
 from warpanim.sim.rigid.forces import BodyGravity
-from warpanim.sim.sph.dfsph import DFSPHFluid
+from warpanim.sim.sph.dfsph import DFSPH
 from warpanim.sim.sph.fluid import calibrated_mass, cfl_substeps, fluid_box_boundary, lattice
+from warpanim.sim.sph.options import SPHOptions
 
 TANK = np.array([0.48, 0.24, 0.48])  # m: the water's box (width, depth, length)
 
@@ -63,10 +64,10 @@ class Floating(Scene):
         self.system = wa.ParticleSystem(x, mass=calibrated_mass(d, h, 1000.0), radius=0.5 * d, device=cfg.device)
         self.system.add_force(wa.Gravity())
         self.max_speed = math.sqrt(2 * 9.81 * (cfg.drop + TANK[1]))
-        self.fluid = self.system.set_solver(
-            DFSPHFluid(h, d, 0.3 * d / self.max_speed, max_speed=self.max_speed, viscosity=cfg.viscosity,
-                       boundary=self.coupling.boundary)
-        )  # fmt: skip
+        options = SPHOptions(
+            h=h, spacing=d, max_speed=self.max_speed, viscosity=cfg.viscosity, boundary=self.coupling.boundary
+        )
+        self.fluid = self.system.set_solver(DFSPH(options, dt=0.3 * d / self.max_speed))
         self.coupling.attach(self.system, self.fluid)
         self.steps = 0
 

@@ -27,9 +27,10 @@ from warpanim.errors import ConfigError
 from warpanim.scene import Scene, SceneConfig
 from warpanim.sim.geometry.surface import MarchingCubes
 from warpanim.sim.particles.nozzle import Nozzle, remove_outside
-from warpanim.sim.sph.dfsph import DFSPHFluid
-from warpanim.sim.sph.fluid import SPHFluid, box_boundary, calibrated_mass, cfl_substeps, mesh_boundary
-from warpanim.sim.sph.pcisph import PCISPHFluid
+from warpanim.sim.sph.dfsph import DFSPH
+from warpanim.sim.sph.fluid import WCSPH, box_boundary, calibrated_mass, cfl_substeps, mesh_boundary
+from warpanim.sim.sph.options import SPHOptions
+from warpanim.sim.sph.pcisph import PCISPH
 
 LO, HI = np.array([0.0, 0.0, 0.0]), np.array([0.6, 0.5, 0.6])
 
@@ -65,15 +66,12 @@ class Pour(Scene):
         self.max_speed = math.sqrt(2 * 9.81 * 0.8) + cfg.jet_speed  # the nozzle's height, plus the jet
         common = dict(viscosity=cfg.viscosity, boundary=boundary, kernel=cfg.kernel)
         step = 0.3 * d / self.max_speed  # the incompressible solvers' first step (the CFL step then adapts)
-        if cfg.solver == "wcsph":
-            fluid = SPHFluid(h, 1000.0, max_speed=self.max_speed, spacing=d, **common)
-        elif cfg.solver == "pcisph":
-            fluid = PCISPHFluid(h, d, 0.5 * step, max_speed=self.max_speed, **common)
-        elif cfg.solver == "dfsph":
-            fluid = DFSPHFluid(h, d, step, max_speed=self.max_speed, **common)
-        else:
+        solvers = {"wcsph": (WCSPH, {}), "pcisph": (PCISPH, {"dt": 0.5 * step}), "dfsph": (DFSPH, {"dt": step})}
+        if cfg.solver not in solvers:
             raise ConfigError(f"pour: --set solver={cfg.solver}: expected wcsph, pcisph or dfsph")
-        self.fluid = self.system.set_solver(fluid)
+        solver, solve = solvers[cfg.solver]
+        options = SPHOptions(h=h, max_speed=self.max_speed, spacing=d, **common)
+        self.fluid = self.system.set_solver(solver(options, **solve))
         if cfg.guard:
             self.system.add_constraint(wa.Box(LO, (HI[0], 3.0, HI[2]), friction=0.05))
             self.system.add_constraint(wa.MeshCollider(self.ball.vertices, self.ball.faces, thickness=0.0))

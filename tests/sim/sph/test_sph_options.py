@@ -69,6 +69,43 @@ def test_an_option_gives_the_same_bits_through_the_dataclass_as_through_keywords
     assert np.isfinite(by_keyword["x"]).all() and np.abs(by_keyword["x"] - default["x"]).max() > 0
 
 
+@pytest.mark.parametrize(
+    "name, opts",
+    [
+        ("pcisph", {"tolerance": 1e-4, "min_iterations": 5, "max_iterations": 20}),
+        ("dfsph", {"tolerance": 1e-4, "min_iterations": 4, "max_iterations": 30}),
+        ("dfsph", {"divergence_tolerance": 1e-5, "warm_start": False}),
+    ],
+)
+def test_a_pressure_solve_option_gives_the_same_bits_through_the_dataclass(name, opts):
+    cls, common = SOLVERS[name], {"h": H, "boundary": _walls(), **_solver_args(name)}
+    by_keyword = _dam(lambda: cls(**common, **opts))
+    assert _same(by_keyword, _dam(lambda: cls(wa.SPHOptions(**common, **opts))))
+    assert not _same(by_keyword, _dam(lambda: cls(wa.SPHOptions(**common))))
+
+
+@pytest.mark.parametrize("name", list(SOLVERS))
+def test_a_periodic_box_gives_the_same_bits_through_the_dataclass_for_every_solver(name):
+    lo, hi = np.zeros(3), np.full(3, 6 * D)
+    x = lattice(lo, hi, D)
+    v = np.random.default_rng(2).normal(0.0, 0.05, x.shape)  # m/s: a stirred lattice (PCISPH's delta wants one)
+    dt = 5e-4  # under WCSPH's CFL step (0.6 ms at max_speed 3)
+    kw = {"h": H, "periodic": (lo, hi), "cohesion": 1.0, **({} if name == "wcsph" else {"spacing": D, "dt": dt})}
+
+    def run(solver):
+        s = ParticleSystem(x, velocities=v, mass=calibrated_mass(D, H, 1000.0), radius=0.5 * D, device="cpu")
+        s.add_constraint(wa.PeriodicBox(lo, hi))
+        fluid = s.set_solver(solver)
+        for _ in range(10):
+            s.step(dt)
+        return {"x": s.positions(), "v": s.velocities(), "rho": fluid.rho.numpy()}
+
+    by_keyword = run(SOLVERS[name](**kw))
+    assert _same(by_keyword, run(SOLVERS[name](wa.SPHOptions(**kw))))
+    # the images fill every face: within 1% of rho0 (measured 0.4%, 0.15%, 0.04%)
+    assert np.abs(by_keyword["rho"] / 1000.0 - 1.0).max() < 0.01
+
+
 @pytest.mark.parametrize("name", list(SOLVERS))
 def test_the_historical_positional_order_still_gives_the_same_bits(name):
     walls = _walls()

@@ -46,7 +46,8 @@ from ...kernels.sim.rigid import shapes as S
 from ...rotations import quat_to_matrix
 from ...validate import as_float_array, check_scalar
 from ..core import Force
-from ..sph.fluid import BLOCK, boundary_gap, box_boundary, mesh_boundary
+from ..sph.fluid import boundary_gap, box_boundary, mesh_boundary
+from ..sph.model import BLOCK
 
 __all__ = ["RigidBoundary", "body_surface_samples"]
 
@@ -187,7 +188,7 @@ class RigidBoundary:
         """Couple: :attr:`on_fluid` joins ``fluid_system``'s forces, and (two-way) the fluid
         reports its boundary reaction, which :attr:`on_bodies` (added to the body system)
         applies. ``fluid`` must have been built with ``boundary=self.boundary``."""
-        from ..sph.dfsph import DFSPHFluid
+        from ..sph.dfsph import DFSPH
 
         if fluid.boundary is None or fluid.boundary.count != self.first + self.count:
             raise ValidationError("RigidBoundary.attach: build the fluid with boundary=rigid_boundary.boundary")
@@ -199,7 +200,7 @@ class RigidBoundary:
         if self.two_way:
             fluid.reactions.append(self._react)
             self.bodies.add_force(self.on_bodies)
-        self._dfsph = isinstance(fluid, DFSPHFluid)
+        self._dfsph = isinstance(fluid, DFSPH)
 
     def _react(self, model, state, k1, k2, w2: float, x) -> None:
         """The fluid's boundary reaction of this step on the bodies (the solver calls it

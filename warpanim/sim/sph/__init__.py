@@ -10,11 +10,7 @@ its solvers :class:`WCSPH` (= ``SPHFluid``), :class:`PCISPH` (= ``PCISPHFluid``)
 from .boundary import SPHBoundary
 from .dfsph import DFSPH, DFSPHFluid
 from .fluid import (
-    WCSPH,
     XSPH,
-    SPHFluid,
-    SPHSolver,
-    VerletList,
     boundary_gap,
     box_boundary,
     calibrated_mass,
@@ -24,9 +20,11 @@ from .fluid import (
     make_fluid,
     mesh_boundary,
 )
+from .model import SPHSolver, VerletList
 from .neighbors import SpatialHash, grid_query, neighbor_lists, verlet_lists
 from .options import SPHOptions
 from .pcisph import PCISPH, PCISPHFluid
+from .wcsph import WCSPH, SPHFluid
 
 __all__ = [
     "DFSPH",

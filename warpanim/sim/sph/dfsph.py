@@ -44,7 +44,8 @@ from ...kernels.sim.sph import dfsph as K
 from ...kernels.sim.sph import fluid as SK
 from ...validate import check_scalar
 from . import smoothing as KS
-from .fluid import SPHSolver, calibrated_mass
+from .fluid import calibrated_mass
+from .model import SPHSolver
 
 # Measured single-core cost per particle (ns), 9k-particle dam break with walls (cubic spline);
 # only whether parallel.launch splits a launch depends on them.

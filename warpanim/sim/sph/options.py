@@ -120,10 +120,10 @@ class SPHOptions:
             size = hi - lo
             if np.any(size <= 2.0 * (h + skin)):
                 raise ValidationError(
-                    f"SPHFluid: periodic box size {size.tolist()} m must exceed 2 (h + skin) = {2 * (h + skin):g} m on every axis"
+                    f"SPHOptions: periodic box size {size.tolist()} m must exceed 2 (h + skin) = {2 * (h + skin):g} m on every axis"
                 )
             if self.boundary is not None:
-                raise ValidationError("SPHFluid: a periodic box cannot also have boundary particles")
+                raise ValidationError("SPHOptions: a periodic box cannot also have boundary particles")
         if self.spacing is not None:
             check_scalar("spacing", self.spacing, positive=True)
         for name in ("dt", "tolerance", "divergence_tolerance"):

@@ -3,7 +3,7 @@
 :class:`PCISPH` (alias :data:`PCISPHFluid`) is a
 :class:`~warpanim.sim.core.Solver` for a fixed step ``dt``: it takes
 ``state.f`` (gravity and every other force of the system) plus its own
-viscosity (Laplacian and artificial, as :class:`~warpanim.sim.sph.fluid.WCSPH`) and cohesion
+viscosity (Laplacian and artificial, as :class:`~warpanim.sim.sph.wcsph.WCSPH`) and cohesion
 as the non-pressure forces. Then, starting from zero pressure each step, it
 predicts positions, measures the predicted compression (fluid and boundary
 particles), raises pressures by ``delta * error`` and recomputes the
@@ -33,7 +33,8 @@ from ...kernels.sim.sph import fluid as K
 from ...kernels.sim.sph import pcisph as KP
 from ...validate import check_scalar
 from . import smoothing as KS
-from .fluid import SPHSolver, calibrated_mass
+from .fluid import calibrated_mass
+from .model import SPHSolver
 
 # Measured single-core cost per particle (ns), 9k-particle dam break with walls (cubic spline);
 # only whether parallel.launch splits a launch depends on them.
