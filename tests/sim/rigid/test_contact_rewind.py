@@ -44,7 +44,7 @@ def _chain(**solver):
     )
     sys = b.build(device="cpu")
     sys.add_force(BodyGravity())
-    cs = sys.add_stage(ContactSolver(joints=joints, **solver))
+    cs = sys.add_constraint(ContactSolver(joints=joints, **solver))
     return sys, cs
 
 
@@ -76,7 +76,7 @@ def test_rewind_across_a_grown_warm_start_list_replays_bit_for_bit():
         b.add_box((0.1, 0.1, 0.1), x=x, v=rng.uniform(-0.3, 0.3, 3), w=rng.uniform(-1, 1, 3), friction=0.6)
     sys = b.build(device="cpu")
     sys.add_force(BodyGravity())
-    cs = sys.add_stage(ContactSolver())
+    cs = sys.add_constraint(ContactSolver())
     prev_b = cs.prefix + "prev_b"
     cap0 = getattr(sys.state, prev_b).shape[0]
     saved = sys.state.copy()
@@ -105,7 +105,7 @@ def test_a_setting_changed_after_binding_acts_from_the_next_step_as_if_built_wit
             b.add_box((0.08, 0.06, 0.07), x=(rng.uniform(-0.2, 0.2), 0.1 + 0.15 * i, rng.uniform(-0.2, 0.2)))
         sys = b.build(device="cpu")
         sys.add_force(BodyGravity())
-        return sys, sys.add_stage(ContactSolver(**solver))
+        return sys, sys.add_constraint(ContactSolver(**solver))
 
     want, _ = pile(iterations=5, beta=0.1, rolling_resistance=0.01)
     got, cs = pile()
