@@ -656,3 +656,21 @@ def test_an_interrupt_whose_exception_python_drops_still_stops_the_run_at_the_fr
         _lines(err)[-1] == f"warpanim: interrupted by SIGINT; 4 complete frames kept in {tmp_path / 'd.partial.usdc'}"
     )
     assert sorted(p.name for p in tmp_path.iterdir()) == ["d.partial.usdc", "drop.py"]
+
+
+def test_stale_removal_also_takes_the_temporary_of_a_usd_save_a_killed_process_left(tmp_path):
+    from warpanim.io.atomic import remove_stale
+
+    dead = 2**22 + 12345  # above Linux's default pid_max: no such process
+    names = [
+        f".cache.tmp-{dead}.usdc",
+        f".cache.tmp-{dead}.Ab3x9Q",
+        f".cache.tmp-{dead}.json",
+        f".other.tmp-{dead}.Ab3x9Q",
+    ]
+    live = f".cache.tmp-{os.getppid()}.Zz9x8Y"  # a running process's save in progress stays
+    for n in [*names, live, "cache.usdc"]:
+        (tmp_path / n).write_text("x")
+    removed = sorted(p.name for p in remove_stale(tmp_path / "cache.usdc"))
+    assert removed == sorted(names[:2])
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted([names[2], names[3], live, "cache.usdc"])

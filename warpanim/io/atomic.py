@@ -51,9 +51,13 @@ def _alive(pid: int) -> bool:
 
 
 def remove_stale(path: Path) -> list[Path]:
-    """Remove temporary siblings of ``path`` left by processes that no longer run; returns them."""
+    """Remove temporary siblings of ``path`` left by processes that no longer run; returns them.
+
+    Two kinds: ours (``.NAME.tmp-PID.EXT``) and the one USD's own atomic save makes beside
+    it while a crate layer is written (``.NAME.tmp-PID.XXXXXX``, six random characters:
+    ``ArchMakeTmpFile``), which a process killed during a save leaves behind."""
     path = Path(path)
-    pattern = re.compile(rf"\.{re.escape(path.stem)}\.tmp-(\d+){re.escape(path.suffix)}")
+    pattern = re.compile(rf"\.{re.escape(path.stem)}\.tmp-(\d+)(?:{re.escape(path.suffix)}|\.[A-Za-z0-9_]{{6}})")
     removed = []
     try:
         entries = list(path.parent.iterdir())
