@@ -204,3 +204,40 @@ def test_a_process_that_used_native_workers_exits_cleanly():
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, cwd=root)
     assert r.returncode == 0, r.stderr[-2000:]
     assert r.stdout.startswith("done")
+
+
+def test_the_native_hand_off_passes_its_start_up_check_here():
+    if not parallel.native.available():
+        pytest.skip("the native hand-off is x86-64 with a tested Warp only")
+    assert parallel.native.Team().self_check() is True
+
+
+def test_a_native_hand_off_that_fails_its_start_up_check_warns_once_and_launches_go_through_the_lock_pool(monkeypatch):
+    if not parallel.native.available():
+        pytest.skip("the native hand-off is x86-64 with a tested Warp only")
+    pack = parallel.native._pack
+
+    def stale_first(cmd):  # as if Warp's argument layout moved: every chunk keeps chunk 0's range
+        a, _ = pack(cmd)
+        return a, "_not_a_field"
+
+    broken = parallel.native.Team()
+    monkeypatch.setattr(parallel.native, "_pack", stale_first)
+    with pytest.warns(RuntimeWarning, match="failed its start-up check .* lock pool") as rec:
+        assert broken.can_serve(2) is False
+        assert broken.can_serve(2) is False  # checked once
+    assert len(rec) == 1 and "\n" not in str(rec[0].message)
+    monkeypatch.setattr(parallel.native, "TEAM", broken)
+    monkeypatch.setattr(parallel.native.Team, "run", lambda *a, **k: pytest.fail("the broken hand-off was used"))
+    ref = _reference()
+    x, y = _arrays()
+    with parallel.using_threads(2):
+        _frame(x, y)
+    assert np.array_equal(x.numpy(), ref)
+
+
+def test_an_untested_warp_release_keeps_to_the_lock_pool(monkeypatch):
+    monkeypatch.setattr(wp.config, "version", "9.0.0")
+    assert parallel.native.available() is False
+    monkeypatch.setattr(wp.config, "version", "1.20.1")
+    assert parallel.native._warp_tested() is True

@@ -103,3 +103,10 @@ def cycle_counter() -> wp.uint64: ...
 def read_cycles(out: wp.array(dtype=wp.uint64)):
     """``out[0]`` = the CPU's cycle counter (to calibrate the workers' idle timeout)."""
     out[0] = cycle_counter()
+
+
+@wp.kernel
+def probe(first: int, out: wp.array(dtype=wp.int64), scale: wp.int64):
+    """The start-up check of the native hand-off: ``out[i] = scale i + 7`` over each chunk."""
+    i = wp.tid() + wp.max(first, 0)
+    out[i] = scale * wp.int64(i) + wp.int64(7)

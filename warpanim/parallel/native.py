@@ -21,7 +21,9 @@ import ctypes
 import platform
 import threading
 import time
+import warnings
 
+import numpy as np
 import warp as wp
 
 from ..kernels.parallel import native as _k
@@ -32,9 +34,24 @@ CAPACITY = 256  # control rows (threads) allocated on first use
 _ROW = 8  # posted, done, fn, bounds, args
 
 
+# Warp releases whose kernel entry points (``<kernel>_cpu_forward(bounds, args)``), packed
+# argument structs and ``launch_bounds_t`` this hand-off was tested against; pyproject.toml
+# pins the same range. Outside it the lock pool (Warp's public launch API) is used.
+TESTED_WARP = ((1, 19), (1, 20))
+
+
+def _warp_tested() -> bool:
+    try:
+        major, minor = (int(p) for p in wp.config.version.split(".")[:2])
+    except ValueError:
+        return False
+    return TESTED_WARP[0] <= (major, minor) <= TESTED_WARP[1]
+
+
 def available() -> bool:
-    """Whether the native hand-off works on this host."""
-    return platform.machine().lower() in ("x86_64", "amd64")
+    """Whether the native hand-off may be used on this host: x86-64 and a tested Warp release
+    (the start-up check of :meth:`Team.can_serve` still runs before the first use)."""
+    return platform.machine().lower() in ("x86_64", "amd64") and _warp_tested()
 
 
 class _Worker:
@@ -79,6 +96,7 @@ class Team:
         self.epoch = 0
         self.idle_cycles = 0
         self.stopping = False
+        self.checked: bool | None = None  # the start-up check's verdict, once run
 
     def stop(self) -> None:
         """Bring every worker out of its native loop (at exit, before Warp unloads the code it runs)."""
@@ -104,12 +122,40 @@ class Team:
                 self.workers[k] = _Worker(self, k)
 
     def can_serve(self, n: int) -> bool:
-        """Whether ``n`` chunks fit the control rows (else the caller uses the lock pool)."""
-        return not self.stopping and n <= (len(self.rows) if self.rows is not None else max(CAPACITY, n))
+        """Whether ``n`` chunks fit the control rows and the hand-off passed its start-up check
+        (else the caller uses the lock pool)."""
+        if self.stopping:
+            return False
+        if self.checked is None:
+            self.checked = self.self_check()
+        return self.checked and n <= (len(self.rows) if self.rows is not None else max(CAPACITY, n))
 
-    def run(self, cmd0, chunks) -> None:
+    def self_check(self, timeout: float = 10.0) -> bool:
+        """Split a probe kernel over two workers through the hand-off and compare with the
+        expected values; on a mismatch, an error or no answer within ``timeout`` s, warn once
+        (one line) and return False, so that CPU launches go through the lock pool."""
+        n = 4096
+        try:
+            out = wp.zeros(n, dtype=wp.int64, device="cpu")
+            cmd0 = wp.launch(_k.probe, n // 2, inputs=[0, out, wp.int64(3)], device="cpu", record_cmd=True)
+            Team.run(self, cmd0, [(0, n // 2), (n // 2, n - n // 2)], timeout=timeout)
+            ok = bool(np.array_equal(out.numpy(), 3 * np.arange(n, dtype=np.int64) + 7))
+            reason = "wrong results"
+        except Exception as exc:  # an internal of Warp's that moved: never crash a launch over it
+            ok, reason = False, f"{type(exc).__name__}: {exc}"
+        if not ok:
+            warnings.warn(
+                f"warpanim.parallel: the native thread hand-off failed its start-up check on Warp "
+                f"{wp.config.version} ({reason}); CPU launches split through the lock pool instead",
+                RuntimeWarning,
+                stacklevel=2,
+            )
+        return ok
+
+    def run(self, cmd0, chunks, timeout: float | None = None) -> None:
         """Run ``cmd0`` (chunk 0, a recorded ``wp.launch``) here and ``chunks[1:]`` (``(first, dim)``)
-        on workers, with ``cmd0``'s arguments and ``first`` replaced."""
+        on workers, with ``cmd0``'s arguments and ``first`` replaced. ``timeout`` (s): raise
+        TimeoutError if a worker has not answered by then (the start-up check)."""
         with self.lock:
             if self.stopping:
                 raise RuntimeError("warpanim.parallel: the native workers have stopped (interpreter exit)")
@@ -135,6 +181,7 @@ class Team:
                         w.wake.release()
                         woken.add(k)
             cmd0.hooks.forward(ctypes.byref(cmd0.params[0]), ctypes.byref(args0))  # chunk 0 here, packed once
+            deadline = None if timeout is None else time.perf_counter() + timeout
             for k in range(1, len(chunks)):
                 row, spins = self.rows[k], 0
                 # a woken worker needs the GIL to get back into its native loop: poll without it
@@ -143,6 +190,8 @@ class Team:
                     spins += 1
                     if spins % every == 0:
                         time.sleep(0)
+                        if deadline is not None and time.perf_counter() > deadline:
+                            raise TimeoutError(f"worker {k} did not answer within {timeout} s")
             del keep
 
 
