@@ -221,6 +221,48 @@ def hair(dev):
     return s.positions()
 
 
+def rigid_pile(dev):
+    rng = np.random.default_rng(4)
+    b = wa.RigidBodyBuilder()
+    for k in range(40):
+        x = (rng.uniform(-0.6, 0.6), 0.25 + 0.3 * k, rng.uniform(-0.6, 0.6))
+        if k % 2:
+            b.add_box((0.12, 0.1, 0.14), density=500.0, x=x, friction=0.5)
+        else:
+            b.add_sphere(0.12, density=500.0, x=x, friction=0.5)
+    s = b.build(device=dev)
+    s.add_force(wa.Gravity())
+    s.add_constraint(wa.ContactSolver(iterations=10))
+    for _ in range(48):
+        s.advance(1 / 60, 4)
+    return np.sort(s.positions()[:, 1])  # heights, order-free: contact order may differ on the device
+
+
+def grid_smoke(dev):
+    from warpanim.sim.grid.forces import Buoyancy, SmokeSource
+
+    s = wa.make_grid_fluid((48, 64), 1.0 / 48, boundary={"+y": "open"}, device=dev)
+    s.add_source(SmokeSource((0.5, 0.2, 0.0), 0.08, density=1.0, temperature=1.0, velocity=(0.0, 0.5, 0.0)))
+    s.add_force(Buoyancy(alpha=0.1, beta=1.0))
+    for _ in range(8):
+        s.advance(1 / 24, 2)
+    return s.state.density.numpy().reshape(-1)
+
+
+def ik_dls(dev):
+    from warpanim.rig.creatures import creature
+
+    c = creature("biped", device=dev)
+    sk = c.skeleton
+    n = 256
+    rng = np.random.default_rng(5)
+    dofs = np.zeros((n, sk.num_dofs))
+    hand0 = sk.fk(dofs[:1])[0, sk.joint_names.index("hand_L"), :3, 3]
+    targets = hand0 + rng.uniform(-0.15, 0.15, (n, 3))
+    r = wa.ik.solve(sk, dofs, "hand_L", targets, "dls", max_iterations=60, tolerance=1e-4)
+    return np.concatenate([r.dofs.reshape(-1), r.error])
+
+
 CHECKS = {
     "springs": (springs, 1e-4),
     "fountain": (fountain, 1e-3),
@@ -237,6 +279,9 @@ CHECKS = {
     "dfsph_boundary": (dfsph, 2e-2),
     "neighbour_lists": (neighbours, 0.0),
     "hair": (hair, 1e-3),
+    "rigid_pile": (rigid_pile, 5e-2),
+    "grid_smoke": (grid_smoke, 1e-3),
+    "ik_dls": (ik_dls, 1e-3),
 }
 
 
