@@ -41,6 +41,7 @@ EXPORTS = {
     # animation: channels, clips, player, blending, state machines
     "Animation": "warpanim.anim",
     "BakedClip": "warpanim.anim",
+    "BlendLayer": "warpanim.anim",
     "BlendState": "warpanim.anim",
     "Channel": "warpanim.anim",
     "Clip": "warpanim.anim",
@@ -53,11 +54,13 @@ EXPORTS = {
     "StateMachineState": "warpanim.anim",
     "add": "warpanim.anim",
     "additive": "warpanim.anim",
+    "blend_poses": "warpanim.anim",
     "clamp": "warpanim.anim",
     "combine": "warpanim.anim",
     "lerp": "warpanim.anim",
     "mirror": "warpanim.anim",
     "scale": "warpanim.anim",
+    "slerp": "warpanim.anim",
     "subtract": "warpanim.anim",
     # inverse kinematics
     "ik": "warpanim.ik:",

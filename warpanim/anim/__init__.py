@@ -4,11 +4,13 @@ from .blend import CrossDissolve, MirrorMap, add, additive, clamp, combine, lerp
 from .channel import Channel
 from .clip import Animation, BakedClip, Clip, ClipSet
 from .player import Player, PlayerState
+from .rotation_blend import BlendLayer, blend_poses, slerp
 from .statemachine import BlendState, StateMachine, StateMachineInstances, StateMachineState, run_script
 
 __all__ = [
     "Animation",
     "BakedClip",
+    "BlendLayer",
     "BlendState",
     "StateMachine",
     "StateMachineInstances",
@@ -23,10 +25,12 @@ __all__ = [
     "PlayerState",
     "add",
     "additive",
+    "blend_poses",
     "clamp",
     "combine",
     "lerp",
     "mirror",
     "scale",
+    "slerp",
     "subtract",
 ]

@@ -6,7 +6,8 @@ goes the long way through 0. :func:`lerp` therefore takes ``wrap`` (default:
 the skeleton's rotation DOFs) and blends those along the shortest arc. It
 cannot fix the other failure of Euler blending: two different Euler triples
 can be the same orientation, and their average is not; blend quaternions
-(not done here) when poses are far apart.
+(:mod:`warpanim.anim.rotation_blend`, ``rotation="quaternion"``) when poses
+are far apart.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ import warp as wp
 from .. import parallel
 from ..errors import ValidationError
 from ..kernels.anim import blend as K
+from .rotation_blend import slerp
 
 POSE_NS = 1.5  # an elementwise pose op, per (character, DOF) on one core of the build machine (ns)
 
@@ -208,18 +210,29 @@ class CrossDissolve:
 
     ``weight(t)`` is 0 at ``start`` and 1 at ``start + duration``;
     :meth:`apply` blends per instance with each instance's own elapsed time.
+    ``rotation="quaternion"`` (with ``skeleton``) blends each joint's rotation
+    along the shortest arc (:func:`warpanim.anim.rotation_blend.slerp`)
+    rather than its DOF values.
     """
 
-    def __init__(self, duration: float, curve: str = "smoothstep"):
+    def __init__(self, duration: float, curve: str = "smoothstep", rotation: str = "dof", skeleton=None):
         if not duration > 0:
             raise ValidationError(f"duration: must be > 0, got {duration}")
         if curve not in ("linear", "smoothstep"):
             raise ValidationError(f"curve: linear or smoothstep, got {curve!r}")
-        self.duration, self.curve = float(duration), curve
+        if rotation not in ("dof", "quaternion"):
+            raise ValidationError(f"rotation: 'dof' or 'quaternion', got {rotation!r}")
+        if rotation == "quaternion" and skeleton is None:
+            raise ValidationError("rotation='quaternion' needs the skeleton (CrossDissolve(..., skeleton=...))")
+        self.duration, self.curve, self.rotation, self.skeleton = float(duration), curve, rotation, skeleton
 
     def weight(self, elapsed) -> np.ndarray:
         u = np.clip(np.asarray(elapsed, dtype=np.float64) / self.duration, 0.0, 1.0)
         return u if self.curve == "linear" else u * u * (3.0 - 2.0 * u)
 
     def apply(self, a, b, elapsed, wrap=None, out=None):
+        if self.rotation == "quaternion":
+            n = a.shape[0]
+            w = np.broadcast_to(self.weight(elapsed), (n,))
+            return slerp(self.skeleton, a, b, w, out=out)
         return lerp(a, b, self.weight(elapsed), wrap=wrap, out=out)

@@ -37,18 +37,38 @@ import warp as wp
 from .. import parallel
 from ..errors import ValidationError
 from ..kernels.anim import statemachine as K
+from ..kernels.anim.quat_blend import mix_slots_quat
 from .clip import Animation, ClipSet
+from .rotation_blend import SLERP_NS, rotation_layout
 
 SM_NS = 4.0  # a state-machine kernel, per character (or per character and DOF), one core (ns)
 
 
+ROTATIONS = ("dof", "quaternion")
+
+
+def _check_rotation(rotation: str, what: str) -> str:
+    if rotation not in ROTATIONS:
+        raise ValidationError(f"{what}: rotation must be 'dof' or 'quaternion', got {rotation!r}")
+    return rotation
+
+
 @dataclass
 class BlendState:
-    """``lerp(a, b, w)`` where ``w`` is ``weight`` or, if ``weight`` is ``"param"``, each character's parameter."""
+    """``lerp(a, b, w)`` where ``w`` is ``weight`` or, if ``weight`` is ``"param"``, each character's parameter.
+
+    ``rotation="quaternion"`` blends each joint's rotation along the shortest arc
+    (:func:`warpanim.anim.rotation_blend.slerp`) instead of its DOF values; the
+    machine's instances then need the skeleton (``instantiate(..., skeleton=)``).
+    """
 
     a: object
     b: object
     weight: object = 0.5
+    rotation: str = "dof"
+
+    def __post_init__(self):
+        _check_rotation(self.rotation, "BlendState")
 
 
 @dataclass
@@ -61,9 +81,15 @@ class _State:
 
 
 class StateMachine:
-    """A state graph; call :meth:`instantiate` for N characters."""
+    """A state graph; call :meth:`instantiate` for N characters.
 
-    def __init__(self, events=()):
+    ``rotation``: how transitions cross-dissolve the previous state's pose into
+    the current one: ``"dof"`` (DOF values) or ``"quaternion"`` (each joint's
+    rotation along the shortest arc; :func:`warpanim.anim.rotation_blend.slerp`).
+    """
+
+    def __init__(self, events=(), rotation: str = "dof"):
+        self.rotation = _check_rotation(rotation, "StateMachine")
         self.events: list[str] = list(events)
         self.states: dict[str, _State] = {}
         self.start: str | None = None
@@ -133,10 +159,12 @@ class StateMachine:
                     trans.append((p, None, entry[st.exit[0]], st.exit[1], True))
         return leaves, trans, entry[self.start]
 
-    def instantiate(self, count: int, device=None) -> "StateMachineInstances":
+    def instantiate(self, count: int, device=None, skeleton=None) -> "StateMachineInstances":
+        """``count`` characters in the start state; ``skeleton`` (whose DOFs are the clips'
+        channels) is needed where a blend or the transitions use ``rotation="quaternion"``."""
         if self.start is None:
             raise ValidationError("StateMachine: no states")
-        return StateMachineInstances(self, count, device)
+        return StateMachineInstances(self, count, device, skeleton=skeleton)
 
 
 class StateMachineState:
@@ -189,7 +217,7 @@ def _state_field(name):
 class StateMachineInstances:
     """N characters running one :class:`StateMachine`, each in its own state."""
 
-    def __init__(self, machine: StateMachine, count: int, device=None):
+    def __init__(self, machine: StateMachine, count: int, device=None, skeleton=None):
         leaves, trans, entry = machine._flatten()
         self.state_names = list(leaves)
         index = {n: i for i, n in enumerate(self.state_names)}
@@ -212,8 +240,10 @@ class StateMachineInstances:
             np.zeros(S),
             np.zeros(S, np.int32),
         )
+        state_quat = np.zeros(S, np.int32)
         for i, (_name, (motion, lp)) in enumerate(leaves.items()):
             if isinstance(motion, BlendState):
+                state_quat[i] = int(motion.rotation == "quaternion")
                 a[i], b[i] = cid(motion.a), cid(motion.b)
                 if motion.weight == "param":
                     use_param[i] = 1
@@ -264,6 +294,20 @@ class StateMachineInstances:
         C = self.clips.num_channels
         self._sampled = wp.zeros((4 * n, C), dtype=float, device=dev)
         self._pose = wp.zeros((n, C), dtype=float, device=dev)
+        self._quat = None
+        if state_quat.any() or machine.rotation == "quaternion":
+            if skeleton is None:
+                raise ValidationError("rotation='quaternion': give the skeleton, instantiate(..., skeleton=...)")
+            if skeleton.num_dofs != C:
+                raise ValidationError(f"skeleton: {skeleton.num_dofs} DOFs but the clips have {C} channels")
+            if skeleton.device != dev:
+                raise ValidationError(f"skeleton: on {skeleton.device}, the machine runs on {dev}")
+            self._quat = dict(
+                skeleton=skeleton,
+                state_quat=arr(state_quat, wp.int32),
+                dissolve=int(machine.rotation == "quaternion"),
+                scratch=wp.zeros((2 * n, C), dtype=float, device=dev),
+            )
 
     # the per-character arrays, as fields of the state
     current_state = _state_field("current")
@@ -373,6 +417,29 @@ class StateMachineInstances:
             cost_ns=SM_NS,
         )
         self.clips.evaluate_device(self._slot_time, self._slot_clip, self._sampled)
+        if self._quat is not None:
+            q = self._quat
+            sk = q["skeleton"]
+            parallel.launch(
+                mix_slots_quat,
+                (n, sk.num_joints),
+                [
+                    sk.model,
+                    rotation_layout(sk),
+                    self._sampled,
+                    self._weights,
+                    n,
+                    self.current_state,
+                    self.prev,
+                    q["state_quat"],
+                    q["dissolve"],
+                    q["scratch"],
+                    self._pose,
+                ],
+                device=dev,
+                cost_ns=3 * SLERP_NS,
+            )
+            return self._pose
         parallel.launch(
             K.mix_slots,
             (n, self.clips.num_channels),
