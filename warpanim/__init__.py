@@ -204,6 +204,8 @@ EXPORTS = {
     "body_surface_samples": "warpanim.sim.coupling.sph_rigid",
     # files: course formats and USD (usd-core loads on first use)
     "read_anim": "warpanim.io.cse169",
+    "read_bvh": "warpanim.io.bvh",
+    "write_bvh": "warpanim.io.bvh",
     "read_morph": "warpanim.io.cse169",
     "read_skel": "warpanim.io.cse169",
     "read_skin": "warpanim.io.cse169",

@@ -89,9 +89,15 @@ def build_parser() -> argparse.ArgumentParser:
     i = sub.add_parser("info", help="list a USD file's prims, counts and time range")
     i.add_argument("usd")
 
-    c = sub.add_parser("convert", help="convert course files (.skel [.skin] [.morph ...]) to UsdSkel")
-    c.add_argument("files", nargs="+", metavar="FILE", help="SKEL [SKIN] [MORPH ...] [ANIM]")
-    c.add_argument("--fps", type=_positive_float, default=24.0, help="sampling rate for an .anim clip (default 24)")
+    c = sub.add_parser("convert", help="convert course files (.skel [.skin] [.morph ...]) or a .bvh to UsdSkel")
+    c.add_argument("files", nargs="+", metavar="FILE", help="SKEL [SKIN] [MORPH ...] [ANIM], or one BVH")
+    c.add_argument(
+        "--fps",
+        type=_positive_float,
+        default=None,
+        help="sampling rate for an .anim clip (default 24) or a .bvh (default: the file's frame rate)",
+    )
+    c.add_argument("--scale", type=_positive_float, default=1.0, help="length scale for a .bvh (0.01: cm to m)")
     c.add_argument("--out", required=True, help="OUT.usdc or OUT.usda")
     c.add_argument("--name", default=None, help="character prim name (default: the .skel file's stem)")
     c.add_argument("--baked", action="store_true", help="also write a plain mesh with the skinned points")
@@ -201,6 +207,9 @@ def cmd_convert(args) -> int:
 
     check_output(args.out, USD_SUFFIXES)
     files = [Path(f) for f in args.files]
+    if any(f.suffix.lower() == ".bvh" for f in files):
+        return _convert_bvh(args, files)
+    args.fps = 24.0 if args.fps is None else args.fps
     anims = [f for f in files if f.suffix.lower() == ".anim"]
     files = [f for f in files if f.suffix.lower() != ".anim"]
     if len(anims) > 1:
@@ -234,6 +243,29 @@ def cmd_convert(args) -> int:
         what += f", {clip.name} {clip.range[0]:g}..{clip.range[1]:g} s at {args.fps:g} fps"
     if skin is not None:
         what += f", {skin.num_vertices} vertices, {len(skin.triangles)} triangles, {skin.num_morphs} blend shapes"
+    print(f"wrote {path} ({what})")
+    return 0
+
+
+def _convert_bvh(args, files) -> int:
+    """``convert walk.bvh --out walk.usdc``: the BVH skeleton and clip as a UsdSkel character
+    with a generated capsule skin (one capsule per bone, :func:`warpanim.rig.capsule_skin.bone_capsules`)."""
+    from .io.bvh import read_bvh
+    from .io.usd_skel import write_usd_skel
+    from .rig.capsule_skin import bone_capsules, capsule_skin
+    from .rig.skeleton import unique_names
+
+    if len(files) != 1:
+        raise WarpanimError("convert: a .bvh goes alone (it holds the skeleton and the clip)")
+    skel, clip = read_bvh(files[0], scale=args.scale)
+    caps = bone_capsules(skel)
+    skin = capsule_skin(skel, caps) if caps else None
+    fps = args.fps if args.fps is not None else clip.fps
+    name = args.name or unique_names([files[0].stem])[0]
+    path = write_usd_skel(args.out, skel, skin, animation=clip, fps=fps, name=name, baked=args.baked)
+    what = f"{skel.num_joints} joints, {skel.num_dofs} DOFs, {clip.num_frames} frames at {fps:g} fps"
+    if skin is not None:
+        what += f", capsule skin of {skin.num_vertices} vertices"
     print(f"wrote {path} ({what})")
     return 0
 

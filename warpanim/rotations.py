@@ -90,3 +90,38 @@ def euler_xyz(R: np.ndarray) -> np.ndarray:
     m11 = np.einsum("ti,ti->t", r1, R[:, :, 1])
     x = np.arctan2(m21, m11)
     return np.stack([x, y, z], axis=1)
+
+
+def euler_from_matrix(R: np.ndarray, axes) -> np.ndarray:
+    """Angles ``[T, 3]`` with ``R = R_k(c) R_j(b) R_i(a)`` for distinct coordinate axes
+    ``axes = (i, j, k)`` (0 x, 1 y, 2 z; ``i`` applied first, as a joint's DOFs apply).
+
+    The Tait-Bryan angles of any order: with ``e = +1`` for a cyclic order
+    (x y z, y z x, z x y) and -1 otherwise, ``b = atan2(-e R[k, i], hypot(R[i, i], R[j, i]))``,
+    ``c`` from column ``i`` and ``a`` from what is left, ``(R_k R_j)ᵀ R = R_i(a)``
+    (as :func:`euler_xyz`, which is the case ``(0, 1, 2)``). At the lock only one
+    combination is defined and ``a = 0``. R is ``[T, 3, 3]``.
+    """
+    i, j, k = (int(x) for x in axes)
+    if sorted((i, j, k)) != [0, 1, 2]:
+        raise ValueError(f"axes {axes}: three distinct coordinate axes")
+    R = np.asarray(R, dtype=np.float64)
+    e = 1.0 if j == (i + 1) % 3 else -1.0
+    cb = np.hypot(R[:, i, i], R[:, j, i])
+    b = np.arctan2(-e * R[:, k, i], cb)
+    lock = cb < 1e-9
+    c = np.where(lock, np.arctan2(-e * R[:, i, j], R[:, j, j]), np.arctan2(e * R[:, j, i], R[:, i, i]))
+
+    def about(axis, ang):
+        m = np.zeros((len(ang), 3, 3))
+        m[:, axis, axis] = 1.0
+        p, q = (axis + 1) % 3, (axis + 2) % 3
+        m[:, p, p] = m[:, q, q] = np.cos(ang)
+        m[:, q, p] = np.sin(ang)
+        m[:, p, q] = -np.sin(ang)
+        return m
+
+    rest = np.einsum("tba,tbc->tac", about(k, c) @ about(j, b), R)  # (R_k R_j)^T R = R_i(a)
+    p, q = (i + 1) % 3, (i + 2) % 3
+    a = np.arctan2(rest[:, q, p], rest[:, p, p])
+    return np.stack([a, b, c], axis=1)

@@ -5,7 +5,9 @@ Export samples a clip at the stage rate (:func:`sample_clip`; the writer is
 rotations and blend-shape weights as time samples). Import reads a
 SkelAnimation's local transforms back into DOF values for a warpanim
 skeleton, as a :class:`~warpanim.anim.clip.BakedClip`: ball joints by Euler
-decomposition ``R = Rz Ry Rx``, hinges by their angle, translations by
+decomposition ``R = Rz Ry Rx`` (or the joint's own order of three coordinate
+axes, as BVH joints have: :func:`warpanim.rotations.euler_from_matrix`),
+hinges by their angle, translations by
 projection onto the DOF axes; angles are unwrapped over time.
 """
 
@@ -15,8 +17,11 @@ import numpy as np
 from pxr import Usd, UsdSkel
 
 from ..errors import ValidationError
+from ..rotations import euler_from_matrix
 from ..rotations import euler_xyz as _euler_xyz
 from .usd_math import from_usd_matrices, joint_paths, sample_clip  # noqa: F401  (sample_clip: public here too)
+
+_UNITS = {(1.0, 0.0, 0.0): 0, (0.0, 1.0, 0.0): 1, (0.0, 0.0, 1.0): 2}
 
 
 def dofs_from_locals(skeleton, locals_: np.ndarray) -> np.ndarray:
@@ -43,6 +48,8 @@ def dofs_from_locals(skeleton, locals_: np.ndarray) -> np.ndarray:
             # R = exp(theta [ax]x): sin from the skew part, cos from the trace
             skew = np.stack([R[:, 2, 1] - R[:, 1, 2], R[:, 0, 2] - R[:, 2, 0], R[:, 1, 0] - R[:, 0, 1]], 1) / 2
             out[:, rot[0]] = np.arctan2(skew @ ax, (np.trace(R, axis1=1, axis2=2) - 1) / 2)
+        elif len(rot) == 3 and len({_UNITS.get(skeleton.dofs[k].axis) for k in rot} - {None}) == 3:
+            out[:, rot] = euler_from_matrix(R, [_UNITS[skeleton.dofs[k].axis] for k in rot])
         elif rot:
             raise ValidationError(f"joint {skeleton.joint_names[j]}: cannot recover DOFs {names} from matrices")
         for k in range(a, b):

@@ -146,3 +146,19 @@ def capsule_skin(skeleton, capsules, dofs=None, segments=16, cap_rings=4, body_r
     skin.capsules = list(capsules)
     skin.capsule_owner = owner
     return skin
+
+
+def bone_capsules(skeleton, radius_ratio: float = 0.12, dofs=None) -> list[Capsule]:
+    """One capsule per bone: from each joint to each child's pivot, in the joint's frame at
+    ``dofs`` (default the skeleton's pose), radius ``radius_ratio`` times the bone length
+    (for skeletons without a skin, such as a BVH file's). Zero-length bones are skipped."""
+    local = skeleton.fk_local(skeleton.pose_dofs() if dofs is None else dofs)[0].astype(np.float64)
+    caps = []
+    for j, p in enumerate(skeleton.parents):
+        if p < 0:
+            continue
+        b = local[j, :3, 3]
+        length = float(np.linalg.norm(b))
+        if length > 1e-6:
+            caps.append(Capsule(int(p), (0.0, 0.0, 0.0), tuple(b), radius_ratio * length))
+    return caps
