@@ -4,6 +4,7 @@ from .blend import CrossDissolve, MirrorMap, add, additive, clamp, combine, lerp
 from .channel import Channel
 from .clip import Animation, BakedClip, Clip, ClipSet
 from .player import Player, PlayerState
+from .root_motion import RootMotionPlayer, RootTrack, extract_root_motion, root_motion_pose
 from .rotation_blend import BlendLayer, blend_poses, slerp
 from .statemachine import BlendState, StateMachine, StateMachineInstances, StateMachineState, run_script
 
@@ -23,13 +24,17 @@ __all__ = [
     "MirrorMap",
     "Player",
     "PlayerState",
+    "RootMotionPlayer",
+    "RootTrack",
     "add",
     "additive",
     "blend_poses",
     "clamp",
     "combine",
+    "extract_root_motion",
     "lerp",
     "mirror",
+    "root_motion_pose",
     "scale",
     "slerp",
     "subtract",
