@@ -4,6 +4,7 @@ from .blend import CrossDissolve, MirrorMap, add, additive, clamp, combine, lerp
 from .channel import Channel
 from .clip import Animation, BakedClip, Clip, ClipSet
 from .player import Player, PlayerState
+from .retarget import match_joints, retarget
 from .root_motion import RootMotionPlayer, RootTrack, extract_root_motion, root_motion_pose
 from .rotation_blend import BlendLayer, blend_poses, slerp
 from .statemachine import BlendState, StateMachine, StateMachineInstances, StateMachineState, run_script
@@ -33,7 +34,9 @@ __all__ = [
     "combine",
     "extract_root_motion",
     "lerp",
+    "match_joints",
     "mirror",
+    "retarget",
     "root_motion_pose",
     "scale",
     "slerp",
