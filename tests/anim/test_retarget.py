@@ -156,7 +156,7 @@ def _walk_file(tmp_path, seconds=2.0):
     text = _mixamo_bvh(len(t))
     sk_probe, _ = _probe(text, tmp_path)
     rows = []
-    for k, tk in enumerate(t):
+    for tk in t:
         vals = {}
         vals["mixamorig:Hips"] = [0.0, HIP_Y + 5.0, SPEED * tk, 0.0, 0.0, 0.0]
         for side, phase in (("Left", 0.0), ("Right", 0.5)):
