@@ -344,7 +344,9 @@ def write_bvh(path, skeleton, clip, fps: float | None = None) -> Path:
 
     Each joint's DOFs must be coordinate-axis translations (position channels)
     then rotations (``rx ry rz`` in any order; radians, written in degrees);
-    DOF-less leaf joints named ``<parent>_end`` become End Sites. Channels keep
+    DOF-less leaf joints named ``<parent>_end`` become End Sites; joints keep
+    their ``original_names`` (a name with whitespace or braces, which BVH
+    cannot hold, is written as its USD-safe ``joint_names`` entry). Channels keep
     the order the file was read with (``skeleton.bvh_channels``) where it
     agrees with the DOFs. A :class:`~warpanim.anim.clip.BakedClip` is written
     frame for frame (``Frame Time`` its ``frame_time`` or ``1 / fps``); other
