@@ -133,3 +133,15 @@ def test_the_wasp_walk_plays_in_place_and_travels_through_the_track(cse169):
     np.testing.assert_allclose(
         two[[0, 2]], (track.position[0] + 2 * (track.position[-1] - track.position[0]))[[0, 2]], atol=1e-4
     )
+
+
+def test_a_bvh_walk_gives_its_travel_to_the_track(tmp_path):
+    from tests.anim.test_retarget import _walk_file
+    from warpanim.io.bvh import read_bvh
+
+    sk, clip = read_bvh(_walk_file(tmp_path), scale=0.01)
+    track, in_place = extract_root_motion(sk, clip)
+    np.testing.assert_allclose(track.position[-1] - track.position[0], [0.0, 0.0, 2.0], atol=1e-9)
+    t = track.times
+    np.testing.assert_allclose(root_motion_pose(sk, in_place, track, t), sk.fk(clip.evaluate(t)), atol=2e-5)
+    assert np.abs(sk.fk(in_place.evaluate(t))[:, 0][:, [0, 2], 3]).max() < 1e-6
