@@ -86,6 +86,9 @@ class StateMachine:
     ``rotation``: how transitions cross-dissolve the previous state's pose into
     the current one: ``"dof"`` (DOF values) or ``"quaternion"`` (each joint's
     rotation along the shortest arc; :func:`warpanim.anim.rotation_blend.slerp`).
+    Where any blend of a machine is ``"quaternion"``, its poses are mixed joint
+    by joint (:func:`warpanim.kernels.anim.quat_blend.mix_slots_quat`) and its
+    ``"dof"`` blends take the shortest arc for rotation DOFs (``lerp(wrap=...)``).
     """
 
     def __init__(self, events=(), rotation: str = "dof"):
