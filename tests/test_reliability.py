@@ -637,10 +637,12 @@ def test_an_interrupt_whose_exception_python_drops_still_stops_the_run_at_the_fr
                     """
                     self.tr.write(frame, self.sys.positions())
                     if frame == 3:
-                        import os, signal, time
+                        import signal, threading, time
                         class Dropper:
                             def __del__(self):  # a signal handled in here has its exception printed and dropped
-                                os.kill(os.getpid(), signal.SIGINT)
+                                # to the main thread itself: os.kill may hand the signal to another thread
+                                # (Warp's workers), whose handler can run only after this method returns
+                                signal.pthread_kill(threading.main_thread().ident, signal.SIGINT)
                                 time.sleep(0.05)
                         Dropper()
                     """
