@@ -13,6 +13,7 @@ import importlib
 from . import _moved
 from .device import resolve_device as resolve_device  # also quiets Warp's start-up chatter
 from .errors import ConfigError as ConfigError
+from .errors import GradientError as GradientError
 from .errors import ParseError as ParseError
 from .errors import SimulationError as SimulationError
 from .errors import ValidationError as ValidationError
@@ -214,7 +215,16 @@ EXPORTS = {
     "sweep": "warpanim.batch",
 }
 __all__ = sorted(
-    [*EXPORTS, "ConfigError", "ParseError", "SimulationError", "ValidationError", "WarpanimError", "resolve_device"]
+    [
+        *EXPORTS,
+        "ConfigError",
+        "GradientError",
+        "ParseError",
+        "SimulationError",
+        "ValidationError",
+        "WarpanimError",
+        "resolve_device",
+    ]
 )
 
 

@@ -30,6 +30,11 @@ class SimulationError(WarpanimError, RuntimeError):
         self.index = index
 
 
+class GradientError(WarpanimError, RuntimeError):
+    """A gradient was asked of a path that has no correct adjoint (an in-place step on a
+    tape, a component without a differentiable form); raised instead of a wrong gradient."""
+
+
 class ParseError(WarpanimError, ValueError):
     """A text file is malformed; the message starts with ``file:line:``."""
 

@@ -47,7 +47,7 @@ import numpy as np
 import warp as wp
 
 from .. import parallel
-from ..errors import SimulationError, ValidationError
+from ..errors import GradientError, SimulationError, ValidationError
 from ..validate import check_scalar
 
 NO_FAULT = 2147483647  # status[1], status[2] while no step has gone non-finite
@@ -99,14 +99,24 @@ class State:
     def fields(self) -> tuple[str, ...]:
         return tuple(self._names)
 
-    def copy(self) -> "State":
-        """A deep copy on the same device (rewind, comparison, the two-state step form)."""
+    def copy(self, record: bool = True) -> "State":
+        """A deep copy on the same device (rewind, comparison, the two-state step form).
+
+        With ``record=False`` the copy is not recorded on an active ``wp.Tape``: its arrays
+        are leaves whose ``.grad`` (zeroed, as requested by ``requires_grad``) a backward
+        pass fills and keeps (what :meth:`System.rollout` gives as ``states[0]``)."""
         out = object.__new__(type(self))
         out.__dict__.update({k: v for k, v in self.__dict__.items() if k not in self._names})
         out._names = list(self._names)
         out.host = dict(self.host)
         for name in self._names:
-            setattr(out, name, wp.clone(getattr(self, name)))
+            a = getattr(self, name)
+            if record:
+                b = wp.clone(a)
+            else:
+                b = wp.clone(a, requires_grad=False)
+                b.requires_grad = a.requires_grad
+            setattr(out, name, b)
         return out
 
     def assign(self, other: "State") -> None:
@@ -127,6 +137,18 @@ class State:
     def step_count(self) -> int:
         """Steps taken so far (a device read)."""
         return int(self.status.numpy()[0])
+
+    def fork(self, fresh: dict) -> "State":
+        """A new state sharing every array of this one except those in ``fresh``
+        (``name: array``), which replace them: the next state of a rollout, where
+        what a step does not change (lifetimes, ids) is stored once."""
+        out = object.__new__(type(self))
+        out.__dict__.update({k: v for k, v in self.__dict__.items() if k not in self._names})
+        out._names = list(self._names)
+        out.host = dict(self.host)
+        for name in self._names:
+            setattr(out, name, fresh[name] if name in fresh else getattr(self, name))
+        return out
 
 
 class Model:
@@ -166,6 +188,9 @@ class Component:
 
     graph_safe = True
     kernel = None
+    #: whether :meth:`System.rollout` can run this component (a two-state form a tape
+    #: replays with a correct adjoint); see :meth:`Force.apply_rollout`
+    differentiable = False
     #: model kinds (:attr:`Model.kind`) this component acts on; None: any
     acts_on: tuple[str, ...] | None = None
     #: a shared idea other models implement too ("gravity", "drag"); see :meth:`Model.implement`
@@ -205,6 +230,11 @@ class Force(Component, abc.ABC):
     @abc.abstractmethod
     def apply(self, model: Model, state: State) -> None:
         """Subclasses launch their kernel(s) here."""
+
+    def apply_rollout(self, model: Model, state_in: State, state_out: State) -> None:
+        """Accumulate the force at ``state_in`` into ``state_out``'s (zeroed) force arrays
+        with differentiable kernels; forces that set ``differentiable`` implement it."""
+        raise GradientError(f"{type(self).__name__} has no differentiable form")
 
     def fused_value(self):
         """The parameter a solver's fused clear uses (e.g. gravity's ``g``); only forces
@@ -264,6 +294,12 @@ class Solver(Component, abc.ABC):
 
     def accepts_fused_clear(self, force: Force) -> bool:
         return False
+
+    def rollout_step(self, model: Model, forces: list, constraints: list, state_in: State, dt: float) -> State:
+        """The state one step of ``dt`` after ``state_in``, written into fresh arrays with
+        differentiable kernels (:meth:`System.rollout`); solvers that set ``differentiable``
+        implement it and run ``constraints`` themselves (or refuse them)."""
+        raise GradientError(f"{type(self).__name__} has no differentiable form")
 
     def accepts_fused_constraint(self, constraint: Constraint) -> bool:
         return False
@@ -398,8 +434,80 @@ class System:
         for c in self.components:
             c.before_frame(self.model, self.state, h)
 
+    def _refuse_tape(self, verb: str) -> None:
+        """In-place steps have no adjoint: recording them on a tape would give zero or wrong
+        gradients, so a system built with ``requires_grad`` refuses while a tape records."""
+        if getattr(self.model, "requires_grad", False) and active_tape() is not None:
+            raise GradientError(
+                f"{verb}: steps in place, which a wp.Tape cannot run backwards; "
+                "record system.rollout(dt, steps) instead"
+            )
+
+    def rollout(self, dt: float, steps: int) -> list:
+        """Run ``steps`` steps of ``dt`` s, each into a new state; returns the list of states.
+
+        ``states[0]`` is a copy of :attr:`state` at the call and ``states[k]`` the state
+        after k steps (``states[k].f`` holds the forces that step k used); no step
+        overwrites an array an earlier one wrote, so a ``wp.Tape`` recording the call
+        replays it backwards: after ``tape.backward(loss)`` (or
+        ``tape.backward(grads={states[-1].x: g})``) ``states[0].x.grad`` and
+        ``states[0].v.grad`` hold the gradients, as do the arrays of differentiable
+        parameters (a spring's ``ks``, ``kd``, ``rest_length``; a drag's ``cd_array``,
+        ``wind``) when the system was built with ``requires_grad=True``.
+
+        :attr:`state` is left unchanged (``system.state.assign(states[-1])`` continues from
+        the end). The launches are plain ``wp.launch`` (not split over CPU threads, not
+        captured), so a rollout runs slower than :meth:`advance`. Every component must be
+        ``differentiable`` (gravity, drag, spring-dampers, planes and the ground with the
+        symplectic or forward Euler solver for particles); any other raises
+        :class:`~warpanim.errors.GradientError` rather than give a wrong gradient.
+
+        Memory per stored step, for N particles (measured by ``tests/sim/test_rollout.py``):
+        ``x, v, f`` (36 B), ``alive`` and ``age`` (8 B) and, with ``requires_grad``, the
+        gradients of ``x, v, f`` (36 B): 44 B per particle a step without gradients, 80 B
+        with them (80 MB a step for 1M particles); lifetimes and ids are shared.
+        """
+        dt = check_scalar("dt", dt, positive=True)
+        steps = check_substeps(steps)
+        bad = [c for c in self.components if not c.differentiable]
+        if bad:
+            names = ", ".join(type(c).__name__ for c in bad)
+            raise GradientError(
+                f"rollout: {names} has no differentiable two-state form; "
+                "differentiable are Gravity, Drag, SpringDampers, Plane and Ground with the "
+                "symplectic or forward Euler solver"
+            )
+        constraints = list(self.constraints)
+        states = [self.state.copy(record=False)]
+        for _ in range(steps):
+            states.append(self.solver.rollout_step(self.model, self.forces, constraints, states[-1], dt))
+        last = states[-1]
+        if hasattr(last, "x") and hasattr(last, "v"):
+            self._check_rollout(states)
+        return states
+
+    def _check_rollout(self, states: list) -> None:
+        """Raise :class:`SimulationError` naming the first non-finite step of a rollout."""
+
+        def bad(s):
+            x, v = s.x.numpy(), s.v.numpy()
+            ok = np.isfinite(x).all(axis=1) & np.isfinite(v).all(axis=1)
+            return np.flatnonzero(~ok)
+
+        if not len(bad(states[-1])):
+            return
+        for k, s in enumerate(states):
+            idx = bad(s)
+            if len(idx):
+                raise SimulationError(
+                    f"rollout went non-finite at step {k - 1}: {self.model.describe(s, int(idx[0]))}",
+                    step=k - 1,
+                    index=int(idx[0]),
+                )
+
     def step(self, dt: float) -> None:
         """Advance one step of ``dt`` seconds (no graph) and check for non-finite values."""
+        self._refuse_tape("step")
         dt = check_scalar("dt", dt, positive=True)
         self._before_frame(dt)
         self._launch_step(dt)
@@ -413,6 +521,7 @@ class System:
         in a Warp graph and replayed, which removes the per-launch cost on the
         CPU as on CUDA; a component with ``graph_safe = False`` turns it off.
         """
+        self._refuse_tape("advance")
         dt = check_scalar("dt", dt, positive=True)
         substeps = check_substeps(substeps)
         h = dt / substeps
@@ -449,6 +558,16 @@ class System:
                 step=step,
                 index=idx,
             )
+
+
+def active_tape():
+    """The ``wp.Tape`` recording now, or None."""
+    try:
+        from warp._src import context
+    except ImportError:  # warp before 1.10
+        from warp import context
+    runtime = context.runtime  # read each time: Warp binds it on init
+    return None if runtime is None else runtime.tape
 
 
 def host_copy(a: wp.array) -> np.ndarray:

@@ -53,6 +53,84 @@ def resolve_plane(
     return xo + (vt_new - vt) * dt, vt_new - e * vn * n
 
 
+@wp.func
+def resolve_plane_toi(
+    x: wp.vec3,
+    v: wp.vec3,
+    acc: wp.vec3,
+    n: wp.vec3,
+    offset: float,
+    radius: float,
+    restitution: float,
+    mu_static: float,
+    mu_dynamic: float,
+    rest_speed: float,
+    dt: float,
+):
+    """:func:`resolve_plane` with a bounce placed at its time within the step.
+
+    ``x, v`` are the step's unconstrained end and ``acc`` its acceleration (m/s^2). The
+    particle met the surface ``tau = depth / -v_n`` ago (at most ``dt``) with normal speed
+    ``u = v_n - a_n tau``; it leaves with ``-e u`` and moves on for ``tau`` under ``acc``:
+    ``d' = r - e u tau + a_n tau^2 / 2``, ``v_n' = -e u + a_n tau``, friction shift
+    ``(v_t' - v_t) tau``. This is the time-of-impact-consistent response (Hu et al. 2020,
+    DiffTaichi): a bounce moves continuously with the inputs instead of snapping to the
+    surface at the step's end, so a rollout's gradient through it follows the continuous
+    one. Resting contact (``e`` = 0, or an approach below ``rest_speed``, or one that only
+    the step's acceleration made) is :func:`resolve_plane`'s projection.
+    """
+    d = wp.dot(x, n) - offset
+    if d >= radius:
+        return x, v
+    depth = radius - d
+    vn = wp.dot(v, n)
+    if vn >= 0.0:
+        return x + depth * n, v
+    an = wp.dot(acc, n)
+    tau = wp.min(depth / -vn, dt)
+    u = vn - an * tau
+    e = restitution
+    if u >= 0.0 or -u < rest_speed or e == 0.0:
+        return resolve_plane(x, v, n, offset, radius, 0.0, mu_static, mu_dynamic, rest_speed, dt)
+    jn = -(1.0 + e) * u
+    vt = v - vn * n
+    vt_len = wp.length(vt)
+    vt_new = wp.vec3(0.0)
+    if vt_len > mu_static * jn:
+        vt_new = vt * wp.max(0.0, 1.0 - mu_dynamic * jn / vt_len)
+    d_new = radius - e * u * tau + 0.5 * an * tau * tau
+    return x + (d_new - d) * n + (vt_new - vt) * tau, vt_new + (an * tau - e * u) * n
+
+
+@wp.kernel
+def plane_contact_toi(
+    x: wp.array(dtype=wp.vec3),
+    v: wp.array(dtype=wp.vec3),
+    radius: wp.array(dtype=float),
+    alive: wp.array(dtype=wp.int32),
+    inv_mass: wp.array(dtype=float),
+    n: wp.vec3,
+    offset: float,
+    restitution: float,
+    mu_static: float,
+    mu_dynamic: float,
+    rest_speed: float,
+    dt: float,
+    f: wp.array(dtype=wp.vec3),
+):
+    """:func:`plane_contact` with the time-of-impact response :func:`resolve_plane_toi`
+    (``f`` the step's forces, for the acceleration)."""
+    i = wp.tid()
+    if alive[i] == 0 or inv_mass[i] == 0.0:
+        return
+    w = inv_mass[i]
+    xo, vo = resolve_plane_toi(
+        x[i], v[i], f[i] * w, n, offset, radius[i], restitution, mu_static, mu_dynamic, rest_speed, dt
+    )
+    x[i] = xo
+    v[i] = vo
+
+
 @wp.kernel
 def plane_contact(
     x: wp.array(dtype=wp.vec3),

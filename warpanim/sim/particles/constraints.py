@@ -52,23 +52,35 @@ class Plane(ContactConstraint):
         friction: dynamic Coulomb coefficient mu_d.
         static_friction: mu_s (default mu_d); sliding stops when ``|v_t| <= mu_s j_n``.
         rest_speed: m/s; slower approaches bounce with e = 0 (resting contact).
+        toi: place an impact at its time within the step
+            (:func:`~warpanim.kernels.sim.particles.constraints.resolve_plane_toi`: the
+            penetration is reflected with ``e`` instead of projected away). Use it for
+            gradients through bounces: the projection's gradient (the default) is exact for
+            the discrete step but ignores how the impact time moves with the inputs, which
+            biases fits through a bounce. A ``toi`` plane runs as its own launch (not fused).
 
-    Declares ``fuse_into_integrator``: planes at the head of a system's
+    Declares ``fuse_into_integrator`` (unless ``toi``): planes at the head of a system's
     constraint list run inside the integrator's kernel; their parameters are
     read when they are added.
     """
 
     kernel = K.plane_contact
     fuse_into_integrator = True
+    differentiable = True  # in System.rollout, resolved inside the differentiable step
 
-    def __init__(self, normal=(0.0, 1.0, 0.0), point=(0.0, 0.0, 0.0), **contact):
+    def __init__(self, normal=(0.0, 1.0, 0.0), point=(0.0, 0.0, 0.0), toi: bool = False, **contact):
         super().__init__(**contact)
+        self.toi = bool(toi)
+        if self.toi:
+            self.kernel = K.plane_contact_toi
+            self.fuse_into_integrator = False
         n = unit_vec3("normal", normal)
         self.normal = wp.vec3(*n)
         self.offset = float(np.dot(n, check_vec3("point", point)))
 
     def fused_row(self):
-        """``((n, offset), (e, mu_s, mu_d, rest_speed))`` for the integrator's fused planes."""
+        """``((n, offset), (e, mu_s, mu_d, rest_speed))`` for the integrator's fused planes
+        (and the differentiable step of a rollout, which also reads :attr:`toi`)."""
         return (*self.normal, self.offset), self._params()
 
     def apply(self, model, state, dt: float) -> None:
@@ -85,6 +97,7 @@ class Plane(ContactConstraint):
                 self.offset,
                 *self._params(),
                 dt,
+                *([state.f] if self.toi else []),
             ],
             device=model.device,
         )

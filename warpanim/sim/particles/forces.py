@@ -17,6 +17,7 @@ import warp as wp
 from ... import parallel
 from ...errors import ValidationError
 from ...kernels.sim.particles import forces as K
+from ...kernels.sim.particles import grad as G
 from ...validate import as_float_array, as_index_array, check_positive, check_scalar, check_vec3
 from ..core import Force
 
@@ -50,6 +51,7 @@ class Gravity(Force):
 
     kernel = K.uniform_gravity
     fuse_into_clear = True
+    differentiable = True
     acts_on = ("particles",)
     shared = "gravity"  # on rigid bodies it runs as BodyGravity(g)
 
@@ -61,6 +63,15 @@ class Gravity(Force):
 
     def fused_value(self):
         return tuple(self.g)
+
+    def apply_rollout(self, model, state_in, state_out) -> None:
+        wp.launch(
+            G.gravity,
+            model.count,
+            inputs=[model.mass, state_in.alive, self.g],
+            outputs=[state_out.f],
+            device=model.device,
+        )
 
     def apply(self, model, state) -> None:
         parallel.launch(
@@ -106,9 +117,14 @@ class Drag(Force):
         cd: drag coefficient (0.47 for a sphere).
         area: cross-section a in m^2, scalar or per particle; default ``pi r^2``.
         wind: air velocity in m/s; change it any time with :meth:`set_wind`.
+
+    On a system built with ``requires_grad`` the ``wind`` array (``[1]`` vec3) and
+    ``cd_array`` (``[1]``, the coefficient :meth:`~warpanim.sim.core.System.rollout` reads)
+    carry gradients: after ``tape.backward`` their ``.grad`` holds d loss / d wind, d c_d.
     """
 
     kernel = K.aerodynamic_drag
+    differentiable = True
     acts_on = ("particles",)
     shared = "drag"  # on rigid bodies it runs as BodyDrag (area default: each body's bounding sphere)
 
@@ -128,8 +144,19 @@ class Drag(Force):
         else:
             a = as_float_array("area", self._area, (model.count,), broadcast=True)
             check_positive("area", a, allow_zero=True)
+        g = bool(getattr(model, "requires_grad", False))
         self.area = wp.array(a, dtype=float, device=model.device)
-        self.wind = wp.array([self._wind0], dtype=wp.vec3, device=model.device)
+        self.wind = wp.array([self._wind0], dtype=wp.vec3, device=model.device, requires_grad=g)
+        self.cd_array = wp.array([self.cd], dtype=float, device=model.device, requires_grad=g)
+
+    def apply_rollout(self, model, state_in, state_out) -> None:
+        wp.launch(
+            G.drag,
+            model.count,
+            inputs=[state_in.v, self.area, state_in.alive, self.wind, 0.5 * self.density, self.cd_array],
+            outputs=[state_out.f],
+            device=model.device,
+        )
 
     def set_wind(self, wind) -> None:
         """Set the air velocity (m/s); safe between captured-graph replays."""
@@ -284,9 +311,14 @@ class SpringDampers(Force):
 
     On the CPU the springs run in two launches over two-coloured particle blocks
     (:func:`colour_runs`), which split over CPU threads with bit-identical results.
+
+    On a system built with ``requires_grad`` the arrays ``ks``, ``kd`` and ``rest_length``
+    (caller's order) carry gradients, which :meth:`~warpanim.sim.core.System.rollout`
+    (one thread per spring, atomic adds) fills under a tape.
     """
 
     kernel = K.spring_dampers
+    differentiable = True
     acts_on = ("particles",)
 
     def __init__(self, pairs, ks, kd=0.0, rest_length=None, kind=None):
@@ -308,16 +340,17 @@ class SpringDampers(Force):
         self.count = m
         if self.kind is not None and self.kind.shape != (m,):
             raise ValidationError(f"kind: expected shape ({m},), got {self.kind.shape}")
+        g = bool(getattr(model, "requires_grad", False))
         self.pairs = wp.array(pairs, dtype=wp.vec2i, device=model.device)
-        self.ks = wp.array(ks, dtype=float, device=model.device)
-        self.kd = wp.array(kd, dtype=float, device=model.device)
+        self.ks = wp.array(ks, dtype=float, device=model.device, requires_grad=g)
+        self.kd = wp.array(kd, dtype=float, device=model.device, requires_grad=g)
         if self._rest is None:
             x = state.x.numpy().astype(np.float64)
             rest = np.linalg.norm(x[pairs[:, 1]] - x[pairs[:, 0]], axis=1)
         else:
             rest = as_float_array("rest_length", self._rest, (m,), broadcast=True)
             check_positive("rest_length", rest, allow_zero=True)
-        self.rest_length = wp.array(rest, dtype=float, device=model.device)
+        self.rest_length = wp.array(rest, dtype=float, device=model.device, requires_grad=g)
         self._rest_points = state.x.numpy()
         self._pack(pairs, rest, ks, kd, model.device)
 
@@ -336,6 +369,16 @@ class SpringDampers(Force):
         self.csr = SpringCSR(
             owner, start, other, wp.array(params.astype(np.float32), dtype=wp.vec3, device=device), int(owner.shape[0])
         )
+
+    def apply_rollout(self, model, state_in, state_out) -> None:
+        if self.count:
+            wp.launch(
+                G.springs,
+                self.count,
+                inputs=[state_in.x, state_in.v, self.pairs, self.rest_length, self.ks, self.kd],
+                outputs=[state_out.f],
+                device=model.device,
+            )
 
     def apply(self, model, state) -> None:
         c = self.csr

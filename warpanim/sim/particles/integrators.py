@@ -17,9 +17,10 @@ import numpy as np
 import warp as wp
 
 from ... import parallel
-from ...errors import ValidationError
+from ...errors import GradientError, ValidationError
+from ...kernels.sim.particles import grad as G
 from ...kernels.sim.particles import integrators as K
-from ..core import Solver
+from ..core import NO_FAULT, Solver
 
 # Single-core cost per particle (ns), measured on the 2-core build machine (1M particles
 # and a 128x128 cloth in captured graphs); it only decides whether a launch splits.
@@ -40,6 +41,9 @@ class FusedPlanes:
         self.params = wp.array(
             np.asarray([r[1] for r in rows], dtype=np.float32).reshape(-1, 4), dtype=wp.vec4, device=device
         )
+        # 1 where a plane places the impact at its time in the step (Plane(toi=True)); read by
+        # the differentiable step only (the fused planes of advance never have toi)
+        self.toi = wp.array([int(getattr(c, "toi", False)) for c in constraints], dtype=wp.int32, device=device)
 
 
 class ParticleSolver(Solver):
@@ -109,16 +113,95 @@ class ParticleSolver(Solver):
         return [K.clear_forces, K.clear_forces_gravity, self.kernel]
 
 
-class SymplecticEuler(ParticleSolver):
+class ExplicitParticleSolver(ParticleSolver):
+    """The explicit Euler schemes, which also step in the two-state differentiable form of
+    :meth:`~warpanim.sim.core.System.rollout` (plain launches of
+    :mod:`warpanim.kernels.sim.particles.grad`).
+
+    The gradient of a plane contact is that of the step as computed: the derivative of the
+    contact response in the branch the forward pass took (contact or not, bouncing or resting,
+    sliding or sticking). With the default projection
+    (:func:`~warpanim.kernels.sim.particles.constraints.resolve_plane`) the impact sits at the
+    step's end, so the gradient misses how the impact time moves with the inputs; a plane
+    built with ``toi=True`` (:func:`~warpanim.kernels.sim.particles.constraints.resolve_plane_toi`)
+    reflects the penetration instead, and its gradient follows the continuous bounce
+    (Hu et al. 2020, DiffTaichi). Either is exact for its own discrete rollout away from
+    the steps where a contact starts, ends or changes branch."""
+
+    differentiable = True
+    symplectic = 1
+
+    def rollout_step(self, model, forces, constraints, state_in, dt):
+        n = model.count
+        dev = model.device
+        g = bool(getattr(model, "requires_grad", False))
+        fresh = {
+            "x": wp.empty(n, dtype=wp.vec3, device=dev, requires_grad=g),
+            "v": wp.empty(n, dtype=wp.vec3, device=dev, requires_grad=g),
+            "f": wp.zeros(n, dtype=wp.vec3, device=dev, requires_grad=g),
+            "alive": wp.empty(n, dtype=wp.int32, device=dev),
+            "age": wp.empty(n, dtype=float, device=dev),
+        }
+        extra = [k for k in state_in.fields if k not in (*fresh, "status", "lifetime", "ids")]
+        if extra:
+            raise GradientError(f"rollout: the state holds fields {extra} that no differentiable step updates")
+        count = state_in.host.get("rollout_steps")
+        if count is None:
+            count = int(state_in.status.numpy()[0])
+        fresh["status"] = wp.array([count + 1, NO_FAULT, NO_FAULT], dtype=wp.int32, device=dev)
+        out = state_in.fork(fresh)
+        out.host["rollout_steps"] = count + 1
+        out.time = state_in.time + dt
+        for f in forces:
+            f.apply_rollout(model, state_in, out)
+        p = self._rollout_planes(model, constraints)
+        wp.launch(
+            G.integrate,
+            n,
+            inputs=[
+                state_in.x,
+                state_in.v,
+                out.f,
+                model.inv_mass,
+                state_in.alive,
+                state_in.age,
+                state_in.lifetime,
+                model.radius,
+                p.planes,
+                p.params,
+                p.toi,
+                dt,
+                self.symplectic,
+            ],
+            outputs=[out.x, out.v, out.alive, out.age],
+            device=dev,
+        )
+        return out
+
+    def _rollout_planes(self, model, constraints) -> FusedPlanes:
+        key = tuple(id(c) for c in constraints)
+        cached = getattr(self, "_rollout_cache", None)
+        if cached is None or cached[0] != key:
+            for c in constraints:
+                if not (c.differentiable and hasattr(c, "fused_row")):
+                    raise GradientError(f"rollout: {type(c).__name__} has no differentiable form")
+            if len(constraints) > G.MAX_PLANES:
+                raise GradientError(f"rollout: {len(constraints)} planes, at most {G.MAX_PLANES} are differentiable")
+            cached = self._rollout_cache = (key, FusedPlanes(constraints, model.device))
+        return cached[1]
+
+
+class SymplecticEuler(ExplicitParticleSolver):
     """``v += f/m dt; x += v dt`` (semi-implicit Euler)."""
 
     kernel = K.integrate_symplectic_checked
 
 
-class ForwardEuler(ParticleSolver):
+class ForwardEuler(ExplicitParticleSolver):
     """``x += v dt; v += f/m dt`` (explicit Euler, as the course gives it)."""
 
     kernel = K.integrate_forward_euler_checked
+    symplectic = 0
 
 
 INTEGRATORS = {"symplectic": SymplecticEuler, "euler": ForwardEuler}

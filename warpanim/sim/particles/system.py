@@ -40,9 +40,19 @@ class ParticleModel(Model):
             return {"gravity": Gravity, "drag": Drag}[component.shared](**component.shared_params())
         return component
 
-    def __init__(self, mass: np.ndarray, radius: np.ndarray, pinned: np.ndarray, device, mesh=None, strands=None):
+    def __init__(
+        self,
+        mass: np.ndarray,
+        radius: np.ndarray,
+        pinned: np.ndarray,
+        device,
+        mesh=None,
+        strands=None,
+        requires_grad=False,
+    ):
         self.count = int(mass.shape[0])
         self.device = device
+        self.requires_grad = bool(requires_grad)
         inv = np.where(pinned, 0.0, 1.0 / mass)
         self.mass = wp.array(mass, dtype=float, device=device)
         self.inv_mass = wp.array(inv, dtype=float, device=device)
@@ -64,14 +74,16 @@ class ParticleState(State):
     alive flag, age (s), lifetime (s, 0 = forever) and ``ids`` (int64: each
     particle's id for life; emitted particles get fresh ids, never reused; -1
     for slots that never held a particle), plus the step counter, fault flags
-    and time of :class:`~warpanim.sim.core.State` and whatever components register."""
+    and time of :class:`~warpanim.sim.core.State` and whatever components register.
+    With ``requires_grad`` the arrays ``x, v, f`` carry gradients (``.grad``)."""
 
-    def __init__(self, x, v, alive, lifetime, device, ids=None):
+    def __init__(self, x, v, alive, lifetime, device, ids=None, requires_grad=False):
         super().__init__(device)
         n = x.shape[0]
-        self.add("x", wp.array(x, dtype=wp.vec3, device=device))
-        self.add("v", wp.array(v, dtype=wp.vec3, device=device))
-        self.add("f", wp.zeros(n, dtype=wp.vec3, device=device))
+        g = bool(requires_grad)
+        self.add("x", wp.array(x, dtype=wp.vec3, device=device, requires_grad=g))
+        self.add("v", wp.array(v, dtype=wp.vec3, device=device, requires_grad=g))
+        self.add("f", wp.zeros(n, dtype=wp.vec3, device=device, requires_grad=g))
         self.add("alive", wp.array(alive.astype(np.int32), dtype=wp.int32, device=device))
         self.add("age", wp.zeros(n, dtype=float, device=device))
         self.add("lifetime", wp.array(lifetime, dtype=float, device=device))
@@ -95,6 +107,10 @@ class ParticleSystem(System):
             :class:`~warpanim.sim.core.Solver` (implicit Euler, an SPH solver).
         mesh, strands: topology kept on the model (set by the cloth and hair builders).
         device: Warp device; default ``cuda:0`` when present, else ``cpu``.
+        requires_grad: allocate ``x, v, f`` (and the differentiable parameters of the
+            forces added later) with gradients, for :meth:`~warpanim.sim.core.System.rollout`
+            under a ``wp.Tape``; while a tape records, :meth:`advance` and :meth:`step`
+            then raise :class:`~warpanim.errors.GradientError` (they step in place).
     """
 
     def __init__(
@@ -110,6 +126,7 @@ class ParticleSystem(System):
         device=None,
         mesh=None,
         strands=None,
+        requires_grad=False,
     ):
         x = as_float_array("positions", positions, (None, 3))
         n = x.shape[0]
@@ -124,8 +141,8 @@ class ParticleSystem(System):
         check_shape("pinned", pin, (n,))
         live = as_bool_array("alive", alive, n)
         device = resolve_device(device)
-        model = ParticleModel(m, r, pin, device, mesh=mesh, strands=strands)
-        state = ParticleState(x, v, live, life, device)
+        model = ParticleModel(m, r, pin, device, mesh=mesh, strands=strands, requires_grad=requires_grad)
+        state = ParticleState(x, v, live, life, device, requires_grad=requires_grad)
         super().__init__(model, state, integrator if isinstance(integrator, Solver) else make_integrator(integrator))
 
     @classmethod
