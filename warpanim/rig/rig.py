@@ -74,7 +74,16 @@ class Rig:
         one FK pass; :class:`~warpanim.io.usd_skel_tracks.SkelTrack` and
         :class:`~warpanim.io.usd_tracks.MeshTrack` write these buffers to USD
         in one device-to-host copy per frame.
+
+        With ``inputs.requires_grad`` the evaluation is differentiable: it runs the kernels
+        of :mod:`warpanim.kernels.rig.grad` (FK, blend shapes, linear blend skinning) into
+        fresh arrays with gradients (``dofs``, ``local``, ``world``, ``mats``, ``points``,
+        ``normals``), so under a ``wp.Tape`` a loss of ``["points"]`` carries its gradient
+        back to ``inputs.grad``. A DOF map or dual-quaternion skinning has no
+        differentiable form yet and raises :class:`~warpanim.errors.GradientError`.
         """
+        if inputs.requires_grad:
+            return self._evaluate_tape(inputs)
         n = inputs.shape[0]
         b = self._bufs(n)
         sk = self.skeleton
@@ -90,6 +99,20 @@ class Rig:
             self.skin.skinning_matrices(b["world"], b["mats"])
             self.skin.deform_device(b["mats"], morphs, b["points"], b["normals"])
         return b
+
+    def _evaluate_tape(self, inputs: wp.array) -> dict:
+        from ..errors import GradientError
+
+        if self.dofmap is not None:
+            raise GradientError("Rig.evaluate_device: a DOF map has no differentiable form yet; drive the DOFs")
+        if inputs.ndim != 2 or inputs.shape[1] != self.num_inputs:
+            raise ValidationError(f"inputs: expected shape (N, {self.num_inputs}), got {inputs.shape}")
+        world, local = self.skeleton.fk_tape(inputs)
+        out = dict(dofs=inputs, local=local, world=world)
+        if self.skin is not None:
+            points, normals, mats = self.skin.deform_tape(world, inputs, self.skeleton.num_dofs)
+            out.update(mats=mats, points=points, normals=normals)
+        return out
 
     def evaluate(self, inputs):
         """``(points [N, V, 3], normals [N, V, 3])`` numpy for ``inputs [N, num_inputs]``."""

@@ -276,6 +276,23 @@ class Skeleton:
             )
         return out
 
+    def fk_tape(self, dofs: wp.array) -> tuple[wp.array, wp.array]:
+        """``(world, local)`` ``[N, J]`` mat44 for ``dofs`` ``[N, >= D]`` (the first D columns are
+        read) in fresh arrays with gradients, by the differentiable kernel
+        (:func:`warpanim.kernels.rig.grad.fk_kernel`; one plain launch), so a ``wp.Tape``
+        carries gradients back to ``dofs.grad``. Past a DOF limit the gradient is zero."""
+        from ..kernels.rig import grad as KG
+
+        n = dofs.shape[0]
+        if dofs.ndim != 2 or dofs.shape[1] < self.num_dofs:
+            raise ValidationError(f"fk_tape: dofs must be (N, >= {self.num_dofs}), got {dofs.shape}")
+        shape = (n, self.num_joints)
+        world = wp.empty(shape, dtype=wp.mat44, device=self.device, requires_grad=True)
+        local = wp.empty(shape, dtype=wp.mat44, device=self.device, requires_grad=True)
+        max_dofs = max(1, int(np.diff(self.dof_start).max()))
+        wp.launch(KG.fk_kernel(max_dofs), n, inputs=[dofs, self.model], outputs=[local, world], device=self.device)
+        return world, local
+
     def use_fixed_kernel(self, n: int) -> bool:
         """Whether a batch of ``n`` characters runs the skeleton-specialised FK kernel."""
         return (

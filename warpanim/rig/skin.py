@@ -277,6 +277,51 @@ class Skin:
             cost_ns=_skin_block_ns(width, normals is not None, dq),
         )
 
+    def deform_tape(self, world: wp.array, morph_weights: wp.array | None = None, column: int = 0):
+        """``(points, normals, mats)`` ``[N, V]`` for world matrices ``world`` ``[N, J]``, blend-shape
+        weights ``morph_weights[:, column:column + M]`` (``[N, >= column + M]``; needed when the skin
+        has blend shapes) by the differentiable kernels of :mod:`warpanim.kernels.rig.grad`, in
+        fresh arrays with gradients (a ``wp.Tape`` carries them back to ``world`` and the
+        weights). Linear blend skinning only: dual quaternions raise
+        :class:`~warpanim.errors.GradientError` (no differentiable form yet)."""
+        from ..errors import GradientError
+        from ..kernels.rig import grad as KG
+
+        if self.skinning_method != "classicLinear":
+            raise GradientError(f"deform_tape: {self.skinning_method} skinning has no differentiable form")
+        n, J = world.shape
+        V, dev, d = self.num_vertices, self.device, self._d
+        mats = wp.empty((n, J), dtype=K.mat34, device=dev, requires_grad=True)
+        wp.launch(KG.skinning_matrices, (n, J), inputs=[world, d["bind_inverse"]], outputs=[mats], device=dev)
+        morphs = self.num_morphs > 0
+        if morphs and (morph_weights is None or morph_weights.shape[1] < column + self.num_morphs):
+            raise ValidationError(f"deform_tape: morph_weights must have {column + self.num_morphs} columns")
+        base = wp.empty((n, V), dtype=wp.vec3, device=dev, requires_grad=morphs)
+        base_n = wp.empty((n, V), dtype=wp.vec3, device=dev, requires_grad=morphs)
+        wp.launch(KG.rest_shape, (n, V), inputs=[d["points"], d["normals"]], outputs=[base, base_n], device=dev)
+        if morphs:
+            start = d["morph_start"].numpy()
+            vertex = wp.array(np.repeat(np.arange(V), np.diff(start)).astype(np.int32), dtype=wp.int32, device=dev)
+            wp.launch(
+                KG.morph_points,
+                (n, int(start[-1])),
+                inputs=[vertex, d["morph_target"], d["morph_dpos"], d["morph_dnrm"], morph_weights, int(column)],
+                outputs=[base, base_n],
+                device=dev,
+            )
+        width = self.live_width
+        index, weight = self._influences(width)
+        points = wp.empty((n, V), dtype=wp.vec3, device=dev, requires_grad=True)
+        normals = wp.empty((n, V), dtype=wp.vec3, device=dev, requires_grad=True)
+        wp.launch(
+            KG.skin_kernel(width),
+            (n, V),
+            inputs=[mats, base, base_n, index, weight],
+            outputs=[points, normals],
+            device=dev,
+        )
+        return points, normals, mats
+
     def _influences(self, width: int):
         """The first ``width`` influence columns as one index and one weight vector per vertex."""
         cache = self.__dict__.setdefault("_infl", {})

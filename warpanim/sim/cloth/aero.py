@@ -17,6 +17,7 @@ import warp as wp
 
 from ...errors import ValidationError
 from ...kernels.sim.cloth import aero as K
+from ...kernels.sim.cloth import aero_grad as KG
 from ...validate import as_index_array, check_scalar, check_vec3
 from ..core import Force
 from ..particles.forces import banded_rank, colour_runs, group_by_owner
@@ -84,6 +85,11 @@ class AeroTriangles(Force):
     On the CPU the triangles run in two launches over two-coloured vertex blocks
     (:func:`~warpanim.sim.particles.forces.colour_runs`), which split over CPU threads with
     bit-identical results.
+
+    Differentiable in :meth:`~warpanim.sim.core.System.rollout` with a :class:`ConstantWind`
+    (a field re-sampled on the host between steps would change an array the tape has
+    recorded, so gusts and wind fields are refused there); on a system built with
+    ``requires_grad``, ``cd_array`` (``[1]``) and ``wind`` (``[1]`` vec3) carry gradients.
     """
 
     kernel = K.aero_triangles
@@ -118,8 +124,25 @@ class AeroTriangles(Force):
             model.device,
         )
         n = 1 if self.field.uniform else self.count
-        self.wind = wp.zeros(n, dtype=wp.vec3, device=model.device)
+        g = bool(getattr(model, "requires_grad", False)) and isinstance(self.field, ConstantWind)
+        self.wind = wp.zeros(n, dtype=wp.vec3, device=model.device, requires_grad=g)
+        self.cd_array = wp.array([self.cd], dtype=float, device=model.device, requires_grad=g)
+        self._tris_packed = wp.array(self._packed_host.astype(np.int32), dtype=wp.vec3i, device=model.device)
         self.before_frame(model, state, 0.0)
+
+    @property
+    def differentiable(self) -> bool:
+        return isinstance(self.field, ConstantWind)
+
+    def apply_rollout(self, model, state_in, state_out) -> None:
+        if self.count:
+            wp.launch(
+                KG.aero_triangles,
+                self.count,
+                inputs=[state_in.x, state_in.v, self._tris_packed, self.wind, 0.5 * self.density, self.cd_array],
+                outputs=[state_out.f],
+                device=model.device,
+            )
 
     def before_frame(self, model, state, dt: float) -> None:
         """Sample the wind field at the state's time for the coming frame (host, outside

@@ -174,6 +174,7 @@ def make_cloth(
     integrator: str = "symplectic",
     cg_iterations: int = 20,
     device=None,
+    requires_grad: bool = False,
 ):
     """A particle system for ``mesh`` plus its springs.
 
@@ -185,6 +186,9 @@ def make_cloth(
         integrator: ``"symplectic"`` (explicit, substep within :func:`stability_limit`)
             or ``"implicit"`` (:class:`~warpanim.sim.particles.implicit.ImplicitEuler` on the
             springs with ``cg_iterations`` CG iterations: large steps for stiff cloth).
+        requires_grad: state and spring parameters with gradients, for
+            :meth:`~warpanim.sim.core.System.rollout` under a ``wp.Tape`` (symplectic only:
+            the implicit solver has no differentiable form and a rollout refuses it).
 
     Returns ``(system, springs)``.
     """
@@ -213,7 +217,7 @@ def make_cloth(
             raise ValidationError(f"{name}: {arr.tolist()} must be finite and >= 0")
     if integrator not in ("symplectic", "implicit"):
         raise ValidationError(f"make_cloth: integrator must be 'symplectic' or 'implicit', got {integrator!r}")
-    system = ParticleSystem(p, mass=m, radius=radius, pinned=pin, device=device, mesh=mesh)
+    system = ParticleSystem(p, mass=m, radius=radius, pinned=pin, device=device, mesh=mesh, requires_grad=requires_grad)
     pairs, kind = mesh.springs()
     springs = system.add_force(SpringDampers(pairs, ks=ks[kind], kd=kd[kind], kind=kind))
     if integrator == "implicit":
