@@ -83,3 +83,53 @@ def test_cloth_rollout_matches_advance_and_gusts_are_refused():
     implicit = wa.make_cloth(wa.ClothMesh.grid_mesh(3, 3), integrator="implicit", device="cpu", requires_grad=True)[0]
     with pytest.raises(wa.GradientError, match="ImplicitEuler"):
         implicit.rollout(DT, 2)
+
+
+def test_drag_coefficient_recovered_from_a_target_drape_within_1_percent():
+    steps = 120
+    target = flag(cd=1.2)[0].rollout(DT, steps)[-1].x.numpy().astype(np.float64)  # the hidden value
+    cd, iterations = 0.6, 0
+    while iterations < 30:
+        system, _, aero = flag(cd=cd)
+        with wp.Tape() as tape:
+            states = system.rollout(DT, steps)
+        err = states[-1].x.numpy().astype(np.float64) - target
+        tape.backward(grads={states[-1].x: wp.array((2.0 * err).astype(np.float32), dtype=wp.vec3, device="cpu")})
+        step = 3.0 * float(aero.cd_array.grad.numpy()[0])  # gradient descent on |x_T - target|^2
+        cd -= step
+        iterations += 1
+        if abs(step) < 1e-4:
+            break
+    assert cd == pytest.approx(1.2, rel=0.01) and iterations < 30  # measured: 5 iterations to 0.1%
+
+
+def test_hair_rollout_gradient_matches_central_differences():
+    rng = np.random.default_rng(11)
+
+    def strands(v):
+        system, _, _ = wa.make_hair(
+            [[0.0, 1.0, 0.0], [0.1, 1.0, 0.0]],
+            [[1.0, -0.2, 0.0]] * 2,
+            0.2,
+            segments=4,
+            mass=0.01,
+            ks=(20.0, 0.5),
+            device="cpu",
+            requires_grad=True,
+        )
+        system.add_force(wa.Gravity())
+        system.add_force(wa.Drag(cd=1.0))
+        system.state.v.assign(v.astype(np.float32))
+        return system
+
+    n = strands(np.zeros((10, 3))).count
+    v0 = rng.normal(size=(n, 3)) * 0.3
+    g = rng.normal(size=(n, 3))
+    with wp.Tape() as tape:
+        states = strands(v0).rollout(DT, STEPS)
+    tape.backward(grads={states[-1].x: wp.array(g.astype(np.float32), dtype=wp.vec3, device="cpu")})
+    grad = states[0].v.grad.numpy().astype(np.float64)
+    for _ in range(3):
+        u = rng.normal(size=(n, 3))
+        fd = (run(strands(v0 + 1e-3 * u), g) - run(strands(v0 - 1e-3 * u), g)) / 2e-3
+        assert abs((grad * u).sum() - fd) <= 0.01 * np.linalg.norm(grad) * np.linalg.norm(u)

@@ -26,6 +26,7 @@ def make_hair(
     kd=(0.05, 0.005),
     radius: float = 0.002,
     device=None,
+    requires_grad: bool = False,
 ):
     """Strands from ``roots [S, 3]`` along ``directions [S, 3]``.
 
@@ -33,6 +34,8 @@ def make_hair(
         length: strand length m; segments: springs per strand (>= 2).
         mass: kg per strand, spread over its particles.
         ks, kd: ``(stretch, bend)`` stiffness N/m and damping N s/m.
+        requires_grad: state and spring parameters with gradients, for
+            :meth:`~warpanim.sim.core.System.rollout` under a ``wp.Tape``.
 
     Returns ``(system, springs, root_index [S])``; particle ``s * (segments + 1) + k``
     is the k-th of strand s.
@@ -62,6 +65,7 @@ def make_hair(
         pinned=pinned,
         device=device,
         strands=(S, P),
+        requires_grad=requires_grad,
     )
     pairs = np.concatenate([stretch, bend])
     kind = np.concatenate([np.zeros(len(stretch), int), np.ones(len(bend), int)])
