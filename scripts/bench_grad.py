@@ -72,6 +72,9 @@ def main():
 
     t_tape = timed(recorded, repeat=1)
     t_back = timed(lambda: recorded.tape.backward(grads={recorded.states[-1].x: g}), repeat=1)
+    seed = np.ones((n, 3), dtype=np.float32)
+    every = max(1, steps // 4)
+    t_ckpt = timed(lambda: grad.rollout_gradient(dt, steps, lambda final: (seed, None), every=every), repeat=1)
     s = recorded.states[-1]
     step_bytes = sum(
         getattr(s, f).capacity + (getattr(s, f).grad.capacity if getattr(s, f).grad is not None else 0)
@@ -85,6 +88,7 @@ def main():
     print(
         f"  forward+backward / forward  {(t_tape + t_back) / t_roll:8.2f}x  (vs advance: {(t_tape + t_back) / t_adv:.2f}x)"
     )
+    print(f"  rollout_gradient, every {every:<3d}  {1e3 * t_ckpt / steps:8.2f} ms/step (forward, re-run, backward)")
     print(f"  memory per stored step      {step_bytes / 1e6:8.1f} MB ({step_bytes / n:.0f} B/particle)")
 
 

@@ -176,3 +176,21 @@ def test_memory_per_stored_step_is_what_the_docstring_says():
 
         assert nbytes(states[2]) == per_particle * n + 12  # + the 3-int status
         assert states[2].lifetime is states[1].lifetime and states[2].ids is states[1].ids
+
+
+def test_checkpointed_gradient_equals_the_taped_rollout_and_stores_every_kth_state():
+    rng = np.random.default_rng(8)
+    x = rng.normal(size=(3, 3)) * 0.3 + [0.0, 0.8, 0.0]
+    v = rng.normal(size=(3, 3))
+    g = rng.normal(size=(3, 3)).astype(np.float32)
+    steps = 50
+    s = thrown(x, v)
+    states, gx, gv = tape_grads(s, steps, g)
+    g_ks = s.forces[2].ks.grad.numpy().copy()
+    c = thrown(x, v)
+    final, start = c.rollout_gradient(DT, steps, lambda final: (g, None), every=8)  # 6 full segments and 2 steps
+    np.testing.assert_array_equal(final.x.numpy(), states[-1].x.numpy())
+    np.testing.assert_allclose(start.v.grad.numpy(), gv, rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(start.x.grad.numpy(), gx, rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(c.forces[2].ks.grad.numpy(), g_ks, rtol=1e-5, atol=1e-7)
+    np.testing.assert_array_equal(c.state.x.numpy(), x.astype(np.float32))  # the system's state is left alone

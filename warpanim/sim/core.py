@@ -465,26 +465,102 @@ class System:
         Memory per stored step, for N particles (measured by ``tests/sim/test_rollout.py``):
         ``x, v, f`` (36 B), ``alive`` and ``age`` (8 B) and, with ``requires_grad``, the
         gradients of ``x, v, f`` (36 B): 44 B per particle a step without gradients, 80 B
-        with them (80 MB a step for 1M particles); lifetimes and ids are shared.
+        with them (80 MB a step for 1M particles); lifetimes and ids are shared. For long
+        rollouts :meth:`rollout_gradient` stores every k-th state and recomputes between.
         """
         dt = check_scalar("dt", dt, positive=True)
         steps = check_substeps(steps)
+        self._check_differentiable()
+        states = [self.state.copy(record=False)]
+        self._rollout_from(states, dt, steps)
+        return states
+
+    def _check_differentiable(self) -> None:
         bad = [c for c in self.components if not c.differentiable]
         if bad:
             names = ", ".join(type(c).__name__ for c in bad)
             raise GradientError(
                 f"rollout: {names} has no differentiable two-state form; "
-                "differentiable are Gravity, Drag, SpringDampers, Plane and Ground with the "
-                "symplectic or forward Euler solver"
+                "differentiable are Gravity, Drag, SpringDampers, AeroTriangles (constant wind), "
+                "Plane and Ground with the symplectic or forward Euler solver"
             )
-        constraints = list(self.constraints)
-        states = [self.state.copy(record=False)]
+
+    def _rollout_from(self, states: list, dt: float, steps: int) -> None:
+        """Append ``steps`` states after ``states[-1]`` (in place) and check them."""
         for _ in range(steps):
-            states.append(self.solver.rollout_step(self.model, self.forces, constraints, states[-1], dt))
-        last = states[-1]
-        if hasattr(last, "x") and hasattr(last, "v"):
+            states.append(self.solver.rollout_step(self.model, self.forces, self.constraints, states[-1], dt))
+        if hasattr(states[-1], "x") and hasattr(states[-1], "v"):
             self._check_rollout(states)
-        return states
+
+    def rollout_gradient(self, dt: float, steps: int, seed, every: int = 16):
+        """A rollout's gradient in bounded memory: store every ``every``-th state, recompute between.
+
+        Runs ``steps`` steps of ``dt`` s from :attr:`state` (left unchanged) without a tape,
+        keeping a copy of every ``every``-th state; then ``seed(final)`` gives the loss's
+        gradient with respect to the final state's positions and velocities (``(g_x, g_v)``,
+        ``[N, 3]`` numpy or Warp arrays, either may be None), and the segments are re-run on
+        a tape one at a time, last first, each seeded with the adjoint of the next (as
+        Warp's ``example_fluid_checkpoint``). Returns ``(final, start)``: the final state and
+        the start state, whose ``x.grad`` and ``v.grad`` hold the gradients;
+        differentiable parameters (``ks``, ``cd_array``, ...) accumulate theirs as under
+        :meth:`rollout`. Same gradients as a taped :meth:`rollout` (the same kernels, the
+        same order), for ``steps / every`` stored states of 44 B a particle plus one
+        segment of ``every`` taped steps (80 B each) instead of ``steps`` taped steps.
+        """
+        dt = check_scalar("dt", dt, positive=True)
+        steps = check_substeps(steps)
+        every = check_substeps(every)
+        self._check_differentiable()
+        if not getattr(self.model, "requires_grad", False):
+            raise GradientError("rollout_gradient: build the system with requires_grad=True")
+        dev = self.device
+        cur = self.state.copy(record=False)
+        marks = [cur]
+        done = 0
+        while done < steps:
+            k = min(every, steps - done)
+            seg = [marks[-1]]
+            self._rollout_from(seg, dt, k)
+            done += k
+            marks.append(seg[-1])
+            del seg
+        for mark in marks[:-1]:
+            _drop_grads(mark)  # a stored state keeps no gradient buffers until its segment is re-run
+        final = marks[-1]
+        gx, gv = seed(final)
+        adj = [
+            None
+            if g is None
+            else (g if isinstance(g, wp.array) else wp.array(np.asarray(g, np.float32), dtype=wp.vec3, device=dev))
+            for g in (gx, gv)
+        ]
+        for p in self._parameter_arrays():
+            p.grad.zero_()
+        for m in range(len(marks) - 2, -1, -1):
+            start = marks[m]
+            _keep_grads(start, self.model)
+            k = min(every, steps - m * every)
+            seg = [start]
+            with wp.Tape() as tape:
+                self._rollout_from(seg, dt, k)
+            grads = {}
+            if adj[0] is not None:
+                grads[seg[-1].x] = wp.clone(adj[0])
+            if adj[1] is not None:
+                grads[seg[-1].v] = wp.clone(adj[1])
+            tape.backward(grads=grads)  # (no tape.reset(): it would zero the gradients just made)
+            adj = [start.x.grad, start.v.grad]
+            del tape, seg
+        return final, marks[0]
+
+    def _parameter_arrays(self) -> list:
+        """The components' arrays with gradients (a spring's ``ks``, a drag's ``cd_array`` ...)."""
+        out = []
+        for c in self.components:
+            for a in vars(c).values():
+                if isinstance(a, wp.array) and a.requires_grad and a.grad is not None:
+                    out.append(a)
+        return out
 
     def _check_rollout(self, states: list) -> None:
         """Raise :class:`SimulationError` naming the first non-finite step of a rollout."""
@@ -558,6 +634,24 @@ class System:
                 step=step,
                 index=idx,
             )
+
+
+def _drop_grads(state: State) -> None:
+    for name in state.fields:
+        a = getattr(state, name)
+        if a.requires_grad:
+            a.requires_grad = False
+
+
+def _keep_grads(state: State, model: Model) -> None:
+    """Zeroed gradients on the positions and velocities of ``state`` (a segment's start)."""
+    if getattr(model, "requires_grad", False):
+        for name in ("x", "v"):
+            a = getattr(state, name)
+            if a.requires_grad:
+                a.grad.zero_()
+            else:
+                a.requires_grad = True
 
 
 def active_tape():
