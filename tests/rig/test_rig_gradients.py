@@ -96,6 +96,13 @@ def test_paths_without_an_adjoint_raise_instead_of_a_zero_gradient(biped):
     )
     with pytest.raises(wa.GradientError, match="dualQuaternion"):
         wa.Rig(sk, dq).evaluate_device(x)
+    with wp.Tape():  # the in-place, thread-split kernels refuse a tape when gradients are asked
+        with pytest.raises(wa.GradientError, match="fk_tape"):
+            sk.fk_device(x)
+        world = wp.zeros((1, sk.num_joints), dtype=wp.mat44, device="cpu", requires_grad=True)
+        points = wp.zeros((1, skin.num_vertices), dtype=wp.vec3, device="cpu")
+        with pytest.raises(wa.GradientError, match="deform_tape"):
+            skin.deform_device(skin.skinning_matrices(world), skin.morph_weight_array(None, 1), points)
 
 
 def test_hand_reaches_a_marker_by_gradient_descent_like_the_dls_solver(biped):

@@ -19,8 +19,8 @@ import numpy as np
 import warp as wp
 
 from .. import parallel
-from ..device import resolve_device
-from ..errors import ValidationError
+from ..device import active_tape, resolve_device
+from ..errors import GradientError, ValidationError
 from ..kernels.rig import skeleton as K
 
 _AXES = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
@@ -245,6 +245,8 @@ class Skeleton:
         large batches use the kernel specialised to this skeleton
         (:meth:`fixed_kernel`), which gives the same bits as the generic one.
         """
+        if dofs.requires_grad and active_tape() is not None:
+            raise GradientError("fk_device: its kernel has no adjoint; under a wp.Tape use fk_tape(dofs)")
         n = dofs.shape[0]
         shape = (n, self.num_joints)
         if out is None:

@@ -16,7 +16,8 @@ import numpy as np
 import warp as wp
 
 from .. import parallel
-from ..errors import ValidationError
+from ..device import active_tape
+from ..errors import GradientError, ValidationError
 from ..kernels.rig import skin as K
 from ..validate import as_float_array, as_index_array
 from .morph import Morph, pack_morphs
@@ -215,6 +216,10 @@ class Skin:
     # -- device path -------------------------------------------------------------
     def skinning_matrices(self, world: wp.array, out: wp.array | None = None) -> wp.array:
         """``W B^-1`` per instance and joint, ``[N, J]`` (3x4 rows)."""
+        if world.requires_grad and active_tape() is not None:
+            raise GradientError(
+                "skinning_matrices: its kernel has no adjoint; under a wp.Tape use deform_tape(world, ...)"
+            )
         n, J = world.shape
         if out is None:
             out = wp.empty((n, J), dtype=K.mat34, device=self.device)
@@ -230,6 +235,8 @@ class Skin:
 
         With ``normals=None`` only the points are computed (about 40% less work).
         """
+        if (mats.requires_grad or morph_weights.requires_grad) and active_tape() is not None:
+            raise GradientError("deform_device: its kernel has no adjoint; under a wp.Tape use deform_tape(world, ...)")
         d = self._d
         n, J = mats.shape
         block = 1 if self.device.is_cuda else BLOCK
@@ -284,7 +291,6 @@ class Skin:
         fresh arrays with gradients (a ``wp.Tape`` carries them back to ``world`` and the
         weights). Linear blend skinning only: dual quaternions raise
         :class:`~warpanim.errors.GradientError` (no differentiable form yet)."""
-        from ..errors import GradientError
         from ..kernels.rig import grad as KG
 
         if self.skinning_method != "classicLinear":

@@ -47,6 +47,7 @@ import numpy as np
 import warp as wp
 
 from .. import parallel
+from ..device import active_tape
 from ..errors import GradientError, SimulationError, ValidationError
 from ..validate import check_scalar
 
@@ -652,16 +653,6 @@ def _keep_grads(state: State, model: Model) -> None:
                 a.grad.zero_()
             else:
                 a.requires_grad = True
-
-
-def active_tape():
-    """The ``wp.Tape`` recording now, or None."""
-    try:
-        from warp._src import context
-    except ImportError:  # warp before 1.10
-        from warp import context
-    runtime = context.runtime  # read each time: Warp binds it on init
-    return None if runtime is None else runtime.tape
 
 
 def host_copy(a: wp.array) -> np.ndarray:

@@ -127,7 +127,7 @@ class AeroTriangles(Force):
         g = bool(getattr(model, "requires_grad", False)) and isinstance(self.field, ConstantWind)
         self.wind = wp.zeros(n, dtype=wp.vec3, device=model.device, requires_grad=g)
         self.cd_array = wp.array([self.cd], dtype=float, device=model.device, requires_grad=g)
-        self._tris_packed = wp.array(self._packed_host.astype(np.int32), dtype=wp.vec3i, device=model.device)
+        self._tris_packed = None  # one triangle a thread, made on the first rollout
         self.before_frame(model, state, 0.0)
 
     @property
@@ -135,6 +135,8 @@ class AeroTriangles(Force):
         return isinstance(self.field, ConstantWind)
 
     def apply_rollout(self, model, state_in, state_out) -> None:
+        if self._tris_packed is None:
+            self._tris_packed = wp.array(self._packed_host.astype(np.int32), dtype=wp.vec3i, device=model.device)
         if self.count:
             wp.launch(
                 KG.aero_triangles,
