@@ -19,8 +19,8 @@ import numpy as np
 import warp as wp
 
 from .. import parallel
-from ..device import resolve_device
-from ..errors import ValidationError
+from ..device import active_tape, resolve_device
+from ..errors import GradientError, ValidationError
 from ..kernels.rig import skeleton as K
 
 _AXES = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
@@ -245,6 +245,8 @@ class Skeleton:
         large batches use the kernel specialised to this skeleton
         (:meth:`fixed_kernel`), which gives the same bits as the generic one.
         """
+        if dofs.requires_grad and active_tape() is not None:
+            raise GradientError("fk_device: its kernel has no adjoint; under a wp.Tape use fk_tape(dofs)")
         n = dofs.shape[0]
         shape = (n, self.num_joints)
         if out is None:
@@ -275,6 +277,23 @@ class Skeleton:
                 cost_ns=FK_JOINT_NS * J,
             )
         return out
+
+    def fk_tape(self, dofs: wp.array) -> tuple[wp.array, wp.array]:
+        """``(world, local)`` ``[N, J]`` mat44 for ``dofs`` ``[N, >= D]`` (the first D columns are
+        read) in fresh arrays with gradients, by the differentiable kernel
+        (:func:`warpanim.kernels.rig.grad.fk_kernel`; one plain launch), so a ``wp.Tape``
+        carries gradients back to ``dofs.grad``. Past a DOF limit the gradient is zero."""
+        from ..kernels.rig import grad as KG
+
+        n = dofs.shape[0]
+        if dofs.ndim != 2 or dofs.shape[1] < self.num_dofs:
+            raise ValidationError(f"fk_tape: dofs must be (N, >= {self.num_dofs}), got {dofs.shape}")
+        shape = (n, self.num_joints)
+        world = wp.empty(shape, dtype=wp.mat44, device=self.device, requires_grad=True)
+        local = wp.empty(shape, dtype=wp.mat44, device=self.device, requires_grad=True)
+        max_dofs = max(1, int(np.diff(self.dof_start).max()))
+        wp.launch(KG.fk_kernel(max_dofs), n, inputs=[dofs, self.model], outputs=[local, world], device=self.device)
+        return world, local
 
     def use_fixed_kernel(self, n: int) -> bool:
         """Whether a batch of ``n`` characters runs the skeleton-specialised FK kernel."""

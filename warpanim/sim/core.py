@@ -47,7 +47,8 @@ import numpy as np
 import warp as wp
 
 from .. import parallel
-from ..errors import SimulationError, ValidationError
+from ..device import active_tape
+from ..errors import GradientError, SimulationError, ValidationError
 from ..validate import check_scalar
 
 NO_FAULT = 2147483647  # status[1], status[2] while no step has gone non-finite
@@ -99,14 +100,24 @@ class State:
     def fields(self) -> tuple[str, ...]:
         return tuple(self._names)
 
-    def copy(self) -> "State":
-        """A deep copy on the same device (rewind, comparison, the two-state step form)."""
+    def copy(self, record: bool = True) -> "State":
+        """A deep copy on the same device (rewind, comparison, the two-state step form).
+
+        With ``record=False`` the copy is not recorded on an active ``wp.Tape``: its arrays
+        are leaves whose ``.grad`` (zeroed, as requested by ``requires_grad``) a backward
+        pass fills and keeps (what :meth:`System.rollout` gives as ``states[0]``)."""
         out = object.__new__(type(self))
         out.__dict__.update({k: v for k, v in self.__dict__.items() if k not in self._names})
         out._names = list(self._names)
         out.host = dict(self.host)
         for name in self._names:
-            setattr(out, name, wp.clone(getattr(self, name)))
+            a = getattr(self, name)
+            if record:
+                b = wp.clone(a)
+            else:
+                b = wp.clone(a, requires_grad=False)
+                b.requires_grad = a.requires_grad
+            setattr(out, name, b)
         return out
 
     def assign(self, other: "State") -> None:
@@ -127,6 +138,18 @@ class State:
     def step_count(self) -> int:
         """Steps taken so far (a device read)."""
         return int(self.status.numpy()[0])
+
+    def fork(self, fresh: dict) -> "State":
+        """A new state sharing every array of this one except those in ``fresh``
+        (``name: array``), which replace them: the next state of a rollout, where
+        what a step does not change (lifetimes, ids) is stored once."""
+        out = object.__new__(type(self))
+        out.__dict__.update({k: v for k, v in self.__dict__.items() if k not in self._names})
+        out._names = list(self._names)
+        out.host = dict(self.host)
+        for name in self._names:
+            setattr(out, name, fresh[name] if name in fresh else getattr(self, name))
+        return out
 
 
 class Model:
@@ -166,6 +189,9 @@ class Component:
 
     graph_safe = True
     kernel = None
+    #: whether :meth:`System.rollout` can run this component (a two-state form a tape
+    #: replays with a correct adjoint); see :meth:`Force.apply_rollout`
+    differentiable = False
     #: model kinds (:attr:`Model.kind`) this component acts on; None: any
     acts_on: tuple[str, ...] | None = None
     #: a shared idea other models implement too ("gravity", "drag"); see :meth:`Model.implement`
@@ -205,6 +231,11 @@ class Force(Component, abc.ABC):
     @abc.abstractmethod
     def apply(self, model: Model, state: State) -> None:
         """Subclasses launch their kernel(s) here."""
+
+    def apply_rollout(self, model: Model, state_in: State, state_out: State) -> None:
+        """Accumulate the force at ``state_in`` into ``state_out``'s (zeroed) force arrays
+        with differentiable kernels; forces that set ``differentiable`` implement it."""
+        raise GradientError(f"{type(self).__name__} has no differentiable form")
 
     def fused_value(self):
         """The parameter a solver's fused clear uses (e.g. gravity's ``g``); only forces
@@ -264,6 +295,12 @@ class Solver(Component, abc.ABC):
 
     def accepts_fused_clear(self, force: Force) -> bool:
         return False
+
+    def rollout_step(self, model: Model, forces: list, constraints: list, state_in: State, dt: float) -> State:
+        """The state one step of ``dt`` after ``state_in``, written into fresh arrays with
+        differentiable kernels (:meth:`System.rollout`); solvers that set ``differentiable``
+        implement it and run ``constraints`` themselves (or refuse them)."""
+        raise GradientError(f"{type(self).__name__} has no differentiable form")
 
     def accepts_fused_constraint(self, constraint: Constraint) -> bool:
         return False
@@ -398,8 +435,156 @@ class System:
         for c in self.components:
             c.before_frame(self.model, self.state, h)
 
+    def _refuse_tape(self, verb: str) -> None:
+        """In-place steps have no adjoint: recording them on a tape would give zero or wrong
+        gradients, so a system built with ``requires_grad`` refuses while a tape records."""
+        if getattr(self.model, "requires_grad", False) and active_tape() is not None:
+            raise GradientError(
+                f"{verb}: steps in place, which a wp.Tape cannot run backwards; "
+                "record system.rollout(dt, steps) instead"
+            )
+
+    def rollout(self, dt: float, steps: int) -> list:
+        """Run ``steps`` steps of ``dt`` s, each into a new state; returns the list of states.
+
+        ``states[0]`` is a copy of :attr:`state` at the call and ``states[k]`` the state
+        after k steps (``states[k].f`` holds the forces that step k used); no step
+        overwrites an array an earlier one wrote, so a ``wp.Tape`` recording the call
+        replays it backwards: after ``tape.backward(loss)`` (or
+        ``tape.backward(grads={states[-1].x: g})``) ``states[0].x.grad`` and
+        ``states[0].v.grad`` hold the gradients, as do the arrays of differentiable
+        parameters (a spring's ``ks``, ``kd``, ``rest_length``; a drag's ``cd_array``,
+        ``wind``) when the system was built with ``requires_grad=True``.
+
+        :attr:`state` is left unchanged (``system.state.assign(states[-1])`` continues from
+        the end). The launches are plain ``wp.launch`` (not split over CPU threads, not
+        captured), so a rollout runs slower than :meth:`advance`. Every component must be
+        ``differentiable`` (gravity, drag, spring-dampers, planes and the ground with the
+        symplectic or forward Euler solver for particles); any other raises
+        :class:`~warpanim.errors.GradientError` rather than give a wrong gradient.
+
+        Memory per stored step, for N particles (measured by ``tests/sim/test_rollout.py``):
+        ``x, v, f`` (36 B), ``alive`` and ``age`` (8 B) and, with ``requires_grad``, the
+        gradients of ``x, v, f`` (36 B): 44 B per particle a step without gradients, 80 B
+        with them (80 MB a step for 1M particles); lifetimes and ids are shared. For long
+        rollouts :meth:`rollout_gradient` stores every k-th state and recomputes between.
+        """
+        dt = check_scalar("dt", dt, positive=True)
+        steps = check_substeps(steps)
+        self._check_differentiable()
+        states = [self.state.copy(record=False)]
+        self._rollout_from(states, dt, steps)
+        return states
+
+    def _check_differentiable(self) -> None:
+        bad = [c for c in self.components if not c.differentiable]
+        if bad:
+            names = ", ".join(type(c).__name__ for c in bad)
+            raise GradientError(
+                f"rollout: {names} has no differentiable two-state form; "
+                "differentiable are Gravity, Drag, SpringDampers, AeroTriangles (constant wind), "
+                "Plane and Ground with the symplectic or forward Euler solver"
+            )
+
+    def _rollout_from(self, states: list, dt: float, steps: int) -> None:
+        """Append ``steps`` states after ``states[-1]`` (in place) and check them."""
+        for _ in range(steps):
+            states.append(self.solver.rollout_step(self.model, self.forces, self.constraints, states[-1], dt))
+        if hasattr(states[-1], "x") and hasattr(states[-1], "v"):
+            self._check_rollout(states)
+
+    def rollout_gradient(self, dt: float, steps: int, seed, every: int = 16):
+        """A rollout's gradient in bounded memory: store every ``every``-th state, recompute between.
+
+        Runs ``steps`` steps of ``dt`` s from :attr:`state` (left unchanged) without a tape,
+        keeping a copy of every ``every``-th state; then ``seed(final)`` gives the loss's
+        gradient with respect to the final state's positions and velocities (``(g_x, g_v)``,
+        ``[N, 3]`` numpy or Warp arrays, either may be None), and the segments are re-run on
+        a tape one at a time, last first, each seeded with the adjoint of the next (as
+        Warp's ``example_fluid_checkpoint``). Returns ``(final, start)``: the final state and
+        the start state, whose ``x.grad`` and ``v.grad`` hold the gradients;
+        differentiable parameters (``ks``, ``cd_array``, ...) accumulate theirs as under
+        :meth:`rollout`. Same gradients as a taped :meth:`rollout` (the same kernels, the
+        same order), for ``steps / every`` stored states of 44 B a particle plus one
+        segment of ``every`` taped steps (80 B each) instead of ``steps`` taped steps.
+        """
+        dt = check_scalar("dt", dt, positive=True)
+        steps = check_substeps(steps)
+        every = check_substeps(every)
+        self._check_differentiable()
+        if not getattr(self.model, "requires_grad", False):
+            raise GradientError("rollout_gradient: build the system with requires_grad=True")
+        dev = self.device
+        cur = self.state.copy(record=False)
+        marks = [cur]
+        done = 0
+        while done < steps:
+            k = min(every, steps - done)
+            seg = [marks[-1]]
+            self._rollout_from(seg, dt, k)
+            done += k
+            marks.append(seg[-1])
+            del seg
+        for mark in marks[:-1]:
+            _drop_grads(mark)  # a stored state keeps no gradient buffers until its segment is re-run
+        final = marks[-1]
+        gx, gv = seed(final)
+        adj = [
+            None
+            if g is None
+            else (g if isinstance(g, wp.array) else wp.array(np.asarray(g, np.float32), dtype=wp.vec3, device=dev))
+            for g in (gx, gv)
+        ]
+        for p in self._parameter_arrays():
+            p.grad.zero_()
+        for m in range(len(marks) - 2, -1, -1):
+            start = marks[m]
+            _keep_grads(start, self.model)
+            k = min(every, steps - m * every)
+            seg = [start]
+            with wp.Tape() as tape:
+                self._rollout_from(seg, dt, k)
+            grads = {}
+            if adj[0] is not None:
+                grads[seg[-1].x] = wp.clone(adj[0])
+            if adj[1] is not None:
+                grads[seg[-1].v] = wp.clone(adj[1])
+            tape.backward(grads=grads)  # (no tape.reset(): it would zero the gradients just made)
+            adj = [start.x.grad, start.v.grad]
+            del tape, seg
+        return final, marks[0]
+
+    def _parameter_arrays(self) -> list:
+        """The components' arrays with gradients (a spring's ``ks``, a drag's ``cd_array`` ...)."""
+        out = []
+        for c in self.components:
+            for a in vars(c).values():
+                if isinstance(a, wp.array) and a.requires_grad and a.grad is not None:
+                    out.append(a)
+        return out
+
+    def _check_rollout(self, states: list) -> None:
+        """Raise :class:`SimulationError` naming the first non-finite step of a rollout."""
+
+        def bad(s):
+            x, v = s.x.numpy(), s.v.numpy()
+            ok = np.isfinite(x).all(axis=1) & np.isfinite(v).all(axis=1)
+            return np.flatnonzero(~ok)
+
+        if not len(bad(states[-1])):
+            return
+        for k, s in enumerate(states):
+            idx = bad(s)
+            if len(idx):
+                raise SimulationError(
+                    f"rollout went non-finite at step {k - 1}: {self.model.describe(s, int(idx[0]))}",
+                    step=k - 1,
+                    index=int(idx[0]),
+                )
+
     def step(self, dt: float) -> None:
         """Advance one step of ``dt`` seconds (no graph) and check for non-finite values."""
+        self._refuse_tape("step")
         dt = check_scalar("dt", dt, positive=True)
         self._before_frame(dt)
         self._launch_step(dt)
@@ -413,6 +598,7 @@ class System:
         in a Warp graph and replayed, which removes the per-launch cost on the
         CPU as on CUDA; a component with ``graph_safe = False`` turns it off.
         """
+        self._refuse_tape("advance")
         dt = check_scalar("dt", dt, positive=True)
         substeps = check_substeps(substeps)
         h = dt / substeps
@@ -449,6 +635,24 @@ class System:
                 step=step,
                 index=idx,
             )
+
+
+def _drop_grads(state: State) -> None:
+    for name in state.fields:
+        a = getattr(state, name)
+        if a.requires_grad:
+            a.requires_grad = False
+
+
+def _keep_grads(state: State, model: Model) -> None:
+    """Zeroed gradients on the positions and velocities of ``state`` (a segment's start)."""
+    if getattr(model, "requires_grad", False):
+        for name in ("x", "v"):
+            a = getattr(state, name)
+            if a.requires_grad:
+                a.grad.zero_()
+            else:
+                a.requires_grad = True
 
 
 def host_copy(a: wp.array) -> np.ndarray:
