@@ -18,17 +18,17 @@ from warpanim.scene import Scene, SceneConfig
 @dataclasses.dataclass
 class Config(SceneConfig):
     frames: int = 192
-    rate: float = 2500.0
-    speed: float = 7.0
-    spread_deg: float = 10.0
-    lifetime: float = 2.6
-    radius: float = 0.02
-    mass: float = 0.002
-    restitution: float = 0.35
-    friction: float = 0.4
-    gust: float = 4.0
-    gust_start: float = 3.0
-    gust_end: float = 6.0
+    rate: float = 2500.0  # droplets emitted per second, 1/s
+    speed: float = 7.0  # launch speed at the nozzle, m/s
+    spread_deg: float = 10.0  # half-angle of the launch cone, deg
+    lifetime: float = 2.6  # a droplet's life before it is recycled, s
+    radius: float = 0.02  # droplet radius (drag area, ground contact), m
+    mass: float = 0.002  # droplet mass, kg
+    restitution: float = 0.35  # ground bounce: fraction of normal speed kept
+    friction: float = 0.4  # ground Coulomb friction coefficient
+    gust: float = 4.0  # peak cross-wind of the gust (+X), m/s
+    gust_start: float = 3.0  # time the gust starts, s
+    gust_end: float = 6.0  # time the gust ends, s
 
 
 class Fountain(Scene):

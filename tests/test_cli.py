@@ -44,7 +44,7 @@ def test_run_writes_a_cache_that_info_and_usd_read_back(tmp_path, capsys):
     assert stage.GetTimeCodesPerSecond() == 30 and stage.GetEndTimeCode() == 3
     pts = stage.GetPrimAtPath("/World/Fountain").GetAttribute("points")
     assert len(pts.Get(3)) == int(500 * 3 / 30)  # rate=500 took effect
-    rc, text, _ = _run(capsys, "info", str(out))
+    rc, text, _ = _run(capsys, "info", str(out), "--tree")
     assert rc == 0
     assert "/World/Fountain  [Points]  points 50 (at 3), 4 time samples" in text
     assert "/World/Ground  [Mesh]  points 4, faces 1" in text
@@ -153,3 +153,96 @@ def test_bad_arguments_get_one_line_and_exit_status_2(capsys, argv, needle, tmp_
 def test_console_script_runs_as_a_module():
     r = subprocess.run([sys.executable, "-m", "warpanim.cli", "scenes"], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0 and "fountain" in r.stdout
+
+
+def test_version_prints_the_installed_package_version(capsys):
+    from importlib.metadata import version
+
+    rc, text, _ = _run(capsys, "--version")
+    assert rc == 0 and text.strip() == f"warpanim {version('warpanim')}"
+
+
+def test_run_scene_help_lists_every_setting_with_type_default_unit_and_meaning(capsys):
+    import dataclasses
+
+    from warpanim.scenes.fountain import Config
+
+    rc, text, _ = _run(capsys, "run", "fountain", "--help")
+    assert rc == 0
+    rows = {line.split()[0]: line for line in text.split("scene settings", 1)[1].splitlines()[2:] if line[:1].strip()}
+    assert set(rows) == {f.name for f in dataclasses.fields(Config)}
+    assert rows["speed"].split()[:4] == ["speed", "float", "7", "m/s"]
+    assert "launch speed at the nozzle" in rows["speed"]
+    assert rows["gust_start"].split()[3] == "s"
+    for flag in ("--frames", "--fps", "--substeps", "--device"):  # each shared flag has its help text
+        line = next(line for line in text.splitlines() if line.strip().startswith(flag))
+        assert len(line.split()) > 2, line
+
+
+def test_run_scene_help_shows_ranges_from_field_metadata(capsys):
+    rc, text, _ = _run(capsys, "run", "capes", "--help")
+    row = next(line for line in text.splitlines() if line.startswith("nx "))
+    assert rc == 0 and "2..64" in row
+    row = next(line for line in text.splitlines() if line.startswith("speed "))
+    assert "0..12" in row and "m/s" in row and "mean running speed" in row
+
+
+def test_scenes_prints_each_description_whole(capsys):
+    import importlib
+
+    from warpanim.scene import scene_names
+
+    rc, text, _ = _run(capsys, "scenes")
+    assert rc == 0
+    flat = " ".join(text.split())
+    for name in scene_names():
+        doc = importlib.import_module(f"warpanim.scenes.{name}").__doc__.strip().split("\n\n")[0]
+        assert f"{name} {' '.join(doc.split())}" in flat
+
+
+def test_info_summarises_a_large_file_and_tree_lists_every_prim(tmp_path, capsys):
+    from pxr import UsdGeom
+
+    path = tmp_path / "many.usda"
+    stage = Usd.Stage.CreateNew(str(path))
+    UsdGeom.Xform.Define(stage, "/World")
+    for i in range(300):
+        UsdGeom.Points.Define(stage, f"/World/P{i}").GetPointsAttr().Set([(0, 0, 0)] * (i + 1))
+    stage.SetStartTimeCode(0)
+    stage.SetEndTimeCode(9)
+    stage.Save()
+    rc, text, _ = _run(capsys, "info", str(path))
+    assert rc == 0
+    assert len(text.splitlines()) < 20
+    assert "301 prims: 300 Points, 1 Xform" in text
+    assert "time codes 0..9" in text
+    assert text.splitlines()[5].strip().startswith("/World/P299  [Points]  points 300")  # largest first
+    rc, tree, _ = _run(capsys, "info", str(path), "--tree")
+    assert rc == 0 and sum("[Points]" in line for line in tree.splitlines()) == 300
+    rc, top, _ = _run(capsys, "info", str(path), "--tree", "1")
+    assert rc == 0 and "/World  [Xform]" in top and "/World/P0" not in top
+
+
+def test_sweep_asking_for_gpus_where_none_exist_fails_at_once_with_one_line(tmp_path, capsys, monkeypatch):
+    import glob
+    import time
+
+    monkeypatch.setattr(glob, "glob", lambda pattern: [])  # no /dev/nvidiaN: no GPU on this machine
+    t0 = time.perf_counter()
+    rc, _, err = _run(
+        capsys,
+        "sweep",
+        "fountain",
+        "--param",
+        "rate=10,20",
+        "--out",
+        str(tmp_path / "s"),
+        "--backend",
+        "ray",
+        "--gpus-per-job",
+        "0.25",
+        "--no-progress",
+    )
+    assert rc == 2 and time.perf_counter() - t0 < 10
+    assert len(err.strip().splitlines()) == 1 and "--gpus-per-job 0.25: this machine has no CUDA GPU" in err
+    assert not (tmp_path / "s").exists()

@@ -63,19 +63,60 @@ def _device(text):
     return text
 
 
-def build_parser() -> argparse.ArgumentParser:
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("warpanim")
+    except PackageNotFoundError:  # a source tree that was never installed
+        from . import __version__
+
+        return __version__
+
+
+FRAMES_HELP = "frames to write, frame 0 included (default: the scene's `frames` setting)"
+FPS_HELP = "frames per second of the cache (default: the scene's `fps`, usually 24)"
+SUBSTEPS_HELP = "simulation steps per frame (default: the scene's `substeps`; 0 there means from its stability limit)"
+DEVICE_HELP = "cpu, cuda or cuda:N (default: cuda:0 when present, else cpu)"
+
+
+def _scene_epilog(scene: str | None) -> str | None:
+    """The settings of ``scene`` for ``run SCENE --help``; None when it cannot be loaded (the run says why)."""
+    if not scene:
+        return None
+    from .scene import load_scene_module
+    from .scene_help import description, settings_table
+
+    try:
+        mod = load_scene_module(scene)
+    except Exception:  # noqa: BLE001 - help must print; `run` itself reports the error in one line
+        return None
+    return f"{scene}: {description(mod)}\n\nscene settings (change with --set KEY=VALUE):\n" + settings_table(
+        mod.Config
+    )
+
+
+def build_parser(scene: str | None = None) -> argparse.ArgumentParser:
+    """The command line; ``scene`` (``run SCENE --help``) adds that scene's settings to run's help."""
     p = _Parser(prog="warpanim", description="Computer animation on NVIDIA Warp, with USD caches.")
+    p.add_argument("--version", action="version", version=f"warpanim {_version()}")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
-    r = sub.add_parser("run", help="run a scene into a USD cache")
+    r = sub.add_parser(
+        "run",
+        help="run a scene into a USD cache",
+        description="Run a scene into a USD cache. `warpanim run SCENE --help` lists SCENE's settings.",
+        epilog=_scene_epilog(scene),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     r.add_argument("scene", help="scene name (see `warpanim scenes`) or path to a scene .py")
-    r.add_argument("--frames", type=_positive_int)
-    r.add_argument("--fps", type=_positive_float)
-    r.add_argument("--substeps", type=_positive_int)
-    r.add_argument("--device", type=_device)
+    r.add_argument("--frames", type=_positive_int, help=FRAMES_HELP)
+    r.add_argument("--fps", type=_positive_float, help=FPS_HELP)
+    r.add_argument("--substeps", type=_positive_int, help=SUBSTEPS_HELP)
+    r.add_argument("--device", type=_device, help=DEVICE_HELP)
     r.add_argument("--out", help="output .usdc/.usda (default out/SCENE.usdc)")
     r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a scene setting")
-    r.add_argument("--no-progress", action="store_true")
+    r.add_argument("--no-progress", action="store_true", help="no progress bar")
 
     d = sub.add_parser("render", help="render a USD file to a PNG or an MP4 (--grid: a sweep's folder to one PNG)")
     d.add_argument("usd", help="a USD file, or with --grid a sweep's output folder")
@@ -86,8 +127,18 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--first", action="store_true", help="with --grid: the first frame (default: the last)")
     d.add_argument("--columns", type=_positive_int, help="with --grid: tiles per row (default: about square)")
 
-    i = sub.add_parser("info", help="list a USD file's prims, counts and time range")
-    i.add_argument("usd")
+    i = sub.add_parser("info", help="summarise a USD file: prim counts by type, time range, the largest prims")
+    i.add_argument("usd", help="a .usd, .usda, .usdc or .usdz file")
+    i.add_argument(
+        "--tree",
+        nargs="?",
+        type=_positive_int,
+        const=0,
+        default=None,
+        metavar="DEPTH",
+        help="list every prim (to DEPTH levels below the root, when given) instead of the summary",
+    )
+    i.add_argument("--largest", type=_positive_int, default=10, metavar="N", help="prims in the summary (default 10)")
 
     c = sub.add_parser("convert", help="convert course files (.skel [.skin] [.morph ...]) to UsdSkel")
     c.add_argument("files", nargs="+", metavar="FILE", help="SKEL [SKIN] [MORPH ...] [ANIM]")
@@ -96,13 +147,18 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--name", default=None, help="character prim name (default: the .skel file's stem)")
     c.add_argument("--baked", action="store_true", help="also write a plain mesh with the skinned points")
 
-    sub.add_parser("scenes", help="list the shipped scenes")
+    sub.add_parser("scenes", help="list the shipped scenes, each with its description")
     _add_sweep_parser(sub)
     return p
 
 
 def _add_sweep_parser(sub) -> None:
-    w = sub.add_parser("sweep", help="run every combination of scene settings, locally or on Ray")
+    w = sub.add_parser(
+        "sweep",
+        help="run every combination of scene settings, locally or on Ray",
+        description="Run every combination of scene settings, locally or on Ray. "
+        "`warpanim run SCENE --help` lists SCENE's settings.",
+    )
     w.add_argument("scene", help="scene name (see `warpanim scenes`) or path to a scene .py")
     w.add_argument("--param", action="append", default=[], metavar="KEY=V1,V2|A:B:N", help="a setting to sweep")
     w.add_argument("--seeds", type=_positive_int, help="also sweep seed=0..N-1")
@@ -110,13 +166,19 @@ def _add_sweep_parser(sub) -> None:
     w.add_argument("--out", required=True, help="output folder: one JOB.usdc per job and manifest.json")
     w.add_argument("--backend", choices=("local", "ray"), default="local")
     w.add_argument("--address", help="Ray cluster address (default: start a local Ray)")
-    w.add_argument("--gpus-per-job", type=float, default=0.0, metavar="X", help="Ray num_gpus per job")
+    w.add_argument(
+        "--gpus-per-job",
+        type=float,
+        default=0.0,
+        metavar="X",
+        help="Ray num_gpus per job (with --backend ray; refused at once where the cluster has no GPU)",
+    )
     w.add_argument("--workers", type=_positive_int, help="local processes (default: one per core)")
-    w.add_argument("--frames", type=_positive_int)
-    w.add_argument("--fps", type=_positive_float)
-    w.add_argument("--substeps", type=_positive_int)
-    w.add_argument("--device", type=_device)
-    w.add_argument("--no-progress", action="store_true")
+    w.add_argument("--frames", type=_positive_int, help=FRAMES_HELP)
+    w.add_argument("--fps", type=_positive_float, help=FPS_HELP)
+    w.add_argument("--substeps", type=_positive_int, help=SUBSTEPS_HELP)
+    w.add_argument("--device", type=_device, help=DEVICE_HELP)
+    w.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
 def cmd_run(args) -> int:
@@ -185,9 +247,12 @@ def cmd_render(args) -> int:
 
 
 def cmd_info(args) -> int:
-    from .io.info import describe
+    from .io.info import describe, summarize
 
-    print(describe(args.usd))
+    if args.tree is not None:
+        print(describe(args.usd, depth=args.tree or None))
+    else:
+        print(summarize(args.usd, largest=args.largest))
     return 0
 
 
@@ -240,12 +305,19 @@ def cmd_convert(args) -> int:
 
 def cmd_scenes(args) -> int:
     import importlib
+    import shutil
+    import textwrap
 
     from .scene import scene_names
+    from .scene_help import description
 
+    width = max(60, min(120, shutil.get_terminal_size((100, 24)).columns))
     for name in scene_names():
-        doc = (importlib.import_module(f"warpanim.scenes.{name}").__doc__ or "").strip().splitlines()
-        print(f"{name:12s} {doc[0] if doc else ''}")
+        text = description(importlib.import_module(f"warpanim.scenes.{name}"))
+        lines = textwrap.wrap(text, width - 13) or [""]
+        print(f"{name:12s} {lines[0]}")
+        for line in lines[1:]:
+            print(f"{'':12s} {line}")
     return 0
 
 
@@ -329,11 +401,19 @@ def _show_warning(message, category, filename, lineno, file=None, line=None):
     sys.stderr.write(f"warpanim: warning: {_one_line(message)}\n")
 
 
+def _help_scene(argv) -> str | None:
+    """SCENE of ``run SCENE ... --help`` (only then are the scene's settings loaded)."""
+    if len(argv) >= 2 and argv[0] == "run" and ("-h" in argv or "--help" in argv) and not argv[1].startswith("-"):
+        return argv[1]
+    return None
+
+
 def main(argv=None) -> int:
     """The command's error boundary: every expected failure is one line and a status (module docstring)."""
     import warnings
 
-    args = build_parser().parse_args(argv)
+    argv = sys.argv[1:] if argv is None else list(argv)
+    args = build_parser(_help_scene(argv)).parse_args(argv)
     from .io.atomic import terminate_as_interrupt
 
     old_show = warnings.showwarning

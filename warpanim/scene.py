@@ -40,12 +40,12 @@ class SceneConfig:
     "choices": (...)}`` for a range or a set of values.
     """
 
-    frames: int = 120
-    fps: float = 24.0
-    substeps: int = 8
-    device: str | None = None
-    seed: int = 0
-    max_substeps: int = 4096
+    frames: int = 120  # frames to write; frame 0 is the initial state
+    fps: float = 24.0  # frames per second of the cache, frames/s
+    substeps: int = 8  # simulation steps per frame
+    device: str | None = None  # cpu, cuda or cuda:N; None: cuda:0 when present, else cpu
+    seed: int = 0  # random seed (emitters, jitter, layouts)
+    max_substeps: int = 4096  # substep budget per frame; a run asking for more stops before it starts
 
 
 class Scene(abc.ABC):

@@ -97,6 +97,8 @@ def sweep(
         raise ConfigError(f"--workers {workers!r}: must be an integer >= 1")
     if backend == "local" and (gpus_per_job or address):
         raise ConfigError("--gpus-per-job and --address: only with --backend ray (local jobs share this machine)")
+    if backend == "ray" and gpus_per_job and not address:
+        _check_local_gpus(gpus_per_job)
     if backend == "ray" and workers is not None:
         raise ConfigError("--workers: only with --backend local (Ray runs as many jobs as the cluster has CPUs)")
     if isinstance(params, dict):
@@ -172,3 +174,23 @@ def sweep(
         manifest.wall_s = time.perf_counter() - t_start
         manifest.save()
     return manifest
+
+
+def _check_local_gpus(gpus_per_job: float) -> None:
+    """Refuse GPUs per job on a local Ray where this machine has no CUDA GPU: Ray would leave
+    every job pending for ever instead of failing."""
+    import glob
+    import sys
+
+    if sys.platform.startswith("linux") and not glob.glob("/dev/nvidia[0-9]*"):
+        count = 0  # no driver device node: no GPU (and no need to start Warp, which warns)
+    else:
+        import warp as wp
+
+        wp.init()
+        count = wp.get_cuda_device_count()
+    if count == 0:
+        raise ConfigError(
+            f"--gpus-per-job {gpus_per_job:g}: this machine has no CUDA GPU, so a local Ray would never start a job; "
+            "drop --gpus-per-job or give --address of a cluster with GPUs"
+        )

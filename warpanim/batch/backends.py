@@ -102,6 +102,11 @@ def run_ray(scene_ref, jobs, overrides, on_result, address=None, gpus_per_job=0.
         ray.init(include_dashboard=False, log_to_driver=False)
         started = True
     try:
+        have = float(ray.cluster_resources().get("GPU", 0.0))
+        if gpus_per_job and have < float(gpus_per_job):
+            raise ConfigError(
+                f"--gpus-per-job {gpus_per_job:g}: the Ray cluster has {have:g} GPUs, so no job could start"
+            )
         task = ray.remote(_ray_job).options(
             num_cpus=1, num_gpus=float(gpus_per_job), max_retries=int(retries), retry_exceptions=True
         )

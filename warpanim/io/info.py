@@ -36,18 +36,31 @@ def open_stage(path) -> Usd.Stage:
     return stage
 
 
-def describe(path) -> str:
-    """Summarise the stage at ``path`` (raises :class:`ValidationError` if unreadable)."""
+def describe(path, depth: int | None = None) -> str:
+    """Every prim of the stage at ``path``, one line each (``warpanim info --tree``), to ``depth``
+    levels below the root when given (raises :class:`ValidationError` if unreadable)."""
     from .usd_cache import _tf_message
 
     stage = open_stage(path)
     try:
-        return _describe(stage, path)
+        return _describe(stage, path, depth)
     except Tf.ErrorException as exc:  # a truncated crate file can open and fail on first read
         raise ValidationError(f"{path}: USD cannot read it ({_tf_message(exc)})") from None
 
 
-def _describe(stage, path) -> str:
+def summarize(path, largest: int = 10) -> str:
+    """A short summary of the stage at ``path`` (``warpanim info``): time range, prim counts by
+    type, and the ``largest`` prims by point count, whatever the file's size."""
+    from .usd_cache import _tf_message
+
+    stage = open_stage(path)
+    try:
+        return _summarize(stage, path, largest)
+    except Tf.ErrorException as exc:  # a truncated crate file can open and fail on first read
+        raise ValidationError(f"{path}: USD cannot read it ({_tf_message(exc)})") from None
+
+
+def _header(stage, path) -> list[str]:
     t0, t1 = stage.GetStartTimeCode(), stage.GetEndTimeCode()
     fps = stage.GetTimeCodesPerSecond()
     lines = [
@@ -58,21 +71,57 @@ def _describe(stage, path) -> str:
     data = stage.GetRootLayer().customLayerData
     if data.get("warpanim:partial"):
         lines.append(f"  PARTIAL: {data.get('warpanim:error', 'run did not finish')}")
+    return lines
+
+
+def _prim_line(prim, t1) -> tuple[str, int]:
+    """``(line, point count)`` of one prim."""
+    kind = prim.GetTypeName() or "(untyped)"
+    extra, n = "", 0
+    if prim.IsA(UsdGeom.PointBased):
+        attr = UsdGeom.PointBased(prim).GetPointsAttr()
+        samples = attr.GetNumTimeSamples()
+        t = Usd.TimeCode(t1) if samples else Usd.TimeCode.Default()
+        pts = attr.Get(t)
+        n = len(pts) if pts is not None else 0
+        extra = f"  points {n}"
+        if samples:
+            extra += f" (at {t1:g}), {samples} time samples"
+        if prim.IsA(UsdGeom.Mesh):
+            faces = UsdGeom.Mesh(prim).GetFaceVertexCountsAttr().Get(t)
+            extra += f", faces {len(faces) if faces is not None else 0}"
+    return f"  {prim.GetPath()}  [{kind}]{extra}", n
+
+
+def _describe(stage, path, depth=None) -> str:
+    lines = _header(stage, path)
+    t1 = stage.GetEndTimeCode()
     for prim in stage.Traverse():
-        kind = prim.GetTypeName() or "(untyped)"
-        extra = ""
+        if depth is not None and prim.GetPath().pathElementCount > depth:
+            continue
+        lines.append(_prim_line(prim, t1)[0])
+    return "\n".join(lines)
+
+
+def _summarize(stage, path, largest) -> str:
+    from collections import Counter
+
+    lines = _header(stage, path)
+    t1 = stage.GetEndTimeCode()
+    counts: Counter = Counter()
+    sized = []
+    for prim in stage.Traverse():
+        counts[prim.GetTypeName() or "(untyped)"] += 1
         if prim.IsA(UsdGeom.PointBased):
-            attr = UsdGeom.PointBased(prim).GetPointsAttr()
-            samples = attr.GetNumTimeSamples()
-            t = Usd.TimeCode(t1) if samples else Usd.TimeCode.Default()
-            pts = attr.Get(t)
-            extra = f"  points {len(pts) if pts is not None else 0}"
-            if samples:
-                extra += f" (at {t1:g}), {samples} time samples"
-            if prim.IsA(UsdGeom.Mesh):
-                faces = UsdGeom.Mesh(prim).GetFaceVertexCountsAttr().Get(t)
-                extra += f", faces {len(faces) if faces is not None else 0}"
-        lines.append(f"  {prim.GetPath()}  [{kind}]{extra}")
+            sized.append(prim)
+    total = sum(counts.values())
+    lines.append(f"  {total} prims: " + ", ".join(f"{n} {kind}" for kind, n in counts.most_common()))
+    rows = sorted((_prim_line(p, t1) for p in sized), key=lambda r: -r[1])
+    if rows:
+        shown = rows[:largest]
+        lines.append(f"  the largest {len(shown)} of {len(rows)} point-based prims:")
+        lines.extend(line for line, _ in shown)
+    lines.append("  (warpanim info --tree [DEPTH] lists every prim)")
     return "\n".join(lines)
 
 
