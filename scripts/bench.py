@@ -1325,19 +1325,16 @@ def main(argv=None):
 
 
 def update_readme(results: Path) -> None:
-    """Copy the results table into README.md between the bench markers."""
-    readme = ROOT / "README.md"
-    text = readme.read_text()
-    start, end = "<!-- bench:start -->", "<!-- bench:end -->"
-    if start not in text or end not in text:
-        return
-    body = results.read_text().split("\n", 2)[2].strip()  # drop the title
-    head, rest = text.split(start, 1)
-    tail = rest.split(end, 1)[1]
-    tmp = readme.with_suffix(".tmp")
-    tmp.write_text(f"{head}{start}\n{body}\n{end}{tail}")
-    os.replace(tmp, readme)
-    print(f"updated {readme}")
+    """Copy the results table into every page with the bench markers (docs/benchmarks.md, README.md
+    if it has them) and refill every quoted figure (``<!-- bench:ROW:COLUMN -->``) from results.json."""
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    import docs_figures
+
+    figures = docs_figures.load_results(results.with_suffix(".json"))
+    docs_figures.TABLE = results
+    for page in docs_figures.doc_files():
+        if docs_figures.fill(page, figures):
+            print(f"updated {page.relative_to(ROOT)}")
 
 
 if __name__ == "__main__":
