@@ -166,12 +166,12 @@ class Config(SceneConfig):
     frames: int = 40
     fps: float = 2.0  # each frame is 0.5 s of flow
     substeps: int = 0  # 0: from the CFL number
-    reynolds: float = 100.0
-    n: int = 64
-    cfl: float = 0.5
-    steady_tol: float = 1e-4
-    t_max: float = 200.0
-    tol: float = 1e-5
+    reynolds: float = 100.0  # Reynolds number (lid speed 1 m/s, side 1 m: viscosity 1/Re)
+    n: int = 64  # cells per side
+    cfl: float = 0.5  # CFL number: with substeps 0, a step is cfl cells of lid travel
+    steady_tol: float = 1e-4  # steady when the velocity changes less than this in a frame
+    t_max: float = 200.0  # stop here if not steady yet, s
+    tol: float = 1e-5  # pressure solve's relative residual
 
 
 def centreline_u(u: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:

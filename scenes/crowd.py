@@ -47,13 +47,13 @@ from warpanim.scene import Scene, SceneConfig
 @dataclasses.dataclass
 class Config(SceneConfig):
     frames: int = 96
-    count: int = 1000
-    spacing: float = 2.4
-    mode: str = "skel"
+    count: int = 1000  # wasps in the crowd
+    spacing: float = 2.4  # distance between neighbours on the grid, m
+    mode: str = "skel"  # skel: UsdSkel characters; baked: one mesh of skinned points
     instanced: bool = (
         False  # skel mode: instanceable roots (Hydra tools; Blender 5.0.1 poses them all alike) or plain references
     )
-    data_dir: str | None = None
+    data_dir: str | None = None  # folder of the course files (default WARPANIM_CSE169_DATA)
 
 
 class Crowd(Scene):

@@ -35,12 +35,12 @@ SOLVERS = {"wcsph": WCSPH, "pcisph": PCISPH, "dfsph": DFSPH}  # --set solver=
 @dataclasses.dataclass
 class Config(SceneConfig):
     frames: int = 96
-    spacing: float = 0.04
-    surface: bool = True
-    viscosity: float = 0.01
+    spacing: float = 0.04  # particle spacing, m
+    surface: bool = True  # also a marching-cubes surface each frame
+    viscosity: float = 0.01  # kinematic viscosity
     cohesion: float = 0.0  # surface tension gamma (Akinci 2013); 0 = off (every solver)
-    solver: str = "dfsph"
-    kernel: str = "cubic"
+    solver: str = "dfsph"  # dfsph, pcisph or wcsph
+    kernel: str = "cubic"  # cubic, muller or wendland
     guard: bool = False  # also a contact Box at the walls (not needed)
     width: float = 0.5  # the column's width a (x), m
     height: float = 0.8  # and height (y), m

@@ -23,9 +23,9 @@ from warpanim.sim.cloth.cloth import cloth_normals, stable_substeps
 class Config(SceneConfig):
     frames: int = 120
     substeps: int = 0  # 0: from the stability limit
-    n: int = 40
-    collider: str = "sphere"
-    self_collision: bool = False
+    n: int = 40  # cloth vertices per side
+    collider: str = "sphere"  # sphere or mesh (the same ball as a triangle mesh)
+    self_collision: bool = False  # cloth-cloth repulsion (slower)
     integrator: str = "symplectic"  # or "implicit": Baraff-Witkin steps, 4 a frame by default;
     # "auto": symplectic unless its stable substeps would exceed max_substeps, then implicit
     stiffness: float = 800.0  # structural k_s N/m (shear and bend scale with it)

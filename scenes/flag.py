@@ -22,11 +22,11 @@ from warpanim.sim.cloth.cloth import cloth_normals, stable_substeps
 class Config(SceneConfig):
     frames: int = 192
     substeps: int = 0  # 0: from the stability limit
-    nx: int = 36
-    ny: int = 24
-    wind: float = 6.0
-    gust: float = 3.0
-    sway: float = 0.05
+    nx: int = 36  # cloth vertices along the flag
+    ny: int = 24  # cloth vertices up the pole
+    wind: float = 6.0  # mean wind along +x, m/s
+    gust: float = 3.0  # gust amplitude along x, m/s
+    sway: float = 0.05  # sway of the pole top along z, m
 
 
 POLE_X, POLE_TOP = -0.8, 3.0

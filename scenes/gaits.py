@@ -37,12 +37,12 @@ def loop(rx: float, rz: float, wobble: float, n: int = 10, phase: float = 0.0) -
 class Config(SceneConfig):
     frames: int = 360
     fps: float = 24.0
-    seconds_per_gait: float = 3.0
-    blend_time: float = 0.8
-    amplitude: float = 0.15
-    size: float = 40.0
-    hexapod: bool = True
-    quadruped: bool = True
+    seconds_per_gait: float = 3.0  # time in each gait before the next, s
+    blend_time: float = 0.8  # gait blend time, s
+    amplitude: float = 0.15  # height of the hills, m
+    size: float = 40.0  # side of the terrain, m
+    hexapod: bool = True  # include the hexapod
+    quadruped: bool = True  # include the quadruped
 
 
 class Gaits(Scene):

@@ -23,9 +23,9 @@ from warpanim.sim.cloth.cloth import stable_substeps
 class Config(SceneConfig):
     frames: int = 144
     substeps: int = 0  # 0: from the stability limit
-    strands: int = 600
-    segments: int = 14
-    length: float = 0.3
+    strands: int = 600  # hair strands on the head
+    segments: int = 14  # springs per strand
+    length: float = 0.3  # strand length, m
 
 
 R = 0.12

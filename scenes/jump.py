@@ -32,8 +32,8 @@ SCRIPT = [
 @dataclasses.dataclass
 class Config(SceneConfig):
     frames: int = 180
-    data_dir: str | None = None
-    jump_height: float = 0.8
+    data_dir: str | None = None  # folder of the course files (default WARPANIM_CSE169_DATA)
+    jump_height: float = 0.8  # m
 
 
 class Jump(Scene):

@@ -19,13 +19,13 @@ from warpanim.scene import Scene, SceneConfig
 @dataclasses.dataclass
 class Config(SceneConfig):
     frames: int = 240
-    bodies: int = 1500
+    bodies: int = 1500  # disk particles around the star and the planet
     substeps: int = 16
-    time_scale: float = 2.0
-    planet_mass: float = 0.02
-    planet_radius: float = 2.2
-    disk_mass: float = 0.01
-    softening: float = 0.03
+    time_scale: float = 2.0  # simulated time per second of the cache
+    planet_mass: float = 0.02  # planet mass (the star's is 1; G = 1)
+    planet_radius: float = 2.2  # planet orbit radius
+    disk_mass: float = 0.01  # the whole disk's mass, shared by its particles
+    softening: float = 0.03  # Plummer softening length of the gravity
 
 
 class Orbits(Scene):

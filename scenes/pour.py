@@ -38,14 +38,14 @@ LO, HI = np.array([0.0, 0.0, 0.0]), np.array([0.6, 0.5, 0.6])
 @dataclasses.dataclass
 class Config(SceneConfig):
     frames: int = 120
-    spacing: float = 0.035
-    capacity: int = 6000
-    jet_speed: float = 1.5
-    nozzle_radius: float = 0.07
-    surface: bool = True
-    solver: str = "dfsph"
-    kernel: str = "cubic"
-    viscosity: float = 0.01
+    spacing: float = 0.035  # particle spacing, m
+    capacity: int = 6000  # most particles alive at once
+    jet_speed: float = 1.5  # speed out of the nozzle, m/s
+    nozzle_radius: float = 0.07  # nozzle radius, m
+    surface: bool = True  # also a marching-cubes surface each frame
+    solver: str = "dfsph"  # dfsph, pcisph or wcsph
+    kernel: str = "cubic"  # cubic, muller or wendland
+    viscosity: float = 0.01  # kinematic viscosity
     guard: bool = False  # also contacts at the walls and the ball (not needed)
 
 

@@ -32,13 +32,13 @@ from warpanim.scene import Scene, SceneConfig
 @dataclasses.dataclass
 class Config(SceneConfig):
     frames: int = 240
-    methods: str = "jacobian_transpose,pseudo_inverse,dls,ccd"
-    arms_per_solver: int = 3
-    links: int = 5
-    link_length: float = 0.35
-    iterations_per_frame: int = 12
-    spacing: float = 2.0
-    loop_seconds: float = 6.0
+    methods: str = "jacobian_transpose,pseudo_inverse,dls,ccd"  # IK methods, one row of arms each
+    arms_per_solver: int = 3  # arms per method
+    links: int = 5  # links per arm
+    link_length: float = 0.35  # m
+    iterations_per_frame: int = 12  # IK iterations per frame
+    spacing: float = 2.0  # between arms, m
+    loop_seconds: float = 6.0  # period of the targets' loop, s
 
 
 def arm_skeleton(links: int, length: float, device=None) -> Skeleton:

@@ -35,13 +35,13 @@ from .gaits import loop
 class Config(SceneConfig):
     frames: int = 192
     fps: float = 24.0
-    scale: float = 1.4
-    radius: float = 3.0
-    amplitude: float = 0.14
-    fountain: bool = True
-    cape: bool = True
-    wasp: bool = True
-    data_dir: str | None = None
+    scale: float = 1.4  # size relative to the built-in hexapod
+    radius: float = 3.0  # radius of the walking loop, m
+    amplitude: float = 0.14  # height of the hills, m
+    fountain: bool = True  # the fountain in the middle
+    cape: bool = True  # a cloth cape on the hexapod
+    wasp: bool = True  # the course's wasp walking too (needs the course files)
+    data_dir: str | None = None  # folder of the course files (default WARPANIM_CSE169_DATA)
 
 
 def showcase_terrain(size=60.0, cell=0.2, amplitude=0.14, flat=1.6, seed=2, device=None) -> Heightfield:

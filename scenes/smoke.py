@@ -37,14 +37,14 @@ class Config(SceneConfig):
     frames: int = 96
     fps: float = 24.0
     substeps: int = 2
-    n: int = 40
+    n: int = 40  # cells per side
     size: float = 1.0  # m, the box's width
-    buoyancy: float = 3.0
-    weight: float = 0.1
-    viscosity: float = 1e-4
-    obstacle_slip: str = "free-slip"
-    iso: float = 0.2
-    tol: float = 1e-4
+    buoyancy: float = 3.0  # beta, m/s^2 per unit temperature
+    weight: float = 0.1  # alpha, m/s^2 per unit density
+    viscosity: float = 1e-4  # kinematic viscosity
+    obstacle_slip: str = "free-slip"  # free-slip or no-slip at the sphere
+    iso: float = 0.2  # density of the isosurface mesh
+    tol: float = 1e-4  # pressure solve's relative residual
     flag: bool = False  # a small cloth flag hanging in the plume's draft, blown by the grid's air
 
 

@@ -26,12 +26,12 @@ class Config(SceneConfig):
     frames: int = 150
     fps: float = 30.0
     substeps: int = 2
-    nx: int = 128
+    nx: int = 128  # cells across (the box is twice as tall)
     width: float = 1.0  # m
     buoyancy: float = 3.0  # beta, m/s^2 per unit temperature
     weight: float = 0.2  # alpha, m/s^2 per unit density
-    viscosity: float = 0.0
-    obstacle: bool = True
+    viscosity: float = 0.0  # kinematic viscosity
+    obstacle: bool = True  # a round obstacle in the plume
 
 
 class Smoke2D(Scene):

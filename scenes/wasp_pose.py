@@ -22,10 +22,10 @@ from warpanim.scene import Scene, SceneConfig
 @dataclasses.dataclass
 class Config(SceneConfig):
     frames: int = 96
-    data_dir: str | None = None
-    flap_hz: float = 3.0
-    flap_amplitude: float = 0.5
-    head_offset: float = 1.6
+    data_dir: str | None = None  # folder of the course files (default WARPANIM_CSE169_DATA)
+    flap_hz: float = 3.0  # wing flaps per second, Hz
+    flap_amplitude: float = 0.5  # wing flap amplitude (rad)
+    head_offset: float = 1.6  # where the head stands beside the wasp (x), m
 
 
 class WaspPose(Scene):

@@ -26,10 +26,10 @@ from . import fountain as fountain_scene
 @dataclasses.dataclass
 class Config(SceneConfig):
     frames: int = 192
-    data_dir: str | None = None
-    speed: float = 1.0
-    fountain: bool = True
-    cape: bool = True
+    data_dir: str | None = None  # folder of the course files (default WARPANIM_CSE169_DATA)
+    speed: float = 1.0  # playback speed of the walk cycle
+    fountain: bool = True  # the fountain beside the path
+    cape: bool = True  # a cloth cape pinned to the wasp
 
 
 class WaspWalk(Scene):

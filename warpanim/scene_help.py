@@ -18,10 +18,21 @@ import textwrap
 import tokenize
 import typing
 
-# trailing ", UNIT" of a comment: metres, seconds, kilograms and their compounds, degrees, counts
-_UNIT = re.compile(
-    r",\s*((?:k?g|m|s|N|Pa|Hz|deg|rad|1/s|frames/s|N/m|N s/m|kg/m\^?3|m/s\^?2|m/s|m\^?2/s)(?:/[a-z0-9^]+)?)\s*$"
+# a unit in a field's comment: "..., m/s" or "... (m)" at the end, or "m/s, ..." / "m: ..." / "kg m^2" at the start
+_U = r"(?:kg m\^2|kg/m\^3|m/s\^2|m\^2/s|N s/m|N/m|m/s|rad/s|frames/s|1/s|Hz|kg|m|s|N|Pa|deg|rad)"
+_UNIT_AT = (
+    re.compile(rf",\s*({_U})\s*$"),
+    re.compile(rf"\(({_U})\)\s*$"),
+    re.compile(rf"^({_U})(?:\s*[,:;]|\s*$)"),
 )
+
+
+def _unit(comment: str) -> str:
+    for pattern in _UNIT_AT:
+        m = pattern.search(comment)
+        if m:
+            return m.group(1)
+    return "-"
 
 
 @dataclasses.dataclass
@@ -108,9 +119,7 @@ def settings(config_cls) -> list[Setting]:
         meta = dict(f.metadata or {})
         meaning = meta.get("help") or comments.get(f.name, "")
         unit = meta.get("unit", "")
-        if not unit:
-            m = _UNIT.search(meaning)
-            unit = m.group(1) if m else "-"
+        unit = unit or _unit(meaning)
         if f.default is not dataclasses.MISSING:
             default = f.default
         elif f.default_factory is not dataclasses.MISSING:
