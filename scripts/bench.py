@@ -1327,8 +1327,11 @@ def main(argv=None):
 def update_readme(results: Path) -> None:
     """Copy the results table into every page with the bench markers (docs/benchmarks.md, README.md
     if it has them) and refill every quoted figure (``<!-- bench:ROW:COLUMN -->``) from results.json."""
-    sys.path.insert(0, str(Path(__file__).resolve().parent))
-    import docs_figures
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("docs_figures", Path(__file__).resolve().parent / "docs_figures.py")
+    docs_figures = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(docs_figures)
 
     figures = docs_figures.load_results(results.with_suffix(".json"))
     docs_figures.TABLE = results

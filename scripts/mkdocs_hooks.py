@@ -15,6 +15,7 @@
 from __future__ import annotations
 
 import importlib
+import importlib.util
 import inspect
 import io
 import logging
@@ -24,8 +25,11 @@ import tokenize
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "scripts"))
-import docs_figures  # noqa: E402
+if "docs_figures" not in sys.modules:  # its neighbour, by path (scripts/ is no package)
+    _spec = importlib.util.spec_from_file_location("docs_figures", ROOT / "scripts" / "docs_figures.py")
+    sys.modules["docs_figures"] = importlib.util.module_from_spec(_spec)
+    _spec.loader.exec_module(sys.modules["docs_figures"])
+docs_figures = sys.modules["docs_figures"]
 
 log = logging.getLogger("mkdocs.hooks.warpanim")
 

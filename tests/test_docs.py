@@ -13,8 +13,19 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "scripts"))
-import docs_figures  # noqa: E402
+
+
+def _script(name: str):
+    """Import ``scripts/NAME.py`` by path (scripts/ stays off sys.path for the other tests)."""
+    if name not in sys.modules:
+        spec = importlib.util.spec_from_file_location(name, ROOT / "scripts" / f"{name}.py")
+        mod = importlib.util.module_from_spec(spec)
+        sys.modules[name] = mod
+        spec.loader.exec_module(mod)
+    return sys.modules[name]
+
+
+docs_figures = _script("docs_figures")
 
 SKIP = "# doc: skip"
 COURSE = "WARPANIM_CSE169_DATA"
@@ -104,10 +115,9 @@ def test_the_docs_site_builds_strictly(tmp_path):
         timeout=900,
     )
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-6000:]
-    import mkdocs_hooks
-
     import warpanim
 
+    mkdocs_hooks = _script("mkdocs_hooks")
     api = (tmp_path / "site" / "api" / "index.html").read_text()
     missing = [n for n in warpanim.EXPORTS if f'id="{mkdocs_hooks._target(n)}"' not in api]
     assert not missing, f"public names without an API entry: {missing}"
