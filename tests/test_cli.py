@@ -246,3 +246,36 @@ def test_sweep_asking_for_gpus_where_none_exist_fails_at_once_with_one_line(tmp_
     assert rc == 2 and time.perf_counter() - t0 < 10
     assert len(err.strip().splitlines()) == 1 and "--gpus-per-job 0.25: this machine has no CUDA GPU" in err
     assert not (tmp_path / "s").exists()
+
+
+def test_sweep_asking_a_ray_cluster_for_more_gpus_than_it_has_fails_before_any_job(tmp_path, capsys, monkeypatch):
+    import types
+
+    calls = []
+    fake = types.SimpleNamespace(
+        init=lambda **kw: calls.append(("init", kw.get("address"))),
+        is_initialized=lambda: False,
+        cluster_resources=lambda: {"CPU": 8.0},  # a cluster without GPUs
+        remote=lambda fn: calls.append("remote") or fn,
+        shutdown=lambda: calls.append("shutdown"),
+    )
+    monkeypatch.setitem(sys.modules, "ray", fake)
+    rc, _, err = _run(
+        capsys,
+        "sweep",
+        "fountain",
+        "--param",
+        "rate=10,20",
+        "--out",
+        str(tmp_path / "s"),
+        "--backend",
+        "ray",
+        "--address",
+        "ray://head:10001",
+        "--gpus-per-job",
+        "0.5",
+        "--no-progress",
+    )
+    assert rc == 2 and len(err.strip().splitlines()) == 1
+    assert "--gpus-per-job 0.5: the Ray cluster has 0 GPUs" in err
+    assert calls == [("init", "ray://head:10001")]  # connected, asked, and no task was made
