@@ -49,3 +49,26 @@ def test_scripts_point_the_package_at_the_course_files_beside_the_repository_onl
 def test_demo_and_dcc_scripts_find_the_course_files_through_the_shared_snippet():
     for name in ("demo", "dcc-check", "dcc-crowd"):
         assert 'source "$(dirname "$0")/_course_data.sh"' in (ROOT / "scripts" / name).read_text(), name
+
+
+def test_mutate_lists_its_catalogue_and_every_entry_is_live():
+    """``scripts/mutate --list`` runs (fast: it plants nothing), and every catalogue entry's
+    snippet occurs exactly once in its file, with focused tests that exist."""
+    import sys
+
+    sys.path.insert(0, str(ROOT / "scripts"))
+    try:
+        from mutate_runner import status
+        from mutations import MUTATIONS
+    finally:
+        sys.path.remove(str(ROOT / "scripts"))
+    out = subprocess.run([str(ROOT / "scripts" / "mutate"), "--list"], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    assert len(MUTATIONS) >= 30 and len({m.name for m in MUTATIONS}) == len(MUTATIONS)
+    for m in MUTATIONS:
+        assert m.name in out.stdout
+        assert status(m) == "ok", f"{m.name}: snippet {status(m)} in {m.file}"
+        assert m.old != m.new
+        for t in m.tests:
+            assert (ROOT / t.split("::")[0]).is_file(), f"{m.name}: no test file {t}"
+    assert "STALE" not in out.stdout
