@@ -41,14 +41,10 @@ def _skel(cse169, name):
     return wa.read_skel(cse169 / f"{name}.skel", device="cpu")
 
 
-@pytest.mark.parametrize("name", ["wasp", "test", "chain", "tube", "head", "held_out"])
-def test_course_and_held_out_skeletons_build_without_edits(cse169, tmp_path, name):
-    if name == "held_out":
-        path = tmp_path / "held_out.skel"
-        path.write_text(HELD_OUT)
-        sk = wa.read_skel(path, device="cpu")
-    else:
-        sk = _skel(cse169, name)
+@pytest.mark.parametrize("name", ["wasp", "test", "chain", "tube", "head"])
+def test_course_skeletons_build_without_edits(cse169, tmp_path, name):
+    # the held-out skeleton and the package's own run in every clone (test_ragdoll_everywhere.py)
+    sk = _skel(cse169, name)
     P = _placed(2.0)
     rd = ragdoll_from_skel(sk, placement=P, device="cpu")
     J = sk.num_joints
