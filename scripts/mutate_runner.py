@@ -59,7 +59,7 @@ def scratch_path(file: str, repo: Path, pkg: Path) -> Path:
 
 
 def run_tests(tests, repo: Path, pkg: Path, timeout: float) -> tuple[str, float, str]:
-    """(``"passed"``, ``"failed"`` or ``"timeout"``, seconds, last output lines)."""
+    """(``"passed"``, ``"failed"``, ``"errorN"`` or ``"timeout"``, seconds, last output lines)."""
     env = dict(os.environ, PYTHONPATH=str(pkg), PYTHONDONTWRITEBYTECODE="1")
     course = ROOT.parent / "shared" / "data" / "cse169"
     if "WARPANIM_CSE169_DATA" not in env and (course / "wasp.skel").is_file():
@@ -71,7 +71,9 @@ def run_tests(tests, repo: Path, pkg: Path, timeout: float) -> tuple[str, float,
     except subprocess.TimeoutExpired:
         return "timeout", time.perf_counter() - t0, ""
     tail = "\n".join((p.stdout + p.stderr).strip().splitlines()[-3:])
-    return ("passed" if p.returncode == 0 else "failed"), time.perf_counter() - t0, tail
+    # pytest: 0 passed, 1 a test failed; anything else (2 collection error, ...) is an error
+    res = {0: "passed", 1: "failed"}.get(p.returncode, f"error{p.returncode}")
+    return res, time.perf_counter() - t0, tail
 
 
 def check_layout(repo: Path, pkg: Path) -> None:
