@@ -42,7 +42,7 @@ def test_hexapod_stance_feet_stay_planted_on_hills(hills, gait, least):
     speed = 0.4 if gait == "tripod" else 0.12
     wk.command(speed, [0.0, 0.3, -0.2])
     ends, st, err = run(wk, 150)
-    assert stance_drift(ends, st) < 1e-4
+    assert stance_drift(ends, st) < 2.5e-6  # measured 6.1e-7 (tripod), 8.2e-7 (wave)
     assert st.sum(-1).min() >= least
     assert err.max() < 1e-4
     # straight on at the command's speed, reached at max_accel: sum of min(a k dt, v) dt
@@ -77,7 +77,7 @@ def test_speed_change_blends_walk_into_trot_without_a_pop():
     step = np.linalg.norm(np.diff(ends, axis=0), axis=-1)
     steady = step[110:].max()  # the steady trot's fastest swing per frame; accelerating may swing faster, never jump
     assert step[k - 2 : k + 30].max() < 1.5 * steady, (step[k - 2 : k + 30].max(), steady)
-    assert stance_drift(ends, st) < 1e-4
+    assert stance_drift(ends, st) < 1.6e-6  # measured 5.4e-7
 
 
 def test_body_height_and_tilt_follow_a_slope():
@@ -114,7 +114,7 @@ def test_biped_walks_with_planted_feet():
     wk = creature_walker(c)
     wk.command(1.0, 0.2)
     ends, st, err = run(wk, 90)
-    assert stance_drift(ends, st) < 1e-4 and st.sum(-1).min() >= 1
+    assert stance_drift(ends, st) < 1e-6 and st.sum(-1).min() >= 1  # measured 3.2e-7
 
 
 def test_course_wasp_walks_tripod_and_wave(cse169):
@@ -127,7 +127,7 @@ def test_course_wasp_walks_tripod_and_wave(cse169):
         wk = wasp_walker(sk, skin, gait, terrain=terrain)
         wk.command(speed, 0.1)
         ends, st, err = run(wk, 120)
-        assert stance_drift(ends, st) < 1e-4
+        assert stance_drift(ends, st) < 4e-6  # measured 1.0e-6 and 1.3e-6
         assert st.sum(-1).min() >= least
         assert np.linalg.norm(wk.xz[0]) > 0.5 * speed * 120 * DT
         # it walks head first: the wasp's head (-Z of its root) leads
