@@ -46,6 +46,7 @@ T_PCISPH = ("tests/sim/sph/test_sph_boundary.py", "tests/sim/sph/test_sph_option
 T_GRID = ("tests/sim/grid/test_grid.py",)
 T_VCYCLE = ("tests/sim/grid/test_vcycle.py", "tests/sim/grid/test_grid.py")
 T_PRIM = ("tests/sim/geometry/test_primitives.py",)
+T_MC = ("tests/sim/geometry/test_marching_cubes.py",)
 T_SPH_RIGID = ("tests/sim/coupling/test_sph_rigid.py",)
 T_BODY_COLL = ("tests/sim/coupling/test_body_colliders.py",)
 T_CONFIG = ("tests/test_scene_config.py",)
@@ -116,9 +117,10 @@ MUTATIONS: list[Mutation] = [
     # --- cloth
     M("aero-mean-velocity", "kernels/sim/cloth/aero.py", "            rel = (vi + v[j] + v[k]) * (1.0 / 3.0) - w",
       "            rel = vi - w", "dropped term: one vertex's velocity instead of the triangle's mean", T_CLOTH),
-    M("aero-winding", "kernels/sim/cloth/aero.py", "            c = wp.cross(x[j] - xi, x[k] - xi)",
-      "            c = wp.cross(x[k] - xi, x[j] - xi)", "winding: the normal of the other face (the force is even in c)",
-      T_CLOTH),
+    M("aero-half-rho", "kernels/sim/cloth/aero.py",
+      "                fa = (-half_rho_cd * 0.5 / 3.0 * wp.dot(rel, c) * wp.sqrt(r2 / cc)) * c",
+      "                fa = (-half_rho_cd / 3.0 * wp.dot(rel, c) * wp.sqrt(r2 / cc)) * c",
+      "constant: |c| = 2 a0 forgotten (twice the force)", T_CLOTH),
     # --- rigid bodies
     M("friction-mix-max", "kernels/sim/rigid/contact.py", "    m = wp.sqrt(wp.max(m * bodies.friction[a], 0.0))",
       "    m = wp.max(m, bodies.friction[a])", "operand: friction mixed by max instead of sqrt(mu_a mu_b)", T_CONTACT),
@@ -174,6 +176,8 @@ MUTATIONS: list[Mutation] = [
     M("body-collider-sphere", "kernels/sim/coupling/body_colliders.py", "        d = l - size[0]\n        if l > 1.0e-9:\n            n = p / l\n    elif kind == BOX:",
       "        d = l + size[0]\n        if l > 1.0e-9:\n            n = p / l\n    elif kind == BOX:",
       "sign: sphere collider distance", T_BODY_COLL),
+    M("mc-winding", "kernels/sim/geometry/surface.py", "                triangles[out] = wp.vec3i(v0, v2, v1)",
+      "                triangles[out] = wp.vec3i(v0, v1, v2)", "winding: marching-cubes triangles facing inwards", T_MC),
     # --- host validation
     M("config-max-exclusive", "warpanim/scene.py", '    if "max" in meta and value > meta["max"]:',
       '    if "max" in meta and value >= meta["max"]:', "comparison: the max bound exclusive", T_CONFIG),
