@@ -14,6 +14,27 @@ from warpanim.scene import apply_overrides, load_scene_module, run_scene
 SMALL = ["writer=instancer", "frames=24", "bodies=45", "height=3", "cloth_frame=16", "cloth_n=10", "cloth_size=1.5"]
 
 
+def _lowest_points(system):
+    """Each body's lowest world y (m): boxes, spheres and capsules (along body +y) exactly."""
+    from scipy.spatial.transform import Rotation
+
+    model = system.model
+    R = Rotation.from_quat(system.orientations().astype(np.float64)).as_matrix()  # xyzw
+    up = R[:, 1, :]  # row y of each rotation: the world-y component of each body axis
+    size, kind, y = model.shape_size_host, model.shape_type_host, system.positions()[:, 1].astype(np.float64)
+    low = np.empty(len(y))
+    for i, k in enumerate(kind):
+        if k == 1:  # box: half-extents
+            low[i] = y[i] - np.abs(up[i]) @ size[i]
+        elif k == 0:  # sphere
+            low[i] = y[i] - size[i][0]
+        elif k == 2:  # capsule: radius, half-height along body +y
+            low[i] = y[i] - size[i][0] - abs(up[i][1]) * size[i][1]
+        else:
+            raise AssertionError(f"body {i}: shape kind {k} not in the pile's mix")
+    return low
+
+
 def test_pile_writes_every_body_each_frame_above_the_ground(tmp_path):
     mod = load_scene_module("pile")
     scene = mod.build(apply_overrides(mod.Config(device="cpu"), SMALL))
@@ -31,9 +52,10 @@ def test_pile_writes_every_body_each_frame_above_the_ground(tmp_path):
     q = np.asarray(inst.GetOrientationsAttr().Get(23), dtype=np.float64)  # (i, j, k, real) = xyzw, half floats
     dots = np.abs(np.sum(q / np.linalg.norm(q, axis=1, keepdims=True) * scene.system.orientations(), axis=1))
     assert np.min(dots) > 0.999
-    # on or above the ground y = 0: every body's lowest point
-    lowest = p[:, 1] - scene.system.model.shape_radius.numpy()
-    assert np.min(p[:, 1]) > 0.03 and np.all(lowest > -0.02 - scene.system.model.shape_radius.numpy())
+    # on or above the ground y = 0: every body's lowest point, from its shape and orientation
+    lowest = _lowest_points(scene.system)
+    # resting contacts settle within the solver's slop (2 mm): measured -2.0 mm
+    assert lowest.min() > -1.25 * scene.contacts.slop, lowest.min()
     assert len(set(np.asarray(inst.GetProtoIndicesAttr().Get()).tolist())) > 3  # mixed shapes
     cloth = UsdGeom.Mesh(stage.GetPrimAtPath("/World/Cloth"))
     c = np.asarray(cloth.GetPointsAttr().Get(23))
@@ -57,4 +79,20 @@ def test_warpanim_run_pile_from_the_command_line(tmp_path):
     args = ["run", "pile", "--out", str(out), "--set", "frames=3", "--set", "bodies=9", "--set", "cloth=false"]
     r = subprocess.run([sys.executable, "-m", "warpanim.cli", *args], capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
-    assert out.exists()
+    # the file holds the 9 bodies' 3 frames, the same poses an in-process run of the same settings writes
+    mod = load_scene_module("pile")
+    ref = run_scene(mod.build(apply_overrides(mod.Config(device="cpu"), ["frames=3", "bodies=9", "cloth=false"])),
+                    tmp_path / "ref.usdc")  # fmt: skip
+    got, want = Usd.Stage.Open(str(out)), Usd.Stage.Open(str(ref))
+    paths = sorted(str(p.GetPath()) for p in want.Traverse() if str(p.GetPath()).startswith("/World/Pile/"))
+    assert len([p for p in paths if p.count("/") == 3]) == 9
+    compared = 0
+    for path in paths:
+        for name in ("xformOp:translate", "xformOp:orient"):
+            a, b = got.GetPrimAtPath(path).GetAttribute(name), want.GetPrimAtPath(path).GetAttribute(name)
+            if b:
+                compared += 1
+                assert a.GetTimeSamples() == b.GetTimeSamples() == [0, 1, 2], path
+                for t in (0, 1, 2):
+                    np.testing.assert_array_equal(np.asarray(a.Get(t)), np.asarray(b.Get(t)))  # measured: identical
+    assert compared >= 9
