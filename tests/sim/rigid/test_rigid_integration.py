@@ -48,21 +48,65 @@ def test_torque_free_motion_conserves_angular_and_linear_momentum_exactly(varian
     L0, P0 = s.state.body_L.numpy().copy(), s.state.body_P.numpy().copy()
     x0, v0 = s.positions(), s.state.body_v.numpy().astype(float)
     s.advance(2.0, 2000)
-    np.testing.assert_array_equal(s.state.body_L.numpy(), L0)  # bit for bit
+    np.testing.assert_array_equal(s.state.body_L.numpy(), L0)  # no torque: L is never changed
     np.testing.assert_array_equal(s.state.body_P.numpy(), P0)
+    # the angular velocity the step wrote from L through the turned inertia gives L back:
+    # L = R I0 R^T w in float64 from the integrated orientation (the body really turned)
+    m = s.model
+    R = s.rotations()
+    w = s.state.body_w.numpy().astype(np.float64)
+    L = np.einsum("nij,nj->ni", R, m.inertia_host * np.einsum("nji,nj->ni", R, w))
+    err = np.abs(L - L0).max() / np.abs(L0).max()
+    # measured 1.4e-7 (split) and 1.0e-3 (explicit: its w is from the orientation one step back, ~|w| dt)
+    assert err < {"split": 4.2e-7, "explicit": 3e-3}[variant], err
+    assert np.abs(s.angular_velocity_body() - np.einsum("nji,nj->ni", R, w)).max() < 1e-12
     np.testing.assert_allclose(s.positions(), x0 + 2.0 * v0, atol=1e-4)  # float32 sums of 2000 steps
     q = s.orientations()
     np.testing.assert_allclose(np.linalg.norm(q, axis=1), 1.0, atol=1e-6)
 
 
+@pytest.mark.parametrize("variant", ["explicit", "split"])
+def test_momentum_under_gravity_grows_as_m_g_t(variant):
+    b = RigidBodyBuilder()
+    rng = np.random.default_rng(2)
+    for _ in range(4):
+        b.add_box(rng.uniform(0.1, 1, 3), density=500.0, v=rng.normal(size=3), w=rng.normal(size=3))
+    s = b.build(solver=RigidBodySolver(variant), device="cpu")
+    s.add_force(BodyGravity())
+    P0 = s.state.body_P.numpy().astype(np.float64)
+    s.advance(2.0, 2000)
+    want = P0 + s.model.mass_host[:, None] * np.array([0.0, -9.81, 0.0]) * 2.0
+    err = np.abs(s.state.body_P.numpy() - want).max() / np.abs(want).max()
+    assert err < 9e-5, err  # measured 3.0e-5 (float32 sums of 2000 steps)
+
+
+def _explicit_drift_f64(h, seconds=20.0, w0=(0.01, 1.0, 0.01)):
+    """The explicit variant's relative energy error after ``seconds``, by an independent float64
+    loop: ``w = R I0^-1 R^T L``, then ``R <- exp([w h]x) R`` (Rodrigues), L fixed."""
+    inertia = np.diag(I123)
+    L, R = inertia * np.asarray(w0), np.eye(3)
+    E0 = 0.5 * np.sum((R.T @ L) ** 2 / inertia)
+    for _ in range(int(round(seconds / h))):
+        a = R @ ((R.T @ L) / inertia) * h
+        th = np.linalg.norm(a)
+        k = a / th
+        K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+        R = (np.eye(3) + np.sin(th) * K + (1 - np.cos(th)) * K @ K) @ R
+    return 0.5 * np.sum((R.T @ L) ** 2 / inertia) / E0 - 1.0
+
+
 def test_explicit_variant_energy_drift_is_first_order_and_upward():
-    # documented: about +5.7e-2 dt (relative, per second) for this body
+    # documented: about +5.7e-2 dt (relative, per second) for this body; the float64
+    # reference gives 0.0579, 0.0585, 0.0606 at h = 1, 2, 4 ms
     drifts = []
     for h in (0.001, 0.002, 0.004):
         _, _, e = _run(_spinner(variant="explicit"), 20.0, h, frame=1.0)
         assert np.all(np.diff(e) > 0)  # secular, monotone growth
         drifts.append(e[-1])
-        assert e[-1] / (20.0 * h) == pytest.approx(0.058, rel=0.08)
+        ref = _explicit_drift_f64(h)
+        # measured -1.06%, -0.28%, +0.015%: float32 round-off over 20000, 10000, 5000 steps
+        assert e[-1] == pytest.approx(ref, rel={0.001: 0.032, 0.002: 0.0085, 0.004: 0.0005}[h])
+        assert ref / (20.0 * h) == pytest.approx(0.058, rel=0.05)
     assert drifts[1] / drifts[0] == pytest.approx(2.0, rel=0.06)  # first order in dt
     assert drifts[2] / drifts[1] == pytest.approx(2.0, rel=0.06)
 
