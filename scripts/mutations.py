@@ -27,7 +27,7 @@ T_CHANNEL = ("tests/anim/test_channel.py", "tests/anim/test_channel_spans.py")
 T_BLEND = ("tests/anim/test_player_and_blend.py",)
 T_SM = ("tests/anim/test_statemachine.py",)
 T_SKEL = ("tests/rig/test_skeleton.py",)
-T_SKIN = ("tests/rig/test_skin.py",)
+T_SKIN = ("tests/rig/test_skin_dq.py", "tests/rig/test_skin.py")
 T_DOFMAP = ("tests/rig/test_dofmap_and_rig.py",)
 T_IK = ("tests/ik/test_dls_damping.py", "tests/ik/test_solve.py")
 T_TWO_BONE = ("tests/gait/test_two_bone_skewed.py", "tests/gait/test_two_bone.py")
@@ -47,7 +47,7 @@ T_GRID = ("tests/sim/grid/test_grid.py",)
 T_VCYCLE = ("tests/sim/grid/test_vcycle.py", "tests/sim/grid/test_grid.py")
 T_PRIM = ("tests/sim/geometry/test_primitives.py",)
 T_MC = ("tests/sim/geometry/test_marching_cubes.py",)
-T_SPH_RIGID = ("tests/sim/coupling/test_sph_rigid.py",)
+T_SPH_RIGID = ("tests/sim/coupling/test_sph_rigid_velocity.py", "tests/sim/coupling/test_sph_rigid.py")
 T_BODY_COLL = ("tests/sim/coupling/test_body_colliders.py",)
 T_CONFIG = ("tests/test_scene_config.py",)
 
@@ -70,8 +70,9 @@ MUTATIONS: list[Mutation] = [
       "        w = u * u * (3.0 - 2.0 * u)", "        w = u",
       "blend curve: a linear cross-fade instead of smoothstep", T_SM),
     # --- rig: FK, skinning, dual quaternions, DOF mapping
-    M("fk-rotation-order", "kernels/rig/skeleton.py", "    r = rp * rl\n", "    r = rl * rp\n",
-      "operand order: W = L W_parent for the rotation", T_SKEL),
+    M("fk-rotation-order", "kernels/rig/skeleton.py", "            q = wp.quat_from_axis_angle(skel.dof_axis[d], val) * q\n        else:\n            t = t + val",
+      "            q = q * wp.quat_from_axis_angle(skel.dof_axis[d], val)\n        else:\n            t = t + val",
+      "operand order: a joint's DOF rotations applied in reverse (Rx Ry Rz instead of Rz Ry Rx)", T_SKEL),
     M("skin-bind-order", "kernels/rig/skin.py", "    m = world[n, j] * bind_inverse[j]",
       "    m = bind_inverse[j] * world[n, j]", "operand order: B^-1 W instead of W B^-1", T_SKIN),
     M("dq-antipodal", "kernels/rig/skin_dq.py", "                    if wp.dot(rk, rp) < 0.0:\n                        w = -w\n",

@@ -48,17 +48,22 @@ def test_box_on_box_friction_mixes_the_two_bodies_coefficients():
     assert abs(rel) < 0.009, rel  # measured -0.30%
 
 
-def test_a_spinning_ball_set_down_rolls_off_at_two_sevenths_of_its_spin_speed():
+@pytest.mark.parametrize("axis", [(0.0, 0.0, 1.0), (1.0, 0.0, 0.0), (0.6, 0.0, 0.8)])
+def test_a_spinning_ball_set_down_rolls_off_at_two_sevenths_of_its_spin_speed(axis):
+    # spin about z, x and between them: both tangent rows of the contact see the w x r term
     r, w0, mu = 0.1, 30.0, 0.5
+    axis = np.asarray(axis)
     b = RigidBodyBuilder()
-    b.add_sphere(r, x=(0, r, 0), w=(0, 0, -w0), friction=mu)
+    b.add_sphere(r, x=(0, r, 0), w=-w0 * axis, friction=mu)
     sys = _system(b, plane_friction=mu)
     for _ in range(60):
         sys.advance(1 / 60, substeps=8)
     v = sys.state.body_v.numpy()[0].astype(np.float64)
     w = sys.state.body_w.numpy()[0].astype(np.float64)
-    # solid sphere: m v = J, (2/5) m r^2 (w0 - w) = J r, rolling v = w r  ->  v = 2/7 w0 r
-    want = 2.0 / 7.0 * w0 * r
-    # measured -1.2e-6 and 1.9e-7 (float32); without the w x r terms the ball spins in place (v = 0)
-    assert v[0] == pytest.approx(want, rel=3.5e-6)
-    assert -w[2] * r == pytest.approx(v[0], rel=6e-7)  # rolling without slipping
+    # solid sphere: m v = J, (2/5) m r^2 (w0 - w) = J r, rolling v = w x (r up)  ->  |v| = 2/7 w0 r
+    want = 2.0 / 7.0 * w0 * r * np.cross(-axis, [0.0, 1.0, 0.0])
+    roll = np.cross(w, [0.0, -r, 0.0])  # the contact point's velocity is v + w x (-r up) = 0
+    # measured 1.2e-6 .. 1.6e-6 and 1.6e-7 .. 1.9e-7 relative (float32); without a row's w x r term
+    # the ball spins in place along that row (v = 0)
+    assert np.abs(v - want).max() < 3.5e-6 * np.abs(want).max()
+    assert np.abs(v + roll).max() < 6e-7 * np.abs(want).max()  # rolling without slipping
