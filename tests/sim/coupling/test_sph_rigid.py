@@ -42,7 +42,7 @@ def test_a_ball_pushes_fluid_aside_and_fluid_plus_ball_keep_their_momentum(solve
         r = np.linalg.norm(s.positions() - bodies.state.body_x.numpy()[0], axis=1)
         assert r.min() > 0.08 - 0.25 * D  # fluid stays out of the ball (measured >= 0.080 m; its particles at 0.056)
     fluid, ball = _momentum(s, bodies)
-    np.testing.assert_allclose(fluid + ball, p0, atol=1e-5 * abs(p0[2]))  # exact opposite impulses
+    np.testing.assert_allclose(fluid + ball, p0, atol=5e-7 * abs(p0[2]))  # opposite impulses: measured 5e-8, 1.6e-7
     assert ball[2] < 0.4 * p0[2] and fluid[2] > 0.6 * p0[2]  # it gave most of its momentum away (0.27 left)
 
 
@@ -89,7 +89,7 @@ def test_a_submerged_box_feels_the_buoyancy_of_its_own_volume():
     e = gap - 0.5 * d
     steiner = a * b * c + 2 * (a * b + b * c + c * a) * e + np.pi * (a + b + c) * e**2 + 4 / 3 * np.pi * e**3
     assert rb.inset == pytest.approx(e)
-    assert F[1] == pytest.approx(g * steiner, rel=0.06)  # measured 27.0 N against 28.2 N (0.96)
+    assert F[1] == pytest.approx(g * steiner, rel=0.06)  # measured 0.944 (was 0.96): the README's 4% is not met
     assert F[1] < g * np.prod(2 * he)  # the sharp-cornered box's 30.1 N bounds it
     assert np.abs(F[[0, 2]]).max() < 0.05 * F[1]  # no sideways push
     assert np.abs(T).max() < 0.05 * F[1] * he.min()  # nor a turn (N m)
@@ -153,7 +153,7 @@ def test_floating_scene_drops_a_box_that_floats_at_its_archimedes_draft(tmp_path
     top = p[far, 1].max()
     surface = p[far & (p[:, 1] > top - 0.5 * d), 1].mean() + 0.5 * d  # half a spacing above the top layer
     draft = surface - (X[1] - he[1])
-    assert draft == pytest.approx(500.0 / 1000.0 * 2 * he[1], rel=0.15)  # 0.05 m; measured 0.046
+    assert draft == pytest.approx(500.0 / 1000.0 * 2 * he[1], rel=0.12)  # 0.05 m; measured 0.046 (0.92)
     assert np.abs(v).max() < 0.1  # settled (m/s)
     with pytest.raises(ValidationError, match="too small for the fluid's spacing"):
         mod.build(mod.Config(frames=1, half_extents=(0.1, 0.02, 0.1), device="cpu"))

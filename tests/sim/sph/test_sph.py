@@ -155,7 +155,7 @@ def test_xsph_smooths_velocity_noise_and_keeps_momentum():
         spread[eps] = np.std(u - u.mean(0))
         m = s.model.mass_host[0]
         np.testing.assert_allclose(m * u.sum(0), m * v.sum(0), atol=1e-4 * m * np.abs(v).sum())
-    assert spread[0.5] < 0.2 * spread[0.0]  # neighbours move more alike (measured: 0.25 -> 0.015 m/s)
+    assert spread[0.5] < 0.15 * spread[0.0]  # neighbours move more alike (measured 0.074x)
     with pytest.raises(ValidationError, match="eps must be in"):
         XSPH(fluid, 2.0)
 
@@ -186,7 +186,8 @@ def test_surface_tension_pulls_a_floating_cube_of_fluid_into_a_ball():
         return r.max() / np.sqrt((r**2).mean())
 
     assert roundness(x) > 1.5
-    for gamma, lo, hi in ((0.0, 1.52, 1.54), (0.5, 1.15, 1.32)):
+    # measured 1.528 and 1.249 (a uniform ball: 1 / sqrt(3/5) = 1.291)
+    for gamma, lo, hi in ((0.0, 1.52, 1.54), (0.5, 1.20, 1.30)):
         s, fluid = make_fluid(x, d, max_speed=1.0, cohesion=gamma, device="cpu")
         dt = fluid.max_step()
         for _ in range(10):

@@ -124,7 +124,7 @@ def test_a_column_rests_on_boundary_particles_alone_with_hydrostatic_pressure(so
             e = rho[depth > fluid.h] / 1000.0 - 1  # the particles below the surface layer
             errs.append((np.maximum(rho / 1000.0 - 1, 0).mean(), e.mean()))
     (ratio, zero), (err, mean_err) = np.mean(fits, axis=0), np.mean(errs, axis=0)
-    tol = 1e-2 if solver == "wcsph" else fluid.tolerance  # WCSPH: c = 10 v_max keeps ~1%
+    tol = 9e-3 if solver == "wcsph" else fluid.tolerance  # WCSPH (c = 10 v_max): measured 0.30% compression
     if solver != "wcsph":
         assert fluid.density_error <= fluid.tolerance  # the solver's own average compression
     assert err < tol, err  # mean compression max(rho/rho0 - 1, 0) over all particles (the solvers' measure)
