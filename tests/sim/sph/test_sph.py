@@ -342,6 +342,8 @@ def test_pcisph_delta_equals_its_closed_form_and_scales_with_one_over_dt_squared
     for k in (2, 4, 8):
         d = 0.01
         ratios.append(pcisph_delta(d, k * d, 1000.0, 1.0, "muller") * 2 * d**3 * K / (k * d) ** 5)
+    # at h = 2d: the float64 lattice sum of _pcisph_c_float64 over the continuum limit (1.2636)
+    assert ratios[0] == pytest.approx(_pcisph_c_float64(0.01, 0.02, 1000.0) * 2 * 0.01**3 * K / 0.02**5, rel=1e-9)
     assert ratios[0] == pytest.approx(1.2636, abs=1e-3)
     assert ratios[0] > ratios[1] > ratios[2] > 1 and ratios[2] < 1.002
 

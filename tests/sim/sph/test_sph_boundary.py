@@ -61,11 +61,34 @@ def test_an_unknown_kernel_is_refused():
         SPHFluid(h=0.1, kernel="gauss")
 
 
+def _cubic_f64(r, h):
+    q = r / h
+    w = np.where(q <= 0.5, 6 * q**3 - 6 * q**2 + 1, 2 * (1 - q) ** 3)
+    return np.where(q <= 1, 8 / (np.pi * h**3) * w, 0.0)
+
+
+def _gap_f64(d, h):
+    """Height z above one Akinci layer (spacing d/2, psi = 1 / its in-plane kernel sum) where a
+    half-space fluid lattice of spacing d (mass from the full lattice's sum) reads rho0 = 1:
+    the cubic spline's closed form summed in float64, z by scipy's brentq."""
+    from scipy.optimize import brentq
+
+    g = np.arange(-4, 5) * d
+    lat = np.stack(np.meshgrid(g, g, g, indexing="ij"), -1).reshape(-1, 3)
+    m = 1.0 / _cubic_f64(np.linalg.norm(lat, axis=1), h).sum()
+    rho_f = m * _cubic_f64(np.linalg.norm(lat[lat[:, 1] >= 0], axis=1), h).sum()
+    b = np.arange(-8, 9) * (d / 2)
+    r2 = (b[:, None] ** 2 + b[None, :] ** 2).ravel()
+    psi = 1.0 / _cubic_f64(np.sqrt(r2), h).sum()
+    return brentq(lambda z: rho_f + psi * _cubic_f64(np.sqrt(r2 + z * z), h).sum() - 1.0, 1e-6 * d, h, xtol=1e-15)
+
+
 def test_fluid_rests_at_the_boundary_gap_from_an_akinci_wall():
     # a lattice slab started boundary_gap above a one-layer Akinci floor reads rho0 at the floor
     d, W = 0.04, 0.48
     gap = boundary_gap(d, 2 * d, "cubic")
     assert gap / d == pytest.approx(1.1005, abs=1e-3)  # a fixed multiple of d: no per-resolution tuning
+    assert gap == pytest.approx(_gap_f64(d, 2 * d), rel=1e-9)  # the float64 closed-form reference
     x = lattice((0, 0, 0), (W, 0.32, W), d)
     bnd, wlo, _ = fluid_box_boundary((0, 0, 0), (W, 0.32, W), d, kernel="cubic")
     assert x[:, 1].min() - wlo[1] == pytest.approx(gap, rel=1e-9)
