@@ -132,6 +132,12 @@ def test_hand_over_starts_from_the_clip_pose_and_velocities(cse169):
     sk = _skel(cse169, "wasp")
     skin = wa.read_skin(cse169 / "wasp.skin", sk)
     clip = wa.read_anim(cse169 / "wasp_walk.anim", device="cpu")
+    check_hand_over(sk, skin, clip)
+
+
+def check_hand_over(sk, skin, clip):
+    """A ragdoll built from ``clip`` at 1.3 s starts from its pose and velocities (also run on
+    package-made files by test_ragdoll_everywhere.py)."""
     P = _placed(5.0)
     world = lambda t: P[None] @ sk.fk(clip.evaluate([t]))[0].astype(np.float64)  # noqa: E731
     t, h = 1.3, 1e-3

@@ -8,10 +8,11 @@ from scipy.spatial.transform import Rotation
 
 import warpanim as wa
 from warpanim.errors import ValidationError
+from warpanim.io.cse169_anim import write_anim
 from warpanim.rig.creatures import creature
 from warpanim.sim.rigid.ragdoll import ragdoll_from_skel
 
-from .test_ragdoll import HELD_OUT, _drop, _local_ref, _placed
+from .test_ragdoll import HELD_OUT, _drop, _local_ref, _placed, check_hand_over
 
 
 @pytest.fixture(scope="module")
@@ -102,3 +103,13 @@ def test_bad_dofs_for_a_package_made_ragdoll_are_refused(written):
     dofs[4] = np.nan
     with pytest.raises(ValidationError, match="dofs"):
         ragdoll_from_skel(sk, dofs=dofs, device="cpu")
+
+
+def test_hand_over_from_a_written_walk_starts_from_the_clip_pose_and_velocities(tmp_path):
+    from tests.anim.test_usd_anim_everywhere import _walk
+
+    skel_path, skin_path = creature("hexapod", device="cpu").write_course_files(tmp_path)
+    sk = wa.read_skel(skel_path, device="cpu")
+    skin = wa.read_skin(skin_path, sk)
+    clip = wa.read_anim(write_anim(tmp_path / "walk.anim", _walk(sk)), device="cpu")
+    check_hand_over(sk, skin, clip)
