@@ -71,3 +71,14 @@ def test_convert_with_a_written_anim_clip_writes_the_walking_character(walk_file
     t0 = np.asarray(anim.GetTranslationsAttr().Get(0))
     t1 = np.asarray(anim.GetTranslationsAttr().Get(48))
     assert t1[0][2] - t0[0][2] == pytest.approx(-1.8, abs=1e-5)  # 2 s at -0.9 m/s
+
+
+def test_a_written_walk_through_usd_plays_within_the_bake_error(walk_files, tmp_path):
+    from .test_clip_protocol import _check_player_over_baked, _round_trip
+
+    skel_path, skin_path, anim_path = walk_files
+    skel = read_skel(skel_path, device="cpu")
+    clip = read_anim(anim_path, device="cpu")
+    baked = _round_trip(tmp_path, skel, clip, read_skin(skin_path, skel))
+    assert baked.num_channels == clip.num_channels == skel.num_dofs and baked.duration == clip.duration == 4.0
+    _check_player_over_baked(clip, baked, count=8)  # within the clip's own bake error at 30 fps
