@@ -113,3 +113,20 @@ def test_hand_over_from_a_written_walk_starts_from_the_clip_pose_and_velocities(
     skin = wa.read_skin(skin_path, sk)
     clip = wa.read_anim(write_anim(tmp_path / "walk.anim", _walk(sk)), device="cpu")
     check_hand_over(sk, skin, clip)
+
+
+def test_a_warm_started_package_made_ragdoll_holds_its_joints_free_and_falling(written):
+    from warpanim.sim.rigid.forces import BodyGravity
+
+    from .test_ragdoll_warm import _run, _spin
+
+    sk = _skel(written, "hexapod")
+    rd = ragdoll_from_skel(sk, placement=_placed(2.0), device="cpu")
+    assert rd.solver.warm == 1.0 and rd.solver.direct == 1
+    _spin(rd.system, np.random.default_rng(1).normal(scale=1.0, size=(rd.num_joints, 3)))
+    gaps, _ = _run(rd.system, rd.solver, 1.0)  # no gravity
+    assert gaps.max() < 5.4e-5 and gaps[-10:].max() < 5.1e-5  # measured 1.8e-5, 1.7e-5
+    rd.system.add_force(BodyGravity())
+    gaps, speeds = _run(rd.system, rd.solver, 4.0)
+    assert gaps.max() < 3.5e-3 and gaps[-30:].max() < 8.6e-5  # measured 1.2e-3, 2.9e-5
+    assert speeds[-30:].max() < 5e-3  # measured 2.2e-3 (the course wasp test's bound)
