@@ -50,6 +50,11 @@ T_MC = ("tests/sim/geometry/test_marching_cubes.py",)
 T_SPH_RIGID = ("tests/sim/coupling/test_sph_rigid_velocity.py", "tests/sim/coupling/test_sph_rigid.py")
 T_BODY_COLL = ("tests/sim/coupling/test_body_colliders.py",)
 T_CONFIG = ("tests/test_scene_config.py",)
+T_IMPLICIT = ("tests/sim/particles/test_implicit.py",)
+T_DFSPH = ("tests/sim/sph/test_sph_boundary.py", "tests/sim/coupling/test_sph_rigid.py")
+T_GRID_WIND = ("tests/sim/coupling/test_grid_wind.py",)
+T_GRID_FORCES = ("tests/sim/grid/test_buoyancy.py", "tests/sim/grid/test_grid.py")
+T_BODY_SPRINGS = ("tests/sim/coupling/test_body_springs.py", "tests/sim/coupling/test_body_colliders.py")
 
 M = Mutation
 MUTATIONS: list[Mutation] = [
@@ -179,6 +184,23 @@ MUTATIONS: list[Mutation] = [
       "sign: sphere collider distance", T_BODY_COLL),
     M("mc-winding", "kernels/sim/geometry/surface.py", "                triangles[out] = wp.vec3i(v0, v2, v1)",
       "                triangles[out] = wp.vec3i(v0, v1, v2)", "winding: marching-cubes triangles facing inwards", T_MC),
+    # --- more families: implicit springs, DFSPH, grid forces, coupling forces
+    M("implicit-transverse-stiffness", "kernels/sim/particles/implicit.py",
+      "            t = wp.max(0.0, 1.0 - p[0] / l)", "            t = wp.max(0.0, 1.0 - l / p[0])",
+      "operand order: the transverse stiffness factor 1 - l/l0 instead of 1 - l0/l", T_IMPLICIT),
+    M("implicit-damping-block", "kernels/sim/particles/implicit.py",
+      "            kb = h * p[2] * ee + h * h * kx", "            kb = h * p[2] * ee + h * kx",
+      "constant: h instead of h^2 on the stiffness block", T_IMPLICIT),
+    M("dfsph-boundary-gradient", "kernels/sim/sph/dfsph.py", "    g += gbi\n    gb[i] = gbi\n",
+      "    gb[i] = gbi\n", "dropped term: the boundary's share of the DFSPH factor", T_DFSPH),
+    M("buoyancy-sign", "kernels/sim/grid/forces.py",
+      "    fv[i, j, k] = fv[i, j, k] - alpha * rho + beta * (t - t_amb)",
+      "    fv[i, j, k] = fv[i, j, k] + alpha * rho + beta * (t - t_amb)", "sign: smoke density lifts", T_GRID_FORCES),
+    M("grid-wind-relative", "kernels/sim/coupling/grid_wind.py", "    r = vel[i] - air", "    r = vel[i] + air",
+      "sign: drag on the particle velocity plus the air's", T_GRID_WIND),
+    M("body-spring-damper", "kernels/sim/coupling/body_springs.py",
+      "    rel = vp - point_velocity(vb, wb, r)", "    rel = vp - vb",
+      "dropped term: body spring damping without w x r", T_BODY_SPRINGS),
     # --- host validation
     M("config-max-exclusive", "warpanim/scene.py", '    if "max" in meta and value > meta["max"]:',
       '    if "max" in meta and value >= meta["max"]:', "comparison: the max bound exclusive", T_CONFIG),
