@@ -174,7 +174,9 @@ def test_installed_wheel_imports_every_module_from_the_fresh_venv_not_the_checko
 def test_installed_console_script_lists_and_runs_the_shipped_scenes(fresh_venv, tmp_path):
     exe = fresh_venv / "bin" / "warpanim"
     r = _run([str(exe), "scenes"], cwd=tmp_path, env=_clean_env())
-    listed = {line.split()[0] for line in r.stdout.splitlines() if line.strip()}
+    listed = {
+        line.split()[0] for line in r.stdout.splitlines() if line.strip() and not line[0].isspace()
+    }  # wrapped lines indent
     shipped = {p.stem for p in (ROOT / "scenes").glob("*.py") if not p.stem.startswith("_")}
     assert listed == shipped
     out = tmp_path / "f.usda"

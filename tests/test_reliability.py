@@ -605,10 +605,10 @@ def test_every_shipped_scenes_defaults_pass_the_config_checks():
 def test_a_usd_error_anywhere_in_a_command_is_one_line_exit_2(capsys, tmp_path, monkeypatch):
     import warpanim.io.info as info
 
-    def deep_usd_failure(path):
+    def deep_usd_failure(path, **kw):
         return Usd.Stage.Open(str(tmp_path / "gone.usda"))  # raises Tf.ErrorException, many lines of C++ context
 
-    monkeypatch.setattr(info, "describe", deep_usd_failure)
+    monkeypatch.setattr(info, "summarize", deep_usd_failure)  # `info FILE` prints the summary
     line = _one_line_exit_2(capsys, "USD: Failed to open layer", "info", tmp_path / "x.usdc")
     assert "gone.usda" in line and "pxrInternal" not in line
 
@@ -616,10 +616,10 @@ def test_a_usd_error_anywhere_in_a_command_is_one_line_exit_2(capsys, tmp_path, 
 def test_an_os_error_anywhere_in_a_command_is_one_line_naming_the_file(capsys, tmp_path, monkeypatch):
     import warpanim.io.info as info
 
-    def denied(path):
+    def denied(path, **kw):
         raise PermissionError(13, "Permission denied", str(path))
 
-    monkeypatch.setattr(info, "describe", denied)
+    monkeypatch.setattr(info, "summarize", denied)
     line = _one_line_exit_2(capsys, "Permission denied", "info", tmp_path / "x.usdc")
     assert f"{tmp_path / 'x.usdc'}: Permission denied" in line
 
