@@ -3,7 +3,9 @@ cloth draped over the pile at the end.
 
 The bodies start in a tall column above the origin (the higher ones land later,
 a pour) and collide through :class:`~warpanim.sim.rigid.contact.ContactSolver` (hash
-grid broad phase, sequential impulses). Every body's pose is written each frame
+grid broad phase, sequential impulses), with rolling resistance (``rolling``, m) so
+spheres and capsules stop rolling, and sleeping islands (``sleep``) so the settled
+pile rests exactly. Every body's pose is written each frame
 under ``/World/Pile``: one ``Xform`` per body (time-sampled translate and
 orient, its shape as a child mesh), or with ``writer=instancer`` one
 ``UsdGeomPointInstancer`` (``positions`` and ``orientations``).
@@ -41,6 +43,8 @@ class Config(SceneConfig):
     column: float = 1.0  # spawn column radius (m)
     height: float = 8.0  # top of the spawn column (m)
     iterations: int = 10
+    rolling: float = 0.01  # rolling-resistance length (m): spheres and capsules stop rolling
+    sleep: bool = True  # islands at rest sleep (no integration, no solve) until touched
     writer: str = "xforms"  # one Xform per body, or "instancer" (one PointInstancer)
     cloth: bool = True
     cloth_frame: int = 170  # the cloth drops from here on
@@ -78,7 +82,9 @@ class Pile(Scene):
         self.system = b.build(device=cfg.device)
         self.system.add_force(BodyGravity())
         self.system.add_force(BodyDrag(cd=0.0, angular=0.02))  # rolling bodies come to rest
-        self.contacts = ContactSolver(iterations=cfg.iterations, plane_friction=0.6)
+        self.contacts = ContactSolver(
+            iterations=cfg.iterations, plane_friction=0.6, rolling_resistance=cfg.rolling, sleep=cfg.sleep
+        )
         self.system.add_constraint(self.contacts)
         self.cloth = None
         if cfg.cloth:

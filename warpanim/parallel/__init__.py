@@ -12,7 +12,7 @@ changes it for a block.
 
 from .capture import ParallelGraph, ScopedCapture, capture_launch
 from .chunks import chunk_bounds, plan_chunks
-from .launch import MIN_CHUNK_US, MIN_CHUNK_US_GRAPH, launch
+from .launch import MIN_CHUNK_US, MIN_CHUNK_US_GRAPH, Recorded, launch
 from .pool import ENV, set_threads, threads, usable_cores, using_threads
 
 __all__ = [
@@ -20,6 +20,7 @@ __all__ = [
     "MIN_CHUNK_US",
     "MIN_CHUNK_US_GRAPH",
     "ParallelGraph",
+    "Recorded",
     "ScopedCapture",
     "capture_launch",
     "chunk_bounds",

@@ -76,3 +76,47 @@ def launch(kernel, dim, inputs, device=None, cost_ns: float = 20.0) -> None:
                 POOL.run([c.launch for c in cmds])
                 return
     wp.launch(kernel, dim, inputs=[0, *inputs], device=dev)
+
+
+class Recorded:
+    """A split launch packed once and run many times, changing only some scalars.
+
+    ``Recorded(kernel, inputs, device, cost_ns)`` records ``kernel(first, *inputs)``
+    (``wp.launch(..., record_cmd=True)``); :meth:`run` sets the inputs named by index
+    (``run(dim, {1: start, 2: count})``: input 1 and 2 of ``inputs``) and launches over
+    ``dim``, split as :func:`launch` splits. Packing a launch's arguments (several
+    ``wp.struct`` bundles) costs tens of microseconds in Python; a solver that launches
+    the same kernel a hundred times a step with new offsets (the rigid contact solver's
+    colours) pays it once. Inside a :class:`warpanim.parallel.ScopedCapture`, or any
+    graph capture, it falls back to :func:`launch`.
+    """
+
+    def __init__(self, kernel, inputs, device=None, cost_ns: float = 20.0):
+        self.kernel, self.inputs, self.cost_ns = kernel, list(inputs), cost_ns
+        self.device = wp.get_device(device)
+        self.cmd = wp.launch(kernel, 1, inputs=[0, *self.inputs], device=self.device, record_cmd=True)
+
+    def run(self, dim: int, changes: dict | None = None) -> None:
+        dev, cmd = self.device, self.cmd
+        for k, v in (changes or {}).items():
+            self.inputs[k] = v
+            cmd.set_param_at_index(k + 1, v)
+        if dim <= 0:
+            return
+        if dev.is_cpu and (_capture.active() is not None or _capture.foreign_capture(dev)):
+            launch(self.kernel, dim, self.inputs, device=dev, cost_ns=self.cost_ns)
+            return
+        n = plan_chunks(dim, self.cost_ns, threads(), MIN_CHUNK_US) if dev.is_cpu else 1
+        if n > 1 and _native.available() and _native.TEAM.can_serve(n):
+            bounds = chunk_bounds(dim, n)
+            s, e = bounds[0]
+            cmd.set_param_at_index(0, s)
+            cmd.set_dim(e - s)
+            _native.TEAM.run(cmd, [(s, sub_dim(dim, s, e)) for s, e in bounds])
+            return
+        if n > 1:
+            launch(self.kernel, dim, self.inputs, device=dev, cost_ns=self.cost_ns)
+            return
+        cmd.set_param_at_index(0, 0)
+        cmd.set_dim(dim)
+        cmd.launch()

@@ -17,7 +17,8 @@ class BodyArrays:
     """Per body: the pose (``x`` m, ``q`` xyzw), the velocities (``v`` m/s, ``w`` rad/s,
     world frame) of the state; from the model the inverse mass (1/kg), the body-frame
     inverse inertia ``inv_I0``, Coulomb ``friction`` and ``restitution``; and ``inv_I``,
-    this step's world-frame inverse inertia ``R I0^-1 R^T`` (solver scratch).
+    this step's world-frame inverse inertia ``R I0^-1 R^T`` (solver scratch); ``awake``
+    (the state's ``body_awake``: 0 while the body sleeps, :mod:`.sleep`).
 
     The joints' split-impulse pass uses a second bundle whose ``v, w`` are pseudo
     velocities (scratch) and whose other fields are these."""
@@ -31,6 +32,7 @@ class BodyArrays:
     inv_I: wp.array(dtype=wp.mat33)
     friction: wp.array(dtype=float)
     restitution: wp.array(dtype=float)
+    awake: wp.array(dtype=wp.int32)
 
 
 @wp.struct

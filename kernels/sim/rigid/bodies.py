@@ -134,6 +134,7 @@ def flag_fault(i: int, status: wp.array(dtype=wp.int32)):
 
 @wp.kernel
 def body_clear(
+    first: int,
     f: wp.array(dtype=wp.vec3),
     t: wp.array(dtype=wp.vec3),
     status: wp.array(dtype=wp.int32),
@@ -143,7 +144,7 @@ def body_clear(
 ):
     """``f = m g`` on dynamic bodies (0 on static ones, and ``g = 0`` gives a plain clear),
     ``t = 0``; thread 0 advances the step counter ``status[0]``."""
-    i = wp.tid()
+    i = wp.tid() + wp.max(first, 0)
     if inv_mass[i] > 0.0:
         f[i] = mass[i] * g
     else:
@@ -211,6 +212,7 @@ def advance_pose(
 
 @wp.kernel
 def body_velocities(
+    first: int,
     q: wp.array(dtype=wp.quat),
     P: wp.array(dtype=wp.vec3),
     L: wp.array(dtype=wp.vec3),
@@ -223,18 +225,29 @@ def body_velocities(
     dt: float,
     v_pre: wp.array(dtype=wp.vec3),
     w_pre: wp.array(dtype=wp.vec3),
+    awake: wp.array(dtype=wp.int32),
+    mass: wp.array(dtype=float),
+    g: wp.vec3,
 ):
-    """Momenta from forces, then velocities (dynamic bodies; static ones keep v, w);
-    the velocities are kept in ``v_pre, w_pre`` for :func:`body_advance`."""
-    i = wp.tid()
+    """Momenta from forces, then velocities (dynamic, awake bodies; static and sleeping
+    ones keep v, w); the velocities are kept in ``v_pre, w_pre`` for :func:`body_advance`.
+    A sleeping body wakes when a force other than the fused gravity ``m g`` (exactly what
+    :func:`body_clear` wrote) or a torque acts on it."""
+    i = wp.tid() + wp.max(first, 0)
     if inv_mass[i] > 0.0:
-        momenta_to_velocity(i, q, P, L, f, t, inv_mass, inv_I0, v, w, dt)
+        if awake[i] == 0:
+            df = f[i] - mass[i] * g
+            if wp.dot(df, df) + wp.dot(t[i], t[i]) > 0.0:
+                awake[i] = 2  # woken by a force (the contact stage restarts its sleep timer)
+        if awake[i] != 0:
+            momenta_to_velocity(i, q, P, L, f, t, inv_mass, inv_I0, v, w, dt)
     v_pre[i] = v[i]
     w_pre[i] = w[i]
 
 
 @wp.kernel
 def body_advance(
+    first: int,
     variant: int,
     x: wp.array(dtype=wp.vec3),
     q: wp.array(dtype=wp.quat),
@@ -250,12 +263,13 @@ def body_advance(
     inv_I0: wp.array(dtype=wp.mat33),
     dt: float,
     status: wp.array(dtype=wp.int32),
+    awake: wp.array(dtype=wp.int32),
 ):
     """Momenta from the stage-corrected velocities, ``P += m (v - v_pre)``,
     ``L += I (w - w_pre)`` (equal to ``P = m v, L = I w``, but exact where no stage
-    acted: no float32 round trip through ``I^-1``), then the pose (dynamic bodies)."""
-    i = wp.tid()
-    if inv_mass[i] > 0.0:
+    acted: no float32 round trip through ``I^-1``), then the pose (dynamic, awake bodies)."""
+    i = wp.tid() + wp.max(first, 0)
+    if inv_mass[i] > 0.0 and awake[i] != 0:
         dv = v[i] - v_pre[i]
         dw = w[i] - w_pre[i]
         if wp.dot(dv, dv) > 0.0:
@@ -267,6 +281,7 @@ def body_advance(
 
 @wp.kernel
 def body_step(
+    first: int,
     variant: int,
     x: wp.array(dtype=wp.vec3),
     q: wp.array(dtype=wp.quat),
@@ -282,10 +297,11 @@ def body_step(
     inv_I0: wp.array(dtype=wp.mat33),
     dt: float,
     status: wp.array(dtype=wp.int32),
+    awake: wp.array(dtype=wp.int32),
 ):
-    """Steps 1 and 3 fused in one thread (a solver with no velocity stages)."""
-    i = wp.tid()
-    if inv_mass[i] > 0.0:
+    """Steps 1 and 3 fused in one thread (a solver with no velocity stages; awake bodies)."""
+    i = wp.tid() + wp.max(first, 0)
+    if inv_mass[i] > 0.0 and awake[i] != 0:
         momenta_to_velocity(i, q, P, L, f, t, inv_mass, inv_I0, v, w, dt)
         advance_pose(i, variant, x, q, L, v, w, inv_I0, dt, status)
 

@@ -46,6 +46,7 @@ def plane_wanted(p: wp.vec3, r: float, plane: wp.vec4, margin: float) -> bool:
 
 @wp.kernel
 def slot_pairs_grid(
+    first: int,
     grid: wp.uint64,
     x: wp.array(dtype=wp.vec3),
     radius: wp.array(dtype=float),
@@ -60,7 +61,7 @@ def slot_pairs_grid(
     """One query pass: body i's pairs into its own ``slots`` entries ``slot_b[i * slots + k]``
     (planes first, then neighbours j > i in query order); ``count[i]`` is how many it found
     (more than ``slots`` means the caller grows the slots and runs it again)."""
-    i = wp.tid()
+    i = wp.tid() + wp.max(first, 0)
     c = int(0)
     base = i * slots
     if inv_mass[i] > 0.0:
@@ -93,13 +94,14 @@ def slot_stats(count: wp.array(dtype=wp.int32), stats: wp.array(dtype=wp.int32))
 
 @wp.kernel
 def compact_slots(
+    first: int,
     slot_b: wp.array(dtype=wp.int32),
     count: wp.array(dtype=wp.int32),
     offset: wp.array(dtype=wp.int32),
     slots: int,
     pairs: PairList,
 ):
-    i = wp.tid()
+    i = wp.tid() + wp.max(first, 0)
     o = offset[i]
     for k in range(count[i]):
         pairs.a[o + k] = i

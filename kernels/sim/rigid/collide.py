@@ -807,6 +807,7 @@ def is_excluded(a: int, b: int, n: int, exclude: wp.array(dtype=wp.int64)) -> bo
 
 @wp.kernel
 def narrow_phase(
+    first: int,
     pairs: PairList,
     shapes: BodyShapes,
     planes: wp.array(dtype=wp.vec4),
@@ -815,7 +816,7 @@ def narrow_phase(
     out: PairSlots,
 ):
     """Contacts of candidate pair ``p`` into its slots (one thread per pair)."""
-    p = wp.tid()
+    p = wp.tid() + wp.max(first, 0)
     a = pairs.a[p]
     b = pairs.b[p]
     out.ncon[p] = 0
@@ -832,10 +833,15 @@ def narrow_phase(
 
 @wp.kernel
 def compact_contacts(
-    pairs: PairList, slots: PairSlots, offset: wp.array(dtype=wp.int32), capacity: int, contacts: ContactList
+    first: int,
+    pairs: PairList,
+    slots: PairSlots,
+    offset: wp.array(dtype=wp.int32),
+    capacity: int,
+    contacts: ContactList,
 ):
     """Pairs' slots -> one contact list in pair order (deterministic)."""
-    p = wp.tid()
+    p = wp.tid() + wp.max(first, 0)
     o = offset[p]
     for k in range(slots.ncon[p]):
         if o + k < capacity:

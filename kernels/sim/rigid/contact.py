@@ -16,9 +16,11 @@ a hit (``s + v_n dt < 0`` with ``-v_n > rest_speed``) leaves at ``-e v_n``
 wins. Accumulated impulses are warm-started from the previous step's contact
 with the same (body a, body b, feature) key.
 
-The iteration kernels run as ONE thread that loops over iterations, joints and
-contacts in a fixed order: on the CPU that is exactly Gauss-Seidel, bit-for-bit
-deterministic, with one launch per step.
+:func:`solve_rows` runs every iteration as ONE thread that loops over joints and
+contacts in list order (the ``sweep="serial"`` path: exactly Gauss-Seidel, bit-for-bit
+deterministic, one launch per step); the default coloured sweeps call the same
+:func:`solve_contact` and :func:`solve_joint` one thread per pair or joint, colour by
+colour (:mod:`warpanim.kernels.sim.rigid.colour`).
 
 The kernels take their arrays as the bundles of :mod:`warpanim.kernels.sim.rigid.arrays`
 (:class:`BodyArrays`, :class:`ContactList`, :class:`ContactRows`, :class:`WarmStart`,
@@ -43,24 +45,24 @@ def tangent_basis(n: wp.vec3) -> wp.vec3:
 
 
 @wp.kernel
-def body_world_inv_inertia(bodies: BodyArrays):
+def body_world_inv_inertia(first: int, bodies: BodyArrays):
     """``inv_I = R inv_I0 R^T`` per body at this step's orientation."""
-    i = wp.tid()
+    i = wp.tid() + wp.max(first, 0)
     bodies.inv_I[i] = world_inv_inertia(bodies.q[i], bodies.inv_I0[i])
 
 
 @wp.kernel
-def clear_ranges(prev: WarmStart):
-    i = wp.tid()
+def clear_ranges(first: int, prev: WarmStart):
+    i = wp.tid() + wp.max(first, 0)
     prev.start[i] = 0
     prev.end[i] = 0
 
 
 @wp.kernel
-def store_contacts(count: int, contacts: ContactList, rows: ContactRows, prev: WarmStart):
+def store_contacts(first: int, count: int, contacts: ContactList, rows: ContactRows, prev: WarmStart):
     """Keep this step's keys and impulses for the next step's warm start; contacts are
     grouped by body a, so body a's run is ``[start[a], end[a])``."""
-    c = wp.tid()
+    c = wp.tid() + wp.max(first, 0)
     if c >= count:
         return
     a = contacts.body_a[c]
@@ -104,10 +106,16 @@ def warm_start_impulse(a: int, b: int, fk: int, n: wp.vec3, prev: WarmStart, war
 
 @wp.kernel
 def prepare_contacts(
-    count: int, contacts: ContactList, bodies: BodyArrays, prm: SolverParams, prev: WarmStart, rows: ContactRows
+    first: int,
+    count: int,
+    contacts: ContactList,
+    bodies: BodyArrays,
+    prm: SolverParams,
+    prev: WarmStart,
+    rows: ContactRows,
 ):
     """Offsets, effective masses, targets, friction coefficient and warm-start impulses of each contact."""
-    c = wp.tid()
+    c = wp.tid() + wp.max(first, 0)
     if c >= count:
         return
     a = contacts.body_a[c]
@@ -160,12 +168,25 @@ def prepare_contacts(
 
 @wp.func
 def apply_impulse(a: int, b: int, J: wp.vec3, ra: wp.vec3, rb: wp.vec3, bodies: BodyArrays):
-    """``+J`` at ``r_a`` on body a, ``-J`` at ``r_b`` on body b (b < 0: the static world)."""
-    bodies.v[a] = bodies.v[a] + J * bodies.inv_mass[a]
-    bodies.w[a] = bodies.w[a] + bodies.inv_I[a] * wp.cross(ra, J)
+    """``+J`` at ``r_a`` on body a, ``-J`` at ``r_b`` on body b (b < 0: the static world).
+    A static body (zero inverse mass) is never written: its velocity would not change, and
+    the coloured sweeps let many threads touch one static body at once."""
+    if bodies.inv_mass[a] > 0.0:
+        bodies.v[a] = bodies.v[a] + J * bodies.inv_mass[a]
+        bodies.w[a] = bodies.w[a] + bodies.inv_I[a] * wp.cross(ra, J)
     if b >= 0:
-        bodies.v[b] = bodies.v[b] - J * bodies.inv_mass[b]
-        bodies.w[b] = bodies.w[b] - bodies.inv_I[b] * wp.cross(rb, J)
+        if bodies.inv_mass[b] > 0.0:
+            bodies.v[b] = bodies.v[b] - J * bodies.inv_mass[b]
+            bodies.w[b] = bodies.w[b] - bodies.inv_I[b] * wp.cross(rb, J)
+
+
+@wp.func
+def contact_live(a: int, b: int, bodies: BodyArrays) -> bool:
+    """Whether a contact moves an awake dynamic body (a sleeping island's are skipped)."""
+    live = bodies.inv_mass[a] > 0.0 and bodies.awake[a] != 0
+    if b >= 0 and not live:
+        live = bodies.inv_mass[b] > 0.0 and bodies.awake[b] != 0
+    return live
 
 
 @wp.kernel
@@ -173,7 +194,7 @@ def apply_warm_start(count: int, contacts: ContactList, rows: ContactRows, bodie
     """One thread, in contact order (deterministic)."""
     for c in range(count):
         J = contacts.normal[c] * rows.jn[c] + rows.jt[c]
-        if wp.dot(J, J) > 0.0:
+        if wp.dot(J, J) > 0.0 and contact_live(contacts.body_a[c], contacts.body_b[c], bodies):
             apply_impulse(contacts.body_a[c], contacts.body_b[c], J, rows.r_a[c], rows.r_b[c], bodies)
 
 
@@ -217,6 +238,8 @@ def solve_contact(c: int, contacts: ContactList, rows: ContactRows, rolling: flo
     impulse ``lambda`` changes ``w_a`` by ``lambda I_a^-1 (r_a x d)``: no matrix products here."""
     a = contacts.body_a[c]
     b = contacts.body_b[c]
+    if not contact_live(a, b, bodies):
+        return
     n = contacts.normal[c]
     u = rows.t1[c]
     v = wp.cross(n, u)
@@ -266,9 +289,10 @@ def solve_contact(c: int, contacts: ContactList, rows: ContactRows, rolling: flo
     j_new = wp.max(j_old + rows.mass_n[c] * (rows.target[c] - vn), 0.0)
     rows.jn[c] = j_new
     dj = j_new - j_old
-    bodies.v[a] = va + n * (dj * ima)
-    bodies.w[a] = wa + IA[0] * dj
-    if b >= 0:
+    if ima > 0.0:  # static bodies are never written (see apply_impulse)
+        bodies.v[a] = va + n * (dj * ima)
+        bodies.w[a] = wa + IA[0] * dj
+    if imb > 0.0:
         bodies.v[b] = vb - n * (dj * imb)
         bodies.w[b] = wb - IB[0] * dj
 
@@ -343,10 +367,10 @@ def prepare_limits(j: int, th: wp.vec3, Rf: wp.mat33, Isum: wp.mat33, joints: Jo
 
 
 @wp.kernel
-def prepare_joints(joints: JointArrays, bodies: BodyArrays, prm: SolverParams, rows: JointRows):
+def prepare_joints(first: int, joints: JointArrays, bodies: BodyArrays, prm: SolverParams, rows: JointRows):
     """Point rows (3, solved as a block with ``K^-1``) and up to 3 one-sided limit rows on the
     components of the rotation vector of the child's joint frame relative to the parent's."""
-    j = wp.tid()
+    j = wp.tid() + wp.max(first, 0)
     dt = prm.dt
     beta = prm.beta
     warm = prm.warm

@@ -11,15 +11,18 @@ wp.set_module_options({"enable_backward": False})
 
 
 @wp.kernel
-def body_gravity(mass: wp.array(dtype=float), inv_mass: wp.array(dtype=float), g: wp.vec3, f: wp.array(dtype=wp.vec3)):
+def body_gravity(
+    first: int, mass: wp.array(dtype=float), inv_mass: wp.array(dtype=float), g: wp.vec3, f: wp.array(dtype=wp.vec3)
+):
     """``f += m g`` on dynamic bodies."""
-    i = wp.tid()
+    i = wp.tid() + wp.max(first, 0)
     if inv_mass[i] > 0.0:
         f[i] = f[i] + mass[i] * g
 
 
 @wp.kernel
 def body_drag(
+    first: int,
     v: wp.array(dtype=wp.vec3),
     w: wp.array(dtype=wp.vec3),
     inv_mass: wp.array(dtype=float),
@@ -32,7 +35,7 @@ def body_drag(
 ):
     """``f += -1/2 rho c_d a |u| u`` with ``u = v - wind`` at the centre of mass, and the
     linear angular damping ``tau += -c_w w``."""
-    i = wp.tid()
+    i = wp.tid() + wp.max(first, 0)
     if inv_mass[i] == 0.0:
         return
     u = v[i] - wind[0]

@@ -58,3 +58,23 @@ def test_warpanim_run_pile_from_the_command_line(tmp_path):
     r = subprocess.run([sys.executable, "-m", "warpanim.cli", *args], capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
     assert out.exists()
+
+
+def test_pile_at_its_defaults_comes_to_rest_above_the_ground(tmp_path):
+    """`warpanim run pile` as shipped (300 bodies, 8 s, the cloth; about 20 s here): rolling
+    resistance stops the spheres and capsules and the settled islands sleep, so the last
+    frame's speeds (from the written poses) have a 95th percentile below 0.05 m/s."""
+    mod = load_scene_module("pile")
+    cfg = mod.Config(device="cpu")
+    scene = mod.build(cfg)
+    stage = Usd.Stage.Open(str(run_scene(scene, tmp_path / "pile.usdc")))
+    prims = [p for p in stage.Traverse() if p.GetTypeName() == "Xform" and str(p.GetPath()).startswith("/World/Pile/")]
+    assert len(prims) == cfg.bodies
+    last, before = cfg.frames - 1, cfg.frames - 2
+    x1 = np.array([p.GetAttribute("xformOp:translate").Get(last) for p in prims], dtype=np.float64)
+    x0 = np.array([p.GetAttribute("xformOp:translate").Get(before) for p in prims], dtype=np.float64)
+    speed = np.linalg.norm(x1 - x0, axis=1) * cfg.fps
+    assert np.percentile(speed, 95) < 0.05
+    assert np.all(x1[:, 1] > 0.0)
+    r = scene.system.model.shape_radius.numpy()
+    assert np.all(x1[:, 1] + r > 0.0) and np.min(x1[:, 1]) > 0.03  # centres above the ground, none sunk in

@@ -56,6 +56,7 @@ import abc
 import numpy as np
 import warp as wp
 
+from ... import parallel
 from ...device import resolve_device
 from ...errors import ValidationError
 from ...kernels.sim.rigid import bodies as K
@@ -109,6 +110,14 @@ def inv_mass_matrix(inv_mass1, inv_inertia1, r1, inv_mass2=0.0, inv_inertia2=Non
     if inv_inertia2 is None:
         return K1 + inv_mass2 * np.eye(3)
     return K1 + inv_mass2 * np.eye(3) - _skew(r2) @ np.asarray(inv_inertia2, float) @ _skew(r2)
+
+
+# measured cost per body on one core of the build machine (ns): only whether
+# warpanim.parallel.launch splits a launch depends on them, never the results
+COST_CLEAR_NS = 4.0
+COST_VELOCITIES_NS = 20.0
+COST_ADVANCE_NS = 45.0
+COST_STEP_NS = 55.0
 
 
 # -- model, state, stages, solver -----------------------------------------------
@@ -188,7 +197,8 @@ class RigidBodyState(State):
     """Changing per-body data (world frame): ``body_x`` centre of mass (m), ``body_q``
     body->world quaternion (xyzw), ``body_P`` (kg m/s), ``body_L`` about the centre of
     mass (kg m^2/s), ``body_v`` (m/s), ``body_w`` (rad/s), ``body_f`` (N), ``body_t``
-    (N m about the centre of mass); plus the core's status, time and host dict."""
+    (N m about the centre of mass), ``body_awake`` (1, or 0 while the body sleeps: see
+    ``ContactSolver(sleep=...)``); plus the core's status, time and host dict."""
 
     def __init__(self, x, q, P, L, v, w, device):
         super().__init__(device)
@@ -201,6 +211,7 @@ class RigidBodyState(State):
         self.add("body_w", wp.array(w, dtype=wp.vec3, device=device))
         self.add("body_f", wp.zeros(n, dtype=wp.vec3, device=device))
         self.add("body_t", wp.zeros(n, dtype=wp.vec3, device=device))
+        self.add("body_awake", wp.ones(n, dtype=wp.int32, device=device))
 
 
 class VelocityStage(Component, abc.ABC):
@@ -278,45 +289,50 @@ class RigidBodySolver(Solver):
             s.before_frame(model, state, dt)
 
     def begin_step(self, model, state) -> None:
-        wp.launch(
+        parallel.launch(
             K.body_clear,
             model.body_count,
-            inputs=[state.body_f, state.body_t, state.status, model.body_mass, model.body_inv_mass, self.g],
+            [state.body_f, state.body_t, state.status, model.body_mass, model.body_inv_mass, self.g],
             device=model.device,
+            cost_ns=COST_CLEAR_NS,
         )
 
     def step(self, model, state, dt: float) -> None:
         m, s, n, dev = model, state, model.body_count, model.device
         if not self.stages:
-            wp.launch(
+            parallel.launch(
                 K.body_step,
                 n,
-                inputs=[
+                [
                     self._variant, s.body_x, s.body_q, s.body_P, s.body_L, s.body_v, s.body_w, s.body_f, s.body_t,
-                    m.body_mass, m.body_inv_mass, m.body_inertia, m.body_inv_inertia, dt, s.status,
+                    m.body_mass, m.body_inv_mass, m.body_inertia, m.body_inv_inertia, dt, s.status, s.body_awake,
                 ],
                 device=dev,
+                cost_ns=COST_STEP_NS,
             )  # fmt: skip
             return
-        wp.launch(
+        parallel.launch(
             K.body_velocities,
             n,
-            inputs=[
+            [
                 s.body_q, s.body_P, s.body_L, s.body_f, s.body_t, m.body_inv_mass, m.body_inv_inertia,
-                s.body_v, s.body_w, dt, self._v_pre, self._w_pre,
+                s.body_v, s.body_w, dt, self._v_pre, self._w_pre, s.body_awake, m.body_mass, self.g,
             ],
             device=dev,
+            cost_ns=COST_VELOCITIES_NS,
         )  # fmt: skip
         for stage in self.stages:
             stage.solve(m, s, dt)
-        wp.launch(
+        parallel.launch(
             K.body_advance,
             n,
-            inputs=[
+            [
                 self._variant, s.body_x, s.body_q, s.body_P, s.body_L, s.body_v, s.body_w,
                 self._v_pre, self._w_pre, m.body_mass, m.body_inv_mass, m.body_inertia, m.body_inv_inertia, dt, s.status,
+                s.body_awake,
             ],
             device=dev,
+            cost_ns=COST_ADVANCE_NS,
         )  # fmt: skip
 
     def kernels(self) -> list:

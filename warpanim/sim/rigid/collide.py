@@ -15,6 +15,7 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
+from ... import parallel
 from ...errors import ValidationError
 from ...kernels.sim.rigid import arrays as KA
 from ...kernels.sim.rigid import broad as KB
@@ -22,6 +23,12 @@ from ...kernels.sim.rigid import collide as KN
 
 MAX_PAIR_CONTACTS = int(KN.MAX_PAIR_CONTACTS)
 GROUND = ((0.0, 1.0, 0.0), 0.0)
+
+# measured cost per element on one core of the build machine (ns): only whether
+# warpanim.parallel.launch splits a launch depends on them, never the results
+COST_QUERY_NS = 400.0  # hash-grid query per body
+COST_COMPACT_NS = 20.0
+COST_NARROW_NS = 250.0  # per candidate pair
 
 
 def as_planes(planes, device) -> wp.array:
@@ -173,13 +180,14 @@ class Collider:
         if self.broad == "grid":
             self.grid.build(x, self._cell)
             while True:  # one query pass into per-body slots; more slots if a body overflowed
-                wp.launch(
+                parallel.launch(
                     KB.slot_pairs_grid,
-                    dim=n,
-                    inputs=[self.grid.id, x, r, im, self.planes, self.max_radius, self.margin, self._slots],
-                    outputs=[self._slot_b, self.pair_counts],
+                    n,
+                    [self.grid.id, x, r, im, self.planes, self.max_radius, self.margin, self._slots, self._slot_b,
+                     self.pair_counts],
                     device=d,
-                )
+                    cost_ns=COST_QUERY_NS,
+                )  # fmt: skip
                 wp.launch(KB.slot_stats, dim=1, inputs=[self.pair_counts, self.total], device=d)
                 total, most = (int(v) for v in self.total.numpy()[:2])
                 if most <= self._slots:
@@ -189,11 +197,12 @@ class Collider:
             wp.utils.array_scan(self.pair_counts, self.pair_offsets, inclusive=False)
             if total > self.pair_capacity:
                 self._alloc_pairs(int(total * 1.5) + 16)
-            wp.launch(
+            parallel.launch(
                 KB.compact_slots,
-                dim=n,
-                inputs=[self._slot_b, self.pair_counts, self.pair_offsets, self._slots, self._pairs],
+                n,
+                [self._slot_b, self.pair_counts, self.pair_offsets, self._slots, self._pairs],
                 device=d,
+                cost_ns=COST_COMPACT_NS,
             )
         else:
             args = [x, r, im, self.planes, self.margin]
@@ -225,18 +234,12 @@ class Collider:
         if p == 0:
             self.count = 0
             return 0
-        wp.launch(
+        parallel.launch(
             KN.narrow_phase,
-            dim=p,
-            inputs=[
-                self._pairs,
-                self._shapes(model, state),
-                self.planes,
-                self.margin,
-                self.exclude,
-                self._pair_slots,
-            ],
+            p,
+            [self._pairs, self._shapes(model, state), self.planes, self.margin, self.exclude, self._pair_slots],
             device=d,
+            cost_ns=COST_NARROW_NS,
         )
         ncon = self.pair_ncon[:p]
         offs = self.con_offsets[:p]
@@ -245,11 +248,12 @@ class Collider:
         total = int(self.total.numpy()[0])
         if total > self.capacity:
             self._alloc_contacts(int(total * 1.5) + 16)
-        wp.launch(
+        parallel.launch(
             KN.compact_contacts,
-            dim=p,
-            inputs=[self._pairs, self._pair_slots, self.con_offsets, self.capacity, self.contact_list],
+            p,
+            [self._pairs, self._pair_slots, self.con_offsets, self.capacity, self.contact_list],
             device=d,
+            cost_ns=COST_COMPACT_NS,
         )
         self.count = total
         return total

@@ -25,11 +25,18 @@ prepared (approach speeds for restitution) from the step's velocities before any
 warm start is applied, as Box2D does; a joint's warm-start impulse, balanced by
 contact impulses not yet applied, made resting contacts look like hits.
 
-Determinism: the pair and contact lists come out in the same order every run
-(slots, scan, compact), and the iterations run in one thread in that order, so a
-CPU run replays bit for bit. The warm-start impulses live in the state (they
-rewind with it). On CUDA the same kernels run, the iterations still in one GPU
-thread: correct but serial (a graph-coloured parallel sweep is not written).
+Determinism and threads: the pair and contact lists come out in the same order
+every run (slots, scan, compact). The sweeps run colour by colour by default
+(``sweep="colour"``): the body pairs are greedily coloured each step so that no two
+pairs of a colour move the same dynamic body (static bodies and planes never
+conflict), each colour is one launch with one thread per pair, split over the CPU
+threads, and the result is the same bit for bit at any thread count and on CUDA
+(:mod:`warpanim.kernels.sim.rigid.colour`). The colouring puts a resting pair after
+the pairs holding its lower body up, so a stack is still swept from the ground up in
+one sweep, as the serial order does. ``sweep="serial"`` keeps the original one-thread
+sweep in list order. Joints are coloured once, at bind (their topology is fixed); the
+exact joint block stays one thread. The warm-start impulses and the sleep timers live
+in the state (they rewind with it).
 """
 
 from __future__ import annotations
@@ -37,14 +44,50 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
+from ... import parallel
 from ...errors import ValidationError
 from ...kernels.sim.rigid import arrays as KA
+from ...kernels.sim.rigid import colour as KC
 from ...kernels.sim.rigid import contact as K
 from ...kernels.sim.rigid import joint_block as KB
+from ...kernels.sim.rigid import sleep as KS
 from ...validate import check_scalar
 from .bodies import VelocityStage
 from .collide import GROUND, Collider, bundle
 from .joints import BallJoints
+
+SWEEPS = ("colour", "serial")
+UP = wp.vec3(0.0, 1.0, 0.0)  # the support direction of the colouring (Y up)
+
+# measured cost per element on one core of the build machine (ns); they only decide
+# whether warpanim.parallel.launch splits a launch (results never depend on it)
+COST_BODY_NS = 25.0  # world inverse inertia, range clear, mask clear
+COST_PREPARE_NS = 120.0  # per contact
+COST_STORE_NS = 15.0  # per contact
+COST_PAIR_SOLVE_NS = 70.0  # per pair and sweep (1-4 contacts)
+COST_PAIR_WARM_NS = 30.0
+COST_JOINT_NS = 150.0
+
+
+def colour_joints(parent: np.ndarray, child: np.ndarray) -> tuple[np.ndarray, list[int]]:
+    """Greedy colours of the joints (host, once: the topology is fixed): joint j takes the
+    lowest colour that neither of its bodies has yet (the world, ``parent = -1``, never
+    conflicts). Returns the joints listed colour by colour and the colours' starts."""
+    used: dict[int, set[int]] = {}
+    colours = np.zeros(len(child), dtype=np.int64)
+    for j, (p, c) in enumerate(zip(parent.tolist(), child.tolist(), strict=True)):
+        taken = used.get(c, set()) | (used.get(p, set()) if p >= 0 else set())
+        k = 0
+        while k in taken:
+            k += 1
+        colours[j] = k
+        for b in (p, c):
+            if b >= 0:
+                used.setdefault(b, set()).add(k)
+    order = np.argsort(colours, kind="stable").astype(np.int32)
+    counts = np.bincount(colours, minlength=1) if len(child) else np.zeros(0, dtype=np.int64)
+    starts = [0, *np.cumsum(counts).tolist()]
+    return order, starts
 
 
 class ContactSolver(VelocityStage):
@@ -81,7 +124,20 @@ class ContactSolver(VelocityStage):
             they form a forest; else per joint. The block is what keeps warm-started
             skeletons (a root with many children, long anchor levers) stable.
         collide: ``False`` solves only the joints.
+        sweep: ``"colour"`` (default): each Gauss-Seidel sweep runs colour by colour over a
+            greedy colouring of the contact pairs and joints (no two of a colour share a
+            dynamic body; :mod:`warpanim.kernels.sim.rigid.colour`), one thread per pair or
+            joint, each colour one split launch: the same bits at any thread count, and
+            parallel on CUDA. ``"serial"``: every sweep in one thread in list order (the
+            original sequential impulses; also deterministic, but a different order, so
+            not the same bits as ``"colour"``).
         broad: ``"grid"`` (``wp.HashGrid``) or ``"brute"`` (O(N^2) reference).
+        sleep: put islands to rest (:mod:`warpanim.kernels.sim.rigid.sleep`): an island of
+            bodies linked by contacts whose every body's speed ``|v| + |w| r`` stayed below
+            ``sleep_speed`` (m/s) for ``sleep_time`` (s) sleeps (velocities zeroed, no
+            integration, no contact solve) until an awake body touches it or a force other
+            than the fused gravity acts on one of its bodies. Jointed bodies never sleep.
+            The timers and ``body_awake`` live in the state (rewind keeps them).
     """
 
     graph_safe = False  # the hash grid is rebuilt on the host side each step; counts are read back
@@ -105,6 +161,10 @@ class ContactSolver(VelocityStage):
         joint_block: int = 64,
         rolling_resistance: float = 0.0,
         joint_split: bool = True,
+        sweep: str = "colour",
+        sleep: bool = False,
+        sleep_speed: float = 0.05,
+        sleep_time: float = 0.5,
     ):
         if joints is not None and not isinstance(joints, BallJoints):
             raise ValidationError(f"ContactSolver: joints must be BallJoints, got {type(joints).__name__}")
@@ -126,6 +186,13 @@ class ContactSolver(VelocityStage):
         self.rolling = check_scalar("rolling_resistance", rolling_resistance, nonnegative=True)
         self.joint_block = int(check_scalar("joint_block", joint_block, nonnegative=True))
         self.joint_split = bool(joint_split)
+        if sweep not in SWEEPS:
+            raise ValidationError(f"ContactSolver: sweep must be one of {SWEEPS}, got {sweep!r}")
+        self.sweep = sweep
+        self.sleep = bool(sleep)
+        self.sleep_speed = check_scalar("sleep_speed", sleep_speed, nonnegative=True)
+        self.sleep_time = check_scalar("sleep_time", sleep_time, positive=True)
+        self.support = True
         self.joints = joints
         self.collider = Collider(planes=planes, margin=margin, broad=broad)
         self.count = 0
@@ -190,6 +257,29 @@ class ContactSolver(VelocityStage):
         self._jw["x"] = wp.zeros(nb3, dtype=wp.float64, device=d)
         self._params_of = None
         self._bundles_key = None
+        self._n = n
+        state.add(self.prefix + "sleep_timer", wp.zeros(n, dtype=float, device=d))
+        self._root = wp.zeros(n, dtype=wp.int32, device=d)
+        self._flag = wp.zeros(n, dtype=wp.int32, device=d)
+        self._least = wp.zeros(n, dtype=float, device=d)
+        never = np.zeros(n, dtype=np.int32)
+        if J is not None and J.count:
+            never[J.child] = 1
+            never[J.parent[J.parent >= 0]] = 1
+        self._never = wp.array(never, dtype=wp.int32, device=d)
+        self._mask = wp.zeros(n, dtype=wp.int64, device=d)
+        self._level = wp.zeros(n, dtype=wp.int32, device=d)
+        self._man_key = None
+        self._cstart = wp.zeros(KC.MAX_COLOURS + 1, dtype=wp.int32, device=d)
+        self._cursor = wp.zeros(KC.MAX_COLOURS, dtype=wp.int32, device=d)
+        if J is not None and J.count:
+            order, starts = colour_joints(J.parent, J.child)
+            self._jorder = wp.array(order, dtype=wp.int32, device=d)
+            self._jstarts = starts
+        else:
+            self._jorder = wp.zeros(1, dtype=wp.int32, device=d)
+            self._jstarts = [0]
+        self.colours = 0
 
     def _settings(self) -> tuple:
         return (
@@ -286,6 +376,7 @@ class ContactSolver(VelocityStage):
             "inv_I": self._iw,
             "friction": model.body_friction,
             "restitution": model.body_restitution,
+            "awake": state.body_awake,
         }
         self._bodies = bundle(KA.BodyArrays, arrays)
         self._pseudo = bundle(KA.BodyArrays, {**arrays, "v": self._pv, "w": self._pw})
@@ -318,12 +409,47 @@ class ContactSolver(VelocityStage):
             K.apply_joint_warm_start,
             KB.factor_joint_block,
             K.solve_rows,
+            KC.clear_masks,
+            KC.colour_pairs,
+            KC.warm_colour,
+            KC.solve_colour,
+            KC.solve_range,
+            KC.clear_rolling,
+            KC.solve_joint_colour,
+            KC.solve_joint_block_once,
+            KC.carry_joint_bias,
+            KS.islands_wake,
+            KS.sleep_timers,
+            KS.sleep_islands,
             K.correct_joint_positions,
         ]
 
     # -- the stage -----------------------------------------------------------------------
     def _field(self, state, name):
         return getattr(state, self.prefix + name)
+
+    def _manifolds(self):
+        """The :class:`~warpanim.kernels.sim.rigid.colour.PairManifolds` over the collider's
+        pair arrays (rebuilt when they grew)."""
+        col = self.collider
+        key = (id(col.pair_a), col.pair_capacity)
+        if key != self._man_key:
+            cap, d = col.pair_capacity, self.device
+            self._man = bundle(
+                KC.PairManifolds,
+                {
+                    "a": col.pair_a,
+                    "b": col.pair_b,
+                    "ncon": col.pair_ncon,
+                    "offset": col.con_offsets,
+                    "colour": wp.zeros(cap, dtype=wp.int32, device=d),
+                    "order": wp.zeros(cap, dtype=wp.int32, device=d),
+                    "start": self._cstart,
+                    "cursor": self._cursor,
+                },
+            )
+            self._man_key = key
+        return self._man
 
     def solve(self, model, state, dt: float) -> None:
         d, n = model.device, model.body_count
@@ -337,25 +463,138 @@ class ContactSolver(VelocityStage):
         bodies, pseudo, prev, jrows = self._bundles(model, state)
         contacts = self.collider.contact_list
         rows, joints, prm = self._rows, self._joints, self._solver_params(dt)
-        wp.launch(K.body_world_inv_inertia, n, inputs=[bodies], device=d)
-        if self.n_joints:
-            wp.launch(K.prepare_joints, self.n_joints, inputs=[joints, bodies, prm, jrows], device=d)
+        nj = self.n_joints
+        if self.sleep:
+            wp.launch(
+                KS.islands_wake, 1,
+                inputs=[n, self.collider.pair_count if count else 0, self._manifolds(), nj, joints.parent,
+                        joints.child, bodies, self._root, self._flag, self._field(state, "sleep_timer")],
+                device=d,
+            )  # fmt: skip
+        parallel.launch(K.body_world_inv_inertia, n, [bodies], device=d, cost_ns=COST_BODY_NS)
+        if nj:
+            parallel.launch(K.prepare_joints, nj, [joints, bodies, prm, jrows], device=d, cost_ns=COST_JOINT_NS)
             if self.direct:
-                wp.launch(KB.factor_joint_block, 1, inputs=[self.n_joints, joints, jrows, bodies], device=d)
+                wp.launch(KB.factor_joint_block, 1, inputs=[nj, joints, jrows, bodies], device=d)
         if count:
-            wp.launch(K.prepare_contacts, count, inputs=[count, contacts, bodies, prm, prev, rows], device=d)
-        if self.n_joints:  # after prepare_contacts: a contact's approach speed (restitution) is
+            parallel.launch(
+                K.prepare_contacts, count, [count, contacts, bodies, prm, prev, rows], device=d, cost_ns=COST_PREPARE_NS
+            )
+        if nj:  # after prepare_contacts: a contact's approach speed (restitution) is
             # judged on the step's velocities before any warm start, not mid-way through it
             wp.launch(K.apply_joint_warm_start, 1, inputs=[joints, jrows, bodies], device=d)
-        if count and self.warm > 0.0:
-            wp.launch(K.apply_warm_start, 1, inputs=[count, contacts, rows, bodies], device=d)
-        if count or self.n_joints:
-            wp.launch(K.solve_rows, 1, inputs=[count, contacts, rows, joints, jrows, prm, bodies], device=d)
-        if self.joint_split and self.n_joints > 0 and self.bias_iterations > 0:
+        if self.sweep == "serial":
+            if count and self.warm > 0.0:
+                wp.launch(K.apply_warm_start, 1, inputs=[count, contacts, rows, bodies], device=d)
+            if count or nj:
+                wp.launch(K.solve_rows, 1, inputs=[count, contacts, rows, joints, jrows, prm, bodies], device=d)
+        elif count or nj:
+            self._coloured_sweeps(count, contacts, rows, joints, jrows, prm, bodies)
+        if self.joint_split and nj > 0 and self.bias_iterations > 0:
             wp.launch(K.correct_joint_positions, 1, inputs=[joints, jrows, prm, bodies, pseudo], device=d)
-        wp.launch(K.clear_ranges, n, inputs=[prev], device=d)
+        if self.sleep:
+            timer = self._field(state, "sleep_timer")
+            parallel.launch(
+                KS.sleep_timers, n, [bodies, model.shape_radius, self._never, timer, self.sleep_speed, dt], device=d,
+                cost_ns=COST_BODY_NS,
+            )  # fmt: skip
+            wp.launch(
+                KS.sleep_islands, 1,
+                inputs=[n, bodies, self._root, timer, self._least, self.sleep_time, state.body_P, state.body_L],
+                device=d,
+            )  # fmt: skip
+        parallel.launch(K.clear_ranges, n, [prev], device=d, cost_ns=COST_BODY_NS)
         if count:
-            wp.launch(K.store_contacts, count, inputs=[count, contacts, rows, prev], device=d)
+            parallel.launch(K.store_contacts, count, [count, contacts, rows, prev], device=d, cost_ns=COST_STORE_NS)
+
+    def _recorded(self, man, contacts, rows, joints, jrows, bodies) -> dict:
+        """The colour launches, packed once (:class:`warpanim.parallel.Recorded`) and
+        re-recorded only when a bundle or setting behind them changed."""
+        key = (id(man), id(contacts), id(rows), id(joints), id(jrows), id(bodies), self.rolling, self.direct)
+        if key != getattr(self, "_rec_key", None):
+            d = self.device
+            if man is None:  # joints only: a placeholder the contact launches never run with
+                man = self._manifolds()
+            self._rec = {
+                "warm": parallel.Recorded(KC.warm_colour, [0, 0, man, contacts, rows, bodies], d, COST_PAIR_WARM_NS),
+                "solve": parallel.Recorded(
+                    KC.solve_colour, [0, 0, man, contacts, rows, self.rolling, bodies], d, COST_PAIR_SOLVE_NS
+                ),
+                "joint": parallel.Recorded(
+                    KC.solve_joint_colour,
+                    [self._jorder, 0, 0, 0, 1 - self.direct, joints, jrows, bodies],
+                    d,
+                    COST_JOINT_NS,
+                ),  # fmt: skip
+            }
+            self._rec_key = key
+        return self._rec
+
+    def _coloured_sweeps(self, count, contacts, rows, joints, jrows, prm, bodies) -> None:
+        """Warm start and ``iterations`` sweeps, colour by colour (see ``sweep``). Colours too
+        small to pay for a split, and the overflow set, run as one-thread ranges of whole
+        colours (:func:`~warpanim.kernels.sim.rigid.colour.solve_range`): the same bits, fewer
+        launches; with no joints and nothing to split, all sweeps are one launch."""
+        d, n, nj = self.device, self._n, self.n_joints
+        man = None
+        segments: list[tuple[bool, int, int]] = []  # (split, start, end) over the colour order
+        if count:
+            man = self._manifolds()
+            pc = self.collider.pair_count
+            parallel.launch(KC.clear_masks, n, [self._mask, self._level], device=d, cost_ns=COST_BODY_NS)
+            wp.launch(
+                KC.colour_pairs, 1,
+                inputs=[pc, man, contacts.normal, bodies.inv_mass, bodies.awake, self._mask, self._level, UP,
+                        int(self.support)],
+                device=d,
+            )  # fmt: skip
+            starts = self._cstart.numpy().tolist()
+            self.colours = sum(1 for k in range(KC.MAX_COLOURS) if starts[k + 1] > starts[k])
+            nt = parallel.threads() if d.is_cpu else 1 << 20
+            for k in range(KC.MAX_COLOURS):
+                s0, e0 = starts[k], starts[k + 1]
+                if e0 == s0:
+                    continue
+                big = k < KC.MAX_COLOURS - 1 and (
+                    not d.is_cpu or parallel.plan_chunks(e0 - s0, COST_PAIR_SOLVE_NS, nt, parallel.MIN_CHUNK_US) > 1
+                )
+                if not big and segments and not segments[-1][0]:
+                    segments[-1] = (False, segments[-1][1], e0)
+                else:
+                    segments.append((big, s0, e0))
+        else:
+            self.colours = 0
+        rec = self._recorded(man, contacts, rows, joints, jrows, bodies)
+        rl = self.rolling
+
+        def sweep(iterations: int, warm: int) -> None:
+            for big, s0, e0 in segments:
+                if big:
+                    rec["warm" if warm else "solve"].run(e0 - s0, {0: s0, 1: e0 - s0})
+                else:
+                    wp.launch(KC.solve_range, 1, inputs=[s0, e0, iterations, warm, man, contacts, rows, rl, bodies],
+                              device=d)  # fmt: skip
+
+        if count and self.warm > 0.0:
+            sweep(1, 1)
+        if count and self.rolling > 0.0:
+            parallel.launch(KC.clear_rolling, count, [count, rows], device=d, cost_ns=COST_BODY_NS)
+        split = self.joint_split and nj > 0
+        bias_its = 0 if split else self.bias_iterations
+        js = self._jstarts
+        if nj == 0 and all(not big for big, _, _ in segments):
+            sweep(self.iterations, 0)  # at most one one-thread range: every sweep in one launch
+        else:
+            for it in range(self.iterations):
+                use_bias = 1 if it >= self.iterations - bias_its else 0
+                for k in range(len(js) - 1):
+                    m = js[k + 1] - js[k]
+                    rec["joint"].run(m, {1: js[k], 2: m, 3: use_bias})
+                if self.direct and nj:
+                    wp.launch(KC.solve_joint_block_once, 1, inputs=[nj, use_bias, joints, jrows, bodies], device=d)
+                sweep(1, 0)
+        if nj and bias_its >= self.iterations:
+            parallel.launch(KC.carry_joint_bias, nj, [jrows], device=d, cost_ns=COST_BODY_NS)
 
     # -- host views --------------------------------------------------------------------------
     def impulses(self) -> dict:

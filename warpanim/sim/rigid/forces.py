@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
+from ... import parallel
 from ...errors import ValidationError
 from ...kernels.sim.rigid import forces as K
 from ...kernels.sim.rigid import shapes as S
@@ -44,8 +45,8 @@ class BodyGravity(Force):
         return tuple(self.g)
 
     def apply(self, model, state) -> None:
-        wp.launch(self.kernel, model.body_count, inputs=[model.body_mass, model.body_inv_mass, self.g, state.body_f],
-                  device=model.device)  # fmt: skip
+        parallel.launch(self.kernel, model.body_count, [model.body_mass, model.body_inv_mass, self.g, state.body_f],
+                        device=model.device, cost_ns=4.0)  # fmt: skip
 
 
 class _Wind:
@@ -102,12 +103,13 @@ class BodyDrag(_Wind, Force):
         self._bind_wind(model.device)
 
     def apply(self, model, state) -> None:
-        wp.launch(
+        parallel.launch(
             self.kernel,
             model.body_count,
-            inputs=[state.body_v, state.body_w, model.body_inv_mass, self.area, self.wind,
-                    0.5 * self.density * self.cd, self.angular, state.body_f, state.body_t],
+            [state.body_v, state.body_w, model.body_inv_mass, self.area, self.wind,
+             0.5 * self.density * self.cd, self.angular, state.body_f, state.body_t],
             device=model.device,
+            cost_ns=8.0,
         )  # fmt: skip
 
 
