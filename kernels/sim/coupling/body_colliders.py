@@ -91,8 +91,34 @@ def shape_distance(kind: int, size: wp.vec3, mesh: wp.uint64, p: wp.vec3, max_di
     return d, n
 
 
+@wp.func
+def respond_to_body(
+    b: int, xi: wp.vec3, vi: wp.vec3, ri: float, shape_type: wp.array(dtype=wp.int32),
+    shape_size: wp.array(dtype=wp.vec3), shape_mesh: wp.array(dtype=wp.uint64), shape_radius: wp.array(dtype=float),
+    body_x: wp.array(dtype=wp.vec3), body_q: wp.array(dtype=wp.quat), body_v: wp.array(dtype=wp.vec3),
+    body_w: wp.array(dtype=wp.vec3), restitution: float, mu_static: float, mu_dynamic: float, dt: float,
+):  # fmt: skip
+    """Particle (``xi``, ``vi``, reach ``ri``) against body b, already known to be within its
+    bounding sphere: pushed out along the shape's normal, the velocity resolved relative to
+    the surface point's; returns the new position and velocity."""
+    xb = body_x[b]
+    rel = xi - xb
+    reach = shape_radius[b] + ri
+    qb = body_q[b]
+    p = wp.quat_rotate_inv(qb, rel)
+    d, nb = shape_distance(shape_type[b], shape_size[b], shape_mesh[b], p, reach)
+    if d >= ri:
+        return xi, vi
+    n = wp.quat_rotate(qb, nb)
+    surf = xi - d * n  # the closest surface point (world)
+    vs = point_velocity(body_v[b], body_w[b], surf - xb)
+    xo, vr = resolve_plane(xi, vi - vs, n, wp.dot(n, surf), ri, restitution, mu_static, mu_dynamic, 0.0, dt)
+    return xo, vr + vs
+
+
 @wp.kernel
 def particle_body_contact(
+    first: int,
     x: wp.array(dtype=wp.vec3),
     v: wp.array(dtype=wp.vec3),
     radius: wp.array(dtype=float),
@@ -115,8 +141,9 @@ def particle_body_contact(
 ):
     """Keep particle i at least ``radius + thickness`` outside every listed body: push it
     out along the shape's normal and resolve its velocity relative to the body's surface
-    velocity ``v_b + w_b x r`` (restitution, Coulomb friction) on the tangent plane."""
-    i = wp.tid()
+    velocity ``v_b + w_b x r`` (restitution, Coulomb friction) on the tangent plane; the
+    bodies in list order (brute force over them)."""
+    i = wp.tid() + wp.max(first, 0)
     if alive[i] == 0 or inv_mass[i] == 0.0:
         return
     xi = x[i]
@@ -124,21 +151,75 @@ def particle_body_contact(
     ri = radius[i] + thickness
     for k in range(bodies.shape[0]):
         b = bodies[k]
-        xb = body_x[b]
-        rel = xi - xb
+        rel = xi - body_x[b]
         reach = shape_radius[b] + ri
         if wp.dot(rel, rel) > reach * reach:
             continue
-        qb = body_q[b]
-        p = wp.quat_rotate_inv(qb, rel)
-        d, nb = shape_distance(shape_type[b], shape_size[b], shape_mesh[b], p, reach)
-        if d >= ri:
-            continue
-        n = wp.quat_rotate(qb, nb)
-        surf = xi - d * n  # the closest surface point (world)
-        vs = point_velocity(body_v[b], body_w[b], surf - xb)
-        xo, vr = resolve_plane(xi, vi - vs, n, wp.dot(n, surf), ri, restitution, mu_static, mu_dynamic, 0.0, dt)
-        xi = xo
-        vi = vr + vs
+        xi, vi = respond_to_body(
+            b, xi, vi, ri, shape_type, shape_size, shape_mesh, shape_radius, body_x, body_q, body_v, body_w,
+            restitution, mu_static, mu_dynamic, dt,
+        )  # fmt: skip
+    x[i] = xi
+    v[i] = vi
+
+
+@wp.kernel
+def particle_body_contact_grid(
+    first: int,
+    x: wp.array(dtype=wp.vec3),
+    v: wp.array(dtype=wp.vec3),
+    radius: wp.array(dtype=float),
+    alive: wp.array(dtype=wp.int32),
+    inv_mass: wp.array(dtype=float),
+    grid: wp.uint64,
+    rank: wp.array(dtype=wp.int32),
+    max_body_radius: float,
+    shape_type: wp.array(dtype=wp.int32),
+    shape_size: wp.array(dtype=wp.vec3),
+    shape_mesh: wp.array(dtype=wp.uint64),
+    shape_radius: wp.array(dtype=float),
+    body_x: wp.array(dtype=wp.vec3),
+    body_q: wp.array(dtype=wp.quat),
+    body_v: wp.array(dtype=wp.vec3),
+    body_w: wp.array(dtype=wp.vec3),
+    thickness: float,
+    restitution: float,
+    mu_static: float,
+    mu_dynamic: float,
+    dt: float,
+):
+    """:func:`particle_body_contact` with the bodies found through a ``wp.HashGrid`` over
+    their centres instead of a loop over all of them. ``rank[b]`` is body b's place in the
+    collider's list (-1: not listed); the bodies within reach are taken in rank order, one
+    grid query each (query, the lowest rank above the last one within reach at the
+    particle's current position, respond, repeat), so the result is bit for bit the
+    brute-force loop's."""
+    i = wp.tid() + wp.max(first, 0)
+    if alive[i] == 0 or inv_mass[i] == 0.0:
+        return
+    xi = x[i]
+    vi = v[i]
+    ri = radius[i] + thickness
+    last = int(-1)
+    while True:
+        best = int(2147483647)
+        bb = int(-1)
+        q = wp.hash_grid_query(grid, xi, ri + max_body_radius)
+        j = int(0)
+        while wp.hash_grid_query_next(q, j):
+            r = rank[j]
+            if r > last and r < best:
+                rel = xi - body_x[j]
+                reach = shape_radius[j] + ri
+                if wp.dot(rel, rel) <= reach * reach:
+                    best = r
+                    bb = j
+        if bb < 0:
+            break
+        last = best
+        xi, vi = respond_to_body(
+            bb, xi, vi, ri, shape_type, shape_size, shape_mesh, shape_radius, body_x, body_q, body_v, body_w,
+            restitution, mu_static, mu_dynamic, dt,
+        )  # fmt: skip
     x[i] = xi
     v[i] = vi

@@ -246,3 +246,37 @@ def test_hair_is_combed_by_a_moving_capsule_body_without_passing_through():
         worst = min(worst, _sdf("capsule", bodies.model.shape_size_host[0], local).min())
     assert worst > 0.002 - 2e-3  # hair particle radius
     assert (hair.positions()[:, 0] - x0[:, 0]).max() > 0.2  # strands were swept along
+
+
+def _rain_on_a_moving_pile(broad, threads=1, steps=30):
+    from warpanim import parallel
+
+    rng = np.random.default_rng(7)
+    b = RigidBodyBuilder()
+    for k in range(40):  # overlapping shapes, so particles touch two bodies at once
+        x = (rng.uniform(-0.6, 0.6), rng.uniform(0.0, 0.4), rng.uniform(-0.6, 0.6))
+        [b.add_sphere, lambda r, **kw: b.add_box((r, 0.6 * r, 0.8 * r), **kw), lambda r, **kw: b.add_capsule(
+            0.5 * r, r, **kw)][k % 3](rng.uniform(0.08, 0.2), x=x, q=rng.normal(size=4), v=(0.3, 0.0, -0.2),
+                                     w=(0.0, 2.0, 1.0))  # fmt: skip
+    bodies = b.build(device="cpu")  # no gravity, no contacts: they drift and spin through the rain
+    n = 3000
+    x0 = np.column_stack([rng.uniform(-0.8, 0.8, n), rng.uniform(0.5, 1.5, n), rng.uniform(-0.8, 0.8, n)])
+    p = wa.ParticleSystem(x0, mass=0.01, radius=0.012, device="cpu")
+    p.add_force(wa.Gravity())
+    p.add_constraint(BodyCollider(bodies, indices=np.arange(40)[::-1].copy(), thickness=0.005, friction=0.4,
+                                  broad=broad))  # fmt: skip
+    with parallel.using_threads(threads):
+        for _ in range(steps):
+            advance_together([bodies, p], 1 / 60, 4)
+    return p.positions(), p.velocities()
+
+
+def test_body_collider_through_the_hash_grid_matches_brute_force_bit_for_bit():
+    xg, vg = _rain_on_a_moving_pile("grid")
+    xb, vb = _rain_on_a_moving_pile("brute")
+    assert np.array_equal(xg, xb) and np.array_equal(vg, vb)
+    x2, v2 = _rain_on_a_moving_pile("grid", threads=2)
+    assert np.array_equal(xg, x2) and np.array_equal(vg, v2)
+    assert np.isfinite(xg).all() and (xg[:, 1] < 0.4).any()  # the rain reached the bodies
+    with pytest.raises(wa.WarpanimError, match="broad"):
+        BodyCollider(None, indices=[], broad="octree")
