@@ -32,7 +32,9 @@ class PairManifolds:
     """The collider's pairs as the coloured solver's constraints: pair p's contacts are
     ``[offset[p], offset[p] + ncon[p])`` of the contact list; ``order`` lists the pairs
     with contacts colour by colour, colour k being ``order[start[k]:start[k + 1]]``
-    (``cursor``: scratch of the sort)."""
+    (``cursor``: scratch of the sort). The solver's rows (and a copy of the contacts) are
+    stored in that colour order, pair p's at ``[row[p], row[p] + ncon[p])``, so a colour's
+    threads read contiguous memory (:func:`fill_slots` maps each contact to its row)."""
 
     a: wp.array(dtype=wp.int32)
     b: wp.array(dtype=wp.int32)
@@ -42,6 +44,7 @@ class PairManifolds:
     order: wp.array(dtype=wp.int32)
     start: wp.array(dtype=wp.int32)
     cursor: wp.array(dtype=wp.int32)
+    row: wp.array(dtype=wp.int32)
 
 
 @wp.kernel
@@ -125,11 +128,31 @@ def colour_pairs(
         if col >= 0:
             man.order[man.cursor[col]] = p
             man.cursor[col] = man.cursor[col] + 1
+    r = int(0)
+    for i in range(man.start[MAX_COLOURS]):
+        p = man.order[i]
+        man.row[p] = r
+        r += man.ncon[p]
+    for p in range(pair_count):  # pairs of sleeping islands: rows after every colour's
+        if man.ncon[p] > 0 and man.colour[p] < 0:
+            man.row[p] = r
+            r += man.ncon[p]
+
+
+@wp.kernel
+def fill_slots(first: int, pair_count: int, man: PairManifolds, slot: wp.array(dtype=wp.int32)):
+    """Contact ``offset[p] + k`` (the collider's order) -> row ``row[p] + k`` (colour order)."""
+    p = wp.tid() + wp.max(first, 0)
+    if p < pair_count:
+        o = man.offset[p]
+        r = man.row[p]
+        for k in range(man.ncon[p]):
+            slot[o + k] = r + k
 
 
 @wp.func
 def warm_pair(p: int, man: PairManifolds, contacts: ContactList, rows: ContactRows, bodies: BodyArrays):
-    o = man.offset[p]
+    o = man.row[p]
     for c in range(o, o + man.ncon[p]):
         J = contacts.normal[c] * rows.jn[c] + rows.jt[c]
         if wp.dot(J, J) > 0.0 and contact_live(contacts.body_a[c], contacts.body_b[c], bodies):
@@ -140,7 +163,7 @@ def warm_pair(p: int, man: PairManifolds, contacts: ContactList, rows: ContactRo
 def solve_pair(
     p: int, man: PairManifolds, contacts: ContactList, rows: ContactRows, rolling: float, bodies: BodyArrays
 ):
-    o = man.offset[p]
+    o = man.row[p]
     for c in range(o, o + man.ncon[p]):
         solve_contact(c, contacts, rows, rolling, bodies)
 

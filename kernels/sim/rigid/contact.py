@@ -59,17 +59,24 @@ def clear_ranges(first: int, prev: WarmStart):
 
 
 @wp.kernel
-def store_contacts(first: int, count: int, contacts: ContactList, rows: ContactRows, prev: WarmStart):
+def store_contacts(
+    first: int, count: int, contacts: ContactList, rows: ContactRows, prev: WarmStart, slot: wp.array(dtype=wp.int32),
+    perm: int,
+):  # fmt: skip
     """Keep this step's keys and impulses for the next step's warm start; contacts are
-    grouped by body a, so body a's run is ``[start[a], end[a])``."""
+    grouped by body a, so body a's run is ``[start[a], end[a])`` (contact c's row is
+    ``slot[c]`` with ``perm = 1``, see :func:`prepare_contacts`)."""
     c = wp.tid() + wp.max(first, 0)
     if c >= count:
         return
+    r = c
+    if perm != 0:
+        r = slot[c]
     a = contacts.body_a[c]
     prev.body_b[c] = contacts.body_b[c]
     prev.feature[c] = contacts.feature[c]
-    prev.jn[c] = rows.jn[c]
-    prev.jt[c] = rows.jt[c]
+    prev.jn[c] = rows.jn[r]
+    prev.jt[c] = rows.jt[r]
     if c == 0 or contacts.body_a[c - 1] != a:
         prev.start[a] = c
     if c == count - 1 or contacts.body_a[c + 1] != a:
@@ -113,11 +120,25 @@ def prepare_contacts(
     prm: SolverParams,
     prev: WarmStart,
     rows: ContactRows,
+    slot: wp.array(dtype=wp.int32),
+    perm: int,
+    out: ContactList,
 ):
-    """Offsets, effective masses, targets, friction coefficient and warm-start impulses of each contact."""
+    """Offsets, effective masses, targets, friction coefficient and warm-start impulses of
+    each contact c, into row c, or (``perm = 1``) into row ``slot[c]`` with a copy of the
+    contact into ``out`` there (the coloured sweeps' order)."""
     c = wp.tid() + wp.max(first, 0)
     if c >= count:
         return
+    r = c
+    if perm != 0:
+        r = slot[c]
+        out.body_a[r] = contacts.body_a[c]
+        out.body_b[r] = contacts.body_b[c]
+        out.point[r] = contacts.point[c]
+        out.normal[r] = contacts.normal[c]
+        out.sep[r] = contacts.sep[c]
+        out.feature[r] = contacts.feature[c]
     a = contacts.body_a[c]
     b = contacts.body_b[c]
     n = contacts.normal[c]
@@ -139,31 +160,31 @@ def prepare_contacts(
     e = wp.max(e, bodies.restitution[a])
     u = tangent_basis(n)
     v = wp.cross(n, u)
-    rows.r_a[c] = ra
-    rows.r_b[c] = rb
-    rows.t1[c] = u
+    rows.r_a[r] = ra
+    rows.r_b[r] = rb
+    rows.t1[r] = u
     Ra = wp.matrix_from_rows(wp.cross(ra, n), wp.cross(ra, u), wp.cross(ra, v))
     Rb = wp.matrix_from_rows(wp.cross(rb, n), wp.cross(rb, u), wp.cross(rb, v))
     Ia = bodies.inv_I[a]
-    rows.rxa[c] = Ra
-    rows.ia[c] = wp.matrix_from_rows(Ia * Ra[0], Ia * Ra[1], Ia * Ra[2])
-    rows.rxb[c] = Rb
+    rows.rxa[r] = Ra
+    rows.ia[r] = wp.matrix_from_rows(Ia * Ra[0], Ia * Ra[1], Ia * Ra[2])
+    rows.rxb[r] = Rb
     if b >= 0:
         Ib = bodies.inv_I[b]
-        rows.ib[c] = wp.matrix_from_rows(Ib * Rb[0], Ib * Rb[1], Ib * Rb[2])
+        rows.ib[r] = wp.matrix_from_rows(Ib * Rb[0], Ib * Rb[1], Ib * Rb[2])
     else:
-        rows.ib[c] = wp.mat33(0.0)
-    rows.mass_n[c] = 1.0 / wp.max(wp.dot(n, K * n), 1.0e-12)
-    rows.mass_t[c] = wp.vec2(1.0 / wp.max(wp.dot(u, K * u), 1.0e-12), 1.0 / wp.max(wp.dot(v, K * v), 1.0e-12))
-    rows.mu[c] = m
+        rows.ib[r] = wp.mat33(0.0)
+    rows.mass_n[r] = 1.0 / wp.max(wp.dot(n, K * n), 1.0e-12)
+    rows.mass_t[r] = wp.vec2(1.0 / wp.max(wp.dot(u, K * u), 1.0e-12), 1.0 / wp.max(wp.dot(v, K * v), 1.0e-12))
+    rows.mu[r] = m
     vn = wp.dot(va - vb, n)
-    rows.target[c] = normal_target(contacts.sep[c], vn, e, prm)
+    rows.target[r] = normal_target(contacts.sep[c], vn, e, prm)
     j0 = float(0.0)
     jt0 = wp.vec3(0.0)
     if prm.warm > 0.0:
         j0, jt0 = warm_start_impulse(a, b, contacts.feature[c], n, prev, prm.warm)
-    rows.jn[c] = j0
-    rows.jt[c] = jt0
+    rows.jn[r] = j0
+    rows.jt[r] = jt0
 
 
 @wp.func

@@ -354,6 +354,21 @@ class ContactSolver(VelocityStage):
             )
         }
         self._rows = bundle(KA.ContactRows, self._w)
+        self._slot = wp.zeros(cap, dtype=wp.int32, device=d)
+        self._cperm = bundle(
+            KA.ContactList,
+            {
+                k: wp.zeros(cap, dtype=t, device=d)
+                for k, t in (
+                    ("body_a", wp.int32),
+                    ("body_b", wp.int32),
+                    ("point", wp.vec3),
+                    ("normal", wp.vec3),
+                    ("sep", float),
+                    ("feature", wp.int32),
+                )
+            },
+        )
 
     def _bundles(self, model, state):
         """The bundles over this state's arrays (bodies, pseudo bodies, warm start, joint
@@ -418,6 +433,7 @@ class ContactSolver(VelocityStage):
             KC.solve_joint_colour,
             KC.solve_joint_block_once,
             KC.carry_joint_bias,
+            KC.fill_slots,
             KS.islands_wake,
             KS.sleep_timers,
             KS.sleep_islands,
@@ -446,6 +462,7 @@ class ContactSolver(VelocityStage):
                     "order": wp.zeros(cap, dtype=wp.int32, device=d),
                     "start": self._cstart,
                     "cursor": self._cursor,
+                    "row": wp.zeros(cap, dtype=wp.int32, device=d),
                 },
             )
             self._man_key = key
@@ -476,10 +493,17 @@ class ContactSolver(VelocityStage):
             parallel.launch(K.prepare_joints, nj, [joints, bodies, prm, jrows], device=d, cost_ns=COST_JOINT_NS)
             if self.direct:
                 wp.launch(KB.factor_joint_block, 1, inputs=[nj, joints, jrows, bodies], device=d)
+        perm = 1 if self.sweep == "colour" and count else 0
+        if perm:
+            self._colour(contacts, bodies)
+        else:
+            self.colours, self._segments = 0, []
+        cperm = self._cperm if perm else contacts
         if count:
             parallel.launch(
-                K.prepare_contacts, count, [count, contacts, bodies, prm, prev, rows], device=d, cost_ns=COST_PREPARE_NS
-            )
+                K.prepare_contacts, count, [count, contacts, bodies, prm, prev, rows, self._slot, perm, cperm],
+                device=d, cost_ns=COST_PREPARE_NS,
+            )  # fmt: skip
         if nj:  # after prepare_contacts: a contact's approach speed (restitution) is
             # judged on the step's velocities before any warm start, not mid-way through it
             wp.launch(K.apply_joint_warm_start, 1, inputs=[joints, jrows, bodies], device=d)
@@ -489,7 +513,7 @@ class ContactSolver(VelocityStage):
             if count or nj:
                 wp.launch(K.solve_rows, 1, inputs=[count, contacts, rows, joints, jrows, prm, bodies], device=d)
         elif count or nj:
-            self._coloured_sweeps(count, contacts, rows, joints, jrows, prm, bodies)
+            self._coloured_sweeps(count, cperm, rows, joints, jrows, prm, bodies)
         if self.joint_split and nj > 0 and self.bias_iterations > 0:
             wp.launch(K.correct_joint_positions, 1, inputs=[joints, jrows, prm, bodies, pseudo], device=d)
         if self.sleep:
@@ -505,7 +529,10 @@ class ContactSolver(VelocityStage):
             )  # fmt: skip
         parallel.launch(K.clear_ranges, n, [prev], device=d, cost_ns=COST_BODY_NS)
         if count:
-            parallel.launch(K.store_contacts, count, [count, contacts, rows, prev], device=d, cost_ns=COST_STORE_NS)
+            parallel.launch(
+                K.store_contacts, count, [count, contacts, rows, prev, self._slot, perm], device=d,
+                cost_ns=COST_STORE_NS,
+            )  # fmt: skip
 
     def _recorded(self, man, contacts, rows, joints, jrows, bodies) -> dict:
         """The colour launches, packed once (:class:`warpanim.parallel.Recorded`) and
@@ -530,40 +557,48 @@ class ContactSolver(VelocityStage):
             self._rec_key = key
         return self._rec
 
+    def _colour(self, contacts, bodies) -> None:
+        """This step's colouring (:func:`~warpanim.kernels.sim.rigid.colour.colour_pairs`),
+        each contact's row in colour order (``_slot``), and the launch plan: ``_segments``,
+        ``(split, start, end)`` over the colour order, colours too small to pay for a split
+        (and the overflow set) merged into one-thread ranges."""
+        d, n = self.device, self._n
+        man = self._manifolds()
+        pc = self.collider.pair_count
+        parallel.launch(KC.clear_masks, n, [self._mask, self._level], device=d, cost_ns=COST_BODY_NS)
+        wp.launch(
+            KC.colour_pairs, 1,
+            inputs=[pc, man, contacts.normal, bodies.inv_mass, bodies.awake, self._mask, self._level, UP,
+                    int(self.support)],
+            device=d,
+        )  # fmt: skip
+        parallel.launch(KC.fill_slots, pc, [pc, man, self._slot], device=d, cost_ns=COST_STORE_NS)
+        starts = self._cstart.numpy().tolist()
+        self.colours = sum(1 for k in range(KC.MAX_COLOURS) if starts[k + 1] > starts[k])
+        nt = parallel.threads() if d.is_cpu else 1 << 20
+        segments: list[tuple[bool, int, int]] = []
+        for k in range(KC.MAX_COLOURS):
+            s0, e0 = starts[k], starts[k + 1]
+            if e0 == s0:
+                continue
+            big = k < KC.MAX_COLOURS - 1 and (
+                not d.is_cpu or parallel.plan_chunks(e0 - s0, COST_PAIR_SOLVE_NS, nt, parallel.MIN_CHUNK_US) > 1
+            )
+            if not big and segments and not segments[-1][0]:
+                segments[-1] = (False, segments[-1][1], e0)
+            else:
+                segments.append((big, s0, e0))
+        self._segments = segments
+
     def _coloured_sweeps(self, count, contacts, rows, joints, jrows, prm, bodies) -> None:
-        """Warm start and ``iterations`` sweeps, colour by colour (see ``sweep``). Colours too
-        small to pay for a split, and the overflow set, run as one-thread ranges of whole
+        """Warm start and ``iterations`` sweeps, colour by colour (see ``sweep``), over the
+        plan of :meth:`_colour` (``contacts``: the contacts copied in colour order). Colours
+        too small to pay for a split, and the overflow set, run as one-thread ranges of whole
         colours (:func:`~warpanim.kernels.sim.rigid.colour.solve_range`): the same bits, fewer
         launches; with no joints and nothing to split, all sweeps are one launch."""
-        d, n, nj = self.device, self._n, self.n_joints
-        man = None
-        segments: list[tuple[bool, int, int]] = []  # (split, start, end) over the colour order
-        if count:
-            man = self._manifolds()
-            pc = self.collider.pair_count
-            parallel.launch(KC.clear_masks, n, [self._mask, self._level], device=d, cost_ns=COST_BODY_NS)
-            wp.launch(
-                KC.colour_pairs, 1,
-                inputs=[pc, man, contacts.normal, bodies.inv_mass, bodies.awake, self._mask, self._level, UP,
-                        int(self.support)],
-                device=d,
-            )  # fmt: skip
-            starts = self._cstart.numpy().tolist()
-            self.colours = sum(1 for k in range(KC.MAX_COLOURS) if starts[k + 1] > starts[k])
-            nt = parallel.threads() if d.is_cpu else 1 << 20
-            for k in range(KC.MAX_COLOURS):
-                s0, e0 = starts[k], starts[k + 1]
-                if e0 == s0:
-                    continue
-                big = k < KC.MAX_COLOURS - 1 and (
-                    not d.is_cpu or parallel.plan_chunks(e0 - s0, COST_PAIR_SOLVE_NS, nt, parallel.MIN_CHUNK_US) > 1
-                )
-                if not big and segments and not segments[-1][0]:
-                    segments[-1] = (False, segments[-1][1], e0)
-                else:
-                    segments.append((big, s0, e0))
-        else:
-            self.colours = 0
+        d, nj = self.device, self.n_joints
+        man = self._manifolds() if count else None
+        segments = self._segments if count else []
         rec = self._recorded(man, contacts, rows, joints, jrows, bodies)
         rl = self.rolling
 
@@ -600,8 +635,11 @@ class ContactSolver(VelocityStage):
     def impulses(self) -> dict:
         """The last step's contacts with their normal and friction impulses (host copies, N s)."""
         out = self.collider.contacts()
-        out["jn"] = self._w["jn"].numpy()[: self.count]
-        out["jt"] = self._w["jt"].numpy()[: self.count]
+        rows = np.arange(self.count)
+        if self.sweep == "colour":
+            rows = self._slot.numpy()[: self.count]  # the rows are in colour order
+        out["jn"] = self._w["jn"].numpy()[rows]
+        out["jt"] = self._w["jt"].numpy()[rows]
         return out
 
     def joint_error(self, state) -> np.ndarray:
