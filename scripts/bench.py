@@ -1238,6 +1238,14 @@ def write_results(rows_by_case, path, device_name):
         "| peer (min / median) | ratio 1 thread | ratio all cores |",
         "|---|---|---|---|---|---|---|---|",
     ]
+    if device_name.startswith("cuda"):  # a device table: its one warpanim column is the card
+        card = os.environ.get("WARPANIM_BENCH_CARD", device_name)
+        lines[2] = f"Written by `scripts/bench.py`; last run {stamp}; peers run in the same process."
+        lines[4] = (
+            f"Device table: every warpanim time is on {card} (the 'all cores' column); Warp's own peers ran "
+            "on the same card in the same call, numpy/scikit-image peers on that machine's CPU. "
+            "Rerun with `scripts/gpu_run OUT_DIR` on a CUDA machine."
+        )
     order = [c for c in CASES if c in kept] + [c for c in kept if c not in CASES]
     for name in order:
         lines.extend(_widen(line) for line in kept[name]["lines"])

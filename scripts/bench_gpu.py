@@ -455,12 +455,14 @@ def _scale_cloth(device, n):
 
     side = max(2, round(n**0.5))
     mesh = wa.ClothMesh.grid_mesh(side, side, size=(2.0, 2.0), center=(0, 1.0, 0))
-    s, _ = wa.make_cloth(mesh, radius=0.005, device=device)
+    s, springs = wa.make_cloth(mesh, radius=0.005, device=device)
     s.add_force(wa.Gravity())
     s.add_force(wa.AeroTriangles(mesh.triangles, wind=wa.ConstantWind((1.0, 0.0, 0.5))))
     s.add_constraint(wa.Ground())
     steps = 8
-    return (lambda: s.advance(1e-4 * steps, steps, graph=True)), steps, side * side
+    # the 2 m sheet's springs shorten as it is refined: keep each step within the stability limit
+    dt = min(1e-4, 0.8 * wa.stability_limit(s, springs)[0])
+    return (lambda: s.advance(dt * steps, steps, graph=True)), steps, side * side
 
 
 def _scale_sph(device, n):
@@ -572,7 +574,7 @@ def gpu_capes(device):
     _need_cuda(device)
     from warpanim.scenes import capes
 
-    sizes = [4, 16] if SMALL else [1000, 2000, 5000, 10_000, 20_000, 50_000, 100_000]
+    sizes = [4, 16] if SMALL else [1000, 2000, 5000, 8000, 9000, 10_000, 12_000, 20_000, 50_000, 100_000]
     budget = 1 / 60
     seen, best = [], None
     for n in sizes:
