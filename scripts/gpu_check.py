@@ -285,6 +285,12 @@ CHECKS = {
 }
 
 
+def _write(path, report) -> None:
+    if path:
+        with open(path, "w") as fh:
+            json.dump(report, fh, indent=2)
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--device", default="cuda:0")
@@ -324,13 +330,9 @@ def main():
             f"{args.device} run-to-run: {rerun:.2e}",
             flush=True,
         )
-        if args.out:  # kept if the run is cut short
-            with open(args.out, "w") as fh:
-                json.dump({**report, "pass": bool(ok_all), "partial": True}, fh, indent=2)
+        _write(args.out, {**report, "pass": bool(ok_all), "partial": True})  # kept if the run is cut short
     report["pass"] = bool(ok_all)
-    if args.out:
-        with open(args.out, "w") as fh:
-            json.dump(report, fh, indent=2)
+    _write(args.out, report)
     return 0 if ok_all else 1
 
 

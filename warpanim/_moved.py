@@ -126,7 +126,7 @@ class _Alias(importlib.abc.Loader):
         return importlib.import_module(self.new)
 
     def exec_module(self, module) -> None:
-        pass
+        """Nothing to run: ``create_module`` returned the new module, already executed."""
 
 
 class _Finder(importlib.abc.MetaPathFinder):

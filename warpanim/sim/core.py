@@ -164,11 +164,21 @@ class Model:
     #: "bodies": rigid bodies; "grid": grid fluids); components name the kinds they act on
     kind = "model"
 
+    def shared_components(self) -> dict:
+        """This model's own classes for the shared ideas (``{"gravity": ..., "drag": ...}``);
+        subclasses import them here, on first use, so that the core imports no domain."""
+        return {}
+
     def implement(self, component: "Component") -> "Component":
         """The component this model runs for ``component``: itself, or, for a shared idea
-        (``component.shared``: "gravity", "drag"), this model's own implementation built
-        from ``component.shared_params()``. Subclasses extend it; unknown pairings are
-        refused by :meth:`System._adopt` with one line naming what the component acts on."""
+        written for another kind of model (``component.shared``: "gravity", "drag"), this
+        model's own class of it from :meth:`shared_components`, built from
+        ``component.shared_params()``. Unknown pairings are refused by :meth:`System._adopt`
+        with one line naming what the component acts on."""
+        if component.shared and component.acts_on is not None and self.kind not in component.acts_on:
+            cls = self.shared_components().get(component.shared)
+            if cls is not None:
+                return cls(**component.shared_params())
         return component
 
     def describe(self, state: State, index: int) -> str:
@@ -346,13 +356,13 @@ class System:
         self._graphs.clear()
 
     def _adopt(self, component: Component, verb: str) -> Component:
-        """The component to run for ``component`` on this system's model, or one clear error."""
+        """The component to run for ``component`` on this system's model (recorded as
+        ``component.bound``), or one clear error naming what it acts on."""
         impl = self.model.implement(component)
         if impl.acts_on is not None and self.model.kind not in impl.acts_on:
-            name = type(component).__name__
             raise ValidationError(
-                f"{verb}: {name} acts on {' and '.join(impl.acts_on)}, not on this {type(self.model).__name__} "
-                f"({self.model.kind}){impl.hint(self.model.kind)}"
+                f"{verb}: {type(component).__name__} acts on {' and '.join(impl.acts_on)}, not on this "
+                f"{type(self.model).__name__} ({self.model.kind}){impl.hint(self.model.kind)}"
             )
         component.bound = impl
         return impl

@@ -31,14 +31,12 @@ class ParticleModel(Model):
 
     kind = "particles"
 
-    def implement(self, component):
+    def shared_components(self) -> dict:
         """Gravity and drag written for another model (``BodyGravity``, ``BodyDrag``) run as the
         particle forces of the same parameters."""
-        if component.shared and component.acts_on is not None and "particles" not in component.acts_on:
-            from .forces import Drag, Gravity
+        from .forces import Drag, Gravity
 
-            return {"gravity": Gravity, "drag": Drag}[component.shared](**component.shared_params())
-        return component
+        return {"gravity": Gravity, "drag": Drag}
 
     def __init__(
         self,

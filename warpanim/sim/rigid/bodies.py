@@ -137,15 +137,13 @@ class RigidBodyModel(Model):
 
     kind = "bodies"
 
-    def implement(self, component):
+    def shared_components(self) -> dict:
         """Gravity and drag written for particles (:class:`~warpanim.sim.particles.forces.Gravity`,
         ``Drag``) run as :class:`~warpanim.sim.rigid.forces.BodyGravity` / ``BodyDrag`` of the
         same parameters (drag's default area: each body's bounding sphere, exact for spheres)."""
-        if component.shared and component.acts_on is not None and "bodies" not in component.acts_on:
-            from .forces import BodyDrag, BodyGravity
+        from .forces import BodyDrag, BodyGravity
 
-            return {"gravity": BodyGravity, "drag": BodyDrag}[component.shared](**component.shared_params())
-        return component
+        return {"gravity": BodyGravity, "drag": BodyDrag}
 
     def __init__(self, rows: list[dict], device):
         self.device = device
